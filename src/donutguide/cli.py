@@ -1,0 +1,27 @@
+"""The ``donutguide`` command line (typer)."""
+
+from __future__ import annotations
+
+import typer
+
+from donutguide.commands.measure import measure
+
+__all__ = ["app"]
+
+app = typer.Typer(
+    name="donutguide",
+    help="Science-frame autoguiding and image alignment with the DONUTS algorithm.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+app.command()(measure)
+
+
+@app.callback()
+def main() -> None:
+    """Science-frame autoguiding and image alignment with the DONUTS algorithm."""
+
+
+if __name__ == "__main__":  # pragma: no cover
+    app()

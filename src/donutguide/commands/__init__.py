@@ -1,0 +1,1 @@
+"""One module per command of the ``donutguide`` command line."""

@@ -1,0 +1,32 @@
+"""Options shared by several commands, and turning them into Reference arguments."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+__all__ = ["Border", "Hdu", "Mask", "Region", "Trim", "geometry"]
+
+Border = Annotated[int, typer.Option(help="Pixels to ignore at every edge of the frame.")]
+Region = Annotated[
+    str | None,
+    typer.Option(help="Sub-region to use, as a FITS section '[x1:x2,y1:y2]' (1-based, inclusive)."),
+]
+Mask = Annotated[
+    Path | None,
+    typer.Option(help="FITS file of excluded pixels (non-zero = excluded), full-frame size."),
+]
+Hdu = Annotated[
+    str | None, typer.Option(help="HDU to read (index or name); default: first 2-D image.")
+]
+Trim = Annotated[bool, typer.Option(help="Use only the header's DATASEC/TRIMSEC when present.")]
+
+
+def geometry(border: int, region: str | None, mask: Path | None, hdu: str | None, trim: bool):
+    """Keyword arguments of `donutguide.Reference` for the shared options."""
+    chosen_hdu: int | str | None = hdu
+    if hdu is not None and hdu.lstrip("-").isdigit():
+        chosen_hdu = int(hdu)
+    return {"border": border, "region": region, "mask": mask, "hdu": chosen_hdu, "trim": trim}

@@ -1,0 +1,101 @@
+"""Reading one image from a FITS file, as cheaply as the file allows."""
+
+from __future__ import annotations
+
+import os
+import warnings
+
+import numpy as np
+from astropy.io import fits
+from astropy.utils.exceptions import AstropyWarning
+
+from donutguide.errors import InputError
+from donutguide.frames import Frame
+
+__all__ = ["read_frame"]
+
+
+def _describe(hdus) -> str:
+    parts = []
+    for index, hdu in enumerate(hdus):
+        shape = getattr(hdu, "shape", None) if hdu.is_image else None
+        kind = "table" if not hdu.is_image else (f"image {shape}" if shape else "no data")
+        parts.append(f"{index} {hdu.name or '?'} ({kind})")
+    return ", ".join(parts)
+
+
+def _choose(hdus, hdu, path: str) -> int:
+    """Index of the HDU to read: the one asked for, or the first with an image."""
+    if hdu is not None:
+        try:
+            return hdus.index_of(hdu)
+        except (KeyError, IndexError) as error:
+            msg = f"{path} has no HDU {hdu!r}; it has: {_describe(hdus)}"
+            raise InputError(msg) from error
+    for index, candidate in enumerate(hdus):
+        if candidate.is_image and candidate.header.get("NAXIS", 0) >= 2:
+            return index
+    msg = f"{path} holds no image: expected a 2-D image HDU, found {_describe(hdus)}"
+    raise InputError(msg)
+
+
+def _pixels(item, path: str, index: int) -> np.ndarray:
+    """The data of ``item`` in native byte order, unscaled when scaling is trivial."""
+    header = item.header
+    scale = header.get("BSCALE", 1.0)
+    data = item.data
+    if data is None:
+        msg = f"HDU {index} of {path} has no data: expected a 2-D image"
+        raise InputError(msg)
+    if scale != 1.0 and data.dtype.kind in "iu":
+        data = data * float(scale)
+    if data.dtype.byteorder not in ("=", "|"):
+        data = data.astype(data.dtype.newbyteorder("="))
+    return np.asarray(data)
+
+
+def read_frame(path: str | os.PathLike, hdu: int | str | None = None) -> Frame:
+    """Read one image HDU of a FITS file (plain, gzip or tile-compressed).
+
+    Integer pixels are returned as stored (BZERO is not added, since an offset
+    does not change a shift), in native byte order; other scalings are applied.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The FITS file.
+    hdu : int, str or None
+        Index or name of the HDU; None: the first HDU with a 2-D image.
+
+    Raises
+    ------
+    InputError
+        When the file is missing, unreadable, truncated, or holds no 2-D image.
+    """
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        msg = f"no such file: {path!r} (expected a FITS image)"
+        raise InputError(msg)
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", AstropyWarning)
+            with fits.open(path, memmap=False, do_not_scale_image_data=True) as hdus:
+                index = _choose(hdus, hdu, path)
+                item = hdus[index]
+                data = _pixels(item, path, index)
+                header = item.header.copy()
+        truncated = [w for w in caught if "truncated" in str(w.message).lower()]
+        if truncated:
+            raise InputError(f"{path} is truncated: {truncated[0].message}")
+    except InputError:
+        raise
+    except Exception as error:  # astropy raises many kinds for a bad file
+        msg = f"could not read {path} as a FITS image ({type(error).__name__}: {error})"
+        raise InputError(msg) from error
+    if data.ndim != 2:
+        msg = (
+            f"HDU {index} of {path} holds a {data.ndim}-D image of shape {data.shape}; "
+            "expected a 2-D image (pick a plane of a cube yourself)"
+        )
+        raise InputError(msg)
+    return Frame(data=data, header=header, path=path, hdu=index)

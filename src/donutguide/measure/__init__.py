@@ -1,0 +1,12 @@
+"""Layer 1, measurement: pure numpy/scipy, no I/O, no time, no mount.
+
+Frames are reduced to clean X and Y projections (sky, gradients, fixed pattern
+and sharp defects removed), cross-correlated with the reference's by FFT
+without wrap-around, and the peaks refined to sub-pixel.
+"""
+
+from donutguide.measure.engine import ProjectionReference
+from donutguide.measure.options import ESTIMATORS, MeasureOptions
+from donutguide.measure.shift import Shift
+
+__all__ = ["ESTIMATORS", "MeasureOptions", "ProjectionReference", "Shift"]

@@ -1,0 +1,75 @@
+"""Sky, gradients and fixed patterns along one axis, from strip sums.
+
+The level of column ``x`` is the median, over horizontal strips, of the strip's
+mean in that column. Stars occupy few strips of a column, so the median sees the
+sky, its gradients and whatever runs the whole length of the column: a hot or
+dead column, bias banding. It splits into a smooth part (sky and gradients,
+always removed) and sharp features well above its noise (fixed pattern, removed
+where significant, so that the noise of the estimate is not added elsewhere).
+"""
+
+from __future__ import annotations
+
+import itertools
+
+from itertools import pairwise
+
+import numpy as np
+
+__all__ = ["MIN_STRIPS", "axis_background", "smooth_profile"]
+
+MIN_STRIPS = 5
+_FEATURE_SIGMAS = 4.0
+
+
+def _median_rows(values: np.ndarray) -> np.ndarray:
+    """Median along axis 0 (sorting a short axis beats ``np.median`` here)."""
+    ordered = np.sort(values, axis=0)
+    n = ordered.shape[0]
+    return 0.5 * (ordered[(n - 1) // 2] + ordered[n // 2])
+
+
+def smooth_profile(level: np.ndarray, block: int) -> np.ndarray:
+    """Return a smooth version of ``level`` that ignores narrow spikes.
+
+    Medians of consecutive blocks of ``block`` samples, linearly interpolated
+    between block centres (and held flat beyond the outer ones).
+    """
+    n = level.size
+    n_blocks = max(1, n // block)
+    edges = np.linspace(0, n, n_blocks + 1).astype(int)
+    centres = 0.5 * (edges[:-1] + edges[1:]) - 0.5
+    if np.all(np.diff(edges) == block):
+        medians = np.median(level[: n_blocks * block].reshape(n_blocks, block), axis=1)
+    else:
+        medians = np.array([np.median(level[a:b]) for a, b in itertools.pairwise(edges)])
+    return np.interp(np.arange(n), centres, medians)
+
+
+def axis_background(
+    strips: np.ndarray, strip_length: int, sky: float, fixed_pattern: bool
+) -> np.ndarray:
+    """Return what sky and fixed pattern add to one pixel, along a projection.
+
+    Parameters
+    ----------
+    strips : ndarray, shape (n_strips, n)
+        Sums of ``strip_length`` pixels along the projected axis, per strip.
+    strip_length : int
+        Pixels summed in each strip.
+    sky : float
+        Sky level per pixel, used when there are too few strips for medians.
+    fixed_pattern : bool
+        Whether to remove sharp patterns as well as the smooth sky.
+    """
+    n = strips.shape[1]
+    if strips.shape[0] < MIN_STRIPS:
+        return np.full(n, sky)
+    level = _median_rows(strips) / strip_length
+    smooth = smooth_profile(level, max(8, n // 32))
+    if fixed_pattern:
+        residual = level - smooth
+        spread = 1.4826 * np.median(np.abs(residual - np.median(residual)))
+        significant = np.abs(residual) > _FEATURE_SIGMAS * max(spread, 1e-12)
+        smooth = smooth + np.where(significant, residual, 0.0)
+    return smooth

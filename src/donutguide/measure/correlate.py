@@ -1,0 +1,194 @@
+"""Cross-correlation of one projection with the reference's, by FFT.
+
+Both projections are tapered at their ends and zero-padded to at least twice
+their length, so the correlation is linear: stars never correlate across the
+frame edges. The reference's spectrum is computed once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import fft
+
+from donutguide.measure.subpixel import fourier_peak, gaussian_peak, parabola_peak
+
+__all__ = ["AxisCorrelation", "AxisMatch", "AxisReference"]
+
+_TAPER_MAX = 32
+_MIN_LAGS_FOR_SIGNIFICANCE = 24
+_CANDIDATES = 3
+
+
+@dataclass(frozen=True)
+class AxisCorrelation:
+    """A frame's projection correlated with the reference's along one axis.
+
+    ``candidates`` are integer lags of the highest peaks of the overlap-
+    normalised correlation, best first.
+    """
+
+    spectrum: np.ndarray
+    cross: np.ndarray
+    correlation: np.ndarray
+    candidates: np.ndarray
+    significance: float
+
+
+@dataclass(frozen=True)
+class AxisMatch:
+    """Result along one axis: star motion, its uncertainty and the peak quality."""
+
+    shift: float
+    sigma: float
+    significance: float
+    amplitude: float
+    reason: str = ""
+
+
+def taper(length: int) -> np.ndarray:
+    """Return a window that is 1 inside and falls as a half cosine over the ends."""
+    width = min(_TAPER_MAX, length // 8)
+    window = np.ones(length)
+    if width > 0:
+        ramp = 0.5 - 0.5 * np.cos(np.pi * (np.arange(width) + 0.5) / width)
+        window[:width] = ramp
+        window[-width:] = ramp[::-1]
+    return window
+
+
+class AxisReference:
+    """The reference projection along one axis, ready to be matched.
+
+    Parameters
+    ----------
+    projection : ndarray
+        Background-subtracted reference projection.
+    noise : float
+        Standard deviation of the noise of one element of it.
+    max_shift : float or None
+        Largest shift searched for; None: half the length.
+    estimator : str
+        ``"fourier"``, ``"parabola"`` or ``"gaussian"``.
+    lowpass : float or None
+        Frequency (cycles per pixel) at which the cross-power spectrum is
+        weighted down by 1/e (a Gaussian weight); None: no weighting.
+    """
+
+    def __init__(
+        self,
+        projection: np.ndarray,
+        noise: float,
+        max_shift: float | None,
+        estimator: str,
+        lowpass: float | None,
+    ):
+        n = projection.size
+        self.length = n
+        self.window = taper(n)
+        self.size = fft.next_fast_len(2 * n, real=True)
+        spectrum = fft.rfft(self._windowed(projection), self.size)
+        self.noise = noise
+        limit = n // 2 if max_shift is None else int(min(n - 1, np.floor(max_shift)))
+        self.max_lag = max(1, limit)
+        self.estimator = estimator
+        k = np.arange(spectrum.size)
+        self.omega = 2.0 * np.pi * k / self.size
+        weight = np.full(k.size, 2.0)
+        weight[0] = 1.0
+        if self.size % 2 == 0:
+            weight[-1] = 1.0
+        self.weight = weight / self.size
+        frequency = k / self.size
+        self.filter = 1.0 if lowpass is None else np.exp(-((frequency / lowpass) ** 2))
+        self.conjugate = np.conj(spectrum) * self.filter
+        self.energy = float(np.dot(self.weight, np.abs(spectrum) ** 2 * self.filter))
+        self.slope_power = self._slope_power(spectrum)
+        self.cumulative = self._filtered_energy(spectrum)
+
+    def _windowed(self, projection: np.ndarray) -> np.ndarray:
+        """Tapered projection with its weighted mean removed.
+
+        Star light gives a projection a positive mean; left in, it would add a
+        triangular pedestal to the correlation whose slope pulls the peak
+        towards zero shift.
+        """
+        level = np.dot(self.window, projection) / self.window.sum()
+        return (projection - level) * self.window
+
+    def _filtered_energy(self, spectrum: np.ndarray) -> np.ndarray:
+        """Cumulative energy of the filtered projection, sample by sample."""
+        filtered = fft.irfft(spectrum * np.sqrt(self.filter), self.size)[: self.length]
+        return _cumulative_energy(filtered)
+
+    def _slope_power(self, spectrum: np.ndarray) -> float:
+        """Sum of the squared derivative of the filtered projection."""
+        return float(np.dot(self.weight * self.omega**2, np.abs(spectrum * self.filter) ** 2))
+
+    def correlate(self, projection: np.ndarray) -> AxisCorrelation:
+        """Correlate ``projection`` with the reference; rank the candidate lags."""
+        spectrum = fft.rfft(self._windowed(projection), self.size)
+        cross = self.conjugate * spectrum
+        correlation = fft.irfft(cross, self.size)
+        lags = np.arange(-self.max_lag, self.max_lag + 1)
+        values = correlation[lags]
+        overlap = self._overlap(self.cumulative, self._filtered_energy(spectrum), lags)
+        normalised = values / np.sqrt(np.maximum(overlap, 1e-300))
+        peaks = _local_maxima(normalised)
+        ranked = peaks[np.argsort(normalised[peaks])[::-1][:_CANDIDATES]]
+        if ranked.size == 0:
+            ranked = np.array([int(np.argmax(normalised))])
+        significance = _significance(normalised, int(ranked[0]))
+        return AxisCorrelation(spectrum, cross, correlation, lags[ranked], significance)
+
+    def refine(self, found: AxisCorrelation, start: int, noise: float) -> AxisMatch:
+        """Sub-pixel peak near the integer lag ``start``, with its uncertainty."""
+        if self.estimator == "fourier":
+            lag, value, curvature = fourier_peak(found.cross, self.omega, self.weight, start)
+        else:
+            lag, value, curvature = self._three_point(found.correlation, start)
+        amplitude = value / self.energy if self.energy > 0 else float("nan")
+        spread = np.sqrt(
+            noise**2 * self.slope_power + self.noise**2 * self._slope_power(found.spectrum)
+        )
+        sigma = float(spread / abs(curvature)) if curvature < 0 else float("inf")
+        reason = ""
+        if abs(start) >= self.max_lag:
+            reason = f"the correlation peaks at the edge of the search range (±{self.max_lag} px)"
+        elif not np.isfinite(lag):
+            reason = "the correlation peak could not be refined to sub-pixel"
+        return AxisMatch(float(lag), sigma, found.significance, float(amplitude), reason)
+
+    def _overlap(self, first: np.ndarray, second: np.ndarray, lags: np.ndarray) -> np.ndarray:
+        """Product of two cumulative energies over the overlap at each lag."""
+        n = self.length
+        low, high = np.maximum(0, -lags), np.minimum(n, n - lags)
+        return (first[high] - first[low]) * (second[high + lags] - second[low + lags])
+
+    def _three_point(self, correlation: np.ndarray, start: int) -> tuple[float, float, float]:
+        left, centre, right = (float(correlation[start + d]) for d in (-1, 0, 1))
+        fit = parabola_peak if self.estimator == "parabola" else gaussian_peak
+        return start + fit(left, centre, right), centre, left - 2.0 * centre + right
+
+
+def _local_maxima(values: np.ndarray) -> np.ndarray:
+    """Indices of samples higher than both neighbours (ends count if higher than one)."""
+    padded = np.concatenate(([-np.inf], values, [-np.inf]))
+    return np.flatnonzero((values > padded[:-2]) & (values >= padded[2:]))
+
+
+def _cumulative_energy(values: np.ndarray) -> np.ndarray:
+    """Running sum of squares with a leading zero: energy of [a, b) is c[b] - c[a]."""
+    return np.concatenate(([0.0], np.cumsum(values * values)))
+
+
+def _significance(values: np.ndarray, best: int) -> float:
+    """Peak height above the median of the correlation, in robust sigmas."""
+    if values.size < _MIN_LAGS_FOR_SIGNIFICANCE:
+        return float("nan")
+    centre = float(np.median(values))
+    spread = 1.4826 * float(np.median(np.abs(values - centre)))
+    if spread <= 0:
+        return float("inf")
+    return (float(values[best]) - centre) / spread

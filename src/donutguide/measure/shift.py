@@ -1,0 +1,61 @@
+"""The result of one measurement: how far the stars moved."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+__all__ = ["Shift"]
+
+
+@dataclass(frozen=True)
+class Shift:
+    """Motion of the stars in a frame relative to the reference, in pixels.
+
+    A star at ``(x0, y0)`` in the reference sits at ``(x0 + x, y0 + y)`` in the
+    frame; the guide correction is the negative of this.
+
+    Attributes
+    ----------
+    x, y : float
+        Star motion along columns (numpy axis 1) and rows (numpy axis 0).
+    ok : bool
+        False when the measurement must not be used (for guiding or aligning).
+    reason : str
+        Why ``ok`` is False, in words; empty when ``ok`` is True.
+    sigma_x, sigma_y : float
+        One-sigma uncertainty from the noise of both projections, in pixels.
+    significance_x, significance_y : float
+        Height of the correlation peak above the spread of the correlation
+        elsewhere, in units of that spread. Frames without stars give 2 to 4.
+    flux_ratio : float
+        Star signal in the frame relative to the reference (1 = unchanged,
+        0.03 = 3 % transmission through cloud).
+    similarity : float
+        Noise-corrected correlation coefficient of the frame's strip sums with
+        the reference's once moved by the shift, a coarse 2-D check: near 1 for
+        the same stars, near 0 for another field. NaN for frames too small to
+        have strips (under 80 px).
+    defects : int
+        Pixels repaired as cosmic rays, hot pixels or other sharp defects.
+    """
+
+    x: float
+    y: float
+    ok: bool = True
+    reason: str = ""
+    sigma_x: float = math.nan
+    sigma_y: float = math.nan
+    significance_x: float = math.nan
+    significance_y: float = math.nan
+    flux_ratio: float = math.nan
+    similarity: float = math.nan
+    defects: int = 0
+
+    def as_dict(self) -> dict:
+        """Return the fields as a plain ``dict`` (for JSON and tables)."""
+        return asdict(self)
+
+    def __str__(self) -> str:
+        state = "ok" if self.ok else f"rejected: {self.reason}"
+        return f"Shift(x={self.x:+.3f} px, y={self.y:+.3f} px, {state})"

@@ -1,0 +1,72 @@
+"""Sub-pixel position of a correlation peak.
+
+Three estimators are offered; ``benchmarks/bench_subpixel.py`` measures their
+systematic error. The default, ``fourier``, evaluates the band-limited
+interpolant of the correlation (its Fourier series) and its derivatives exactly,
+and finds the maximum with Newton steps: no bias from fitting a parabola to a
+peak that is not one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["fourier_peak", "gaussian_peak", "parabola_peak", "series_derivatives"]
+
+_NEWTON_STEPS = 12
+_TOLERANCE = 1e-7
+
+
+def parabola_peak(left: float, centre: float, right: float) -> float:
+    """Offset from the centre sample of the vertex of a parabola through 3 samples."""
+    denominator = left - 2.0 * centre + right
+    if denominator >= 0:
+        return 0.0
+    return float(np.clip(0.5 * (left - right) / denominator, -0.5, 0.5))
+
+
+def gaussian_peak(left: float, centre: float, right: float) -> float:
+    """Offset of the vertex of a Gaussian through 3 samples (parabola of logs)."""
+    if min(left, centre, right) <= 0:
+        return parabola_peak(left, centre, right)
+    return parabola_peak(np.log(left), np.log(centre), np.log(right))
+
+
+def series_derivatives(
+    spectrum: np.ndarray, omega: np.ndarray, weight: np.ndarray, lag: float
+) -> tuple[float, float, float]:
+    """Value, first and second derivative of a real Fourier series at ``lag``.
+
+    The series is ``c(s) = sum(weight * Re(spectrum * exp(1j * omega * s)))``:
+    the inverse real FFT of ``spectrum`` up to a constant factor.
+    """
+    phase = spectrum * np.exp(1j * omega * lag)
+    value = float(np.dot(weight, phase.real))
+    slope = -float(np.dot(weight * omega, phase.imag))
+    curvature = -float(np.dot(weight * omega**2, phase.real))
+    return value, slope, curvature
+
+
+def fourier_peak(
+    spectrum: np.ndarray, omega: np.ndarray, weight: np.ndarray, start: float
+) -> tuple[float, float, float]:
+    """Maximise the Fourier series near ``start`` by Newton steps.
+
+    Returns
+    -------
+    lag, value, curvature : float
+        Position of the maximum, the series there and its second derivative.
+        ``lag`` is NaN when the maximum is not within one sample of ``start``.
+    """
+    lag = float(start)
+    for _ in range(_NEWTON_STEPS):
+        value, slope, curvature = series_derivatives(spectrum, omega, weight, lag)
+        step = -slope / curvature if curvature < 0 else 0.5 * np.sign(slope)
+        step = float(np.clip(step, -0.5, 0.5))
+        lag += step
+        if abs(lag - start) > 1.0:
+            return float("nan"), value, curvature
+        if abs(step) < _TOLERANCE:
+            break
+    value, _, curvature = series_derivatives(spectrum, omega, weight, lag)
+    return lag, value, curvature

@@ -1,0 +1,156 @@
+"""One pass over the pixels: strip sums, block sums and bright-pixel candidates.
+
+Everything the measurement needs from a full frame is gathered here, in a single
+read of the pixels (split over two threads for large frames): column sums in
+horizontal strips, row sums in vertical blocks, and the flat indices of pixels
+above a threshold. Later steps work on these small arrays only.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+__all__ = ["PixelSums", "accumulator", "pixel_sums", "sample_sky"]
+
+_THREADED_PIXELS = 1 << 20
+_MAX_SAMPLES = 1 << 14
+
+
+@dataclass(frozen=True)
+class PixelSums:
+    """Sums of one frame gathered in one pass.
+
+    Attributes
+    ----------
+    strips : ndarray, shape (n_strips, width)
+        Column sums of each full horizontal strip of ``strip_height`` rows.
+    blocks : ndarray, shape (height, n_blocks)
+        Row sums of each full vertical block of ``block_width`` columns.
+    columns, rows : ndarray
+        Column sums and row sums over the whole frame (float64).
+    candidates : ndarray of int64
+        Flat (C-order) indices of pixels above the threshold.
+    """
+
+    strips: np.ndarray
+    blocks: np.ndarray
+    strip_height: int
+    block_width: int
+    columns: np.ndarray
+    rows: np.ndarray
+    candidates: np.ndarray
+
+
+def accumulator(dtype: np.dtype) -> np.dtype:
+    """Return the cheapest exact dtype for sums of up to 32768 pixels."""
+    dtype = np.dtype(dtype)
+    if dtype.kind == "f":
+        return np.dtype(np.float64) if dtype.itemsize > 4 else np.dtype(np.float32)
+    if dtype.kind in "ub" and dtype.itemsize <= 2:
+        return np.dtype(np.uint32)
+    if dtype.kind == "i" and dtype.itemsize <= 2:
+        return np.dtype(np.int32)
+    return np.dtype(np.int64)
+
+
+def sample_sky(image: np.ndarray) -> tuple[float, float]:
+    """Return a robust sky level and pixel noise from a regular subsample.
+
+    The median and the scaled median absolute deviation of about 16 000
+    pixels on a regular grid; NaN pixels are ignored.
+    """
+    step = max(1, int(np.sqrt(image.size / _MAX_SAMPLES)))
+    sample = np.asarray(image[::step, ::step], dtype=np.float64).ravel()
+    sample = sample[np.isfinite(sample)]
+    if sample.size == 0:
+        return float("nan"), float("nan")
+    level = _median(sample)
+    spread = 1.4826 * _median(np.abs(sample - level))
+    if spread == 0.0:
+        spread = float(np.std(sample)) or 1.0
+    return level, spread
+
+
+def _median(values: np.ndarray) -> float:
+    """Median by partition (the upper median for an even count: enough here)."""
+    middle = values.size // 2
+    return float(np.partition(values, middle)[middle])
+
+
+def _split(length: int, parts: int) -> int:
+    """Return ``length // parts`` with at least 1 and at most 32768."""
+    return int(min(32768, max(1, length // parts)))
+
+
+def _threshold_in(dtype: np.dtype, threshold: float):
+    """Return ``threshold`` in ``dtype`` so the comparison needs no cast."""
+    if dtype.kind == "f":
+        return dtype.type(threshold)
+    info = np.iinfo(dtype)
+    return dtype.type(int(np.clip(np.floor(threshold), info.min, info.max)))
+
+
+def _part(image, row0, row1, strip_height, block_width, n_blocks, threshold, acc):
+    """Sums and candidates of the rows ``row0:row1`` (a whole number of strips)."""
+    part = image[row0:row1]
+    n_strips = (row1 - row0) // strip_height
+    full = part[: n_strips * strip_height]
+    strips = full.reshape(n_strips, strip_height, -1).sum(axis=1, dtype=acc)
+    rest_rows = part[n_strips * strip_height :].sum(axis=0, dtype=np.float64)
+    width = part.shape[1]
+    blocks = part[:, : n_blocks * block_width].reshape(part.shape[0], n_blocks, block_width)
+    blocks = blocks.sum(axis=2, dtype=acc)
+    rest_cols = part[:, n_blocks * block_width :].sum(axis=1, dtype=np.float64)
+    if threshold is None:
+        candidates = np.empty(0, dtype=np.int64)
+    else:
+        candidates = np.flatnonzero(part > threshold) + row0 * width
+    return strips, rest_rows, blocks, rest_cols, candidates
+
+
+@lru_cache(maxsize=1)
+def _pool() -> ThreadPoolExecutor:
+    return ThreadPoolExecutor(max_workers=2, thread_name_prefix="donutguide-sums")
+
+
+def pixel_sums(
+    image: np.ndarray, *, n_strips: int, n_blocks: int, threshold: float | None
+) -> PixelSums:
+    """Gather strip sums, block sums and bright pixels of ``image`` in one pass.
+
+    Parameters
+    ----------
+    image : ndarray, shape (height, width)
+        The pixels (any real dtype; a strided view is fine, nothing is copied).
+    n_strips, n_blocks : int
+        How many horizontal strips and vertical blocks to sum separately.
+    threshold : float or None
+        Pixels above it are returned as candidates; None returns none.
+    """
+    height, width = image.shape
+    strip_height = _split(height, n_strips)
+    block_width = _split(width, n_blocks)
+    n_strips = height // strip_height
+    n_blocks = width // block_width
+    acc = accumulator(image.dtype)
+    if threshold is not None:
+        threshold = _threshold_in(image.dtype, threshold)
+    args = (strip_height, block_width, n_blocks, threshold, acc)
+    if image.size >= _THREADED_PIXELS and n_strips >= 2:
+        middle = (n_strips // 2) * strip_height
+        halves = [(0, middle), (middle, height)]
+        parts = list(_pool().map(lambda span: _part(image, *span, *args), halves))
+    else:
+        parts = [_part(image, 0, height, *args)]
+    strips = np.concatenate([p[0] for p in parts]).astype(np.float64)
+    rest_rows = sum(p[1] for p in parts)
+    blocks = np.concatenate([p[2] for p in parts]).astype(np.float64)
+    rest_cols = np.concatenate([p[3] for p in parts])
+    columns = strips.sum(axis=0) + rest_rows
+    rows = blocks.sum(axis=1) + rest_cols
+    candidates = np.concatenate([p[4] for p in parts])
+    return PixelSums(strips, blocks, strip_height, block_width, columns, rows, candidates)

@@ -1,0 +1,71 @@
+"""A coarse two-dimensional check of a shift found from 1-D projections.
+
+Projections can be fooled: two unrelated fields whose brightest stars happen to
+share a column give a sharp correlation peak. The strip sums keep coarse
+information along the other axis; moved by the measured shift (whole pixels
+along the strips, interpolated across them), the frame's strips must resemble
+the reference's. For another field they do not.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["strip_agreement"]
+
+
+def strip_agreement(
+    reference: np.ndarray,
+    frame: np.ndarray,
+    along: float,
+    across: float,
+    strip: int,
+    noise: tuple[float, float],
+) -> float:
+    """Noise-corrected correlation of reference and frame strips after the shift.
+
+    Parameters
+    ----------
+    reference, frame : ndarray, shape (n_strips, n)
+        Background-subtracted projections of consecutive strips.
+    along : float
+        Shift along the strips (pixels).
+    across : float
+        Shift across the strips (pixels); ``strip`` pixels make one strip.
+    strip : int
+        Width of a strip in pixels.
+    noise : (float, float)
+        Noise of one element of the reference's and of the frame's strips.
+
+    Returns
+    -------
+    float
+        The correlation coefficient that the strips would have without noise:
+        near 1 for the same stars, near 0 for another field (at most 1; it may
+        be negative or scatter above 0 when the noise dominates). NaN when too
+        little overlaps to say.
+    """
+    n_strips, n = reference.shape
+    if not (np.isfinite(along) and np.isfinite(across)):
+        return float("nan")
+    offset = across / strip
+    position = np.arange(n_strips) + offset
+    inside = (position >= 0) & (position <= n_strips - 1)
+    step = int(np.rint(along))
+    low_x, high_x = max(0, -step), min(n, n - step)
+    if inside.sum() < 2 or high_x - low_x < 4:
+        return float("nan")
+    lower = np.floor(position[inside]).astype(int)
+    upper = np.minimum(lower + 1, n_strips - 1)
+    fraction = (position[inside] - lower)[:, None]
+    moved = (1 - fraction) * frame[lower] + fraction * frame[upper]
+    a = reference[inside, low_x:high_x]
+    b = moved[:, low_x + step : high_x + step]
+    a = a - a.mean()
+    b = b - b.mean()
+    smoothing = float(np.mean((1 - fraction) ** 2 + fraction**2))
+    signal_a = np.sum(a * a) - a.size * noise[0] ** 2
+    signal_b = np.sum(b * b) - b.size * noise[1] ** 2 * smoothing
+    if signal_a <= 0 or signal_b <= 0:
+        return 0.0
+    return float(min(1.0, np.sum(a * b) / np.sqrt(signal_a * signal_b)))

@@ -1,0 +1,142 @@
+"""The public entry point: a reference frame, and shifts measured against it."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from donutguide.errors import InputError
+from donutguide.frames import Frame
+from donutguide.io import as_frame, as_mask, parse_section
+from donutguide.measure import MeasureOptions, ProjectionReference, Shift
+from donutguide.measure.window import Window, choose_window
+
+__all__ = ["Reference", "measure_shift"]
+
+_SECTION_KEYWORDS = ("DATASEC", "TRIMSEC")
+
+
+def _data_section(frame: Frame, trim) -> tuple[slice, slice] | None:
+    """The section to keep: given, from the header (``trim=True``), or none."""
+    if trim is False or trim is None:
+        return None
+    if trim is True:
+        for keyword in _SECTION_KEYWORDS:
+            value = frame.keyword(keyword)
+            if value:
+                return parse_section(value)
+        return None
+    return parse_section(trim)
+
+
+class Reference:
+    """A reference frame, reduced once so that each frame is measured cheaply.
+
+    Parameters
+    ----------
+    image : ndarray, str, path-like or Frame
+        The reference: a 2-D array of any integer or float dtype, or a FITS file.
+    region : (y0, y1, x0, x1), (rows, cols) slices, str or None
+        Sub-region to use, in full-frame pixels (0-based, half-open), or a FITS
+        section string ``'[x1:x2,y1:y2]'`` (1-based, inclusive).
+    mask : ndarray, str or None
+        Pixels to exclude (True or non-zero = excluded), full-frame shape, as an
+        array or a FITS file.
+    trim : bool or str
+        True: keep only the header's DATASEC/TRIMSEC when present. A FITS
+        section string: keep that. False: keep everything.
+    prescan, overscan : int
+        Columns to drop at the left and right of the data area.
+    border : int
+        Pixels to drop at every edge of the data area.
+    hdu : int, str or None
+        HDU to read from FITS files; None: the first with a 2-D image.
+    **options
+        Measurement options, see `donutguide.measure.MeasureOptions`.
+
+    Examples
+    --------
+    >>> from donutguide import Reference
+    >>> reference = Reference("frame-001.fits", border=16)     # doctest: +SKIP
+    >>> shift = reference.measure("frame-002.fits")           # doctest: +SKIP
+    >>> shift.x, shift.y, shift.ok                            # doctest: +SKIP
+    """
+
+    def __init__(
+        self,
+        image,
+        *,
+        region=None,
+        mask=None,
+        trim: bool | str = True,
+        prescan: int = 0,
+        overscan: int = 0,
+        border: int = 0,
+        hdu: int | str | None = None,
+        **options,
+    ):
+        unknown = sorted(set(options) - set(MeasureOptions.names()))
+        if unknown:
+            msg = (
+                f"unknown option(s) {', '.join(unknown)}; expected region, mask, trim, prescan, "
+                f"overscan, border, hdu or one of {', '.join(MeasureOptions.names())}"
+            )
+            raise InputError(msg)
+        self.options = MeasureOptions(**options)
+        self.hdu = hdu
+        frame = as_frame(image, hdu, "the reference")
+        self.path = frame.path
+        self.header = frame.header
+        self.shape = frame.data.shape
+        if isinstance(region, str):
+            region = parse_section(region)
+        self.window: Window = choose_window(
+            self.shape,
+            data_section=_data_section(frame, trim),
+            prescan=prescan,
+            overscan=overscan,
+            border=border,
+            region=region,
+        )
+        excluded = None
+        if mask is not None:
+            cut = as_mask(mask, self.shape)[self.window.slices]
+            excluded = np.nonzero(cut)
+        self._engine = ProjectionReference(self._pixels(frame), self.options, excluded)
+
+    def _pixels(self, frame: Frame) -> np.ndarray:
+        if frame.data.shape != self.shape:
+            msg = (
+                f"{frame.name} has shape {frame.data.shape} but the reference has {self.shape}: "
+                "frames must match the reference's size (same binning and sub-frame)"
+            )
+            raise InputError(msg)
+        return frame.data[self.window.slices]
+
+    def measure(self, frame) -> Shift:
+        """Return how far the stars of ``frame`` moved relative to the reference.
+
+        Parameters
+        ----------
+        frame : ndarray, str, path-like or Frame
+            A frame of the same size as the reference.
+
+        Raises
+        ------
+        InputError
+            When the frame cannot be read, is not 2-D, or differs in shape.
+        """
+        return self._engine.measure(self._pixels(as_frame(frame, self.hdu, "the frame")))
+
+
+def measure_shift(reference, frame, **options) -> Shift:
+    """Measure how far the stars of ``frame`` moved relative to ``reference``.
+
+    A one-shot convenience: ``Reference(reference, **options).measure(frame)``.
+    To measure many frames against one reference, build a `Reference` once.
+    """
+    if isinstance(reference, Reference):
+        if options:
+            msg = "options cannot be given with a ready Reference; build a new Reference instead"
+            raise InputError(msg)
+        return reference.measure(frame)
+    return Reference(reference, **options).measure(frame)

@@ -1,16 +1,15 @@
 """Sky, gradients and fixed patterns along one axis, from strip sums.
 
-The level of column ``x`` is the median, over horizontal strips, of the strip's
-mean in that column. Stars occupy few strips of a column, so the median sees the
-sky, its gradients and whatever runs the whole length of the column: a hot or
+The fitted sky surface (`donutguide.measure.sky`) is taken out first. What is
+left in column ``x`` is the lower quartile, over horizontal strips, of the
+strip's mean in that column. Stars occupy few strips of a column, so the quartile
+sees the sky, its gradients and whatever runs the whole length of the column: a hot or
 dead column, bias banding. It splits into a smooth part (sky and gradients,
 always removed) and sharp features well above its noise (fixed pattern, removed
 where significant, so that the noise of the estimate is not added elsewhere).
 """
 
 from __future__ import annotations
-
-import itertools
 
 from itertools import pairwise
 
@@ -19,14 +18,22 @@ import numpy as np
 __all__ = ["MIN_STRIPS", "axis_background", "smooth_profile"]
 
 MIN_STRIPS = 5
+_QUANTILE = 0.25
 _FEATURE_SIGMAS = 4.0
 
 
-def _median_rows(values: np.ndarray) -> np.ndarray:
-    """Median along axis 0 (sorting a short axis beats ``np.median`` here)."""
+def _low_quantile(values: np.ndarray) -> np.ndarray:
+    """The lower quartile along axis 0 (sorting a short axis beats ``np.quantile``).
+
+    A quartile rather than the median: in a crowded field a column can hold
+    stars in many strips, and the median would take part of them for sky.
+    """
     ordered = np.sort(values, axis=0)
-    n = ordered.shape[0]
-    return 0.5 * (ordered[(n - 1) // 2] + ordered[n // 2])
+    position = (ordered.shape[0] - 1) * _QUANTILE
+    low = int(np.floor(position))
+    high = min(low + 1, ordered.shape[0] - 1)
+    part = position - low
+    return (1.0 - part) * ordered[low] + part * ordered[high]
 
 
 def smooth_profile(level: np.ndarray, block: int) -> np.ndarray:
@@ -42,30 +49,27 @@ def smooth_profile(level: np.ndarray, block: int) -> np.ndarray:
     if np.all(np.diff(edges) == block):
         medians = np.median(level[: n_blocks * block].reshape(n_blocks, block), axis=1)
     else:
-        medians = np.array([np.median(level[a:b]) for a, b in itertools.pairwise(edges)])
+        medians = np.array([np.median(level[a:b]) for a, b in pairwise(edges)])
     return np.interp(np.arange(n), centres, medians)
 
 
-def axis_background(
-    strips: np.ndarray, strip_length: int, sky: float, fixed_pattern: bool
-) -> np.ndarray:
-    """Return what sky and fixed pattern add to one pixel, along a projection.
+def axis_background(strips: np.ndarray, strip_length: int, fixed_pattern: bool) -> np.ndarray:
+    """Return the sky left over, and the fixed pattern, of one pixel along a projection.
 
     Parameters
     ----------
     strips : ndarray, shape (n_strips, n)
-        Sums of ``strip_length`` pixels along the projected axis, per strip.
+        Sums of ``strip_length`` pixels along the projected axis, per strip,
+        less the fitted sky surface.
     strip_length : int
         Pixels summed in each strip.
-    sky : float
-        Sky level per pixel, used when there are too few strips for medians.
     fixed_pattern : bool
         Whether to remove sharp patterns as well as the smooth sky.
     """
     n = strips.shape[1]
     if strips.shape[0] < MIN_STRIPS:
-        return np.full(n, sky)
-    level = _median_rows(strips) / strip_length
+        return np.zeros(n)
+    level = _low_quantile(strips) / strip_length
     smooth = smooth_profile(level, max(8, n // 32))
     if fixed_pattern:
         residual = level - smooth

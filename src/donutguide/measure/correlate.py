@@ -16,8 +16,6 @@ from donutguide.measure.subpixel import fourier_peak, gaussian_peak, parabola_pe
 
 __all__ = ["AxisCorrelation", "AxisMatch", "AxisReference"]
 
-_TAPER_MAX = 32
-_MIN_LAGS_FOR_SIGNIFICANCE = 24
 _CANDIDATES = 3
 
 
@@ -31,7 +29,7 @@ class AxisCorrelation:
 
     spectrum: np.ndarray
     cross: np.ndarray
-    correlation: np.ndarray
+    correlation: np.ndarray | None
     candidates: np.ndarray
     significance: float
 
@@ -47,9 +45,16 @@ class AxisMatch:
     reason: str = ""
 
 
-def taper(length: int) -> np.ndarray:
-    """Return a window that is 1 inside and falls as a half cosine over the ends."""
-    width = min(_TAPER_MAX, length // 8)
+def taper(length: int, most: int = 128) -> np.ndarray:
+    """Weights that are 1 inside and fall as a half cosine over the outer quarters.
+
+    A star that crosses the end of a projection between reference and frame
+    is cut differently in each; fading the ends keeps it from pulling the
+    peak. Measured on rendered fields, ramps of a quarter of the length (at
+    most 128 px) hold the noise-free error to < 0.005 px with stars crossing
+    the edges, for a loss of ~4 % in precision.
+    """
+    width = min(most, length // 4)
     window = np.ones(length)
     if width > 0:
         ramp = 0.5 - 0.5 * np.cos(np.pi * (np.arange(width) + 0.5) / width)
@@ -74,6 +79,8 @@ class AxisReference:
     lowpass : float or None
         Frequency (cycles per pixel) at which the cross-power spectrum is
         weighted down by 1/e (a Gaussian weight); None: no weighting.
+    edge : int
+        Longest taper at each end, in pixels (see `taper`).
     """
 
     def __init__(
@@ -83,11 +90,12 @@ class AxisReference:
         max_shift: float | None,
         estimator: str,
         lowpass: float | None,
+        edge: int = 32,
     ):
         n = projection.size
         self.length = n
-        self.window = taper(n)
-        self.size = fft.next_fast_len(2 * n, real=True)
+        self.window = taper(n, edge)
+        self.size = fft.next_fast_len(n + min(n, 2 * self._pad(max_shift, n)), real=True)
         spectrum = fft.rfft(self._windowed(projection), self.size)
         self.noise = noise
         limit = n // 2 if max_shift is None else int(min(n - 1, np.floor(max_shift)))
@@ -105,7 +113,13 @@ class AxisReference:
         self.conjugate = np.conj(spectrum) * self.filter
         self.energy = float(np.dot(self.weight, np.abs(spectrum) ** 2 * self.filter))
         self.slope_power = self._slope_power(spectrum)
+        self.null_spread = float(np.sqrt(np.dot(self.weight, np.abs(spectrum * self.filter) ** 2)))
         self.cumulative = self._filtered_energy(spectrum)
+
+    @staticmethod
+    def _pad(max_shift: float | None, n: int) -> int:
+        """Zeros to add so that lags up to the search range never wrap around."""
+        return n if max_shift is None else int(np.ceil(max_shift)) + 32
 
     def _windowed(self, projection: np.ndarray) -> np.ndarray:
         """Tapered projection with its weighted mean removed.
@@ -126,10 +140,13 @@ class AxisReference:
         """Sum of the squared derivative of the filtered projection."""
         return float(np.dot(self.weight * self.omega**2, np.abs(spectrum * self.filter) ** 2))
 
-    def correlate(self, projection: np.ndarray) -> AxisCorrelation:
-        """Correlate ``projection`` with the reference; rank the candidate lags."""
-        spectrum = fft.rfft(self._windowed(projection), self.size)
-        cross = self.conjugate * spectrum
+    def correlate(self, projection: np.ndarray, noise: float) -> AxisCorrelation:
+        """Correlate ``projection`` with the reference; rank the candidate lags.
+
+        ``noise`` is that of one element of ``projection``; the significance of
+        the best peak is its height over what noise alone would give.
+        """
+        spectrum, cross = self._spectra(projection)
         correlation = fft.irfft(cross, self.size)
         lags = np.arange(-self.max_lag, self.max_lag + 1)
         values = correlation[lags]
@@ -139,8 +156,20 @@ class AxisReference:
         ranked = peaks[np.argsort(normalised[peaks])[::-1][:_CANDIDATES]]
         if ranked.size == 0:
             ranked = np.array([int(np.argmax(normalised))])
-        significance = _significance(normalised, int(ranked[0]))
+        spread = noise * self.null_spread
+        significance = float(values[ranked[0]] / spread) if spread > 0 else float("inf")
         return AxisCorrelation(spectrum, cross, correlation, lags[ranked], significance)
+
+    def refine_near_zero(self, projection: np.ndarray, noise: float) -> AxisMatch:
+        """Refine a shift known to be within a pixel of zero (no search)."""
+        spectrum, cross = self._spectra(projection)
+        correlation = None if self.estimator == "fourier" else fft.irfft(cross, self.size)
+        found = AxisCorrelation(spectrum, cross, correlation, np.array([0]), float("nan"))
+        return self.refine(found, 0, noise)
+
+    def _spectra(self, projection: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        spectrum = fft.rfft(self._windowed(projection), self.size)
+        return spectrum, self.conjugate * spectrum
 
     def refine(self, found: AxisCorrelation, start: int, noise: float) -> AxisMatch:
         """Sub-pixel peak near the integer lag ``start``, with its uncertainty."""
@@ -181,14 +210,3 @@ def _local_maxima(values: np.ndarray) -> np.ndarray:
 def _cumulative_energy(values: np.ndarray) -> np.ndarray:
     """Running sum of squares with a leading zero: energy of [a, b) is c[b] - c[a]."""
     return np.concatenate(([0.0], np.cumsum(values * values)))
-
-
-def _significance(values: np.ndarray, best: int) -> float:
-    """Peak height above the median of the correlation, in robust sigmas."""
-    if values.size < _MIN_LAGS_FOR_SIGNIFICANCE:
-        return float("nan")
-    centre = float(np.median(values))
-    spread = 1.4826 * float(np.median(np.abs(values - centre)))
-    if spread <= 0:
-        return float("inf")
-    return (float(values[best]) - centre) / spread

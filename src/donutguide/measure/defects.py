@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from donutguide.measure.sky import Sky
+
 __all__ = ["Defects", "find_defects"]
 
 _OFFSETS = ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1))
@@ -47,12 +49,7 @@ class Defects:
 
 
 def find_defects(
-    image: np.ndarray,
-    candidates: np.ndarray,
-    *,
-    sky: float,
-    noise: float,
-    sharpness: float,
+    image: np.ndarray, candidates: np.ndarray, *, sky: Sky, sharpness: float
 ) -> Defects:
     """Return the candidates that are sharper than a star.
 
@@ -62,8 +59,8 @@ def find_defects(
         The pixels.
     candidates : ndarray of int
         Flat indices of pixels above the detection threshold.
-    sky, noise : float
-        Sky level and pixel noise of the image.
+    sky : Sky
+        Sky surface and noise of the image.
     sharpness : float
         Ratio, above the sky, of a defect to its third brightest neighbour.
     """
@@ -85,7 +82,8 @@ def find_defects(
         for k, (dy, dx) in enumerate(_OFFSETS):
             around[:, k] = image[rows + dy, cols + dx]
     around.sort(axis=1)
-    third = np.maximum(around[:, -3] - sky, noise)
-    sharp = (values - sky) > sharpness * third
+    local = sky.at(rows, cols)
+    third = np.maximum(around[:, -3] - local, sky.noise)
+    sharp = (values - local) > sharpness * third
     median = 0.5 * (around[:, 3] + around[:, 4])
     return Defects(rows[sharp], cols[sharp], (values - median)[sharp])

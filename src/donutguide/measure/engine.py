@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -10,13 +11,20 @@ from donutguide.errors import InputError
 from donutguide.measure.background import MIN_STRIPS
 from donutguide.measure.correlate import AxisMatch, AxisReference
 from donutguide.measure.options import MeasureOptions
+from donutguide.measure.overlap import common_projections
 from donutguide.measure.projections import Projections, project
 from donutguide.measure.shift import Shift
+from donutguide.measure.subpixel import fourier_shift
 from donutguide.measure.verify import strip_agreement
 
 __all__ = ["MIN_SIZE", "ProjectionReference"]
 
 MIN_SIZE = 4
+_REFINE_LAGS = 2
+_REFINE_EDGE = 8
+_REFINE_STEPS = 3
+_REFINE_TOLERANCE = 2e-4
+_KEPT_OVERLAPS = 8
 
 
 def _check_pixels(image: np.ndarray, what: str) -> None:
@@ -54,6 +62,7 @@ class ProjectionReference:
         self.x = AxisReference(projections.x, projections.noise_x, *axis)
         self.y = AxisReference(projections.y, projections.noise_y, *axis)
         self.projections = projections
+        self._overlaps: dict = {}
 
     def measure(self, image: np.ndarray) -> Shift:
         """Return the motion of the stars of ``image`` relative to the reference."""
@@ -65,13 +74,14 @@ class ProjectionReference:
             )
             raise InputError(msg)
         projections = project(image, self.options, self.excluded)
-        found_x = self.x.correlate(projections.x)
-        found_y = self.y.correlate(projections.y)
+        found_x = self.x.correlate(projections.x, projections.noise_x)
+        found_y = self.y.correlate(projections.y, projections.noise_y)
         start_x, start_y, similarity = self._choose(
             projections, found_x.candidates, found_y.candidates
         )
-        along_x = self.x.refine(found_x, start_x, projections.noise_x)
-        along_y = self.y.refine(found_y, start_y, projections.noise_y)
+        along_x, along_y = self._refine(projections, start_x, start_y)
+        along_x = replace(along_x, significance=found_x.significance)
+        along_y = replace(along_y, significance=found_y.significance)
         if start_x != found_x.candidates[0] or start_y != found_y.candidates[0]:
             similarity = self._similarity(projections, along_x.shift, along_y.shift)
         reason = self._reason(along_x, along_y, similarity)
@@ -88,6 +98,65 @@ class ProjectionReference:
             similarity=similarity,
             defects=projections.defects,
         )
+
+    def _refine(
+        self, frame: Projections, start_x: int, start_y: int
+    ) -> tuple[AxisMatch, AxisMatch]:
+        """Sub-pixel shifts from the projections of the sky both frames cover."""
+        along_x, along_y = common_projections(self.projections, frame, start_x, start_y)
+        rows, cols = along_y[2].stop - along_y[2].start, along_x[2].stop - along_x[2].start
+        return (
+            self._refine_axis(*along_x, start_x, rows, frame.sky.noise),
+            self._refine_axis(*along_y, start_y, cols, frame.sky.noise),
+        )
+
+    def _refine_axis(self, reference, frame, seen_reference, seen_frame, start, across, noise):
+        """Refine one axis: correlate, move the frame back by what is found, repeat.
+
+        Moving the frame's projection by the sub-pixel part before cutting it
+        makes the cut fall at the same place on the sky in both: a star cut by
+        the edge of the overlap is then cut the same way.
+        """
+        axis = AxisReference(
+            reference[seen_reference],
+            self.projections.sky.noise * np.sqrt(across),
+            _REFINE_LAGS,
+            self.options.estimator,
+            self.options.lowpass,
+            edge=_REFINE_EDGE,
+        )
+        residual, moved = 0.0, frame
+        for _ in range(_REFINE_STEPS):
+            match = axis.refine_near_zero(moved[seen_frame], noise * np.sqrt(across))
+            if not np.isfinite(match.shift):
+                break
+            residual += match.shift
+            if abs(match.shift) < _REFINE_TOLERANCE:
+                break
+            moved = fourier_shift(frame, -residual)
+        return replace(match, shift=start + residual if np.isfinite(match.shift) else match.shift)
+
+    def _overlap_reference(self, reference, seen: slice, across: int) -> AxisReference:
+        """The reference projection over an overlap, kept for the next frames.
+
+        A guided series keeps the same whole-pixel shift for many frames, so
+        the same overlap comes back again and again.
+        """
+        key = (reference.size, seen.start, seen.stop, across, float(reference[seen.start]))
+        axis = self._overlaps.get(key)
+        if axis is None:
+            axis = AxisReference(
+                reference[seen],
+                self.projections.sky.noise * np.sqrt(across),
+                _REFINE_LAGS,
+                self.options.estimator,
+                self.options.lowpass,
+                edge=_REFINE_EDGE,
+            )
+            if len(self._overlaps) >= _KEPT_OVERLAPS:
+                self._overlaps.pop(next(iter(self._overlaps)))
+            self._overlaps[key] = axis
+        return axis
 
     def _choose(self, frame: Projections, xs: np.ndarray, ys: np.ndarray) -> tuple[int, int, float]:
         """The pair of candidate lags whose 2-D check agrees best.
@@ -118,8 +187,8 @@ class ProjectionReference:
             y,
             reference.strip_height,
             (
-                reference.noise * np.sqrt(reference.strip_height),
-                frame.noise * np.sqrt(frame.strip_height),
+                reference.sky.noise * np.sqrt(reference.strip_height),
+                frame.sky.noise * np.sqrt(frame.strip_height),
             ),
         )
         along_y = strip_agreement(
@@ -129,8 +198,8 @@ class ProjectionReference:
             x,
             reference.block_width,
             (
-                reference.noise * np.sqrt(reference.block_width),
-                frame.noise * np.sqrt(frame.block_width),
+                reference.sky.noise * np.sqrt(reference.block_width),
+                frame.sky.noise * np.sqrt(frame.block_width),
             ),
         )
         return min(along_x, along_y)

@@ -67,7 +67,7 @@ class MeasureOptions:
                 msg = f"{name} must be a positive number, got {value!r}"
                 raise InputError(msg)
         if self.lowpass is not None and not 0 < self.lowpass:
-            msg = f"lowpass must be a frequency > 0 in cycles per pixel, or None; got {self.lowpass!r}"
+            msg = f"lowpass must be > 0 (cycles per pixel) or None, got {self.lowpass!r}"
             raise InputError(msg)
         if self.max_shift is not None and not self.max_shift > 0:
             msg = f"max_shift must be a positive number of pixels or None, got {self.max_shift!r}"

@@ -14,11 +14,13 @@ import numpy as np
 from donutguide.measure.background import axis_background
 from donutguide.measure.defects import Defects, find_defects
 from donutguide.measure.options import MeasureOptions
-from donutguide.measure.sums import PixelSums, pixel_sums, sample_sky
+from donutguide.measure.sky import Sky, fit_sky
+from donutguide.measure.sums import PixelSums, pixel_sums
 
 __all__ = ["Projections", "project"]
 
 _MAX_STRIPS = 16
+_MAX_BLOCKS = 16  # row sums over wide blocks are much cheaper than over narrow ones
 _MIN_STRIP = 16
 
 
@@ -38,10 +40,17 @@ class Projections:
         ``y`` of each vertical block of ``block_width`` columns.
     noise_x, noise_y : float
         Noise of one element of ``x`` and of ``y``.
-    sky, noise : float
-        Sky level and noise of one pixel.
+    sky : Sky
+        The fitted sky surface and the noise of one pixel.
     defects : int
         Pixels repaired as sharp defects.
+    pixels : ndarray
+        The pixels the sums came from (NaN set to the sky).
+    level_x, level_y : ndarray
+        Background beyond the sky surface (fixed pattern, residual sky) of one
+        pixel along x and along y.
+    corrections : (rows, cols, excess)
+        What was taken out of the sums at single pixels (defects, masked pixels).
     """
 
     x: np.ndarray
@@ -52,9 +61,12 @@ class Projections:
     block_width: int
     noise_x: float
     noise_y: float
-    sky: float
-    noise: float
+    sky: Sky
     defects: int
+    pixels: np.ndarray
+    level_x: np.ndarray
+    level_y: np.ndarray
+    corrections: tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 def _fill_nan(image: np.ndarray, sky: float) -> np.ndarray:
@@ -82,10 +94,10 @@ def _remove(sums: PixelSums, rows: np.ndarray, cols: np.ndarray, excess: np.ndar
     np.subtract.at(sums.blocks, (rows[inside], block[inside]), excess[inside])
 
 
-def _excluded_excess(image, excluded, sky, defects: Defects):
+def _excluded_excess(image, excluded, sky: Sky, defects: Defects):
     """Excess over the sky of excluded pixels, and the defects not among them."""
     rows, cols = excluded
-    excess = image[rows, cols].astype(np.float64) - sky
+    excess = image[rows, cols].astype(np.float64) - sky.at(rows, cols)
     if len(defects):
         width = image.shape[1]
         keep = ~np.isin(defects.rows * width + defects.cols, rows * width + cols)
@@ -110,36 +122,45 @@ def project(
         Pixels to leave out (a user mask), as index arrays into ``image``.
     """
     height, width = image.shape
-    sky, noise = sample_sky(image)
-    image = _fill_nan(image, sky)
-    threshold = sky + options.defect_threshold * noise if options.repair_defects else None
+    sky = fit_sky(image)
+    image = _fill_nan(image, sky.level)
+    threshold = None
+    if options.repair_defects:
+        threshold = sky.level + options.defect_threshold * sky.noise
     sums = pixel_sums(
         image,
         n_strips=max(1, min(_MAX_STRIPS, height // _MIN_STRIP)),
-        n_blocks=max(1, min(_MAX_STRIPS, width // _MIN_STRIP)),
+        n_blocks=max(1, min(_MAX_BLOCKS, width // _MIN_STRIP)),
         threshold=threshold,
     )
     defects = Defects.none()
     if threshold is not None:
-        defects = find_defects(
-            image, sums.candidates, sky=sky, noise=noise, sharpness=options.defect_sharpness
-        )
+        defects = find_defects(image, sums.candidates, sky=sky, sharpness=options.defect_sharpness)
+    corrections = (defects.rows, defects.cols, defects.excess)
     if excluded is not None and excluded[0].size:
         masked, defects = _excluded_excess(image, excluded, sky, defects)
-        _remove(sums, *masked)
-    _remove(sums, defects.rows, defects.cols, defects.excess)
-    level_x = axis_background(sums.strips, sums.strip_height, sky, options.fixed_pattern)
-    level_y = axis_background(sums.blocks.T, sums.block_width, sky, options.fixed_pattern)
+        corrections = tuple(
+            np.concatenate(pair)
+            for pair in zip(masked, (defects.rows, defects.cols, defects.excess), strict=True)
+        )
+    _remove(sums, *corrections)
+    strips_x = sums.strips - sky.strip_sums(0, sums.strip_height, sums.strips.shape[0])
+    strips_y = sums.blocks.T - sky.strip_sums(1, sums.block_width, sums.blocks.shape[1])
+    level_x = axis_background(strips_x, sums.strip_height, options.fixed_pattern)
+    level_y = axis_background(strips_y, sums.block_width, options.fixed_pattern)
     return Projections(
-        x=sums.columns - level_x * height,
-        y=sums.rows - level_y * width,
-        strips_x=sums.strips - level_x * sums.strip_height,
-        strips_y=sums.blocks.T - level_y * sums.block_width,
+        x=sums.columns - sky.sums(0) - level_x * height,
+        y=sums.rows - sky.sums(1) - level_y * width,
+        strips_x=strips_x - level_x * sums.strip_height,
+        strips_y=strips_y - level_y * sums.block_width,
         strip_height=sums.strip_height,
         block_width=sums.block_width,
-        noise_x=noise * np.sqrt(height),
-        noise_y=noise * np.sqrt(width),
+        noise_x=sky.noise * np.sqrt(height),
+        noise_y=sky.noise * np.sqrt(width),
         sky=sky,
-        noise=noise,
         defects=len(defects),
+        pixels=image,
+        level_x=level_x,
+        level_y=level_y,
+        corrections=corrections,
     )

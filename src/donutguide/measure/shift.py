@@ -26,8 +26,8 @@ class Shift:
     sigma_x, sigma_y : float
         One-sigma uncertainty from the noise of both projections, in pixels.
     significance_x, significance_y : float
-        Height of the correlation peak above the spread of the correlation
-        elsewhere, in units of that spread. Frames without stars give 2 to 4.
+        Height of the correlation peak in units of the spread that noise alone
+        would give it. A frame without stars gives at most about 4.
     flux_ratio : float
         Star signal in the frame relative to the reference (1 = unchanged,
         0.03 = 3 % transmission through cloud).

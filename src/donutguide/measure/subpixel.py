@@ -10,11 +10,12 @@ peak that is not one.
 from __future__ import annotations
 
 import numpy as np
+from scipy import fft
 
-__all__ = ["fourier_peak", "gaussian_peak", "parabola_peak", "series_derivatives"]
+__all__ = ["fourier_peak", "fourier_shift", "gaussian_peak", "parabola_peak", "series_derivatives"]
 
 _NEWTON_STEPS = 12
-_TOLERANCE = 1e-7
+_TOLERANCE = 1e-6
 
 
 def parabola_peak(left: float, centre: float, right: float) -> float:
@@ -70,3 +71,12 @@ def fourier_peak(
             break
     value, _, curvature = series_derivatives(spectrum, omega, weight, lag)
     return lag, value, curvature
+
+
+def fourier_shift(signal: np.ndarray, shift: float) -> np.ndarray:
+    """Move ``signal`` by ``shift`` samples (band-limited, zero-padded, not circular)."""
+    n = signal.size
+    size = fft.next_fast_len(2 * n, real=True)
+    spectrum = fft.rfft(signal, size)
+    omega = 2.0 * np.pi * np.arange(spectrum.size) / size
+    return fft.irfft(spectrum * np.exp(-1j * omega * shift), size)[:n]

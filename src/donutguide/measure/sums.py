@@ -14,10 +14,9 @@ from functools import lru_cache
 
 import numpy as np
 
-__all__ = ["PixelSums", "accumulator", "pixel_sums", "sample_sky"]
+__all__ = ["PixelSums", "accumulator", "pixel_sums"]
 
 _THREADED_PIXELS = 1 << 20
-_MAX_SAMPLES = 1 << 14
 
 
 @dataclass(frozen=True)
@@ -55,30 +54,6 @@ def accumulator(dtype: np.dtype) -> np.dtype:
     if dtype.kind == "i" and dtype.itemsize <= 2:
         return np.dtype(np.int32)
     return np.dtype(np.int64)
-
-
-def sample_sky(image: np.ndarray) -> tuple[float, float]:
-    """Return a robust sky level and pixel noise from a regular subsample.
-
-    The median and the scaled median absolute deviation of about 16 000
-    pixels on a regular grid; NaN pixels are ignored.
-    """
-    step = max(1, int(np.sqrt(image.size / _MAX_SAMPLES)))
-    sample = np.asarray(image[::step, ::step], dtype=np.float64).ravel()
-    sample = sample[np.isfinite(sample)]
-    if sample.size == 0:
-        return float("nan"), float("nan")
-    level = _median(sample)
-    spread = 1.4826 * _median(np.abs(sample - level))
-    if spread == 0.0:
-        spread = float(np.std(sample)) or 1.0
-    return level, spread
-
-
-def _median(values: np.ndarray) -> float:
-    """Median by partition (the upper median for an even count: enough here)."""
-    middle = values.size // 2
-    return float(np.partition(values, middle)[middle])
 
 
 def _split(length: int, parts: int) -> int:

@@ -59,11 +59,11 @@ def strip_agreement(
     upper = np.minimum(lower + 1, n_strips - 1)
     fraction = (position[inside] - lower)[:, None]
     moved = (1 - fraction) * frame[lower] + fraction * frame[upper]
+    smoothing = float(np.mean((1 - fraction) ** 2 + fraction**2))
     a = reference[inside, low_x:high_x]
     b = moved[:, low_x + step : high_x + step]
     a = a - a.mean()
     b = b - b.mean()
-    smoothing = float(np.mean((1 - fraction) ** 2 + fraction**2))
     signal_a = np.sum(a * a) - a.size * noise[0] ** 2
     signal_b = np.sum(b * b) - b.size * noise[1] ** 2 * smoothing
     if signal_a <= 0 or signal_b <= 0:

@@ -70,7 +70,9 @@ def test_uncertainty_tracks_the_scatter_over_many_noise_draws(flux):
     shift = (2.3, -1.6)
     errors, sigmas = [], []
     for seed in range(12):
-        reference, frame, _ = rendered_pair(shift, flux=flux, n_stars=40, seed=100 + seed)
+        reference, frame, _ = rendered_pair(
+            shift, flux=flux, n_stars=40, seed=100 + seed, margin=12.0
+        )
         measured = Reference(reference).measure(frame)
         errors.append((measured.x - shift[0], measured.y - shift[1]))
         sigmas.append((measured.sigma_x, measured.sigma_y))

@@ -7,6 +7,7 @@ sees the sky, its gradients and whatever runs the whole length of the column: a 
 dead column, bias banding. It splits into a smooth part (sky and gradients,
 always removed) and sharp features well above its noise (fixed pattern, removed
 where significant, so that the noise of the estimate is not added elsewhere).
+Where the pattern is everywhere (banding), all of it is removed.
 """
 
 from __future__ import annotations
@@ -19,7 +20,10 @@ __all__ = ["MIN_STRIPS", "axis_background", "smooth_profile"]
 
 MIN_STRIPS = 5
 _QUANTILE = 0.25
+# standard deviation of the lower quartile of n normal samples is ~1.36 / sqrt(n) sigmas
+_QUARTILE_SPREAD = 1.36
 _FEATURE_SIGMAS = 4.0
+_PATTERNED = 1.2
 
 
 def _low_quantile(values: np.ndarray) -> np.ndarray:
@@ -53,7 +57,9 @@ def smooth_profile(level: np.ndarray, block: int) -> np.ndarray:
     return np.interp(np.arange(n), centres, medians)
 
 
-def axis_background(strips: np.ndarray, strip_length: int, fixed_pattern: bool) -> np.ndarray:
+def axis_background(
+    strips: np.ndarray, strip_length: int, noise: float, fixed_pattern: bool
+) -> np.ndarray:
     """Return the sky left over, and the fixed pattern, of one pixel along a projection.
 
     Parameters
@@ -63,6 +69,9 @@ def axis_background(strips: np.ndarray, strip_length: int, fixed_pattern: bool) 
         less the fitted sky surface.
     strip_length : int
         Pixels summed in each strip.
+    noise : float
+        Noise of one pixel: a feature counts as fixed pattern when it stands
+        out of the noise of the quartile estimate, however common it is.
     fixed_pattern : bool
         Whether to remove sharp patterns as well as the smooth sky.
     """
@@ -73,7 +82,10 @@ def axis_background(strips: np.ndarray, strip_length: int, fixed_pattern: bool) 
     smooth = smooth_profile(level, max(8, n // 32))
     if fixed_pattern:
         residual = level - smooth
-        spread = 1.4826 * np.median(np.abs(residual - np.median(residual)))
-        significant = np.abs(residual) > _FEATURE_SIGMAS * max(spread, 1e-12)
+        spread = _QUARTILE_SPREAD * noise / np.sqrt(strip_length * strips.shape[0])
+        typical = 1.4826 * np.median(np.abs(residual - np.median(residual)))
+        if typical > _PATTERNED * spread:  # banding everywhere: take all of it
+            return level
+        significant = np.abs(residual) > _FEATURE_SIGMAS * spread
         smooth = smooth + np.where(significant, residual, 0.0)
     return smooth

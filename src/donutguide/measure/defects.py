@@ -1,11 +1,11 @@
 """Sharp defects: pixels brighter than any star can make them.
 
-A cosmic ray, a hot pixel or a one-pixel bleed trail stands far above the third
+A cosmic ray or a hot pixel stands far above the third
 brightest of its eight neighbours; even an under-sampled star (FWHM 1 px) stays
 below about 6.5 times it, and a star centred on a pixel corner has three bright
 neighbours. Only the few pixels above a threshold are examined, so the cost is
-in proportion to the number of bright pixels, not to the frame. Pixels on the
-outermost row or column are not examined.
+in proportion to the number of bright pixels, not to the frame. On the outermost
+rows and columns the missing neighbours are mirrored from inside.
 """
 
 from __future__ import annotations
@@ -18,6 +18,9 @@ from donutguide.measure.sky import Sky
 
 __all__ = ["Defects", "find_defects"]
 
+_LINE = 8  # a line is a column (row) with more sharp pixels than this and a quarter of its length
+_ALONG_COLUMN = [1, 6]  # the neighbours above and below in _OFFSETS
+_ALONG_ROW = [3, 4]  # left and right
 _OFFSETS = ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1))
 
 
@@ -69,21 +72,108 @@ def find_defects(
         return Defects.none()
     rows, cols = np.divmod(candidates, width)
     inner = (rows > 0) & (rows < height - 1) & (cols > 0) & (cols < width - 1)
-    rows, cols = rows[inner], cols[inner]
+    order = np.concatenate((np.flatnonzero(inner), np.flatnonzero(~inner)))
+    rows, cols = rows[order], cols[order]
+    n_inner = int(inner.sum())
+    values = np.empty(rows.size)
     around = np.empty((rows.size, len(_OFFSETS)))
+    _gather_inner(image, rows[:n_inner], cols[:n_inner], values[:n_inner], around[:n_inner])
+    _gather_edge(image, rows[n_inner:], cols[n_inner:], values[n_inner:], around[n_inner:])
+    local = sky.at(rows, cols)
+    sharp, excess = _sharp(values, around, local, sky.noise, sharpness)
+    column, row = _in_lines(rows, cols, sharp, image.shape)
+    if column.any() or row.any():
+        # beside a hot line, the line's pixels are not neighbours to compare with
+        beside = _on_lines(rows, cols, column, row, image.shape)
+        off_line = np.where(beside, -np.inf, around)
+        sharp, excess = _sharp(values, off_line, local, sky.noise, sharpness)
+        for in_line, along in ((column, _ALONG_COLUMN), (row, _ALONG_ROW)):
+            # on a hot line, a pixel is a defect only if it stands out of the line
+            # as a defect stands out of the sky (star light on the line does not)
+            level = around[:, along].mean(axis=1)
+            others = np.sort(np.where(_LINE_MASKS[along[0]], -np.inf, around), axis=1)
+            third = np.maximum(others[:, -3] - local, sky.noise)
+            sharp = np.where(in_line, (values - level) > sharpness * third, sharp)
+            excess = np.where(in_line, values - level, excess)
+    return Defects(rows[sharp], cols[sharp], excess[sharp])
+
+
+def _line_mask(along: list[int]) -> np.ndarray:
+    mask = np.zeros(8, dtype=bool)
+    mask[along] = True
+    return mask
+
+
+_LINE_MASKS = {_ALONG_COLUMN[0]: _line_mask(_ALONG_COLUMN), _ALONG_ROW[0]: _line_mask(_ALONG_ROW)}
+
+
+def _sharp(values, around, local, noise, sharpness):
+    """Which pixels beat their third brightest neighbour, and their excess.
+
+    Neighbours set to -inf do not count; the excess is over the median of the
+    others.
+    """
+    ordered = np.sort(around, axis=1)
+    third = np.maximum(ordered[:, -3] - local, noise)
+    sharp = (values - local) > sharpness * third
+    counted = np.isfinite(ordered)
+    n = counted.sum(axis=1)
+    first = around.shape[1] - n
+    middle = first + (n - 1) // 2
+    upper = first + n // 2
+    index = np.arange(values.size)
+    median = 0.5 * (ordered[index, middle] + ordered[index, upper])
+    return sharp, values - median
+
+
+def _on_lines(rows, cols, column, row, shape) -> np.ndarray:
+    """For each candidate and neighbour, whether the neighbour lies on a hot line."""
+    height, width = shape
+    hot_cols = np.zeros(width, dtype=bool)
+    hot_cols[cols[column]] = True
+    hot_rows = np.zeros(height, dtype=bool)
+    hot_rows[rows[row]] = True
+    beside = np.zeros((rows.size, len(_OFFSETS)), dtype=bool)
+    for k, (dy, dx) in enumerate(_OFFSETS):
+        beside[:, k] = hot_cols[np.clip(cols + dx, 0, width - 1)] & (dx != 0)
+        beside[:, k] |= hot_rows[np.clip(rows + dy, 0, height - 1)] & (dy != 0)
+    return beside
+
+
+def _in_lines(rows, cols, sharp, shape) -> tuple[np.ndarray, np.ndarray]:
+    """Which candidates lie on a column, and which on a row, of many sharp pixels.
+
+    Hot or bad lines are the same in every frame and are left to the
+    fixed-pattern removal; repairing only the pixels that look sharp in one
+    frame (stars move over the line) would leave a different remnant in each.
+    """
+    height, width = shape
+    per_column = np.bincount(cols[sharp], minlength=width)
+    per_row = np.bincount(rows[sharp], minlength=height)
+    return per_column[cols] > max(_LINE, height // 4), per_row[rows] > max(_LINE, width // 4)
+
+
+def _gather_inner(image, rows, cols, values, around) -> None:
+    """Values and 8 neighbours of pixels off the outermost rows and columns."""
     if image.flags.c_contiguous:
+        width = image.shape[1]
         flat = image.ravel()
         index = rows * width + cols
-        values = flat[index].astype(np.float64)
+        values[:] = flat[index]
         for k, (dy, dx) in enumerate(_OFFSETS):
             around[:, k] = flat[index + (dy * width + dx)]
     else:
-        values = image[rows, cols].astype(np.float64)
+        values[:] = image[rows, cols]
         for k, (dy, dx) in enumerate(_OFFSETS):
             around[:, k] = image[rows + dy, cols + dx]
-    around.sort(axis=1)
-    local = sky.at(rows, cols)
-    third = np.maximum(around[:, -3] - local, sky.noise)
-    sharp = (values - local) > sharpness * third
-    median = 0.5 * (around[:, 3] + around[:, 4])
-    return Defects(rows[sharp], cols[sharp], (values - median)[sharp])
+
+
+def _gather_edge(image, rows, cols, values, around) -> None:
+    """The same on the outermost rows and columns, neighbours mirrored inside."""
+    height, width = image.shape
+    values[:] = image[rows, cols]
+    for k, (dy, dx) in enumerate(_OFFSETS):
+        r, c = rows + dy, cols + dx
+        r = np.where((r < 0) | (r >= height), rows - dy, r)
+        c = np.where((c < 0) | (c >= width), cols - dx, c)
+        around[:, k] = image[r, c]

@@ -29,8 +29,8 @@ class MeasureOptions:
         shifted (see `Shift.similarity`) that is trusted; it rejects another
         field whose brightest stars happen to share rows or columns.
     repair_defects : bool
-        Find pixels sharper than any star (cosmic rays, hot pixels, one-pixel
-        bleed trails) and remove them from the projections.
+        Find pixels sharper than any star (cosmic rays, hot pixels) and remove
+        them from the projections.
     defect_threshold : float
         A defect candidate stands this many noise sigmas above the sky.
     defect_sharpness : float

@@ -146,8 +146,8 @@ def project(
     _remove(sums, *corrections)
     strips_x = sums.strips - sky.strip_sums(0, sums.strip_height, sums.strips.shape[0])
     strips_y = sums.blocks.T - sky.strip_sums(1, sums.block_width, sums.blocks.shape[1])
-    level_x = axis_background(strips_x, sums.strip_height, options.fixed_pattern)
-    level_y = axis_background(strips_y, sums.block_width, options.fixed_pattern)
+    level_x = axis_background(strips_x, sums.strip_height, sky.noise, options.fixed_pattern)
+    level_y = axis_background(strips_y, sums.block_width, sky.noise, options.fixed_pattern)
     return Projections(
         x=sums.columns - sky.sums(0) - level_x * height,
         y=sums.rows - sky.sums(1) - level_y * width,

@@ -28,10 +28,15 @@ def _choose(hdus, hdu, path: str) -> int:
     """Index of the HDU to read: the one asked for, or the first with an image."""
     if hdu is not None:
         try:
-            return hdus.index_of(hdu)
+            index = hdus.index_of(hdu)
+            chosen = hdus[index]
         except (KeyError, IndexError) as error:
             msg = f"{path} has no HDU {hdu!r}; it has: {_describe(hdus)}"
             raise InputError(msg) from error
+        if not chosen.is_image:
+            msg = f"HDU {hdu!r} of {path} is a table, not an image; it has: {_describe(hdus)}"
+            raise InputError(msg)
+        return index
     for index, candidate in enumerate(hdus):
         if candidate.is_image and candidate.header.get("NAXIS", 0) >= 2:
             return index

@@ -1,9 +1,17 @@
-"""The measurement on arrays: a reference's projections, matched to a frame's."""
+"""The measurement on arrays: a reference's projections, matched to a frame's.
+
+1. Both frames are reduced to clean projections (`projections`).
+2. Each axis is correlated over the whole frame; the best few whole-pixel
+   lags are kept (`correlate`).
+3. A coarse 2-D check picks the pair of lags whose strips agree (`verify`).
+4. Each axis is refined to sub-pixel on the sky both frames cover (`overlap`).
+5. The result is judged: significance, uncertainty, 2-D agreement.
+"""
 
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -39,13 +47,40 @@ def _check_pixels(image: np.ndarray, what: str) -> None:
         raise InputError(msg)
 
 
+@dataclass(frozen=True)
+class _Reduced:
+    """A reference's projections and their spectra, ready to be matched."""
+
+    projections: Projections
+    x: AxisReference
+    y: AxisReference
+
+    @classmethod
+    def of(cls, projections: Projections, options: MeasureOptions) -> _Reduced:
+        axis = (options.max_shift, options.estimator, options.lowpass)
+        return cls(
+            projections,
+            AxisReference(projections.x, projections.noise_x, *axis),
+            AxisReference(projections.y, projections.noise_y, *axis),
+        )
+
+
+def _union(excluded, invalid: np.ndarray, width: int):
+    """Excluded pixels as (rows, cols): the user's and those at flat ``invalid``."""
+    rows, cols = np.divmod(invalid, width)
+    if excluded is not None:
+        flat = np.union1d(excluded[0] * width + excluded[1], invalid)
+        rows, cols = np.divmod(flat, width)
+    return rows, cols
+
+
 class ProjectionReference:
     """A reference frame reduced to what matching needs (arrays only, no I/O).
 
     Parameters
     ----------
     image : ndarray, shape (height, width)
-        Reference pixels (a view is fine; nothing is copied or modified).
+        Reference pixels; a copy is kept.
     options : MeasureOptions
         How shifts are measured.
     excluded : (rows, cols) or None
@@ -57,12 +92,14 @@ class ProjectionReference:
         self.shape = image.shape
         self.options = options
         self.excluded = excluded
-        projections = project(image, options, excluded)
-        axis = (options.max_shift, options.estimator, options.lowpass)
-        self.x = AxisReference(projections.x, projections.noise_x, *axis)
-        self.y = AxisReference(projections.y, projections.noise_y, *axis)
-        self.projections = projections
+        self._image = np.array(image)
+        self._reduced = _Reduced.of(project(self._image, options, excluded), options)
         self._overlaps: dict = {}
+
+    @property
+    def projections(self) -> Projections:
+        """The reference's projections."""
+        return self._reduced.projections
 
     def measure(self, image: np.ndarray) -> Shift:
         """Return the motion of the stars of ``image`` relative to the reference."""
@@ -73,17 +110,27 @@ class ProjectionReference:
                 "frames must be the same size as the reference (same binning and sub-frame)"
             )
             raise InputError(msg)
-        projections = project(image, self.options, self.excluded)
-        found_x = self.x.correlate(projections.x, projections.noise_x)
-        found_y = self.y.correlate(projections.y, projections.noise_y)
+        frame = project(image, self.options, self.excluded)
+        reduced = self._reduced
+        if not np.array_equal(frame.invalid, reduced.projections.invalid):
+            # NaN pixels that differ: leave them out of both, as a mask would be
+            invalid = np.union1d(frame.invalid, reduced.projections.invalid)
+            excluded = _union(self.excluded, invalid, self.shape[1])
+            reduced = _Reduced.of(project(self._image, self.options, excluded), self.options)
+            frame = project(image, self.options, excluded)
+        return self._match(reduced, frame)
+
+    def _match(self, reduced: _Reduced, frame: Projections) -> Shift:
+        found_x = reduced.x.correlate(frame.x, frame.noise_x)
+        found_y = reduced.y.correlate(frame.y, frame.noise_y)
         start_x, start_y, similarity = self._choose(
-            projections, found_x.candidates, found_y.candidates
+            reduced.projections, frame, found_x.candidates, found_y.candidates
         )
-        along_x, along_y = self._refine(projections, start_x, start_y)
+        along_x, along_y = self._refine(reduced, frame, start_x, start_y)
         along_x = replace(along_x, significance=found_x.significance)
         along_y = replace(along_y, significance=found_y.significance)
-        if start_x != found_x.candidates[0] or start_y != found_y.candidates[0]:
-            similarity = self._similarity(projections, along_x.shift, along_y.shift)
+        if np.isfinite(along_x.shift) and np.isfinite(along_y.shift):
+            similarity = _similarity(reduced.projections, frame, along_x.shift, along_y.shift)
         reason = self._reason(along_x, along_y, similarity)
         return Shift(
             x=along_x.shift,
@@ -96,18 +143,17 @@ class ProjectionReference:
             significance_y=along_y.significance,
             flux_ratio=0.5 * (along_x.amplitude + along_y.amplitude),
             similarity=similarity,
-            defects=projections.defects,
+            defects=frame.defects,
         )
 
-    def _refine(
-        self, frame: Projections, start_x: int, start_y: int
-    ) -> tuple[AxisMatch, AxisMatch]:
+    def _refine(self, reduced: _Reduced, frame: Projections, start_x: int, start_y: int):
         """Sub-pixel shifts from the projections of the sky both frames cover."""
-        along_x, along_y = common_projections(self.projections, frame, start_x, start_y)
+        along_x, along_y = common_projections(reduced.projections, frame, start_x, start_y)
         rows, cols = along_y[2].stop - along_y[2].start, along_x[2].stop - along_x[2].start
+        noise = (reduced.projections.sky.noise, frame.sky.noise)
         return (
-            self._refine_axis(*along_x, start_x, rows, frame.sky.noise),
-            self._refine_axis(*along_y, start_y, cols, frame.sky.noise),
+            self._refine_axis(*along_x, start_x, rows, noise),
+            self._refine_axis(*along_y, start_y, cols, noise),
         )
 
     def _refine_axis(self, reference, frame, seen_reference, seen_frame, start, across, noise):
@@ -117,118 +163,109 @@ class ProjectionReference:
         makes the cut fall at the same place on the sky in both: a star cut by
         the edge of the overlap is then cut the same way.
         """
-        axis = AxisReference(
-            reference[seen_reference],
-            self.projections.sky.noise * np.sqrt(across),
-            _REFINE_LAGS,
-            self.options.estimator,
-            self.options.lowpass,
-            edge=_REFINE_EDGE,
-        )
+        axis = self._overlap_reference(reference, seen_reference, noise[0] * np.sqrt(across))
         residual, moved = 0.0, frame
         for _ in range(_REFINE_STEPS):
-            match = axis.refine_near_zero(moved[seen_frame], noise * np.sqrt(across))
+            match = axis.refine_near_zero(moved[seen_frame], noise[1] * np.sqrt(across))
             if not np.isfinite(match.shift):
-                break
+                return match
             residual += match.shift
             if abs(match.shift) < _REFINE_TOLERANCE:
                 break
             moved = fourier_shift(frame, -residual)
-        return replace(match, shift=start + residual if np.isfinite(match.shift) else match.shift)
+        return replace(match, shift=start + residual)
 
-    def _overlap_reference(self, reference, seen: slice, across: int) -> AxisReference:
+    def _overlap_reference(self, reference, seen: slice, noise: float) -> AxisReference:
         """The reference projection over an overlap, kept for the next frames.
 
         A guided series keeps the same whole-pixel shift for many frames, so
         the same overlap comes back again and again.
         """
-        key = (reference.size, seen.start, seen.stop, across, float(reference[seen.start]))
+        cut = reference[seen]
+        key = (cut.size, seen.start, noise, float(cut.sum()), float(cut[0]))
         axis = self._overlaps.get(key)
         if axis is None:
+            options = self.options
             axis = AxisReference(
-                reference[seen],
-                self.projections.sky.noise * np.sqrt(across),
-                _REFINE_LAGS,
-                self.options.estimator,
-                self.options.lowpass,
-                edge=_REFINE_EDGE,
+                cut, noise, _REFINE_LAGS, options.estimator, options.lowpass, edge=_REFINE_EDGE
             )
             if len(self._overlaps) >= _KEPT_OVERLAPS:
                 self._overlaps.pop(next(iter(self._overlaps)))
             self._overlaps[key] = axis
         return axis
 
-    def _choose(self, frame: Projections, xs: np.ndarray, ys: np.ndarray) -> tuple[int, int, float]:
+    def _choose(self, reference: Projections, frame: Projections, xs, ys) -> tuple[int, int, float]:
         """The pair of candidate lags whose 2-D check agrees best.
 
         The highest peaks are tried first; the others only when those fail the
         check, so the common case costs one check.
         """
         best = (int(xs[0]), int(ys[0]))
-        best_similarity = self._similarity(frame, *best)
+        best_similarity = _similarity(reference, frame, *best)
         if not best_similarity < self.options.min_similarity:
             return (*best, best_similarity)
         for x in xs:
             for y in ys:
-                similarity = self._similarity(frame, float(x), float(y))
+                similarity = _similarity(reference, frame, float(x), float(y))
                 if similarity > best_similarity:
                     best, best_similarity = (int(x), int(y)), similarity
         return (*best, best_similarity)
 
-    def _similarity(self, frame: Projections, x: float, y: float) -> float:
-        """The smaller strip agreement of the two axes (NaN for too few strips)."""
-        reference = self.projections
-        if min(reference.strips_x.shape[0], reference.strips_y.shape[0]) < MIN_STRIPS:
-            return float("nan")
-        along_x = strip_agreement(
-            reference.strips_x,
-            frame.strips_x,
-            x,
-            y,
-            reference.strip_height,
-            (
-                reference.sky.noise * np.sqrt(reference.strip_height),
-                frame.sky.noise * np.sqrt(frame.strip_height),
-            ),
-        )
-        along_y = strip_agreement(
-            reference.strips_y,
-            frame.strips_y,
-            y,
-            x,
-            reference.block_width,
-            (
-                reference.sky.noise * np.sqrt(reference.block_width),
-                frame.sky.noise * np.sqrt(frame.block_width),
-            ),
-        )
-        return min(along_x, along_y)
-
     def _reason(self, along_x: AxisMatch, along_y: AxisMatch, similarity: float) -> str:
         """Say why the measurement must not be used, or return ''."""
+        options = self.options
         reasons = []
         for name, axis in (("x", along_x), ("y", along_y)):
             if axis.reason:
                 reasons.append(f"{name}: {axis.reason}")
-            elif axis.significance < self.options.min_significance:
+            elif axis.significance < options.min_significance:
                 reasons.append(
                     f"{name}: no clear correlation peak (significance {axis.significance:.1f}, "
-                    f"need {self.options.min_significance:g}): no stars, another field, "
+                    f"need {options.min_significance:g}): no stars, another field, "
                     "or thick cloud"
                 )
             elif not axis.amplitude > 0:
                 reasons.append(f"{name}: the frame does not resemble the reference")
-            elif not axis.sigma <= self.options.max_sigma:
+            elif not axis.sigma <= options.max_sigma:
                 reasons.append(
                     f"{name}: too uncertain (±{axis.sigma:.2f} px, limit "
-                    f"{self.options.max_sigma:g} px): too little starlight"
+                    f"{options.max_sigma:g} px): too little starlight"
                     f" (flux ratio {axis.amplitude:.2f})"
                 )
-        if not reasons and similarity < self.options.min_similarity:
+        if not reasons and similarity < options.min_similarity:
             reasons.append(
                 f"the frame's stars do not line up with the reference's in 2-D (similarity "
-                f"{similarity:.2f}, need {self.options.min_similarity:g}): another field?"
+                f"{similarity:.2f}, need {options.min_similarity:g}): another field?"
             )
         if not reasons and not (math.isfinite(along_x.shift) and math.isfinite(along_y.shift)):
             reasons.append("the shift is not a finite number")
         return "; ".join(reasons)
+
+
+def _similarity(reference: Projections, frame: Projections, x: float, y: float) -> float:
+    """The smaller strip agreement of the two axes (NaN for too few strips)."""
+    if min(reference.strips_x.shape[0], reference.strips_y.shape[0]) < MIN_STRIPS:
+        return float("nan")
+    along_x = strip_agreement(
+        reference.strips_x,
+        frame.strips_x,
+        x,
+        y,
+        reference.strip_height,
+        (
+            reference.sky.noise * np.sqrt(reference.strip_height),
+            frame.sky.noise * np.sqrt(frame.strip_height),
+        ),
+    )
+    along_y = strip_agreement(
+        reference.strips_y,
+        frame.strips_y,
+        y,
+        x,
+        reference.block_width,
+        (
+            reference.sky.noise * np.sqrt(reference.block_width),
+            frame.sky.noise * np.sqrt(frame.block_width),
+        ),
+    )
+    return min(along_x, along_y)

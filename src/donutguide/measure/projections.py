@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from donutguide.errors import InputError
 from donutguide.measure.background import axis_background
 from donutguide.measure.defects import Defects, find_defects
 from donutguide.measure.options import MeasureOptions
@@ -20,6 +21,7 @@ from donutguide.measure.sums import PixelSums, pixel_sums
 __all__ = ["Projections", "project"]
 
 _MAX_STRIPS = 16
+_MIN_FINITE = 0.1
 _MAX_BLOCKS = 16  # row sums over wide blocks are much cheaper than over narrow ones
 _MIN_STRIP = 16
 
@@ -51,6 +53,8 @@ class Projections:
         pixel along x and along y.
     corrections : (rows, cols, excess)
         What was taken out of the sums at single pixels (defects, masked pixels).
+    invalid : ndarray of int
+        Flat indices of the NaN (or infinite) pixels.
     """
 
     x: np.ndarray
@@ -67,16 +71,33 @@ class Projections:
     level_x: np.ndarray
     level_y: np.ndarray
     corrections: tuple[np.ndarray, np.ndarray, np.ndarray]
+    invalid: np.ndarray
 
 
-def _fill_nan(image: np.ndarray, sky: float) -> np.ndarray:
-    """Return ``image`` with NaN pixels set to the sky (a copy only if needed)."""
+def _fill_nan(image: np.ndarray, sky: float) -> tuple[np.ndarray, np.ndarray]:
+    """Return ``image`` with NaN pixels set to the sky, and their flat indices.
+
+    A copy is made only when there are NaN pixels.
+
+    Raises
+    ------
+    InputError
+        When less than a tenth of the pixels are finite.
+    """
+    none = np.empty(0, dtype=np.int64)
     if image.dtype.kind != "f":
-        return image
+        return image, none
     bad = ~np.isfinite(image)
     if not bad.any():
-        return image
-    return np.where(bad, sky, image)
+        return image, none
+    finite = image.size - int(bad.sum())
+    if finite < _MIN_FINITE * image.size:
+        msg = (
+            f"only {finite} of the {image.size} pixels are finite (the rest NaN or inf): "
+            f"at least {_MIN_FINITE:.0%} must be"
+        )
+        raise InputError(msg)
+    return np.where(bad, sky, image), np.flatnonzero(bad)
 
 
 def _remove(sums: PixelSums, rows: np.ndarray, cols: np.ndarray, excess: np.ndarray) -> None:
@@ -123,7 +144,7 @@ def project(
     """
     height, width = image.shape
     sky = fit_sky(image)
-    image = _fill_nan(image, sky.level)
+    image, invalid = _fill_nan(image, sky.level)
     threshold = None
     if options.repair_defects:
         threshold = sky.level + options.defect_threshold * sky.noise
@@ -163,4 +184,5 @@ def project(
         level_x=level_x,
         level_y=level_y,
         corrections=corrections,
+        invalid=invalid,
     )

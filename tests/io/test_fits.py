@@ -1,0 +1,65 @@
+"""Reading frames: compressed files, HDU choice, unscaled integers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from astropy.io import fits
+
+from donutguide import InputError
+from donutguide.io import parse_section, read_frame
+
+
+def test_gzip_frames_are_read_in_their_stored_integer_type(data):
+    frame = read_frame(data / "J17490840-001.fit.gz")
+    assert frame.data.shape == (1027, 1056)
+    assert frame.data.dtype == np.int16  # BZERO not applied: an offset changes no shift
+    assert frame.data.dtype.isnative
+    assert frame.keyword("EXPTIME") == 20.0
+    assert frame.hdu == 0
+
+
+def test_the_first_image_hdu_is_chosen(tmp_path):
+    path = tmp_path / "ext.fits"
+    fits.HDUList(
+        [fits.PrimaryHDU(), fits.ImageHDU(np.arange(64.0).reshape(8, 8), name="SCI")]
+    ).writeto(path)
+    assert read_frame(path).hdu == 1
+    assert read_frame(path, hdu="SCI").data[1, 0] == 8.0
+
+
+def test_a_cube_is_refused_with_its_shape(tmp_path):
+    path = tmp_path / "cube.fits"
+    fits.PrimaryHDU(np.zeros((3, 8, 8), dtype=np.float32)).writeto(path)
+    with pytest.raises(InputError, match=r"3-D image of shape \(3, 8, 8\)"):
+        read_frame(path)
+
+
+def test_a_missing_hdu_lists_what_there_is(tmp_path):
+    path = tmp_path / "one.fits"
+    fits.PrimaryHDU(np.zeros((8, 8))).writeto(path)
+    with pytest.raises(InputError, match="no HDU 'SCI'.*PRIMARY"):
+        read_frame(path, hdu="SCI")
+
+
+def test_bscale_is_applied_when_it_is_not_one(tmp_path):
+    path = tmp_path / "scaled.fits"
+    hdu = fits.PrimaryHDU(np.array([[1, 2], [3, 4]], dtype=np.int16))
+    hdu.header["BSCALE"] = 2.0
+    hdu.writeto(path)
+    with fits.open(path, mode="update", do_not_scale_image_data=True) as hdus:
+        hdus[0].header["BSCALE"] = 2.0
+    assert read_frame(path).data[1, 1] == 8.0
+
+
+@pytest.mark.realdata
+def test_tile_compressed_frames_are_read(real):
+    frame = read_frame(real / "panoptes-dslr" / "solved.fits.fz")
+    assert frame.data.shape == (700, 700)
+    assert frame.hdu == 1
+
+
+def test_sections_are_fits_order_and_one_based():
+    assert parse_section("[17:528,1:520]") == (slice(0, 520), slice(16, 528))
+    with pytest.raises(InputError, match="x1:x2,y1:y2"):
+        parse_section("17:528")

@@ -1,0 +1,133 @@
+"""Real telescope frames with independent knowledge of their motion (see MANIFEST.md)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from astropy.io import fits
+
+from donutguide import Reference, measure_shift
+from donutguide.io import read_frame
+
+
+def test_nites_frames_reproduce_the_published_donuts_values(data):
+    """The original package's tests expect corrections (-0.73, +2.29) and (-2.25, +2.62)."""
+    reference = Reference(data / "J17490840-001.fit.gz")
+    expected = {"002": (0.73, -2.29), "003": (2.25, -2.62)}
+    for name, (x, y) in expected.items():
+        shift = reference.measure(data / f"J17490840-{name}.fit.gz")
+        assert shift.ok, shift.reason
+        assert abs(shift.x - x) < 0.1 and abs(shift.y - y) < 0.1, shift
+        assert shift.sigma_x < 0.02 and shift.sigma_y < 0.02
+
+
+def test_kepler_pixel_file_tracks_the_pipeline_motion(data):
+    """Kepler's POS_CORR gives the image motion per cadence: peak to peak ~0.01 px."""
+    with fits.open(data / "kplr-tabby-100-cadences.fits.gz") as hdus:
+        table = hdus[1].data
+        flux, quality = table["FLUX"], table["QUALITY"]
+        column, row = table["POS_CORR1"], table["POS_CORR2"]
+    good = np.flatnonzero((quality == 0) & np.isfinite(column) & np.isfinite(row))
+    reference = Reference(flux[good[0]])
+    shifts = [reference.measure(flux[i]) for i in good]
+    x = np.array([s.x for s in shifts])
+    y = np.array([s.y for s in shifts])
+    assert np.corrcoef(x, column[good])[0, 1] >= 0.95
+    assert np.corrcoef(y, row[good])[0, 1] >= 0.95
+    assert np.ptp(x) < 0.05  # the stamp hardly moves: no wild numbers
+
+
+@pytest.mark.realdata
+def test_microobservatory_shifts_close_on_themselves(real):
+    """shift(1->j) + shift(j->k) = shift(1->k); 2-D cross-correlation gets ~0.05 px rms."""
+    paths = sorted((real / "microobservatory-hatp32").glob("*.FITS.gz"))[:40]
+    frames = [read_frame(p).data for p in paths]
+    references = {}
+
+    def shift(i, j):
+        if i not in references:
+            references[i] = Reference(frames[i])
+        return references[i].measure(frames[j])
+
+    rng = np.random.default_rng(0)
+    errors = []
+    for _ in range(30):
+        j, k = sorted(rng.choice(np.arange(1, len(frames)), 2, replace=False))
+        a, b, c = shift(0, j), shift(j, k), shift(0, k)
+        assert a.ok and b.ok and c.ok
+        errors.append((a.x + b.x - c.x, a.y + b.y - c.y))
+    rms = np.sqrt(np.mean(np.square(errors), axis=0))
+    assert np.all(rms <= 0.05), rms
+    assert np.max(np.abs(errors)) <= 0.12
+
+
+@pytest.mark.realdata
+def test_microobservatory_night_drift_comes_out(real):
+    """About -273 px in x and +17 px in y from the first frame to the last."""
+    paths = sorted((real / "microobservatory-hatp32").glob("*.FITS.gz"))
+    shift = measure_shift(paths[0], paths[-1])
+    assert shift.ok, shift.reason
+    assert abs(shift.x + 273) < 2 and abs(shift.y - 17) < 2
+
+
+@pytest.mark.realdata
+def test_m13_drift_is_found_despite_the_banding(real):
+    """Faint unguided frames drifting ~-12 px per frame; a naive correlation says 0."""
+    paths = sorted((real / "m13-banding").glob("*.fits"))
+    pairs = [(0, 1), (1, 2), (0, 2)]
+    shifts = {pair: measure_shift(paths[pair[0]], paths[pair[1]]) for pair in pairs}
+    steps = np.array([j - i for i, j in pairs], dtype=float)
+    x = np.array([shifts[p].x for p in pairs])
+    assert np.all(np.abs(x) > 3), x  # not locked onto the fixed pattern
+    drift = np.dot(steps, x) / np.dot(steps, steps)
+    assert abs(drift + 12) < 3, (x, drift)
+    # the frames are faint: the measurement says so rather than claiming precision
+    assert all(s.sigma_x > 0.1 for s in shifts.values())
+
+
+@pytest.mark.realdata
+def test_auxtel_donut_pairs_agree_with_each_other(real):
+    """Intra- and extra-focal pairs 220 s apart saw the same motion (~(+4.6, +56.8) px)."""
+    folder = real / "auxtel-donuts"
+    intra = measure_shift(
+        folder / "1579925613-16Pup_intra-0-1.fits", folder / "1579925833-16Pup_intra-0-1.fits"
+    )
+    extra = measure_shift(
+        folder / "1579925662-16Pup_extra-0-1.fits", folder / "1579925882-16Pup_extra-0-1.fits"
+    )
+    assert intra.ok and extra.ok, (intra.reason, extra.reason)
+    assert abs(intra.x - extra.x) < 1.5 and abs(intra.y - extra.y) < 2.5
+    assert abs(intra.x - 4.9) < 1.0 and abs(intra.y - 55.9) < 1.0
+    assert abs(extra.x - 4.3) < 1.0 and abs(extra.y - 57.7) < 1.0
+
+
+@pytest.mark.realdata
+def test_compressed_dslr_frames_give_the_known_offset(real):
+    """PANOPTES Bayer frames, the later one tile-compressed.
+
+    The MANIFEST's rough (-0.2, -1.9) px is the later-to-earlier offset; a 2-D
+    phase correlation of 3x3-median-filtered frames (upsampled 50x) gives
+    (+0.42, +1.70) px from the earlier (unsolved) to the later (solved) frame.
+    """
+    folder = real / "panoptes-dslr"
+    shift = measure_shift(folder / "unsolved.fits", folder / "solved.fits.fz")
+    assert shift.ok, shift.reason
+    assert abs(shift.x - 0.42) < 0.15 and abs(shift.y - 1.70) < 0.15
+
+
+def test_overscan_is_trimmed_from_the_header(data):
+    reference = Reference(data / "saao-a8280271.fits.gz")
+    assert reference.window.x0 == 16 and reference.window.x1 == 528
+    untrimmed = Reference(data / "saao-a8280271.fits.gz", trim=False)
+    assert untrimmed.window.x0 == 0 and untrimmed.window.x1 == 536
+
+
+def test_real_frame_cut_at_known_integer_offsets(data):
+    """Two windows of one real frame, offset by whole pixels: an exact shift."""
+    image = read_frame(data / "kplr-ffi_ch01_test.fits.gz").data
+    for dy, dx in [(0, 0), (3, -5), (-7, 11)]:
+        reference = image[20:170, 20:170]
+        frame = image[20 - dy : 170 - dy, 20 - dx : 170 - dx]
+        shift = measure_shift(reference, frame)
+        assert shift.ok, shift.reason
+        assert abs(shift.x - dx) < 0.02 and abs(shift.y - dy) < 0.02, (dx, dy, shift)

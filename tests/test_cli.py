@@ -1,0 +1,49 @@
+"""The command line, run as a user runs it."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+
+def _run(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "donutguide.cli", *args], capture_output=True, text=True, check=False
+    )
+
+
+def test_measure_prints_a_table_of_shifts(data):
+    result = _run("measure", str(data / "J17490840-001.fit.gz"), str(data / "J17490840-002.fit.gz"))
+    assert result.returncode == 0, result.stderr
+    assert "+0.74" in result.stdout and "-2.29" in result.stdout
+    assert "yes" in result.stdout
+
+
+def test_measure_json_and_a_bad_frame_among_good_ones(data, tmp_path):
+    bad = tmp_path / "bad.fits"
+    bad.write_bytes(b"not a fits file" * 100)
+    result = _run(
+        "measure",
+        str(data / "J17490840-001.fit.gz"),
+        str(data / "J17490840-003.fit.gz"),
+        str(bad),
+        "--json",
+    )
+    assert result.returncode == 1
+    rows = json.loads(result.stdout)["frames"]
+    assert rows[0]["ok"] is True and abs(rows[0]["x"] - 2.25) < 0.1
+    assert rows[1]["ok"] is False and "bad.fits" in rows[1]["reason"]
+    assert rows[1]["x"] is None
+
+
+def test_an_unreadable_reference_is_one_clear_line(tmp_path):
+    result = _run("measure", str(tmp_path / "missing.fits"), str(tmp_path / "other.fits"))
+    assert result.returncode == 2
+    assert "no such file" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_help_lists_the_commands():
+    result = _run("--help")
+    assert result.returncode == 0 and "measure" in result.stdout

@@ -38,7 +38,7 @@ def test_a_cube_is_refused_with_its_shape(tmp_path):
 def test_a_missing_hdu_lists_what_there_is(tmp_path):
     path = tmp_path / "one.fits"
     fits.PrimaryHDU(np.zeros((8, 8))).writeto(path)
-    with pytest.raises(InputError, match="no HDU 'SCI'.*PRIMARY"):
+    with pytest.raises(InputError, match=r"no HDU 'SCI'.*PRIMARY"):
         read_frame(path, hdu="SCI")
 
 

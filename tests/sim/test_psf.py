@@ -33,7 +33,7 @@ def test_render_places_the_flux_and_adds_noise():
     image = render(detector, stars, Gaussian(3.0), rng, sky=50.0).astype(float)
     electrons = (image - 100.0) * 2.0 - 50.0
     assert abs(electrons.sum() - 1e5) < 0.02 * 1e5
-    yy, xx = np.mgrid[0:64, 0:64]
+    _, xx = np.mgrid[0:64, 0:64]
     assert abs((electrons * xx).sum() / electrons.sum() - 31.3) < 0.1
     quiet = render(detector, stars, Gaussian(3.0), rng, sky=50.0, noise=False)
     assert np.std(image[:10, :10]) > np.std(quiet[:10, :10].astype(float))

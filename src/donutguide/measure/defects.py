@@ -72,7 +72,9 @@ def find_defects(
         return Defects.none()
     rows, cols = np.divmod(candidates, width)
     inner = (rows > 0) & (rows < height - 1) & (cols > 0) & (cols < width - 1)
-    order = np.concatenate((np.flatnonzero(inner), np.flatnonzero(~inner)))
+    inner &= _may_be_sharp(image, rows, cols, inner, sky, sharpness)
+    edge = (rows == 0) | (rows == height - 1) | (cols == 0) | (cols == width - 1)
+    order = np.concatenate((np.flatnonzero(inner), np.flatnonzero(edge)))
     rows, cols = rows[order], cols[order]
     n_inner = int(inner.sum())
     values = np.empty(rows.size)
@@ -105,6 +107,28 @@ def _line_mask(along: list[int]) -> np.ndarray:
 
 
 _LINE_MASKS = {_ALONG_COLUMN[0]: _line_mask(_ALONG_COLUMN), _ALONG_ROW[0]: _line_mask(_ALONG_ROW)}
+
+
+def _may_be_sharp(image, rows, cols, inner, sky: Sky, sharpness: float) -> np.ndarray:
+    """A cheap first look at 4 neighbours: a defect has at most 2 of them bright.
+
+    Star cores, most of the candidates in a rich field, fail here and are not
+    gathered further. The sky's median level stands in for the local sky.
+    """
+    keep = np.zeros(rows.size, dtype=bool)
+    index = np.flatnonzero(inner)
+    width = image.shape[1]
+    flat = image.ravel() if image.flags.c_contiguous else None
+    if flat is None:
+        return inner.copy()
+    at = rows[index] * width + cols[index]
+    values = flat[at].astype(np.float64)
+    bar = sky.level + (values - sky.level) / sharpness
+    bright = np.zeros(at.size, dtype=np.int8)
+    for step in (-width, width, -1, 1):
+        bright += flat[at + step] > bar
+    keep[index] = bright <= 2
+    return keep
 
 
 def _sharp(values, around, local, noise, sharpness):

@@ -129,8 +129,6 @@ class ProjectionReference:
         along_x, along_y = self._refine(reduced, frame, start_x, start_y)
         along_x = replace(along_x, significance=found_x.significance)
         along_y = replace(along_y, significance=found_y.significance)
-        if np.isfinite(along_x.shift) and np.isfinite(along_y.shift):
-            similarity = _similarity(reduced.projections, frame, along_x.shift, along_y.shift)
         reason = self._reason(along_x, along_y, similarity)
         return Shift(
             x=along_x.shift,
@@ -147,33 +145,36 @@ class ProjectionReference:
         )
 
     def _refine(self, reduced: _Reduced, frame: Projections, start_x: int, start_y: int):
-        """Sub-pixel shifts from the projections of the sky both frames cover."""
-        along_x, along_y = common_projections(reduced.projections, frame, start_x, start_y)
-        rows, cols = along_y[2].stop - along_y[2].start, along_x[2].stop - along_x[2].start
-        noise = (reduced.projections.sky.noise, frame.sky.noise)
-        return (
-            self._refine_axis(*along_x, start_x, rows, noise),
-            self._refine_axis(*along_y, start_y, cols, noise),
-        )
+        """Sub-pixel shifts from the projections of the sky both frames cover.
 
-    def _refine_axis(self, reference, frame, seen_reference, seen_frame, start, across, noise):
-        """Refine one axis: correlate, move the frame back by what is found, repeat.
-
-        Moving the frame's projection by the sub-pixel part before cutting it
-        makes the cut fall at the same place on the sky in both: a star cut by
-        the edge of the overlap is then cut the same way.
+        Each round cuts both frames to their common sky at the current shift:
+        across each projection by weighting the boundary rows (columns), along
+        it by moving the frame's projection back by the sub-pixel part before
+        cutting at whole pixels. A star cut by the edge of the overlap is then
+        cut the same way in both.
         """
-        axis = self._overlap_reference(reference, seen_reference, noise[0] * np.sqrt(across))
-        residual, moved = 0.0, frame
+        shift = [float(start_x), float(start_y)]
+        noise = (reduced.projections.sky.noise, frame.sky.noise)
+        matches = [None, None]
         for _ in range(_REFINE_STEPS):
-            match = axis.refine_near_zero(moved[seen_frame], noise[1] * np.sqrt(across))
-            if not np.isfinite(match.shift):
-                return match
-            residual += match.shift
-            if abs(match.shift) < _REFINE_TOLERANCE:
+            both = common_projections(reduced.projections, frame, *shift)
+            steps = []
+            for axis, (reference, projection, seen_reference, seen_frame) in enumerate(both):
+                other = both[1 - axis][2]
+                across = other.stop - other.start
+                whole = int(np.rint(shift[axis]))
+                if shift[axis] != whole:
+                    projection = fourier_shift(projection, whole - shift[axis])
+                cut = self._overlap_reference(reference, seen_reference, noise[0] * np.sqrt(across))
+                match = cut.refine_near_zero(projection[seen_frame], noise[1] * np.sqrt(across))
+                if not np.isfinite(match.shift):
+                    return match, match
+                shift[axis] += match.shift
+                matches[axis] = match
+                steps.append(abs(match.shift))
+            if max(steps) < _REFINE_TOLERANCE:
                 break
-            moved = fourier_shift(frame, -residual)
-        return replace(match, shift=start + residual)
+        return tuple(replace(m, shift=s) for m, s in zip(matches, shift, strict=True))
 
     def _overlap_reference(self, reference, seen: slice, noise: float) -> AxisReference:
         """The reference projection over an overlap, kept for the next frames.

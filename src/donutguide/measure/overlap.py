@@ -1,10 +1,11 @@
 """Projections of the common sky: what reference and frame both saw.
 
-Once the whole-pixel shift is known, each projection is remade from the rows
-(for x) or columns (for y) that both frames cover, and cut to the columns (or
-rows) they both cover. A star then lies in both or in neither, and is cut the
-same way at the edges: nothing enters or leaves to pull the peak. Only the rows
-and columns outside the overlap are read again, so small shifts cost little.
+Once the shift is roughly known, each projection is remade from the rows (for
+x) or columns (for y) that both frames cover, the boundary row in part, and cut
+to the columns (or rows) they both cover. A star then lies in both or in
+neither, and is cut the same way at the edges: nothing enters or leaves to pull
+the peak. Only the rows and columns outside the overlap are read again, so
+small shifts cost little.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import numpy as np
 
 from donutguide.measure.projections import Projections
 
-__all__ = ["common_projections", "overlap"]
+__all__ = ["common_projections", "coverage", "overlap"]
 
 
 def overlap(length: int, shift: int) -> tuple[slice, slice]:
@@ -25,42 +26,65 @@ def overlap(length: int, shift: int) -> tuple[slice, slice]:
     return slice(low, high), slice(low + shift, high + shift)
 
 
-def _outside(projections: Projections, keep: slice, axis: int) -> np.ndarray:
-    """Background-subtracted sums of the rows (axis 0) or columns (axis 1) outside ``keep``."""
+def coverage(length: int, low: float, high: float) -> np.ndarray:
+    """Weight of each row (or column) inside ``[low, high)``: 1, 0, or the part inside."""
+    index = np.arange(length)
+    return np.clip(np.minimum(index + 1.0, high) - np.maximum(index, low), 0.0, 1.0)
+
+
+def _outside(projections: Projections, weight: np.ndarray, axis: int) -> np.ndarray:
+    """What the rows (axis 0) or columns (axis 1) weighted below 1 add to the projection.
+
+    Background-subtracted and corrected for repaired pixels, times ``1 - weight``.
+    """
     pixels = projections.pixels if axis == 0 else projections.pixels.T
     level = projections.level_x if axis == 0 else projections.level_y
+    missing = 1.0 - weight
     total = np.zeros(pixels.shape[1])
-    for start, stop in ((0, keep.start), (keep.stop, pixels.shape[0])):
-        if stop > start:
-            part = pixels[start:stop]
-            total += part.sum(axis=0, dtype=np.float64) - (stop - start) * level
-            total -= projections.sky.sums(axis, start, stop)
+    for index in np.flatnonzero(missing > 0):
+        line = (
+            pixels[index].astype(np.float64) - level - projections.sky.sums(axis, index, index + 1)
+        )
+        total += missing[index] * line
     rows, cols, excess = projections.corrections
     along, across = (rows, cols) if axis == 0 else (cols, rows)
-    out = (along < keep.start) | (along >= keep.stop)
+    out = missing[along] > 0
     if np.any(out):
-        total -= np.bincount(across[out], excess[out], minlength=total.size)
+        total -= np.bincount(across[out], excess[out] * missing[along[out]], minlength=total.size)
     return total
 
 
-def common_projections(reference: Projections, frame: Projections, shift_x: int, shift_y: int):
-    """X and Y projections of reference and frame over the rows (columns) both cover.
+def common_projections(reference: Projections, frame: Projections, shift_x: float, shift_y: float):
+    """X and Y projections of reference and frame over the sky both cover.
+
+    Rows (for x) and columns (for y) are kept where both frames see them, the
+    boundary one in part, as the sub-pixel shift says. Along each projection the
+    cut is at whole pixels, at the rounded shift.
 
     Returns
     -------
     (x_reference, x_frame, cols_reference, cols_frame), (y_reference, y_frame, rows_reference,
     rows_frame)
-        Full-length projections, and the slices of each that see the same sky
-        (up to the sub-pixel part of the shift).
+        Full-length projections, and the slices of each that see the same sky.
     """
     height, width = reference.pixels.shape
-    rows_reference, rows_frame = overlap(height, shift_y)
-    cols_reference, cols_frame = overlap(width, shift_x)
-    x_reference = reference.x - _outside(reference, rows_reference, 0)
-    x_frame = frame.x - _outside(frame, rows_frame, 0)
-    y_reference = reference.y - _outside(reference, cols_reference, 1)
-    y_frame = frame.y - _outside(frame, cols_frame, 1)
-    return (
-        (x_reference, x_frame, cols_reference, cols_frame),
-        (y_reference, y_frame, rows_reference, rows_frame),
-    )
+    projections = []
+    for axis, across, shift_across, length, shift_along in (
+        (0, height, shift_y, width, shift_x),
+        (1, width, shift_x, height, shift_y),
+    ):
+        low, high = max(0.0, -shift_across), min(float(across), across - shift_across)
+        reference_weight = coverage(across, low, high)
+        frame_weight = coverage(across, low + shift_across, high + shift_across)
+        along = reference.x if axis == 0 else reference.y
+        frame_along = frame.x if axis == 0 else frame.y
+        seen_reference, seen_frame = overlap(length, int(np.rint(shift_along)))
+        projections.append(
+            (
+                along - _outside(reference, reference_weight, axis),
+                frame_along - _outside(frame, frame_weight, axis),
+                seen_reference,
+                seen_frame,
+            )
+        )
+    return projections[0], projections[1]

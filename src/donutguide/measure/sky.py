@@ -16,7 +16,7 @@ import numpy as np
 
 __all__ = ["Sky", "fit_sky"]
 
-_SAMPLES = 1 << 11
+_SAMPLES = 1 << 10
 _MIN_FOR_SURFACE = 64
 _CLIP = 3.0
 _ROUNDS = 3
@@ -54,6 +54,10 @@ class Sky:
         across = self.shape[axis]
         stop = across if stop is None else stop
         return self._sums(axis, np.arange(start, stop)[None, :])[0]
+
+    def line_sums(self, axis: int, lines: np.ndarray) -> np.ndarray:
+        """The surface along each of the rows (axis 0) or columns (axis 1) ``lines``."""
+        return self._sums(axis, np.asarray(lines)[:, None])
 
     def strip_sums(self, axis: int, strip: int, n_strips: int) -> np.ndarray:
         """Sums of the surface over consecutive strips of ``strip`` rows (or columns)."""

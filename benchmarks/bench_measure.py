@@ -21,18 +21,20 @@ from astropy.io import fits
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from common import Scenario, cramer_rao, donuts_peer, skimage_peer, timed, write_fits  # noqa: E402
-
-from donutguide import Reference  # noqa: E402
-from donutguide.sim import Detector, Donut, Gaussian, random_stars, render  # noqa: E402
+from common import Scenario, cramer_rao, donuts_peer, skimage_peer, timed, write_fits
+from donutguide import Reference
+from donutguide.sim import Detector, Donut, Gaussian, random_stars, render
 
 SCENARIOS = [
     Scenario("under-sampled FWHM 1.5", Gaussian(1.5)),
     Scenario("FWHM 3", Gaussian(3.0)),
     Scenario("FWHM 8", Gaussian(8.0), n_stars=80),
     Scenario("donut 40 px", Donut(40.0, softness=1.5), n_stars=30, flux=(1e5, 3e6)),
-    Scenario("hot columns + pixels + banding", Gaussian(3.0),
-             detector={"hot_columns": 8, "hot_pixels": 500, "banding": 10.0}),
+    Scenario(
+        "hot columns + pixels + banding",
+        Gaussian(3.0),
+        detector={"hot_columns": 8, "hot_pixels": 500, "banding": 10.0},
+    ),
     Scenario("300 cosmic rays", Gaussian(3.0), frame={"cosmic_rays": 300}),
     Scenario("cloud, 3 % transmission", Gaussian(3.0), flux=(3e4, 3e6), transmission=0.03),
 ]
@@ -54,8 +56,14 @@ def run_scenario(scenario: Scenario, trials: int, shape, folder: Path, rng) -> l
     reference_path = write_fits(folder / "reference.fits", reference)
     shifts = rng.uniform(-10, 10, (trials, 2))
     frames = [
-        render(detector, stars.moved(dx, dy).scaled(scenario.transmission), scenario.psf, rng,
-               sky=scenario.sky, **scenario.frame)
+        render(
+            detector,
+            stars.moved(dx, dy).scaled(scenario.transmission),
+            scenario.psf,
+            rng,
+            sky=scenario.sky,
+            **scenario.frame,
+        )
         for dx, dy in shifts
     ]
     paths = [write_fits(folder / f"frame{k}.fits", f) for k, f in enumerate(frames)]
@@ -81,8 +89,10 @@ def run_scenario(scenario: Scenario, trials: int, shape, folder: Path, rng) -> l
     floor = timed(lambda: frames[0].copy(), repeat=20)[0]
     bound = cramer_rao(detector, stars.scaled(scenario.transmission), scenario.psf, scenario.sky)
     donuts_time = times.get("donuts 0.4.0")
-    lines = [f"\n{scenario.name}  (photon-noise bound: {bound[0]:.4f} {bound[1]:.4f} px; "
-             f"donutguide rejected {rejected}/{trials})"]
+    lines = [
+        f"\n{scenario.name}  (photon-noise bound: {bound[0]:.4f} {bound[1]:.4f} px; "
+        f"donutguide rejected {rejected}/{trials})"
+    ]
     for name, errors in results.items():
         t = times[name]
         versus = f"{donuts_time / t:8.1f}" if donuts_time else "       -"
@@ -106,8 +116,9 @@ def full_frame_speed(folder: Path, rng) -> list[str]:
     floor = timed(lambda: frame.copy(), repeat=30)[0]
     column_sum = timed(lambda: frame.sum(axis=0, dtype=np.float64), repeat=30)[0]
     astropy = timed(lambda: fits.getdata(frame_path), repeat=15)[0]
-    rows.append(f"  donutguide, frame in memory     {memory * 1e3:8.2f} ms  "
-                f"{memory / floor:6.1f} x floor")
+    rows.append(
+        f"  donutguide, frame in memory     {memory * 1e3:8.2f} ms  {memory / floor:6.1f} x floor"
+    )
     rows.append(f"  donutguide, FITS file to shift  {from_file * 1e3:8.2f} ms")
     rows.append(f"  one copy of the frame (floor)   {floor * 1e3:8.2f} ms")
     rows.append(f"  one sum(axis=0) in float64      {column_sum * 1e3:8.2f} ms")
@@ -116,9 +127,11 @@ def full_frame_speed(folder: Path, rng) -> list[str]:
     if donuts is not None:
         peer = donuts(reference_path)
         theirs = timed(lambda: peer.measure(frame_path), repeat=3)[0]
-        rows.append(f"  donuts 0.4.0, file to shift     {theirs * 1e3:8.2f} ms  "
-                    f"(donutguide {theirs / from_file:.0f}x faster from file, "
-                    f"{theirs / memory:.0f}x in memory)")
+        rows.append(
+            f"  donuts 0.4.0, file to shift     {theirs * 1e3:8.2f} ms  "
+            f"(donutguide {theirs / from_file:.0f}x faster from file, "
+            f"{theirs / memory:.0f}x in memory)"
+        )
     return rows
 
 
@@ -130,10 +143,14 @@ def main() -> None:
     rng = np.random.default_rng(2026)
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        print("Accuracy against truth, shifts uniform in +-10 px; "
-              f"{args.trials} frames of {args.size}x{args.size} per scenario")
-        print(f"  {'':18s} {'bias x':>7} {'bias y':>7} {'rms x':>6} {'rms y':>6}"
-              f"  {'ms/frame':>8} {'vs donuts':>8} {'vs floor':>8}")
+        print(
+            "Accuracy against truth, shifts uniform in +-10 px; "
+            f"{args.trials} frames of {args.size}x{args.size} per scenario"
+        )
+        print(
+            f"  {'':18s} {'bias x':>7} {'bias y':>7} {'rms x':>6} {'rms y':>6}"
+            f"  {'ms/frame':>8} {'vs donuts':>8} {'vs floor':>8}"
+        )
         for scenario in SCENARIOS:
             for line in run_scenario(scenario, args.trials, (args.size, args.size), folder, rng):
                 print(line, flush=True)

@@ -63,8 +63,9 @@ def cramer_rao(detector: Detector, stars: Stars, psf: PSF, sky: float) -> tuple[
     """
     rng = np.random.default_rng(0)
     step = 0.01
-    plain = Detector(detector.shape, gain=1.0, bias=0.0, read_noise=0.0,
-                     full_well=np.inf, dtype=np.float64)
+    plain = Detector(
+        detector.shape, gain=1.0, bias=0.0, read_noise=0.0, full_well=np.inf, dtype=np.float64
+    )
 
     def mean(dx, dy):
         return render(plain, stars.moved(dx, dy), psf, rng, sky=sky, noise=False)
@@ -113,7 +114,9 @@ def skimage_peer():
 
     def measure(reference, frame):
         shift, _, _ = phase_cross_correlation(
-            reference.astype(np.float64), frame.astype(np.float64), upsample_factor=100,
+            reference.astype(np.float64),
+            frame.astype(np.float64),
+            upsample_factor=100,
             normalization=None,
         )
         return -float(shift[1]), -float(shift[0])

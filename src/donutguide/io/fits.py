@@ -11,6 +11,7 @@ from astropy.utils.exceptions import AstropyWarning
 
 from donutguide.errors import InputError
 from donutguide.frames import Frame
+from donutguide.io.raw import read_plain_primary
 
 __all__ = ["read_frame"]
 
@@ -81,6 +82,10 @@ def read_frame(path: str | os.PathLike, hdu: int | str | None = None) -> Frame:
     if not os.path.isfile(path):
         msg = f"no such file: {path!r} (expected a FITS image)"
         raise InputError(msg)
+    if hdu in (None, 0):
+        plain = read_plain_primary(path)
+        if plain is not None:
+            return Frame(data=plain[0], header=plain[1], path=path, hdu=0)
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", AstropyWarning)

@@ -70,20 +70,23 @@ def run_scenario(scenario: Scenario, trials: int, shape, folder: Path, rng) -> l
     ours = Reference(reference)
     results, times = {}, {}
     measured = [ours.measure(f) for f in frames]
-    results["donutguide"] = [(m.x - dx, m.y - dy) for m, (dx, dy) in zip(measured, shifts)]
+    results["donutguide"] = [
+        (m.x - dx, m.y - dy) for m, (dx, dy) in zip(measured, shifts, strict=True)
+    ]
     rejected = sum(not m.ok for m in measured)
     times["donutguide"] = timed(lambda: ours.measure(frames[0]))[0]
     donuts = donuts_peer()
     if donuts is not None:
         peer = donuts(reference_path)
         results["donuts 0.4.0"] = [
-            tuple(np.subtract(peer.measure(p), s)) for p, s in zip(paths, shifts)
+            tuple(np.subtract(peer.measure(p), s)) for p, s in zip(paths, shifts, strict=True)
         ]
         times["donuts 0.4.0"] = timed(lambda: peer.measure(paths[0]), repeat=3)[0]
     skimage = skimage_peer()
     if skimage is not None:
         results["skimage pcc x100"] = [
-            tuple(np.subtract(skimage(reference, f), s)) for f, s in zip(frames, shifts)
+            tuple(np.subtract(skimage(reference, f), s))
+            for f, s in zip(frames, shifts, strict=True)
         ]
         times["skimage pcc x100"] = timed(lambda: skimage(reference, frames[0]), repeat=2)[0]
     floor = timed(lambda: frames[0].copy(), repeat=20)[0]

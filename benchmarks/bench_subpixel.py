@@ -60,19 +60,19 @@ def main() -> None:
                 ours = Reference(reference, **options)
                 errors = [
                     max(abs(s.x - tx), abs(s.y - ty))
-                    for s, (tx, ty) in zip(map(ours.measure, frames), truth)
+                    for s, (tx, ty) in zip(map(ours.measure, frames), truth, strict=True)
                 ]
                 rows[name].append(max(errors))
             if donuts is not None:
                 peer = donuts(write_fits(folder / "r.fits", reference.astype(np.float32)))
                 errors = []
-                for k, (frame, (tx, ty)) in enumerate(zip(frames, truth)):
+                for k, (frame, (tx, ty)) in enumerate(zip(frames, truth, strict=True)):
                     x, y = peer.measure(write_fits(folder / f"f{k}.fits", frame.astype(np.float32)))
                     errors.append(max(abs(x - tx), abs(y - ty)))
                 rows["donuts 0.4.0"].append(max(errors))
             if skimage is not None:
                 errors = []
-                for frame, (tx, ty) in zip(frames, truth):
+                for frame, (tx, ty) in zip(frames, truth, strict=True):
                     x, y = skimage(reference, frame)
                     errors.append(max(abs(x - tx), abs(y - ty)))
                 rows["skimage pcc x100"].append(max(errors))

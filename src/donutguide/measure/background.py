@@ -32,10 +32,10 @@ def _low_quantile(values: np.ndarray) -> np.ndarray:
     A quartile rather than the median: in a crowded field a column can hold
     stars in many strips, and the median would take part of them for sky.
     """
-    ordered = np.sort(values, axis=0)
-    position = (ordered.shape[0] - 1) * _QUANTILE
+    position = (values.shape[0] - 1) * _QUANTILE
     low = int(np.floor(position))
-    high = min(low + 1, ordered.shape[0] - 1)
+    high = min(low + 1, values.shape[0] - 1)
+    ordered = np.sort(values, axis=0)
     part = position - low
     return (1.0 - part) * ordered[low] + part * ordered[high]
 

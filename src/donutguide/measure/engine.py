@@ -30,7 +30,7 @@ __all__ = ["MIN_SIZE", "ProjectionReference"]
 MIN_SIZE = 4
 _REFINE_LAGS = 2
 _REFINE_EDGE = 8
-_REFINE_STEPS = 3
+_REFINE_STEPS = 2
 _REFINE_TOLERANCE = 2e-4
 _KEPT_OVERLAPS = 8
 
@@ -247,26 +247,19 @@ def _similarity(reference: Projections, frame: Projections, x: float, y: float) 
     """The smaller strip agreement of the two axes (NaN for too few strips)."""
     if min(reference.strips_x.shape[0], reference.strips_y.shape[0]) < MIN_STRIPS:
         return float("nan")
-    along_x = strip_agreement(
-        reference.strips_x,
-        frame.strips_x,
-        x,
-        y,
-        reference.strip_height,
-        (
-            reference.sky.noise * np.sqrt(reference.strip_height),
-            frame.sky.noise * np.sqrt(frame.strip_height),
-        ),
-    )
-    along_y = strip_agreement(
-        reference.strips_y,
-        frame.strips_y,
-        y,
-        x,
-        reference.block_width,
-        (
-            reference.sky.noise * np.sqrt(reference.block_width),
-            frame.sky.noise * np.sqrt(frame.block_width),
-        ),
-    )
-    return min(along_x, along_y)
+    agreements = []
+    for strips, along, across, width in (
+        ("strips_x", x, y, "strip_height"),
+        ("strips_y", y, x, "block_width"),
+    ):
+        strip = getattr(reference, width)
+        noise = (
+            reference.sky.noise * np.sqrt(strip),
+            frame.sky.noise * np.sqrt(getattr(frame, width)),
+        )
+        agreements.append(
+            strip_agreement(
+                getattr(reference, strips), getattr(frame, strips), along, across, strip, noise
+            )
+        )
+    return min(agreements)

@@ -1,13 +1,14 @@
 """One pass over the pixels: strip sums, block sums and bright-pixel candidates.
 
 Everything the measurement needs from a full frame is gathered here, in a single
-read of the pixels (split over two threads for large frames): column sums in
+read of the pixels (strip by strip, split over two threads for large frames): column sums in
 horizontal strips, row sums in vertical blocks, and the flat indices of pixels
 above a threshold. Later steps work on these small arrays only.
 """
 
 from __future__ import annotations
 
+import itertools
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import lru_cache
@@ -70,20 +71,32 @@ def _threshold_in(dtype: np.dtype, threshold: float):
 
 
 def _part(image, row0, row1, strip_height, block_width, n_blocks, threshold, acc):
-    """Sums and candidates of the rows ``row0:row1`` (a whole number of strips)."""
-    part = image[row0:row1]
+    """Sums and candidates of the rows ``row0:row1`` (a whole number of strips).
+
+    Strip by strip, so that each strip is read from memory once and its three
+    uses (column sums, block sums, bright pixels) find it in the cache.
+    """
+    width = image.shape[1]
     n_strips = (row1 - row0) // strip_height
-    full = part[: n_strips * strip_height]
-    strips = full.reshape(n_strips, strip_height, -1).sum(axis=1, dtype=acc)
-    rest_rows = part[n_strips * strip_height :].sum(axis=0, dtype=np.float64)
-    width = part.shape[1]
-    blocks = part[:, : n_blocks * block_width].reshape(part.shape[0], n_blocks, block_width)
-    blocks = blocks.sum(axis=2, dtype=acc)
-    rest_cols = part[:, n_blocks * block_width :].sum(axis=1, dtype=np.float64)
-    if threshold is None:
-        candidates = np.empty(0, dtype=np.int64)
-    else:
-        candidates = np.flatnonzero(part > threshold) + row0 * width
+    strips = np.empty((n_strips, width), dtype=acc)
+    blocks, candidates = [], []
+    edges = [row0 + k * strip_height for k in range(n_strips + 1)]
+    if edges[-1] < row1:
+        edges.append(row1)  # the rows left over: in the blocks, not in a strip
+    rest_rows = np.zeros(width)
+    for k, (start, stop) in enumerate(itertools.pairwise(edges)):
+        chunk = image[start:stop]
+        if k < n_strips:
+            strips[k] = chunk.sum(axis=0, dtype=acc)
+        else:
+            rest_rows = chunk.sum(axis=0, dtype=np.float64)
+        cut = chunk[:, : n_blocks * block_width].reshape(stop - start, n_blocks, block_width)
+        blocks.append(cut.sum(axis=2, dtype=acc))
+        if threshold is not None:
+            candidates.append(np.flatnonzero(chunk > threshold) + start * width)
+    blocks = np.concatenate(blocks)
+    rest_cols = image[row0:row1, n_blocks * block_width :].sum(axis=1, dtype=np.float64)
+    candidates = np.concatenate(candidates) if candidates else np.empty(0, dtype=np.int64)
     return strips, rest_rows, blocks, rest_cols, candidates
 
 

@@ -30,6 +30,10 @@ def _json_value(value):
     return None if isinstance(value, float) and not math.isfinite(value) else value
 
 
+def _number(value: float) -> str:
+    return f"{value:+.3f}" if math.isfinite(value) else "—"
+
+
 def _print_table(rows: list[dict]) -> None:
     table = Table(title="Star motion relative to the reference (pixels)")
     for name in ("file", "x", "y", "ok", "reason"):

@@ -47,4 +47,6 @@ def read_plain_primary(path: str):
         )
         raise InputError(msg)
     data = np.fromfile(path, dtype=dtype, count=count, offset=offset).reshape(shape)
-    return data.astype(np.dtype(dtype).newbyteorder("=")), header
+    if not data.dtype.isnative:  # swap in place: one buffer, no second copy
+        data = data.byteswap(inplace=True).view(data.dtype.newbyteorder("="))
+    return data, header

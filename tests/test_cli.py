@@ -3,14 +3,20 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 import subprocess
 import sys
 
 
 def _run(*args: str) -> subprocess.CompletedProcess:
+    environment = {**os.environ, "COLUMNS": "250"}  # a wide terminal: one line per row
     return subprocess.run(
-        [sys.executable, "-m", "donutguide.cli", *args], capture_output=True, text=True, check=False
+        [sys.executable, "-m", "donutguide.cli", *args],
+        capture_output=True,
+        text=True,
+        check=False,
+        env=environment,
     )
 
 

@@ -142,6 +142,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trials", type=int, default=12, help="frames per scenario")
     parser.add_argument("--size", type=int, default=1024, help="frame side for accuracy")
+    parser.add_argument("--speed-only", action="store_true", help="only the 2048x2048 timing")
     args = parser.parse_args()
     rng = np.random.default_rng(2026)
     with tempfile.TemporaryDirectory() as tmp:

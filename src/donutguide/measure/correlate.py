@@ -8,6 +8,7 @@ frame edges. The reference's spectrum is computed once.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy import fft
@@ -63,6 +64,29 @@ def taper(length: int, most: int = 128) -> np.ndarray:
     return window
 
 
+@lru_cache(maxsize=32)
+def _window(length: int, edge: int) -> np.ndarray:
+    window = taper(length, edge)
+    window.flags.writeable = False
+    return window
+
+
+@lru_cache(maxsize=32)
+def _frequencies(size: int, lowpass: float | None):
+    """Angular frequencies, real-FFT weights and the low-pass weight for ``size``."""
+    k = np.arange(size // 2 + 1)
+    omega = 2.0 * np.pi * k / size
+    weight = np.full(k.size, 2.0)
+    weight[0] = 1.0
+    if size % 2 == 0:
+        weight[-1] = 1.0
+    weight /= size
+    low = np.ones(k.size) if lowpass is None else np.exp(-(((k / size) / lowpass) ** 2))
+    for array in (omega, weight, low):
+        array.flags.writeable = False
+    return omega, weight, low
+
+
 class AxisReference:
     """The reference projection along one axis, ready to be matched.
 
@@ -81,6 +105,9 @@ class AxisReference:
         weighted down by 1/e (a Gaussian weight); None: no weighting.
     edge : int
         Longest taper at each end, in pixels (see `taper`).
+    search : bool
+        Prepare for `correlate` (a search over lags); False when only
+        `refine_near_zero` will be used.
     """
 
     def __init__(
@@ -91,30 +118,26 @@ class AxisReference:
         estimator: str,
         lowpass: float | None,
         edge: int = 32,
+        search: bool = True,
     ):
         n = projection.size
         self.length = n
-        self.window = taper(n, edge)
+        self.window = _window(n, edge)
         self.size = fft.next_fast_len(n + min(n, 2 * self._pad(max_shift, n)), real=True)
         spectrum = fft.rfft(self._windowed(projection), self.size)
         self.noise = noise
         limit = n // 2 if max_shift is None else int(min(n - 1, np.floor(max_shift)))
         self.max_lag = max(1, limit)
         self.estimator = estimator
-        k = np.arange(spectrum.size)
-        self.omega = 2.0 * np.pi * k / self.size
-        weight = np.full(k.size, 2.0)
-        weight[0] = 1.0
-        if self.size % 2 == 0:
-            weight[-1] = 1.0
-        self.weight = weight / self.size
-        frequency = k / self.size
-        self.filter = 1.0 if lowpass is None else np.exp(-((frequency / lowpass) ** 2))
+        self.omega, self.weight, self.filter = _frequencies(self.size, lowpass)
         self.conjugate = np.conj(spectrum) * self.filter
         self.energy = float(np.dot(self.weight, np.abs(spectrum) ** 2 * self.filter))
         self.slope_power = self._slope_power(spectrum)
-        self.null_spread = float(np.sqrt(np.dot(self.weight, np.abs(spectrum * self.filter) ** 2)))
-        self.cumulative = self._filtered_energy(spectrum)
+        if search:
+            self.null_spread = float(
+                np.sqrt(np.dot(self.weight, np.abs(spectrum * self.filter) ** 2))
+            )
+            self.cumulative = self._filtered_energy(spectrum)
 
     @staticmethod
     def _pad(max_shift: float | None, n: int) -> int:

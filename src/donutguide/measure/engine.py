@@ -31,8 +31,7 @@ MIN_SIZE = 4
 _REFINE_LAGS = 2
 _REFINE_EDGE = 8
 _REFINE_STEPS = 2
-_REFINE_TOLERANCE = 2e-4
-_KEPT_OVERLAPS = 8
+_REFINE_TOLERANCE = 0.02  # px: a cut this far off changes the result by < 1e-3 px
 
 
 def _check_pixels(image: np.ndarray, what: str) -> None:
@@ -94,7 +93,6 @@ class ProjectionReference:
         self.excluded = excluded
         self._image = np.array(image)
         self._reduced = _Reduced.of(project(self._image, options, excluded), options)
-        self._overlaps: dict = {}
 
     @property
     def projections(self) -> Projections:
@@ -126,7 +124,11 @@ class ProjectionReference:
         start_x, start_y, similarity = self._choose(
             reduced.projections, frame, found_x.candidates, found_y.candidates
         )
-        along_x, along_y = self._refine(reduced, frame, start_x, start_y)
+        first = (
+            _first_guess(reduced.x, found_x, start_x, frame.noise_x),
+            _first_guess(reduced.y, found_y, start_y, frame.noise_y),
+        )
+        along_x, along_y = self._refine(reduced, frame, *first)
         along_x = replace(along_x, significance=found_x.significance)
         along_y = replace(along_y, significance=found_y.significance)
         reason = self._reason(along_x, along_y, similarity)
@@ -144,14 +146,15 @@ class ProjectionReference:
             defects=frame.defects,
         )
 
-    def _refine(self, reduced: _Reduced, frame: Projections, start_x: int, start_y: int):
+    def _refine(self, reduced: _Reduced, frame: Projections, start_x: float, start_y: float):
         """Sub-pixel shifts from the projections of the sky both frames cover.
 
         Each round cuts both frames to their common sky at the current shift:
         across each projection by weighting the boundary rows (columns), along
         it by moving the frame's projection back by the sub-pixel part before
         cutting at whole pixels. A star cut by the edge of the overlap is then
-        cut the same way in both.
+        cut the same way in both. From a good first guess one round is enough;
+        a second is made when the first moved the shift by more than a little.
         """
         shift = [float(start_x), float(start_y)]
         noise = (reduced.projections.sky.noise, frame.sky.noise)
@@ -165,7 +168,15 @@ class ProjectionReference:
                 whole = int(np.rint(shift[axis]))
                 if shift[axis] != whole:
                     projection = fourier_shift(projection, whole - shift[axis])
-                cut = self._overlap_reference(reference, seen_reference, noise[0] * np.sqrt(across))
+                cut = AxisReference(
+                    reference[seen_reference],
+                    noise[0] * np.sqrt(across),
+                    _REFINE_LAGS,
+                    self.options.estimator,
+                    self.options.lowpass,
+                    edge=_REFINE_EDGE,
+                    search=False,
+                )
                 match = cut.refine_near_zero(projection[seen_frame], noise[1] * np.sqrt(across))
                 if not np.isfinite(match.shift):
                     return match, match
@@ -175,25 +186,6 @@ class ProjectionReference:
             if max(steps) < _REFINE_TOLERANCE:
                 break
         return tuple(replace(m, shift=s) for m, s in zip(matches, shift, strict=True))
-
-    def _overlap_reference(self, reference, seen: slice, noise: float) -> AxisReference:
-        """The reference projection over an overlap, kept for the next frames.
-
-        A guided series keeps the same whole-pixel shift for many frames, so
-        the same overlap comes back again and again.
-        """
-        cut = reference[seen]
-        key = (cut.size, seen.start, noise, float(cut.sum()), float(cut[0]))
-        axis = self._overlaps.get(key)
-        if axis is None:
-            options = self.options
-            axis = AxisReference(
-                cut, noise, _REFINE_LAGS, options.estimator, options.lowpass, edge=_REFINE_EDGE
-            )
-            if len(self._overlaps) >= _KEPT_OVERLAPS:
-                self._overlaps.pop(next(iter(self._overlaps)))
-            self._overlaps[key] = axis
-        return axis
 
     def _choose(self, reference: Projections, frame: Projections, xs, ys) -> tuple[int, int, float]:
         """The pair of candidate lags whose 2-D check agrees best.
@@ -241,6 +233,12 @@ class ProjectionReference:
         if not reasons and not (math.isfinite(along_x.shift) and math.isfinite(along_y.shift)):
             reasons.append("the shift is not a finite number")
         return "; ".join(reasons)
+
+
+def _first_guess(axis: AxisReference, found, start: int, noise: float) -> float:
+    """The sub-pixel peak of the whole-frame correlation, or ``start`` if it fails."""
+    guess = axis.refine(found, start, noise).shift
+    return guess if np.isfinite(guess) and abs(guess - start) <= 1.0 else float(start)
 
 
 def _similarity(reference: Projections, frame: Projections, x: float, y: float) -> float:

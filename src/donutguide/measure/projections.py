@@ -100,6 +100,12 @@ def _fill_nan(image: np.ndarray, sky: float) -> tuple[np.ndarray, np.ndarray]:
     return np.where(bad, sky, image), np.flatnonzero(bad)
 
 
+def _subtract_at(target: np.ndarray, rows, cols, values) -> None:
+    """``target[rows, cols] -= values``, repeated indices adding up (as ``np.subtract.at``)."""
+    flat = rows * target.shape[1] + cols
+    target -= np.bincount(flat, values, minlength=target.size).reshape(target.shape)
+
+
 def _remove(sums: PixelSums, rows: np.ndarray, cols: np.ndarray, excess: np.ndarray) -> None:
     """Subtract ``excess`` at ``(rows, cols)`` from every sum (in place)."""
     if rows.size == 0:
@@ -109,10 +115,10 @@ def _remove(sums: PixelSums, rows: np.ndarray, cols: np.ndarray, excess: np.ndar
     sums.rows[:] -= np.bincount(rows, excess, minlength=height)
     strip = rows // sums.strip_height
     inside = strip < sums.strips.shape[0]
-    np.subtract.at(sums.strips, (strip[inside], cols[inside]), excess[inside])
+    _subtract_at(sums.strips, strip[inside], cols[inside], excess[inside])
     block = cols // sums.block_width
     inside = block < sums.blocks.shape[1]
-    np.subtract.at(sums.blocks, (rows[inside], block[inside]), excess[inside])
+    _subtract_at(sums.blocks, rows[inside], block[inside], excess[inside])
 
 
 def _excluded_excess(image, excluded, sky: Sky, defects: Defects):

@@ -147,6 +147,10 @@ def main() -> None:
     rng = np.random.default_rng(2026)
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
+        if args.speed_only:
+            print("Full 2048x2048 uint16 frame, 600 stars, 500 hot pixels, 300 cosmic rays")
+            print("\n".join(full_frame_speed(folder, rng)))
+            return
         print(
             "Accuracy against truth, shifts uniform in +-10 px; "
             f"{args.trials} frames of {args.size}x{args.size} per scenario"

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import typer
 
+from donutguide.commands.demo import demo
+from donutguide.commands.log import log_app
 from donutguide.commands.measure import measure
 
 __all__ = ["app"]
@@ -16,6 +18,8 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 app.command()(measure)
+app.command()(demo)
+app.add_typer(log_app, name="log")
 
 
 @app.callback()

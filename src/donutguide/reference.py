@@ -112,6 +112,11 @@ class Reference:
             raise InputError(msg)
         return frame.data[self.window.slices]
 
+    @property
+    def signal_to_noise(self) -> float:
+        """Star signal over noise of the reference (see `ProjectionReference`)."""
+        return self._engine.signal_to_noise
+
     def measure(self, frame) -> Shift:
         """Return how far the stars of ``frame`` moved relative to the reference.
 

@@ -99,6 +99,24 @@ class ProjectionReference:
         """The reference's projections."""
         return self._reduced.projections
 
+    @property
+    def signal_to_noise(self) -> float:
+        """Star signal over noise in the reference's projections (the weaker axis).
+
+        The energy of each projection beyond what its noise explains, over the
+        noise's: about 0 for an empty or clouded-out frame, hundreds for a field
+        of stars. A guider refuses references below ~1.
+        """
+        ratios = []
+        for values, noise in (
+            (self.projections.x, self.projections.noise_x),
+            (self.projections.y, self.projections.noise_y),
+        ):
+            centred = values - values.mean()
+            expected = values.size * noise**2
+            ratios.append(float((centred @ centred - expected) / max(expected, 1e-300)))
+        return min(ratios)
+
     def measure(self, image: np.ndarray) -> Shift:
         """Return the motion of the stars of ``image`` relative to the reference."""
         _check_pixels(image, "the frame")

@@ -1,0 +1,178 @@
+"""From a measured shift to guide pulses: PID, prediction, and the limits.
+
+Each axis (RA, Dec) has its own control, in milliseconds of guide pulse. The
+decision for a frame goes: reject outliers against recent history; during
+pull-in after a new reference, correct most of the error at once; then either
+predict the coming exposure's error from the learned mount error (the default,
+once the history allows) or use a PID on the measured error; drop corrections
+below the deadband; clamp the largest. What is requested, and what the mount
+really applied, are both kept.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from donutguide.guide.predictor import Predictor
+
+__all__ = ["AxisControl", "AxisDecision", "ControlSettings", "Controller"]
+
+
+@dataclass(frozen=True)
+class ControlSettings:
+    """Gains and limits (per axis: RA first, Dec second).
+
+    Parameters
+    ----------
+    proportional, integral, derivative : (float, float)
+        PID gains (the original deployment used P 0.7 / 0.5 and I 0.02).
+    deadband_ms : float
+        Corrections shorter than this are not sent.
+    max_pulse_ms : float
+        The largest pulse sent; longer requests are clamped (and logged as such).
+    pull_in_frames : int
+        Frames after a new reference with a plain proportional gain of 1.
+    outlier_factor : float
+        A shift this many times the recent scatter away from the expectation
+        is held back once; if the next frame agrees it is accepted.
+    outlier_floor_ms : float
+        Deviations smaller than this are never outliers.
+    predictive : bool
+        Learn and predict the mount's error (drift, periodic error).
+    pe_period : float or None
+        Known periodic-error period (s); None: found from the data.
+    """
+
+    proportional: tuple[float, float] = (0.7, 0.5)
+    integral: tuple[float, float] = (0.02, 0.02)
+    derivative: tuple[float, float] = (0.0, 0.0)
+    deadband_ms: float = 10.0
+    max_pulse_ms: float = 3000.0
+    pull_in_frames: int = 2
+    outlier_factor: float = 6.0
+    outlier_floor_ms: float = 500.0
+    predictive: bool = True
+    pe_period: float | None = None
+
+
+@dataclass(frozen=True)
+class AxisDecision:
+    """What one axis decided: the request, and why."""
+
+    requested_ms: float
+    mode: str
+    clamped: bool = False
+    note: str = ""
+
+
+@dataclass
+class AxisControl:
+    """PID, prediction and limits for one axis."""
+
+    index: int
+    settings: ControlSettings
+    integral: float = 0.0
+    last_error: float | None = None
+    applied_total: float = 0.0
+    frames: int = 0
+    held: float | None = None
+    recent: list[float] = field(default_factory=list)
+    predictor: Predictor = field(default_factory=Predictor)
+
+    def __post_init__(self) -> None:
+        self.predictor = Predictor(period=self.settings.pe_period)
+
+    def reset(self) -> None:
+        """A new reference: forget the integral, the history and the pull-in count."""
+        self.integral, self.last_error, self.applied_total, self.frames = 0.0, None, 0.0, 0
+        self.held = None
+        self.recent.clear()
+        self.predictor.reset()
+
+    def decide(
+        self, error: float, t_mid: float, next_start: float, next_end: float
+    ) -> AxisDecision:
+        """Decide the pulse (ms, signed) for a measured ``error`` (ms of pulse it equals)."""
+        s = self.settings
+        uncorrected = error - self.applied_total
+        outlier = self._outlier(uncorrected, t_mid)
+        if outlier:
+            return AxisDecision(0.0, "held", note=outlier)
+        self.predictor.add(t_mid, uncorrected)
+        self.frames += 1
+        if self.frames <= s.pull_in_frames:
+            request, mode = -error, "pull-in"
+        elif s.predictive and self.predictor.ready():
+            future = self.predictor.predict(next_start, next_end)
+            request, mode = -(future + self.applied_total), "predictive"
+        else:
+            request, mode = self._pid(error), "pid"
+        return self._limit(request, mode)
+
+    def applied(self, milliseconds: float) -> None:
+        """Record what the mount really applied (signed ms)."""
+        self.applied_total += milliseconds
+
+    def _pid(self, error: float) -> float:
+        s, k = self.settings, self.index
+        derivative = 0.0 if self.last_error is None else error - self.last_error
+        self.last_error = error
+        candidate = self.integral + error
+        output = -(
+            s.proportional[k] * error + s.integral[k] * candidate + s.derivative[k] * derivative
+        )
+        if abs(output) <= s.max_pulse_ms:  # anti-windup: no integration while saturated
+            self.integral = candidate
+        return output
+
+    def _limit(self, request: float, mode: str) -> AxisDecision:
+        s = self.settings
+        if abs(request) < s.deadband_ms:
+            return AxisDecision(0.0, mode, note=f"{request:+.0f} ms is within the deadband")
+        if abs(request) > s.max_pulse_ms:
+            clamped = math.copysign(s.max_pulse_ms, request)
+            return AxisDecision(clamped, mode, True, f"clamped from {request:+.0f} ms")
+        return AxisDecision(request, mode)
+
+    def _outlier(self, uncorrected: float, t_mid: float) -> str:
+        """A reason to hold this frame back, or ''."""
+        s = self.settings
+        if not self.predictor.found or not self.predictor.ready():
+            return ""  # no model of the error yet: nothing to call an outlier
+        expected = self.predictor.predict(t_mid, t_mid)
+        deviation = uncorrected - expected
+        scatter = max(self.predictor.spread, 1e-9)
+        if abs(deviation) <= max(s.outlier_factor * scatter, s.outlier_floor_ms):
+            self.held = None
+            return ""
+        if self.held is not None and abs(uncorrected - self.held) <= max(
+            s.outlier_factor * scatter, s.outlier_floor_ms
+        ):
+            self.held = None  # two frames agree: a real jump, accept it
+            return ""
+        self.held = uncorrected
+        return f"jump of {deviation:+.0f} ms against the expected error: held back once"
+
+
+@dataclass
+class Controller:
+    """Both axes together."""
+
+    settings: ControlSettings = field(default_factory=ControlSettings)
+
+    def __post_init__(self) -> None:
+        self.axes = (AxisControl(0, self.settings), AxisControl(1, self.settings))
+
+    def reset(self) -> None:
+        for axis in self.axes:
+            axis.reset()
+
+    def decide(self, errors_ms, t_mid: float, next_start: float, next_end: float):
+        """Decisions for (RA, Dec) given the errors in ms of pulse."""
+        return tuple(
+            axis.decide(float(e), t_mid, next_start, next_end)
+            for axis, e in zip(self.axes, np.asarray(errors_ms), strict=True)
+        )

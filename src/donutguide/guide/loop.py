@@ -1,0 +1,215 @@
+"""The guide loop: a state machine that turns each new frame into pulses.
+
+States: ``waiting`` (no reference yet) -> ``pull-in`` (a few frames after a new
+reference) -> ``guiding``; ``paused`` measures and logs but sends nothing. A frame
+of another field, filter, binning, size or pier side switches reference (from the
+library when known). Any error with one
+frame is logged and the loop goes on; nothing is sent on a frame that is not
+trusted.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+import numpy as np
+
+from donutguide.errors import InputError
+from donutguide.frames import Frame
+from donutguide.guide.calibration import Calibration
+from donutguide.guide.control import AxisDecision, Controller, ControlSettings
+from donutguide.guide.references import ReferenceLibrary, reference_key
+from donutguide.guide.store import Store
+from donutguide.mounts.base import Direction, Mount, MountError, Pulse
+from donutguide.reference import Reference
+
+__all__ = ["Guider", "GuiderState", "Step"]
+
+_MIN_REFERENCE_SNR = 1.0
+
+
+class GuiderState(enum.Enum):
+    WAITING = "waiting"
+    PULL_IN = "pull-in"
+    GUIDING = "guiding"
+    PAUSED = "paused"
+
+
+@dataclass(frozen=True)
+class Step:
+    """What happened with one frame."""
+
+    state: GuiderState
+    shift: object | None
+    decisions: tuple[AxisDecision, ...] = ()
+    pulses: tuple[Pulse | None, ...] = ()
+    message: str = ""
+
+
+class Guider:
+    """Guides a mount from science frames.
+
+    Parameters
+    ----------
+    mount : Mount
+    calibration : Calibration
+    store : Store
+        The run's log.
+    library : ReferenceLibrary
+        Where references are kept between runs.
+    control : ControlSettings
+    max_shift : float
+        Largest star motion searched for (px); guiding needs no more.
+    cadence : float
+        Seconds from one exposure start to the next (for prediction), if the
+        frames do not tell.
+    """
+
+    def __init__(
+        self,
+        mount: Mount,
+        calibration: Calibration,
+        store: Store,
+        library: ReferenceLibrary,
+        control: ControlSettings | None = None,
+        *,
+        max_shift: float = 50.0,
+        cadence: float = 25.0,
+        measure_options: dict | None = None,
+    ):
+        self.mount = mount
+        self.base_calibration = calibration
+        self.store = store
+        self.library = library
+        self.controller = Controller(control or ControlSettings())
+        self.max_shift = max_shift
+        self.cadence = cadence
+        self.measure_options = measure_options or {}
+        self.state = GuiderState.WAITING
+        self._resume_to = GuiderState.WAITING
+        self.reference: Reference | None = None
+        self.key: dict | None = None
+        self.calibration = calibration
+        self.store.start_run(
+            {
+                "control": (control or ControlSettings()).__dict__,
+                "calibration": calibration.as_dict(),
+                "max_shift": max_shift,
+            }
+        )
+
+    def pause(self, t: float = 0.0) -> None:
+        """Keep measuring and logging, but send no pulses."""
+        self._resume_to = self.state if self.state is not GuiderState.PAUSED else self._resume_to
+        self.state = GuiderState.PAUSED
+        self._event(t, "paused")
+
+    def resume(self, t: float = 0.0) -> None:
+        """Send pulses again (after a pause the controller starts afresh)."""
+        if self.state is GuiderState.PAUSED:
+            self.state = self._resume_to
+            self.controller.reset()
+            self._event(t, "resumed")
+
+    def _event(self, t: float, message: str) -> None:
+        self.store.event(t, self.state.value, message)
+
+    def _new_reference(self, frame: Frame, key: dict, t: float) -> Step:
+        stored = self.library.load(key)
+        source = "library" if stored is not None else "this frame"
+        image = stored if stored is not None else frame.data
+        candidate = Reference(image, max_shift=self.max_shift, **self.measure_options)
+        if stored is None and candidate.signal_to_noise < _MIN_REFERENCE_SNR:
+            self.state = GuiderState.WAITING
+            message = (
+                f"{frame.name} has too little starlight to be a reference "
+                f"(signal/noise {candidate.signal_to_noise:.2f}); waiting"
+            )
+            self._event(t, message)
+            return Step(self.state, None, message=message)
+        if stored is None:
+            self.library.save(key, frame.data)
+        self.reference, self.key = candidate, key
+        self.calibration = self.base_calibration.for_pointing(
+            self.mount.declination(), self.mount.pier_side(), int(key["binning"] or 1)
+        )
+        self.controller.reset()
+        self.state = GuiderState.PULL_IN
+        message = f"new reference from {source} for {key}"
+        self._event(t, message)
+        if stored is None:
+            self.store.frame(
+                file=frame.name,
+                t_start=t,
+                ok=1,
+                reason="reference",
+                state=self.state.value,
+                reference=frame.name,
+            )
+            return Step(self.state, None, message=message)
+        return self._guide(frame, t)
+
+    def step(self, frame: Frame, t_start: float, exposure: float) -> Step:
+        """Process one frame that started at ``t_start`` and lasted ``exposure`` s."""
+        try:
+            key = reference_key(frame.header, frame.data.shape)
+            if self.key is None or key != self.key:
+                return self._new_reference(frame, key, t_start)
+            return self._guide(frame, t_start, exposure)
+        except (InputError, MountError, ValueError, np.linalg.LinAlgError) as error:
+            message = f"{frame.name} skipped: {error}"
+            self._event(t_start, message)
+            return Step(self.state, None, message=message)
+
+    def _guide(self, frame: Frame, t_start: float, exposure: float = 0.0) -> Step:
+        shift = self.reference.measure(frame)
+        frame_id = self.store.frame(
+            file=frame.name,
+            t_start=t_start,
+            exposure=exposure,
+            x=shift.x,
+            y=shift.y,
+            ok=int(shift.ok),
+            reason=shift.reason,
+            sigma_x=shift.sigma_x,
+            sigma_y=shift.sigma_y,
+            flux_ratio=shift.flux_ratio,
+            similarity=shift.similarity,
+            state=self.state.value,
+            reference=self.reference.path or "",
+        )
+        if not shift.ok:
+            return Step(self.state, shift, message=f"no correction: {shift.reason}")
+        if self.state is GuiderState.PAUSED:
+            return Step(self.state, shift, message="paused: no correction")
+        errors = self.calibration.to_mount((shift.x, shift.y))
+        next_start = t_start + self.cadence
+        decisions = self.controller.decide(
+            errors, t_start + 0.5 * exposure, next_start, next_start + exposure
+        )
+        pulses = []
+        for axis, (name, decision) in enumerate(zip(("ra", "dec"), decisions, strict=True)):
+            pulse = None
+            if decision.requested_ms != 0.0:
+                direction = Direction.of(name, decision.requested_ms)
+                pulse = self.mount.pulse_guide(direction, abs(decision.requested_ms))
+                self.controller.axes[axis].applied(direction.sign * pulse.applied_ms)
+            self.store.correction(
+                frame=frame_id,
+                axis=name,
+                mode=decision.mode,
+                requested_ms=decision.requested_ms,
+                sent_ms=abs(decision.requested_ms),
+                applied_ms=pulse.applied_ms if pulse else 0.0,
+                direction=pulse.direction.value if pulse else "",
+                clamped=int(decision.clamped),
+                note="; ".join(n for n in (decision.note, pulse.note if pulse else "") if n),
+            )
+            pulses.append(pulse)
+        if self.state is GuiderState.PULL_IN and self.controller.axes[0].frames >= (
+            self.controller.settings.pull_in_frames
+        ):
+            self.state = GuiderState.GUIDING
+            self._event(t_start, "pull-in done: guiding")
+        return Step(self.state, shift, decisions, tuple(pulses))

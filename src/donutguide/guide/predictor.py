@@ -1,0 +1,133 @@
+"""Learning the mount's own error from the guiding history, and predicting it.
+
+The error the mount would have without guiding is the measured shift less the
+corrections already applied. It is fitted with a straight line (drift) plus,
+where the data show one, a periodic term of two harmonics (the worm's periodic
+error): a small least-squares harmonic model, like PHD2's predictive PEC. Its
+mean over the coming exposure is what the next correction must cancel.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Predictor"]
+
+_HARMONICS = 2
+_MIN_POINTS = 4
+_LOCAL = 5  # points in the local trend used until a period is known
+
+
+def _design(t: np.ndarray, period: float | None, origin: float) -> np.ndarray:
+    columns = [np.ones_like(t), (t - origin) / 3600.0]
+    if period:
+        for h in range(1, _HARMONICS + 1):
+            phase = 2.0 * math.pi * h * t / period
+            columns += [np.cos(phase), np.sin(phase)]
+    return np.stack(columns, axis=1)
+
+
+@dataclass
+class Predictor:
+    """Fits ``error(t)`` for one axis and predicts its mean over an interval.
+
+    Parameters
+    ----------
+    period : float or None
+        Periodic-error period in seconds, if known (the worm period). None:
+        found from the data once they span 1.5 candidate periods.
+    window : float
+        Seconds of history used in the fit.
+    periods : (float, float)
+        Range searched for the period, seconds.
+    """
+
+    period: float | None = None
+    window: float = 1800.0
+    periods: tuple[float, float] = (90.0, 1200.0)
+    times: list[float] = field(default_factory=list)
+    values: list[float] = field(default_factory=list)
+    found: float | None = None
+    spread: float = math.inf
+
+    def add(self, t: float, value: float) -> None:
+        """Record the uncorrected error ``value`` at time ``t`` (mid-exposure)."""
+        self.times.append(t)
+        self.values.append(value)
+        while self.times and self.times[0] < t - self.window:
+            self.times.pop(0)
+            self.values.pop(0)
+        self.found = self.period or self._search()
+
+    def reset(self) -> None:
+        self.times.clear()
+        self.values.clear()
+        self.found = None
+        self.spread = math.inf
+
+    def ready(self) -> bool:
+        """Whether a prediction beats holding the last value.
+
+        With a period: once the history allows the fit. Without one: only if a
+        straight line through the last points has predicted the recent points
+        much better than "no change" would have (a slow, smooth error).
+        """
+        if len(self.times) < _MIN_POINTS:
+            return False
+        if self.found:
+            return True
+        return self._trend_helps()
+
+    def _trend_helps(self) -> bool:
+        t, v = np.array(self.times), np.array(self.values)
+        if t.size < _LOCAL + 3:
+            return False
+        line, hold = [], []
+        for k in range(_LOCAL, t.size):
+            fit = np.polyfit(t[k - _LOCAL : k], v[k - _LOCAL : k], 1)
+            line.append(np.polyval(fit, t[k]) - v[k])
+            hold.append(v[k - 1] - v[k])
+        return float(np.sqrt(np.mean(np.square(line)))) < 0.5 * float(
+            np.sqrt(np.mean(np.square(hold)))
+        )
+
+    def predict(self, start: float, end: float) -> float:
+        """Mean of the fitted error over ``[start, end]``.
+
+        With a period: drift plus harmonics over the whole window. Without one
+        yet: a straight line through the last few points (the local trend).
+        """
+        t, v = np.array(self.times), np.array(self.values)
+        period = self.found if self.found and t.size >= 2 * _HARMONICS + 4 else None
+        if period is None:
+            t, v = t[-_LOCAL:], v[-_LOCAL:]
+        design = _design(t, period, t[-1])
+        coefficients, *_ = np.linalg.lstsq(design, v, rcond=None)
+        residual = v - design @ coefficients
+        self.spread = float(np.sqrt(np.mean(residual**2)))
+        moments = np.linspace(start, end, 5)
+        return float(np.mean(_design(moments, period, t[-1]) @ coefficients))
+
+    def _search(self) -> float | None:
+        """The period whose harmonic fit leaves the least residual, if it helps much."""
+        t, v = np.array(self.times), np.array(self.values)
+        span = t[-1] - t[0] if t.size else 0.0
+        low, high = self.periods
+        high = min(high, span / 1.0)
+        if t.size < 10 or high <= low:
+            return None
+        plain = np.linalg.lstsq(_design(t, None, t[-1]), v, rcond=None)[1]
+        base = float(plain[0]) if plain.size else float(np.sum((v - v.mean()) ** 2))
+        best, best_period = base, None
+        for period in np.geomspace(low, high, 120):
+            design = _design(t, period, t[-1])
+            if design.shape[1] >= t.size:
+                continue
+            residual = np.linalg.lstsq(design, v, rcond=None)[1]
+            score = float(residual[0]) if residual.size else base
+            if score < best:
+                best, best_period = score, float(period)
+        return best_period if best < 0.5 * base else None

@@ -1,0 +1,80 @@
+"""The controller's parts, each alone."""
+
+from __future__ import annotations
+
+import math
+
+from donutguide.guide.control import AxisControl, ControlSettings
+from donutguide.guide.predictor import Predictor
+
+
+def _axis(**settings) -> AxisControl:
+    defaults = {"pull_in_frames": 0, "predictive": False, "deadband_ms": 0.0}
+    return AxisControl(0, ControlSettings(**{**defaults, **settings}))
+
+
+def test_proportional_and_integral_terms():
+    axis = _axis(proportional=(0.7, 0.5), integral=(0.1, 0.1))
+    first = axis.decide(100.0, 0.0, 25.0, 45.0)
+    assert math.isclose(first.requested_ms, -(0.7 * 100 + 0.1 * 100))
+    second = axis.decide(100.0, 25.0, 50.0, 70.0)
+    assert math.isclose(second.requested_ms, -(0.7 * 100 + 0.1 * 200))
+    assert first.mode == "pid"
+
+
+def test_the_clamp_limits_and_says_so():
+    axis = _axis(proportional=(1.0, 1.0), integral=(0.0, 0.0), max_pulse_ms=500.0)
+    decision = axis.decide(2000.0, 0.0, 25.0, 45.0)
+    assert decision.requested_ms == -500.0 and decision.clamped
+    assert "clamped from -2000" in decision.note
+
+
+def test_the_integrator_does_not_wind_up_while_clamped():
+    axis = _axis(proportional=(1.0, 1.0), integral=(0.5, 0.5), max_pulse_ms=500.0)
+    for k in range(5):
+        axis.decide(5000.0, 25.0 * k, 25.0 * k + 25, 25.0 * k + 45)
+    assert axis.integral == 0.0
+
+
+def test_the_deadband_sends_nothing():
+    axis = _axis(proportional=(1.0, 1.0), integral=(0.0, 0.0), deadband_ms=20.0)
+    decision = axis.decide(15.0, 0.0, 25.0, 45.0)
+    assert decision.requested_ms == 0.0 and "deadband" in decision.note
+
+
+def test_pull_in_corrects_the_whole_error_first():
+    axis = AxisControl(0, ControlSettings(pull_in_frames=2))
+    assert axis.decide(300.0, 0.0, 25.0, 45.0).mode == "pull-in"
+    assert axis.decide(300.0, 25.0, 50.0, 70.0).requested_ms == -300.0
+
+
+def test_an_outlier_is_held_once_and_a_real_jump_then_accepted():
+    axis = AxisControl(0, ControlSettings(pull_in_frames=0, pe_period=300.0, outlier_floor_ms=50.0))
+    for k in range(12):
+        t = 25.0 * k
+        axis.decide(100.0 * math.sin(2 * math.pi * t / 300.0), t, t + 25, t + 45)
+        axis.applied(0.0)
+    t = 300.0
+    jump = axis.decide(2000.0, t, t + 25, t + 45)
+    assert jump.mode == "held" and jump.requested_ms == 0.0
+    again = axis.decide(2000.0, t + 25, t + 50, t + 70)
+    assert again.mode != "held" and again.requested_ms < -500
+
+
+def test_the_predictor_learns_a_periodic_error_and_its_period():
+    predictor = Predictor()
+    for k in range(60):
+        t = 25.0 * k
+        predictor.add(t, 120.0 * math.sin(2 * math.pi * t / 480.0) + 3.0 * t / 60)
+    assert predictor.found is not None and abs(predictor.found - 480.0) < 25.0
+    t = 60 * 25.0
+    expected = 120.0 * math.sin(2 * math.pi * (t + 10) / 480.0) + 3.0 * (t + 10) / 60
+    assert abs(predictor.predict(t, t + 20) - expected) < 10.0
+
+
+def test_reset_forgets_history():
+    axis = AxisControl(0, ControlSettings())
+    axis.decide(100.0, 0.0, 25.0, 45.0)
+    axis.applied(-100.0)
+    axis.reset()
+    assert axis.integral == 0 and axis.applied_total == 0 and not axis.predictor.times

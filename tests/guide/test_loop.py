@@ -1,0 +1,111 @@
+"""The guide loop on a simulated mount and camera: clouds, pier flips, restarts."""
+
+from __future__ import annotations
+
+import sqlite3
+
+import numpy as np
+
+from donutguide.guide import Calibration, ControlSettings, Guider, GuiderState, Store
+from donutguide.guide.references import ReferenceLibrary
+from donutguide.mounts import MountModel, SimulatedMount
+from donutguide.sources import SimulatedCamera, Sky
+
+
+def _rig(folder, sky=None, model=None, seed=2):
+    mount = SimulatedMount(model or MountModel(drift_dec=20.0, drift_ra=10.0, declination=30.0))
+    camera = SimulatedCamera(
+        mount, angle=20.0, exposure=10.0, readout=2.0, substeps=2, sky=sky or Sky(), seed=seed
+    )
+    calibration = Calibration.from_optics(
+        plate_scale=1.0, angle=20.0, guide_rates=mount.guide_rates(), declination=30.0
+    )
+    guider = Guider(
+        mount,
+        calibration,
+        Store(folder / "guide.sqlite"),
+        ReferenceLibrary(folder / "references"),
+        ControlSettings(),
+        cadence=12.0,
+    )
+    return mount, camera, guider
+
+
+def _run(camera, guider, frames):
+    steps = []
+    for _ in range(frames):
+        frame, truth = camera.expose()
+        steps.append((guider.step(frame, truth["start"], camera.exposure), truth))
+    return steps
+
+
+def test_guiding_holds_a_drifting_mount(tmp_path):
+    _, camera, guider = _rig(tmp_path)
+    steps = _run(camera, guider, 40)
+    first = steps[0][1]
+    late = np.array([(t["x"] - first["x"], t["y"] - first["y"]) for _, t in steps[20:]])
+    assert guider.state is GuiderState.GUIDING
+    assert np.sqrt(np.mean(late**2)) < 0.1
+
+
+def test_no_correction_while_a_cloud_passes(tmp_path):
+    _, camera, guider = _rig(tmp_path, sky=Sky(clouds=((120.0, 200.0, 0.002),)))
+    steps = _run(camera, guider, 30)
+    clouded = [s for s, t in steps if 120.0 <= t["start"] < 200.0]
+    assert clouded and all(s.shift is not None and not s.shift.ok for s in clouded)
+    assert all(not s.pulses for s in clouded)
+    after = [s for s, t in steps if t["start"] >= 212.0]
+    assert all(s.shift.ok for s in after)
+
+
+def test_a_pier_flip_keeps_guiding_correct(tmp_path):
+    mount, camera, guider = _rig(tmp_path)
+    _run(camera, guider, 15)
+    mount.flip()
+    steps = _run(camera, guider, 25)
+    flip_start = steps[0][1]
+    late = np.array([(t["x"] - flip_start["x"], t["y"] - flip_start["y"]) for _, t in steps[12:]])
+    assert guider.calibration.pier_side == "east"
+    assert np.sqrt(np.mean(late**2)) < 0.15
+
+
+def test_a_restart_reuses_the_reference_and_appends_to_the_log(tmp_path):
+    _, camera, guider = _rig(tmp_path)
+    _run(camera, guider, 10)
+    guider.store.close()
+    rows = sqlite3.connect(tmp_path / "guide.sqlite").execute("SELECT COUNT(*) FROM frames")
+    before = rows.fetchone()[0]
+    assert before == 10
+    mount, camera2, guider2 = _rig(tmp_path)  # a new process on the same run folder
+    mount.now = 500.0
+    steps = _run(camera2, guider2, 5)
+    assert steps[0][0].shift is not None  # measured against the stored reference at once
+    assert any("library" in row["message"] for row in guider2.store.rows("events"))
+    guider2.store.close()
+    connection = sqlite3.connect(tmp_path / "guide.sqlite")
+    assert connection.execute("SELECT COUNT(*) FROM frames").fetchone()[0] == before + 5
+    assert connection.execute("SELECT COUNT(DISTINCT run) FROM frames").fetchone()[0] == 2
+    assert connection.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+
+
+def test_a_bad_frame_is_logged_and_skipped(tmp_path):
+    _, camera, guider = _rig(tmp_path)
+    _run(camera, guider, 3)
+    frame, truth = camera.expose()
+    broken = type(frame)(data=np.full(frame.data.shape, np.nan), header=frame.header, path="broken")
+    step = guider.step(broken, truth["start"], camera.exposure)
+    assert "broken skipped" in step.message and "finite" in step.message
+    assert not step.pulses
+    assert _run(camera, guider, 2)[-1][0].shift.ok
+    assert any("broken skipped" in row["message"] for row in guider.store.rows("events"))
+
+
+def test_paused_guiding_measures_but_sends_nothing(tmp_path):
+    _, camera, guider = _rig(tmp_path)
+    _run(camera, guider, 6)
+    guider.pause()
+    paused = _run(camera, guider, 3)
+    assert all(s.shift.ok and not s.pulses for s, _ in paused)
+    guider.resume()
+    assert guider.state is not GuiderState.PAUSED
+    assert any(s.pulses for s, _ in _run(camera, guider, 4))

@@ -1,0 +1,62 @@
+"""The SQLite log and its PHD2 export."""
+
+from __future__ import annotations
+
+import sqlite3
+
+from donutguide.guide.phd2 import export_phd2
+from donutguide.guide.store import Store
+
+
+def test_rows_are_committed_at_once_and_survive_reopening(tmp_path):
+    path = tmp_path / "guide.sqlite"
+    store = Store(path)
+    run = store.start_run({"a": 1})
+    frame = store.frame(file="f1", t_start=0.0, exposure=20.0, x=0.1, y=-0.2, ok=1, reason="")
+    store.correction(
+        frame=frame,
+        axis="ra",
+        mode="pid",
+        requested_ms=-50.0,
+        sent_ms=50.0,
+        applied_ms=50.0,
+        direction="E",
+        clamped=0,
+        note="",
+    )
+    store.event(0.0, "guiding", "started")
+    # another connection sees everything without the first being closed: nothing buffered
+    other = sqlite3.connect(path)
+    assert other.execute("SELECT COUNT(*) FROM frames").fetchone()[0] == 1
+    assert other.execute("SELECT COUNT(*) FROM corrections").fetchone()[0] == 1
+    assert other.execute("SELECT COUNT(*) FROM events").fetchone()[0] == 1
+    store.close()
+    again = Store(path)
+    assert again.start_run({}) == run + 1
+    assert len(again.rows("frames")) == 1
+
+
+def test_phd2_export_has_the_header_and_one_line_per_frame(tmp_path):
+    store = Store(tmp_path / "guide.sqlite")
+    store.start_run({"calibration": {"matrix": [[0.005, 0.0], [0.0, 0.005]]}})
+    for k in range(3):
+        frame = store.frame(file=f"f{k}", t_start=25.0 * k, x=0.1 * k, y=0.0, ok=1, reason="")
+        store.correction(
+            frame=frame,
+            axis="ra",
+            mode="pid",
+            requested_ms=-20.0 * k,
+            sent_ms=20.0 * k,
+            applied_ms=20.0 * k,
+            direction="E",
+            clamped=0,
+            note="",
+        )
+    written = export_phd2(store, tmp_path / "phd2.txt")
+    text = (tmp_path / "phd2.txt").read_text().splitlines()
+    assert written == 3
+    assert text[0].startswith("PHD2 version")
+    assert any(line.startswith("Guiding Begins at") for line in text)
+    header = next(i for i, line in enumerate(text) if line.startswith("Frame,Time,mount"))
+    assert text[header + 3].split(",")[0] == "3"
+    assert text[header + 3].split(",")[9] == "40"

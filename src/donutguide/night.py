@@ -8,6 +8,7 @@ measured star motion relative to the first frame, as in the paper's Fig. 10.
 from __future__ import annotations
 
 import math
+import shutil
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -147,7 +148,9 @@ def _guided(night: Night, frames: int, folder: Path, control: ControlSettings, p
         pier_side=mount.pier_side(),
     )
     store = Store(folder / "guide.sqlite")
-    library = ReferenceLibrary(folder / f"references-{night.name}-{night.seed}-{id(control)}")
+    references = folder / "references"
+    shutil.rmtree(references, ignore_errors=True)  # a simulated night starts afresh
+    library = ReferenceLibrary(references)
     guider = Guider(
         mount, calibration, store, library, control, cadence=night.exposure + night.readout
     )

@@ -49,3 +49,24 @@ def test_an_unknown_night_is_refused(tmp_path):
         check=False,
     )
     assert result.returncode == 2 and "no night 'moon'" in result.stderr
+
+
+def test_sigterm_stops_the_demo_cleanly_with_what_was_done(tmp_path):
+    import signal
+    import time
+
+    process = subprocess.Popen(
+        [sys.executable, "-m", "donutguide.cli", "demo", "--out", str(tmp_path), "--hours", "3"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        time.sleep(12)
+        process.send_signal(signal.SIGTERM)
+        _, error = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 130
+    assert "stopped; guided so far" in error and "Traceback" not in error

@@ -13,6 +13,7 @@ from rich.console import Console
 from rich.progress import Progress
 from rich.table import Table
 
+from donutguide.guide.store import Store
 from donutguide.night import NIGHTS, simulate_night, with_plain_pid
 
 __all__ = ["demo"]
@@ -127,7 +128,9 @@ def demo(
                 )
                 baseline = pid.summary()
     except KeyboardInterrupt:
-        typer.echo(f"stopped; the log so far is in {folder / 'guide.sqlite'}", err=True)
+        log = folder / "guide.sqlite"
+        so_far = Store(log).summary() if log.exists() else {}
+        typer.echo(f"stopped; guided so far: {so_far}; the log is in {log}", err=True)
         raise typer.Exit(130) from None
     summary = result.summary()
     if baseline is not None:

@@ -13,8 +13,6 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 
-import numpy as np
-
 from donutguide.errors import InputError
 from donutguide.frames import Frame
 from donutguide.guide.calibration import Calibration
@@ -157,8 +155,11 @@ class Guider:
             if self.key is None or key != self.key:
                 return self._new_reference(frame, key, t_start)
             return self._guide(frame, t_start, exposure)
-        except (InputError, MountError, ValueError, np.linalg.LinAlgError) as error:
-            message = f"{frame.name} skipped: {error}"
+        except Exception as error:  # one bad frame must never stop the night
+            kind = (
+                "" if isinstance(error, (InputError, MountError)) else f"{type(error).__name__}: "
+            )
+            message = f"{frame.name} skipped: {kind}{error}"
             self._event(t_start, message)
             return Step(self.state, None, message=message)
 

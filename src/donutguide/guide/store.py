@@ -95,5 +95,19 @@ class Store:
         finally:
             self.connection.row_factory = None
 
+    def summary(self, run: int | None = None) -> dict:
+        """Frames, rejections and RMS of the trusted shifts of a run (default: the last)."""
+        run = (
+            run
+            if run is not None
+            else self.connection.execute("SELECT MAX(id) FROM runs").fetchone()[0]
+        )
+        rows = self.connection.execute(
+            "SELECT x, y, ok FROM frames WHERE run = ? AND x IS NOT NULL", (run,)
+        ).fetchall()
+        good = [(x, y) for x, y, ok in rows if ok]
+        rms = (sum(x * x + y * y for x, y in good) / len(good)) ** 0.5 if good else float("nan")
+        return {"run": run, "frames": len(rows), "rejected": len(rows) - len(good), "rms_px": rms}
+
     def close(self) -> None:
         self.connection.close()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import typer
 
+from donutguide.commands.align import align
 from donutguide.commands.demo import demo
 from donutguide.commands.log import log_app
 from donutguide.commands.measure import measure
@@ -19,6 +20,7 @@ app = typer.Typer(
 )
 app.command()(measure)
 app.command()(demo)
+app.command()(align)
 app.add_typer(log_app, name="log")
 
 

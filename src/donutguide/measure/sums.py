@@ -9,6 +9,7 @@ above a threshold. Later steps work on these small arrays only.
 from __future__ import annotations
 
 import itertools
+import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import lru_cache
@@ -103,6 +104,10 @@ def _part(image, row0, row1, strip_height, block_width, n_blocks, threshold, acc
 @lru_cache(maxsize=1)
 def _pool() -> ThreadPoolExecutor:
     return ThreadPoolExecutor(max_workers=2, thread_name_prefix="donutguide-sums")
+
+
+# a forked process has the pool object but not its threads: it must make its own
+os.register_at_fork(after_in_child=_pool.cache_clear)
 
 
 def pixel_sums(

@@ -1,0 +1,116 @@
+"""Measuring every frame of a group against its reference, on several cores."""
+
+from __future__ import annotations
+
+import math
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+
+from donutguide.align.series import Group, Member
+from donutguide.errors import InputError
+from donutguide.io import read_frame
+from donutguide.measure.subpixel import fourier_shift
+from donutguide.reference import Reference
+
+__all__ = ["Row", "align_group", "shift_image", "stacked_reference"]
+
+_worker: dict = {}  # per worker process: the group's Reference, built once
+
+
+@dataclass(frozen=True)
+class Row:
+    """One line of the output table."""
+
+    file: str
+    group: str
+    time: float
+    exposure: float
+    filter: str
+    x: float = math.nan
+    y: float = math.nan
+    ok: bool = False
+    reason: str = ""
+    sigma_x: float = math.nan
+    sigma_y: float = math.nan
+    flux_ratio: float = math.nan
+    similarity: float = math.nan
+
+
+def shift_image(image: np.ndarray, dx: float, dy: float) -> np.ndarray:
+    """Move ``image`` by (dx, dy) pixels (band-limited; what comes in is the median level)."""
+    image = np.asarray(image, dtype=float)
+    level = float(np.median(image))
+    moved = np.apply_along_axis(fourier_shift, 1, image - level, dx)
+    return np.apply_along_axis(fourier_shift, 0, moved, dy) + level
+
+
+def stacked_reference(members: list[Member], count: int, options: dict) -> np.ndarray:
+    """Median of the first ``count`` frames, each moved onto the first."""
+    first = read_frame(members[0].path).data.astype(float)
+    reference = Reference(first, **options)
+    stack = [first]
+    for member in members[1:count]:
+        data = read_frame(member.path).data
+        shift = reference.measure(data)
+        if shift.ok:
+            stack.append(shift_image(data, -shift.x, -shift.y))
+    return np.median(np.stack(stack), axis=0)
+
+
+def _start(image: np.ndarray, options: dict) -> None:
+    _worker["reference"] = Reference(image, **options)
+
+
+def _measure(member: Member, label: str) -> Row:
+    base = {
+        "file": str(member.path),
+        "group": label,
+        "time": member.time,
+        "exposure": member.exposure,
+        "filter": member.filter,
+    }
+    try:
+        shift = _worker["reference"].measure(member.path)
+    except InputError as error:
+        return Row(**base, reason=str(error))
+    return Row(
+        **base,
+        x=shift.x,
+        y=shift.y,
+        ok=shift.ok,
+        reason=shift.reason,
+        sigma_x=shift.sigma_x,
+        sigma_y=shift.sigma_y,
+        flux_ratio=shift.flux_ratio,
+        similarity=shift.similarity,
+    )
+
+
+def align_group(
+    group: Group,
+    reference: np.ndarray,
+    options: dict,
+    *,
+    jobs: int | None = None,
+    progress=lambda: None,
+) -> list[Row]:
+    """Measure every member of ``group`` against ``reference``; rows in time order."""
+    jobs = jobs or os.cpu_count() or 1
+    if jobs == 1 or len(group.members) < 4:
+        _start(reference, options)
+        rows = []
+        for member in group.members:
+            rows.append(_measure(member, group.label))
+            progress()
+        return rows
+    with ProcessPoolExecutor(jobs, initializer=_start, initargs=(reference, options)) as pool:
+        rows = []
+        for row in pool.map(
+            _measure, group.members, [group.label] * len(group.members), chunksize=4
+        ):
+            rows.append(row)
+            progress()
+    return rows

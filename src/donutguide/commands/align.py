@@ -19,6 +19,19 @@ from donutguide.io import read_frame
 __all__ = ["align"]
 
 
+def _client(address: str, console: Console):
+    try:
+        from dask.distributed import Client
+    except ImportError as error:
+        console.print("error: --scheduler needs dask: pip install 'donutguide[dask]'")
+        raise typer.Exit(2) from error
+    try:
+        return Client(address, timeout="10s")
+    except OSError as error:
+        console.print(f"error: cannot reach the Dask scheduler at {address}: {error}")
+        raise typer.Exit(2) from error
+
+
 def align(
     inputs: Annotated[list[str], typer.Argument(help="FITS files, globs or folders.")],
     output: Annotated[
@@ -34,6 +47,10 @@ def align(
     plot: Annotated[Path | None, typer.Option(help="PNG of x and y against time.")] = None,
     write_aligned_to: Annotated[
         Path | None, typer.Option("--write-aligned", help="Folder for the aligned frames.")
+    ] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option(help="A Dask scheduler (tcp://HOST:PORT) to spread the work over."),
     ] = None,
     border: Border = 0,
     region: Region = None,
@@ -56,6 +73,7 @@ def align(
     options.pop("hdu")
     groups, unreadable = group_frames(paths)
     rows = [Row(str(m.path), "", m.time, m.exposure, m.filter, reason=m.error) for m in unreadable]
+    client = _client(scheduler, console) if scheduler else None
     with Progress(console=console, transient=True) as progress:
         task = progress.add_task("measuring", total=sum(len(g.members) for g in groups))
         for group in groups:

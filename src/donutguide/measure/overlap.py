@@ -40,12 +40,12 @@ def _outside(projections: Projections, weight: np.ndarray, axis: int) -> np.ndar
     pixels = projections.pixels if axis == 0 else projections.pixels.T
     level = projections.level_x if axis == 0 else projections.level_y
     missing = 1.0 - weight
+    lines = np.flatnonzero(missing > 0)
     total = np.zeros(pixels.shape[1])
-    for index in np.flatnonzero(missing > 0):
-        line = (
-            pixels[index].astype(np.float64) - level - projections.sky.sums(axis, index, index + 1)
-        )
-        total += missing[index] * line
+    if lines.size:
+        part = missing[lines]
+        total += part @ pixels[lines].astype(np.float64) - part.sum() * level
+        total -= part @ projections.sky.line_sums(axis, lines)
     rows, cols, excess = projections.corrections
     along, across = (rows, cols) if axis == 0 else (cols, rows)
     out = missing[along] > 0

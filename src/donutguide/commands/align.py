@@ -84,9 +84,14 @@ def align(
                     image = stacked_reference(group.members, reference_stack, options)
                 else:
                     image = read_frame(group.members[0].path).data
-                rows += align_group(
-                    group, image, options, jobs=jobs, progress=lambda: progress.advance(task)
-                )
+                if client is not None:
+                    rows += align_group_on(
+                        client, group, image, options, progress=lambda: progress.advance(task)
+                    )
+                else:
+                    rows += align_group(
+                        group, image, options, jobs=jobs, progress=lambda: progress.advance(task)
+                    )
             except InputError as error:
                 console.print(f"error: group {group.label}: {error}")
                 raise typer.Exit(2) from error
@@ -94,6 +99,8 @@ def align(
                 f"group {group.label}: {len(group.members)} frames, reference "
                 f"{reference or group.members[0].path}"
             )
+    if client is not None:
+        client.close()
     write_table(rows, output)
     if plot is not None:
         write_plot(rows, plot)

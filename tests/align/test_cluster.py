@@ -59,8 +59,6 @@ def test_the_command_line_takes_a_scheduler(cluster, data, tmp_path):
     assert result.returncode == 0, result.stderr
     table = (tmp_path / "s.csv").read_text().splitlines()
     assert len(table) == 3 and "0.74" in table[2]
-    logs = cluster.get_logs() if hasattr(cluster, "get_logs") else {}
-    assert logs is not None
 
 
 def test_an_unreachable_scheduler_is_one_clear_line(tmp_path, data):

@@ -9,6 +9,7 @@ import typer
 from rich.console import Console
 from rich.progress import Progress
 
+from donutguide.align.cluster import align_group_on
 from donutguide.align.output import write_aligned, write_plot, write_table
 from donutguide.align.run import Row, align_group, stacked_reference
 from donutguide.align.series import discover, group_frames

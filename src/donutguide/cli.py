@@ -8,6 +8,7 @@ from donutguide.commands.align import align
 from donutguide.commands.demo import demo
 from donutguide.commands.log import log_app
 from donutguide.commands.measure import measure
+from donutguide.commands.paper import limit_mag, paper
 
 __all__ = ["app"]
 
@@ -21,6 +22,8 @@ app = typer.Typer(
 app.command()(measure)
 app.command()(demo)
 app.command()(align)
+app.command()(paper)
+app.command("limit-mag")(limit_mag)
 app.add_typer(log_app, name="log")
 
 

@@ -1,0 +1,70 @@
+"""``donutguide paper`` and ``donutguide limit-mag``: the paper's tests, rerun."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from donutguide.paper.limits import limiting_magnitude, with_options
+
+__all__ = ["limit_mag", "paper"]
+
+
+def paper(
+    out: Annotated[Path, typer.Option(help="Folder for report.md and the figures.")] = Path(
+        "runs/paper"
+    ),
+    quick: Annotated[bool, typer.Option(help="Reduced trial counts (about a minute).")] = False,
+    data: Annotated[
+        Path, typer.Option(help="Folder of the real frames (see its MANIFEST.md).")
+    ] = Path("../shared/data/real"),
+) -> None:
+    """Rerun every test of McCormac et al. (2013) and write OUT/report.md with figures."""
+    from donutguide.paper.run import run_all
+
+    sections = run_all(out, quick, data, progress=lambda name: typer.echo(f"running {name}"))
+    failed = [f"{s.title}: {name}" for s in sections for name, ok in s.checks.items() if not ok]
+    typer.echo(f"report: {out / 'report.md'}")
+    for line in failed:
+        typer.echo(f"  differs from the paper: {line}")
+
+
+def limit_mag(
+    exposure: Annotated[list[float], typer.Argument(help="Exposure times (s).")],
+    aperture: Annotated[float, typer.Option(help="Telescope aperture (m).")] = 1.0,
+    plate_scale: Annotated[float, typer.Option(help="Arcsec per pixel.")] = 0.5,
+    read_noise: Annotated[float, typer.Option(help="Read noise (e-).")] = 10.0,
+    dark: Annotated[float, typer.Option(help="Dark current (e-/s/px).")] = 0.2,
+    fwhm: Annotated[float, typer.Option(help="Star FWHM (px).")] = 2.5,
+    efficiency: Annotated[float, typer.Option(help="Total efficiency (0-1).")] = 0.5,
+    sky: Annotated[float, typer.Option(help="Sky brightness (V mag/arcsec^2).")] = 18.0,
+    snr: Annotated[float, typer.Option(help="SNR the guide star must reach.")] = 15.0,
+) -> None:
+    """The faintest V magnitude of a guide star reaching SNR at each exposure time."""
+    for name, value in (
+        ("aperture", aperture),
+        ("plate-scale", plate_scale),
+        ("fwhm", fwhm),
+        ("snr", snr),
+    ):
+        if not value > 0:
+            typer.echo(f"error: --{name} must be positive, got {value}", err=True)
+            raise typer.Exit(2)
+    if not 0 < efficiency <= 1:
+        typer.echo(f"error: --efficiency must be in (0, 1], got {efficiency}", err=True)
+        raise typer.Exit(2)
+    telescope = with_options(
+        aperture=aperture,
+        plate_scale=plate_scale,
+        read_noise=read_noise,
+        dark=dark,
+        fwhm=fwhm,
+        radius=fwhm,
+        efficiency=efficiency,
+        sky=sky,
+        target_snr=snr,
+    )
+    for seconds in exposure:
+        typer.echo(f"{seconds:8.1f} s  V = {limiting_magnitude(telescope, seconds):6.2f}")

@@ -50,7 +50,8 @@ def run(out: Path, quick: bool) -> Section:
         "Fig. 1 / section 2: 1-D simulation",
         "A double-peaked 40-px projection is shifted by a random whole number of pixels, "
         "scaled by 0.5-2 and given Gaussian noise of +-20 % (2 sigma) per pixel, then "
-        f"measured back {trials} times; an answer is wrong when it misses the shift by half a pixel or more.",
+        f"measured back {trials} times; an answer is wrong when it misses the shift by half "
+        "a pixel or more.",
         ("quantity", "paper", "donutguide"),
         [
             ("trials", 10000, trials),

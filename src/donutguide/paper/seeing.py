@@ -65,7 +65,7 @@ def run(out: Path, quick: bool, real: Path) -> Section:
         f"Kepler FFI crop (under-sampled, FWHM 1.6 px) as the reference; comparisons are the "
         f"same frame offset by whole pixels and blurred by a Gaussian to +20 % ... +125 % FWHM "
         f"(as the paper did); {count} shifts within +-20 px at each step.",
-        ("FWHM (px)", "mean |res| x", "mean |res| y", "increase %", "refused"),
+        ("FWHM (px)", "mean abs res x", "mean abs res y", "increase %", "refused"),
         rows,
         figure(out / "table4.png", draw),
         [

@@ -60,7 +60,7 @@ def run(out: Path, quick: bool, real: Path) -> Section:
     def draw(axes):
         for label, errors in spreads.items():
             axes.hist(np.hypot(errors[:, 0], errors[:, 1]), bins=30, histtype="step", label=label)
-        axes.set(xlabel="|residual| (px)", ylabel="shifts", title="Table 1 residuals", yscale="log")
+        axes.set(xlabel="abs residual (px)", ylabel="shifts", title="Table 1 residuals", yscale="log")
         axes.legend(fontsize=8)
 
     worst = max((max(r[2], r[3]) for r in rows if isinstance(r[2], float)), default=np.nan)
@@ -69,7 +69,7 @@ def run(out: Path, quick: bool, real: Path) -> Section:
         f"Two windows of the same real frame, the second offset by a whole number of pixels "
         f"(exact, no interpolation: the paper used IRAF imshift), {count} random shifts within "
         "+-40 px (less for small frames); mean |residual| per axis and the time per measurement.",
-        ("frame", "PSF", "mean |res| x", "mean |res| y", "ms", "shifts", "refused"),
+        ("frame", "PSF", "mean abs res x", "mean abs res y", "ms", "shifts", "refused"),
         rows,
         figure(out / "table1.png", draw),
         [

@@ -59,7 +59,7 @@ def run(out: Path, quick: bool, real: Path) -> Section:
         for label, values in curves.items():
             axes.plot(values[:, 0], "o-", ms=3, label=f"{label} x")
             axes.plot(values[:, 1], "s-", ms=3, label=f"{label} y")
-        axes.set(xlabel="frame", ylabel="|residual| after correction (px)", title="Table 2")
+        axes.set(xlabel="frame", ylabel="abs residual after correction (px)", title="Table 2")
         axes.legend(fontsize=8)
 
     worst = max(
@@ -75,7 +75,7 @@ def run(out: Path, quick: bool, real: Path) -> Section:
         "Each frame of a real series is measured against the first, moved back by the measured "
         "shift (a band-limited shift, as `donutguide align --write-aligned` does) and measured "
         "again: the residual is what guiding on that frame would have left.",
-        ("series", "frames", "mean |shift|", "mean |res| x", "mean |res| y"),
+        ("series", "frames", "mean abs shift", "mean abs res x", "mean abs res y"),
         rows,
         figure(out / "table2.png", draw),
         [],

@@ -60,7 +60,9 @@ def run(out: Path, quick: bool, real: Path) -> Section:
     def draw(axes):
         for label, errors in spreads.items():
             axes.hist(np.hypot(errors[:, 0], errors[:, 1]), bins=30, histtype="step", label=label)
-        axes.set(xlabel="abs residual (px)", ylabel="shifts", title="Table 1 residuals", yscale="log")
+        axes.set(
+            xlabel="abs residual (px)", ylabel="shifts", title="Table 1 residuals", yscale="log"
+        )
         axes.legend(fontsize=8)
 
     worst = max((max(r[2], r[3]) for r in rows if isinstance(r[2], float)), default=np.nan)

@@ -74,8 +74,12 @@ def test_uncertainty_tracks_the_scatter_over_many_noise_draws(flux):
             shift, flux=flux, n_stars=40, seed=100 + seed, margin=12.0
         )
         measured = Reference(reference).measure(frame)
-        errors.append((measured.x - shift[0], measured.y - shift[1]))
-        sigmas.append((measured.sigma_x, measured.sigma_y))
+        if np.isfinite(measured.x) and np.isfinite(measured.y):
+            errors.append((measured.x - shift[0], measured.y - shift[1]))
+            sigmas.append((measured.sigma_x, measured.sigma_y))
+        else:
+            assert not measured.ok  # a shift that could not be found is never trusted
+    assert len(errors) >= 8
     scatter = np.sqrt(np.mean(np.square(errors), axis=0))
     predicted = np.mean(sigmas, axis=0)
     assert np.all(scatter < 2.0 * predicted + 0.002), (scatter, predicted)

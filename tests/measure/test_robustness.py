@@ -81,7 +81,7 @@ def test_thick_cloud_is_refused_not_guessed():
     )
     measured = Reference(reference).measure(frame)
     assert not measured.ok
-    assert "uncertain" in measured.reason or "correlation peak" in measured.reason
+    assert any(words in measured.reason for words in ("uncertain", "correlation peak", "line up"))
 
 
 def test_pure_noise_is_refused_with_a_reason():

@@ -29,6 +29,7 @@ __all__ = ["MIN_SIZE", "ProjectionReference"]
 
 MIN_SIZE = 4
 _REFINE_LAGS = 2
+_FALLBACK_SIMILARITY = 0.7
 _REFINE_EDGE = 8
 _REFINE_STEPS = 2
 _REFINE_TOLERANCE = 0.02  # px: a cut this far off changes the result by < 1e-3 px
@@ -209,7 +210,8 @@ class ProjectionReference:
         """The pair of candidate lags whose 2-D check agrees best.
 
         The highest peaks are tried first; the others only when those fail the
-        check, so the common case costs one check.
+        check, so the common case costs one check. A pair found that way is kept
+        only if it agrees clearly (similarity >= 0.7).
         """
         best = (int(xs[0]), int(ys[0]))
         best_similarity = _similarity(reference, frame, *best)
@@ -220,6 +222,10 @@ class ProjectionReference:
                 similarity = _similarity(reference, frame, float(x), float(y))
                 if similarity > best_similarity:
                     best, best_similarity = (int(x), int(y)), similarity
+        if best_similarity < _FALLBACK_SIMILARITY:
+            # a pair found only after the best peaks failed must agree clearly, or the
+            # match is ambiguous (dense fields, large shifts): report it as not agreeing
+            best_similarity = min(best_similarity, self.options.min_similarity - 1e-3)
         return (*best, best_similarity)
 
     def _reason(self, along_x: AxisMatch, along_y: AxisMatch, similarity: float) -> str:

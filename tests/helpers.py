@@ -41,3 +41,18 @@ def rendered_pair(
         **(frame_kwargs or {}),
     )
     return reference, frame, stars
+
+
+def run_cli(*args, **environment):
+    """Run ``donutguide ARGS...`` in a subprocess, as a user would; return the result."""
+    import os
+    import subprocess
+    import sys
+
+    return subprocess.run(
+        [sys.executable, "-m", "donutguide.cli", *map(str, args)],
+        capture_output=True,
+        text=True,
+        check=False,
+        env={**os.environ, **environment},
+    )

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import shutil
-import subprocess
-import sys
 
 import pytest
 
@@ -12,6 +10,7 @@ from donutguide.align import group_frames
 from donutguide.align.cluster import align_group_on
 from donutguide.align.run import align_group
 from donutguide.io import read_frame
+from tests.helpers import run_cli
 
 distributed = pytest.importorskip("dask.distributed")
 
@@ -40,21 +39,8 @@ def test_the_cluster_gives_the_same_rows_as_the_local_run(cluster, data, tmp_pat
 def test_the_command_line_takes_a_scheduler(cluster, data, tmp_path):
     for k in (1, 2):
         shutil.copy(data / f"J17490840-00{k}.fit.gz", tmp_path)
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "donutguide.cli",
-            "align",
-            str(tmp_path),
-            "-o",
-            str(tmp_path / "s.csv"),
-            "--scheduler",
-            cluster.scheduler_address,
-        ],
-        capture_output=True,
-        text=True,
-        check=False,
+    result = run_cli(
+        "align", tmp_path, "-o", tmp_path / "s.csv", "--scheduler", cluster.scheduler_address
     )
     assert result.returncode == 0, result.stderr
     table = (tmp_path / "s.csv").read_text().splitlines()
@@ -63,20 +49,7 @@ def test_the_command_line_takes_a_scheduler(cluster, data, tmp_path):
 
 def test_an_unreachable_scheduler_is_one_clear_line(tmp_path, data):
     shutil.copy(data / "J17490840-001.fit.gz", tmp_path)
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "donutguide.cli",
-            "align",
-            str(tmp_path),
-            "-o",
-            str(tmp_path / "s.csv"),
-            "--scheduler",
-            "tcp://127.0.0.1:9",
-        ],
-        capture_output=True,
-        text=True,
-        check=False,
+    result = run_cli(
+        "align", tmp_path, "-o", tmp_path / "s.csv", "--scheduler", "tcp://127.0.0.1:9"
     )
     assert result.returncode == 2 and "cannot reach the Dask scheduler" in result.stderr

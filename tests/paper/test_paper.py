@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 
 import pytest
 
 from donutguide.paper.limits import Telescope, limiting_magnitude, snr
+from tests.helpers import run_cli
 
 
 def test_the_snr_formula_by_hand():
@@ -35,22 +34,7 @@ def test_limits_behave_as_physics_says():
 
 @pytest.mark.realdata
 def test_the_quick_report_has_every_test_side_by_side(real, tmp_path):
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "donutguide.cli",
-            "paper",
-            "--quick",
-            "--out",
-            str(tmp_path),
-            "--data",
-            str(real),
-        ],
-        capture_output=True,
-        text=True,
-        check=False,
-    )
+    result = run_cli("paper", "--quick", "--out", tmp_path, "--data", real)
     assert result.returncode == 0, result.stderr
     report = (tmp_path / "report.md").read_text()
     for title in (
@@ -76,18 +60,8 @@ def test_the_quick_report_has_every_test_side_by_side(real, tmp_path):
         assert holds in report, holds
 
 
-def test_limit_mag_command(tmp_path):
-    result = subprocess.run(
-        [sys.executable, "-m", "donutguide.cli", "limit-mag", "100", "--sky", "22"],
-        capture_output=True,
-        text=True,
-        check=False,
-    )
+def test_limit_mag_command():
+    result = run_cli("limit-mag", "100", "--sky", "22")
     assert result.returncode == 0 and "V =  21.07" in result.stdout
-    bad = subprocess.run(
-        [sys.executable, "-m", "donutguide.cli", "limit-mag", "100", "--efficiency", "2"],
-        capture_output=True,
-        text=True,
-        check=False,
-    )
+    bad = run_cli("limit-mag", "100", "--efficiency", "2")
     assert bad.returncode == 2 and "--efficiency" in bad.stderr

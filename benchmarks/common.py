@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 from astropy.io import fits
 
-from donutguide.sim import PSF, Detector, Stars, render
+from donutguide.sim import PSF, Detector, Stars, star_electrons
 
 __all__ = [
     "Scenario",
@@ -61,14 +61,10 @@ def cramer_rao(detector: Detector, stars: Stars, psf: PSF, sky: float) -> tuple[
     pixels, with mu in electrons and variance mu + read noise^2; both frames are
     noisy, so the bound on the difference is sqrt(2 / information).
     """
-    rng = np.random.default_rng(0)
     step = 0.01
-    plain = Detector(
-        detector.shape, gain=1.0, bias=0.0, read_noise=0.0, full_well=np.inf, dtype=np.float64
-    )
 
     def mean(dx, dy):
-        return render(plain, stars.moved(dx, dy), psf, rng, sky=sky, noise=False)
+        return star_electrons(detector.shape, stars.moved(dx, dy), psf) + sky
 
     centre = mean(0.0, 0.0)
     variance = centre + detector.read_noise**2

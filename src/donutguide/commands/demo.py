@@ -60,9 +60,7 @@ def _table(summary: dict, baseline: dict | None) -> Table:
         table.add_column(column, justify="left" if column == "run" else "right")
     rows = [("unguided", summary), ("guided", summary)]
     if baseline is not None:
-        rows.append(
-            ("guided, plain PID", {k.replace("guided", "guided"): v for k, v in baseline.items()})
-        )
+        rows.append(("guided, plain PID", baseline))
     for label, values in rows:
         run = "unguided" if label == "unguided" else "guided"
         if f"{run}_rms_px" not in values:

@@ -14,7 +14,7 @@ import numpy as np
 
 from donutguide.sim.psf import PSF
 
-__all__ = ["Detector", "Stars", "random_stars", "render"]
+__all__ = ["Detector", "Stars", "random_stars", "render", "star_electrons"]
 
 
 @dataclass(frozen=True)
@@ -109,6 +109,13 @@ class Detector:
         object.__setattr__(self, "pattern", pattern)
 
 
+def star_electrons(shape: tuple[int, int], stars: Stars, psf: PSF) -> np.ndarray:
+    """The stars alone, in electrons: no sky, no noise, no detector (float64)."""
+    image = np.zeros(shape)
+    _add_stars(image, stars, psf)
+    return image
+
+
 def _add_stars(image: np.ndarray, stars: Stars, psf: PSF) -> None:
     """Add the electrons of every star to ``image`` (in place)."""
     height, width = image.shape
@@ -172,8 +179,7 @@ def render(
         Poisson noise on the electrons and Gaussian read noise.
     """
     height, width = detector.shape
-    electrons = np.zeros(detector.shape)
-    _add_stars(electrons, stars, psf)
+    electrons = star_electrons(detector.shape, stars, psf)
     yy, xx = np.mgrid[0:height, 0:width]
     electrons += sky + gradient[0] * (xx - width / 2) + gradient[1] * (yy - height / 2)
     np.maximum(electrons, 0.0, out=electrons)

@@ -15,7 +15,7 @@ import numpy as np
 
 from donutguide.frames import Frame
 from donutguide.mounts.simulated import SimulatedMount
-from donutguide.sim import Detector, Gaussian, Stars, random_stars, render
+from donutguide.sim import Detector, Gaussian, Stars, random_stars, star_electrons
 
 __all__ = ["SimulatedCamera", "Sky"]
 
@@ -100,16 +100,16 @@ class SimulatedCamera:
         fwhm = self.sky.fwhm * (1.0 + self.sky.fwhm_wander * self.rng.standard_normal())
         psf = Gaussian(max(1.2, fwhm))
         transmission = self.sky.transmission(start)
-        image = np.zeros(self.shape)
+        electrons = np.full(self.shape, self.sky.sky)
         for dx, dy in offsets.T:
             stars = self.stars.moved(dx, dy).scaled(transmission / self.substeps)
-            image += render(self.detector, stars, psf, self.rng, sky=0.0, noise=False).astype(float)
-        image -= (self.substeps - 1) * self.detector.bias
-        electrons = np.maximum(image - self.detector.bias, 0.0) * self.detector.gain + self.sky.sky
+            electrons += star_electrons(self.shape, stars, psf)
+        detector = self.detector
         electrons = self.rng.poisson(electrons) + self.rng.normal(
-            0.0, self.detector.read_noise, self.shape
+            0.0, detector.read_noise, self.shape
         )
-        adu = np.clip(np.rint(electrons / self.detector.gain + self.detector.bias), 0, 65535)
+        adu = electrons / detector.gain + detector.bias + detector.pattern
+        adu = np.clip(np.rint(adu), 0, min(detector.full_well, 65535))
         header = {
             "EXPTIME": self.exposure,
             "FILTER": self.filter_name,

@@ -126,12 +126,15 @@ class Guider:
             )
             self._event(t, message)
             return Step(self.state, None, message=message)
+        pier_side = self.mount.pier_side()
+        if pier_side == "unknown" and key["pier_side"] in ("east", "west"):
+            pier_side = key["pier_side"]
+        calibration = self.base_calibration.for_pointing(
+            self.mount.declination(), pier_side, int(key["binning"] or 1)
+        )
         if stored is None:
             self.library.save(key, frame.data)
-        self.reference, self.key = candidate, key
-        self.calibration = self.base_calibration.for_pointing(
-            self.mount.declination(), self.mount.pier_side(), int(key["binning"] or 1)
-        )
+        self.reference, self.key, self.calibration = candidate, key, calibration
         self.controller.reset()
         self.state = GuiderState.PULL_IN
         message = f"new reference from {source} for {key}"
@@ -148,13 +151,17 @@ class Guider:
             return Step(self.state, None, message=message)
         return self._guide(frame, t)
 
-    def step(self, frame: Frame, t_start: float, exposure: float) -> Step:
-        """Process one frame that started at ``t_start`` and lasted ``exposure`` s."""
+    def step(self, frame: Frame, t_start: float, exposure: float, *, hold: str = "") -> Step:
+        """Process one frame that started at ``t_start`` and lasted ``exposure`` s.
+
+        ``hold``: a reason to measure and log the frame but send nothing (it was
+        exposed while the mount moved, or arrived after a later frame).
+        """
         try:
             key = reference_key(frame.header, frame.data.shape)
             if self.key is None or key != self.key:
                 return self._new_reference(frame, key, t_start)
-            return self._guide(frame, t_start, exposure)
+            return self._guide(frame, t_start, exposure, hold)
         except Exception as error:  # one bad frame must never stop the night
             kind = (
                 "" if isinstance(error, (InputError, MountError)) else f"{type(error).__name__}: "
@@ -163,7 +170,11 @@ class Guider:
             self._event(t_start, message)
             return Step(self.state, None, message=message)
 
-    def _guide(self, frame: Frame, t_start: float, exposure: float = 0.0) -> Step:
+    def note(self, t: float, message: str) -> None:
+        """Log an event of the night (a skipped file, the mount lost...)."""
+        self._event(t, message)
+
+    def _guide(self, frame: Frame, t_start: float, exposure: float = 0.0, hold: str = "") -> Step:
         shift = self.reference.measure(frame)
         frame_id = self.store.frame(
             file=frame.name,
@@ -172,7 +183,7 @@ class Guider:
             x=shift.x,
             y=shift.y,
             ok=int(shift.ok),
-            reason=shift.reason,
+            reason=shift.reason or (f"not used: {hold}" if hold else ""),
             sigma_x=shift.sigma_x,
             sigma_y=shift.sigma_y,
             flux_ratio=shift.flux_ratio,
@@ -184,6 +195,8 @@ class Guider:
             return Step(self.state, shift, message=f"no correction: {shift.reason}")
         if self.state is GuiderState.PAUSED:
             return Step(self.state, shift, message="paused: no correction")
+        if hold:
+            return Step(self.state, shift, message=f"no correction: {hold}")
         errors = self.calibration.to_mount((shift.x, shift.y))
         next_start = t_start + self.cadence
         decisions = self.controller.decide(

@@ -83,6 +83,15 @@ class Store:
                 (self.run, t, time.time(), state, message),
             )
 
+    def has_file(self, file: str) -> bool:
+        """Whether a frame from ``file`` was logged in any run of this log."""
+        return (
+            self.connection.execute(
+                "SELECT 1 FROM frames WHERE file = ? LIMIT 1", (file,)
+            ).fetchone()
+            is not None
+        )
+
     def rows(self, table: str, run: int | None = None) -> list[sqlite3.Row]:
         """All rows of ``table`` (of one run where it has one), oldest first."""
         self.connection.row_factory = sqlite3.Row

@@ -1,0 +1,104 @@
+"""The INDI backend against a real indiserver running the telescope simulator."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from donutguide.mounts.base import Direction, MountError
+from donutguide.mounts.indi import IndiMount
+from donutguide.mounts.reconnecting import ReconnectingMount
+from tests.indi_server import running_indi
+
+pytestmark = pytest.mark.indi
+
+RA, DEC = 150.0, 60.0
+
+
+@pytest.fixture(scope="module")
+def server():
+    with running_indi() as server:
+        yield server
+
+
+@pytest.fixture
+def mount(server):
+    mount = IndiMount(server.address, timeout=10).connect()
+    mount.goto(RA, DEC)
+    yield mount
+    mount.close()
+
+
+def _settled(mount: IndiMount) -> tuple[float, float]:
+    """The pointing once the simulator has published the end of the last pulse."""
+    assert mount.wait_pulses(30)
+    time.sleep(1.0)  # the simulator moves and publishes at its poll
+    return mount.pointing()
+
+
+def test_connect_reads_the_standard_properties(mount):
+    ra, dec = mount.pointing()
+    assert abs(dec - DEC) < 0.01
+    assert abs(ra - RA) < 0.1
+    assert mount.guide_rates() == (0.5, 0.5)
+    assert mount.declination() == pytest.approx(dec)
+    assert mount.pier_side() in ("east", "west", "unknown")
+
+
+def test_north_and_south_pulses_move_dec_by_rate_times_duration(mount):
+    before = _settled(mount)
+    pulse = mount.pulse_guide(Direction.NORTH, 2000)
+    assert pulse.applied_ms == 2000 and mount.is_pulse_guiding()
+    after = _settled(mount)
+    assert (after[1] - before[1]) * 3600 == pytest.approx(2.0 * 0.5 * 15.041, rel=0.05)
+    mount.pulse_guide(Direction.SOUTH, 2000)
+    back = _settled(mount)
+    assert (back[1] - before[1]) * 3600 == pytest.approx(0.0, abs=0.5)
+
+
+def test_a_west_pulse_moves_the_pointing_west(mount):
+    before = _settled(mount)
+    mount.pulse_guide(Direction.WEST, 2000)
+    after = _settled(mount)
+    moved = (after[0] - before[0]) * 3600  # arcsec of RA
+    assert moved == pytest.approx(-2.0 * 0.5 * 15.041, rel=0.15)  # West: RA decreases
+
+
+def test_bad_durations_and_unknown_devices_are_refused(server, mount):
+    with pytest.raises(MountError, match="> 0 ms"):
+        mount.pulse_guide(Direction.NORTH, float("nan"))
+    with pytest.raises(MountError, match="Telescope Simulator"):
+        IndiMount(server.address, "No Such Mount", timeout=2).connect()
+
+
+def test_a_bad_address_says_what_was_expected():
+    with pytest.raises(MountError, match="host:port"):
+        IndiMount("localhost", timeout=1)
+    with pytest.raises(MountError, match="cannot connect"):
+        IndiMount("unix:/nonexistent/indi.sock", timeout=1).connect()
+
+
+def test_a_killed_server_is_an_error_then_a_reconnection(server):
+    events = []
+    mount = ReconnectingMount(
+        lambda: IndiMount(server.address, timeout=5).connect(),
+        backoff=(0.2, 1.0),
+        on_event=events.append,
+    ).connect()
+    try:
+        declination = mount.declination()
+        server.stop()
+        pulse = mount.pulse_guide(Direction.NORTH, 500)
+        assert pulse.applied_ms == 0 and "not sent" in pulse.note
+        assert mount.declination() == declination  # remembered while away
+        assert any("mount lost" in e for e in events)
+        server.start()
+        deadline = time.monotonic() + 30
+        while not mount.available and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert mount.available
+        assert any("reconnected" in e for e in events)
+        assert mount.pulse_guide(Direction.NORTH, 500).applied_ms == 500
+    finally:
+        mount.close()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import typer
 
 from donutguide.commands.align import align
+from donutguide.commands.config import config_app
 from donutguide.commands.demo import demo
 from donutguide.commands.log import log_app
 from donutguide.commands.measure import measure
@@ -25,6 +26,7 @@ app.command()(align)
 app.command()(paper)
 app.command("limit-mag")(limit_mag)
 app.add_typer(log_app, name="log")
+app.add_typer(config_app, name="config")
 
 
 @app.callback()

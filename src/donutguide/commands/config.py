@@ -1,0 +1,73 @@
+"""``donutguide config init`` and ``config check``: the observatory configuration file."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from donutguide.config import Config, ConfigError, load_config, template
+
+__all__ = ["config_app"]
+
+config_app = typer.Typer(
+    help="Write and check the observatory configuration file.", no_args_is_help=True
+)
+
+
+def _fail(message: str) -> typer.Exit:
+    for line in message.splitlines():
+        typer.echo(f"error: {line}", err=True)
+    return typer.Exit(2)
+
+
+@config_app.command("init")
+def init(
+    path: Annotated[Path, typer.Argument(help="Where to write it.")] = Path("observatory.toml"),
+    force: Annotated[bool, typer.Option("--force", help="Overwrite an existing file.")] = False,
+) -> None:
+    """Write a commented configuration file with every key at its default."""
+    if path.exists() and not force:
+        raise _fail(f"{path} already exists; give --force to overwrite it")
+    try:
+        path.write_text(template(), encoding="utf-8")
+    except OSError as error:
+        raise _fail(f"cannot write {path}: {error.strerror or error}") from error
+    typer.echo(f"wrote {path}; edit it, then check it with: donutguide config check {path}")
+
+
+def _summary(config: Config) -> list[str]:
+    mount, camera = config.mount, config.camera
+    where = "" if mount.backend == "simulated" else f" at {mount.address}"
+    if camera.calibration is not None:
+        calibration = f"from {camera.calibration}"
+    else:
+        calibration = (
+            f"from the optics: {camera.plate_scale:g} arcsec/px, angle {camera.angle:g} deg, "
+            f"parity {camera.parity:+d}"
+        )
+    watch = config.run.watch
+    if watch is None:
+        watched = "not set (give --watch)"
+    else:
+        watched = f"{watch}" + ("" if watch.is_dir() else " (does not exist yet)")
+    return [
+        f"{config.source}: ok",
+        f"mount: {mount.backend}{where}, device {json.dumps(mount.device)}",
+        f"calibration: {calibration}",
+        f"watch: {watched}",
+        f"run folder: {config.run.folder}",
+    ]
+
+
+@config_app.command("check")
+def check(path: Annotated[Path, typer.Argument(help="The configuration file.")]) -> None:
+    """Load a configuration file and print what it says, or what is wrong with it."""
+    try:
+        config = load_config(path)
+        config.check_files()
+    except ConfigError as error:
+        raise _fail(str(error)) from error
+    typer.echo("\n".join(_summary(config)))

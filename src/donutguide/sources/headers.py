@@ -1,0 +1,113 @@
+"""What a FITS header says about an exposure: when it started, how long, what kind.
+
+Camera programs disagree on spelling: NINA writes ``DATE-OBS = '2024-05-01T21:03:04.123'``,
+older MaxIm and ACP files split the date and the time (``DATE-OBS = '2024-05-01'`` with
+``TIME-OBS`` or ``UT``), the exposure may be ``EXPTIME`` or ``EXPOSURE``, and the image type
+``'LIGHT'``, ``'Light Frame'`` or ``'Dark Frame'``. These helpers read them all and return
+None rather than raise when a value is missing or unreadable.
+"""
+
+from __future__ import annotations
+
+import calendar
+import math
+import re
+from collections.abc import Iterable
+from typing import Any
+
+__all__ = ["exposure_time", "image_type", "is_calibration", "start_time"]
+
+_DATE = re.compile(r"(\d{4})-(\d{2})-(\d{2})(?:[T ](.+))?")
+_TIME = re.compile(r"(\d{1,2}):(\d{2}):(\d{2}(?:\.\d*)?)Z?")
+_NOISE_WORDS = {"frame", "field", "master", "image"}
+
+
+def _get(header: Any, keyword: str) -> Any:
+    if header is None:
+        return None
+    value = header.get(keyword)
+    return value.strip() if isinstance(value, str) else value
+
+
+def _seconds_of_day(text: str) -> float | None:
+    match = _TIME.fullmatch(text.strip())
+    if match is None:
+        return None
+    hours, minutes, seconds = int(match[1]), int(match[2]), float(match[3])
+    if hours > 23 or minutes > 59 or seconds >= 61:
+        return None
+    return hours * 3600.0 + minutes * 60.0 + seconds
+
+
+def start_time(header: Any, keyword: str = "DATE-OBS") -> float | None:
+    """Start of the exposure in unix seconds, read as UTC, or None when unknown.
+
+    Parameters
+    ----------
+    header : mapping or None
+        FITS header (astropy ``Header`` or a dict).
+    keyword : str
+        Keyword holding ``YYYY-MM-DDThh:mm:ss[.fff]`` (a trailing ``Z`` is allowed).
+        When it holds only the date, the time is taken from ``TIME-OBS`` or ``UT``.
+        A number is taken as unix seconds already (as the simulated camera writes).
+    """
+    value = _get(header, keyword)
+    if isinstance(value, bool) or value is None:
+        return None
+    if isinstance(value, (int, float)):
+        return float(value) if math.isfinite(value) else None
+    match = _DATE.fullmatch(str(value))
+    if match is None:
+        return None
+    time_text = match[4]
+    if time_text is None:
+        time_text = _get(header, "TIME-OBS") or _get(header, "UT")
+        if not isinstance(time_text, str):
+            return None
+    seconds = _seconds_of_day(time_text)
+    if seconds is None:
+        return None
+    year, month, day = int(match[1]), int(match[2]), int(match[3])
+    if not (1 <= month <= 12 and 1 <= day <= calendar.monthrange(year, month)[1]):
+        return None
+    return calendar.timegm((year, month, day, 0, 0, 0)) + seconds
+
+
+def exposure_time(header: Any, keyword: str = "EXPTIME") -> float | None:
+    """Exposure in seconds from ``keyword``, else ``EXPOSURE``; None when unknown."""
+    for name in (keyword, "EXPOSURE"):
+        value = _get(header, name)
+        if isinstance(value, bool) or value is None:
+            continue
+        try:
+            seconds = float(value)
+        except (TypeError, ValueError):
+            continue
+        if math.isfinite(seconds) and seconds >= 0:
+            return seconds
+    return None
+
+
+def image_type(header: Any, keyword: str = "IMAGETYP") -> str | None:
+    """The image type in plain words: lower case, without 'frame', 'master' and the like.
+
+    ``'Dark Frame'`` → ``'dark'``, ``'Master Flat'`` → ``'flat'``, ``'SKY_FLAT'`` →
+    ``'sky flat'``; None when the keyword is absent or not text.
+    """
+    value = _get(header, keyword)
+    if not isinstance(value, str) or not value:
+        return None
+    words = re.split(r"[\s_\-]+", value.lower())
+    kept = [word for word in words if word and word not in _NOISE_WORDS]
+    return " ".join(kept or [word for word in words if word])
+
+
+def is_calibration(kind: str | None, skip_types: Iterable[str]) -> bool:
+    """Whether image type ``kind`` (from `image_type`) is one of ``skip_types``.
+
+    Spaces do not count: ``'skyflat'``, ``'sky flat'`` and ``'SKY_FLAT'`` are one type.
+    """
+    if kind is None:
+        return False
+    wanted = {(image_type({"T": name}, "T") or "").replace(" ", "") for name in skip_types}
+    return kind.replace(" ", "") in wanted

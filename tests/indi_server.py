@@ -79,6 +79,13 @@ class IndiServer:
             self.server.wait(timeout=10)
         self.server = None
 
+    def pause(self) -> None:
+        """Freeze indiserver (SIGSTOP): connections stay open, nothing answers."""
+        self.server.send_signal(signal.SIGSTOP)
+
+    def resume(self) -> None:
+        self.server.send_signal(signal.SIGCONT)
+
     def close(self) -> None:
         self.stop()
         if self.bridge is not None and self.bridge.poll() is None:
@@ -103,9 +110,11 @@ class IndiServer:
 @contextlib.contextmanager
 def running_indi():
     """An `IndiServer`, stopped (by PID) when the block ends, even on failure."""
-    for tool in ("indiserver", "indi_simulator_telescope", "unshare", "nsenter"):
+    for tool in ("indiserver", "indi_simulator_telescope", "unshare", "nsenter", "ip"):
         if shutil.which(tool) is None:
-            pytest.skip(f"{tool} not found (Debian package indi-bin / util-linux)")
+            pytest.skip(f"{tool} not found (Debian packages indi-bin, util-linux, iproute2)")
+    if os.geteuid() != 0:
+        pytest.skip("the INDI tests run indiserver in a private network namespace: run as root")
     with tempfile.TemporaryDirectory(prefix="donutguide-indi-") as folder:
         server = IndiServer(Path(folder))
         try:

@@ -17,6 +17,7 @@ from donutguide.config import (
     KeywordConfig,
     MeasureConfig,
     MountConfig,
+    RunConfig,
     load_config,
     template,
 )
@@ -78,11 +79,15 @@ def test_the_template_names_every_key_with_a_comment():
     key = re.compile(r"^(# )?([a-z_]+) = ")
     written = [match[2] for match in map(key.match, lines) if match]
     names = {f.name for cls in (ControlSettings, MeasureOptions) for f in dataclasses.fields(cls)}
-    assert names | {"backend", "address", "calibration", "mask", "watch", "cadence"} <= set(written)
-    assert len(written) == 6 + 4 + 7 + len(dataclasses.fields(ControlSettings)) + 3 + 10 + 3
+    tables = {"backend", "address", "calibration", "mask", "watch", "cadence", "give_up"}
+    assert names | tables <= set(written)
+    run = len(dataclasses.fields(RunConfig))
+    assert len(written) == 6 + 4 + 7 + len(dataclasses.fields(ControlSettings)) + 3 + 10 + run
     for number, line in enumerate(lines):
         if key.match(line):
             assert lines[number - 1].startswith("# ") and not key.match(lines[number - 1]), line
+    dry_run = '"indi", "alpaca" or "none" (dry run: measure and log, send nothing)'
+    assert f"# how the mount is driven: {dry_run}" in lines
 
 
 def test_the_measure_table_gives_reference_arguments(tmp_path):
@@ -110,11 +115,15 @@ def test_ints_for_floats_lowercase_keywords_and_none_values():
 
 
 def test_backends_and_their_addresses():
-    assert _load("[mount]\nbackend = 'simulated'\n").mount.address is None
+    assert _load("[mount]\nbackend = 'none'\n").mount.address is None  # a dry run
     alpaca = _load("[mount]\nbackend = 'alpaca'\naddress = 'dome.local:11111'\n").mount
-    assert alpaca.device == 0 and alpaca.host_port() == ("dome.local", 11111)
+    assert alpaca.device == 0 and alpaca.address == "dome.local:11111"
     indi = _load("[mount]\naddress = '[::1]:7624'\nguide_rates = [0.5, 0.5]\n").mount
-    assert indi.host_port() == ("::1", 7624) and indi.guide_rates == (0.5, 0.5)
+    assert indi.address == "[::1]:7624" and indi.guide_rates == (0.5, 0.5)
+    local = _load("[mount]\naddress = 'unix:/run/indi.sock'\n").mount  # a local socket file
+    assert local.address == "unix:/run/indi.sock"
+    with pytest.raises(ConfigError, match="alpaca backend needs host:port"):
+        _load("[mount]\nbackend = 'alpaca'\naddress = 'unix:/run/a.sock'\n")
 
 
 # -- one problem at a time --------------------------------------------------------------------
@@ -161,7 +170,12 @@ def test_backends_and_their_addresses():
         (
             "[mount]\nbackend = 'indy'",
             'mount.backend = "indy" is not allowed (did you mean "indi"?)',
-            'expected one of "indi", "alpaca" or "simulated"',
+            'expected "indi", "alpaca" or "none" (dry run: measure and log, send nothing)',
+        ),
+        (
+            "[mount]\nbackend = 'simulated'",
+            'mount.backend = "simulated" is not allowed',
+            '"none" (dry run: measure and log, send nothing)',
         ),
         (
             "[mount]\nbackend = 'alpaca'\naddress = 'h:1'\ndevice = 'x'",
@@ -371,6 +385,14 @@ def test_config_init_then_check(tmp_path):
     assert "indi at 127.0.0.1:7624" in result.stdout
     assert "calibration: from the optics" in result.stdout
     assert "watch: not set" in result.stdout
+
+
+def test_config_check_of_a_dry_run_says_nothing_is_sent(tmp_path):
+    path = tmp_path / "observatory.toml"
+    path.write_text("[mount]\nbackend = 'none'\n[camera]\nplate_scale = 1.0\n")
+    result = run_cli("config", "check", path)
+    assert result.returncode == 0, result.stderr
+    assert "mount: none (dry run: corrections are measured and logged, not sent)" in result.stdout
 
 
 def test_config_init_refuses_to_overwrite(tmp_path):

@@ -7,6 +7,7 @@ import typer
 from donutguide.commands.align import align
 from donutguide.commands.config import config_app
 from donutguide.commands.demo import demo
+from donutguide.commands.guide import calibrate, guide
 from donutguide.commands.log import log_app
 from donutguide.commands.measure import measure
 from donutguide.commands.paper import limit_mag, paper
@@ -22,6 +23,8 @@ app = typer.Typer(
 )
 app.command()(measure)
 app.command()(demo)
+app.command()(guide)
+app.command()(calibrate)
 app.command()(align)
 app.command()(paper)
 app.command("limit-mag")(limit_mag)

@@ -102,3 +102,14 @@ def test_a_killed_server_is_an_error_then_a_reconnection(server):
         assert mount.pulse_guide(Direction.NORTH, 500).applied_ms == 500
     finally:
         mount.close()
+
+
+def test_a_hung_server_is_an_error_after_the_timeout(server):
+    mount = IndiMount(server.address, timeout=1.0).connect()
+    server.pause()
+    try:
+        with pytest.raises(MountError, match="did not answer within 1 s"):
+            mount.pulse_guide(Direction.NORTH, 100)
+    finally:
+        server.resume()
+        mount.close()

@@ -40,7 +40,10 @@ def init(
 
 def _summary(config: Config) -> list[str]:
     mount, camera = config.mount, config.camera
-    where = "" if mount.backend == "simulated" else f" at {mount.address}"
+    if mount.backend == "none":
+        driven = "none (dry run: corrections are measured and logged, not sent)"
+    else:
+        driven = f"{mount.backend} at {mount.address}, device {json.dumps(mount.device)}"
     if camera.calibration is not None:
         calibration = f"from {camera.calibration}"
     else:
@@ -55,7 +58,7 @@ def _summary(config: Config) -> list[str]:
         watched = f"{watch}" + ("" if watch.is_dir() else " (does not exist yet)")
     return [
         f"{config.source}: ok",
-        f"mount: {mount.backend}{where}, device {json.dumps(mount.device)}",
+        f"mount: {driven}",
         f"calibration: {calibration}",
         f"watch: {watched}",
         f"run folder: {config.run.folder}",

@@ -89,6 +89,7 @@ class Guider:
         self.reference: Reference | None = None
         self.key: dict | None = None
         self.calibration = calibration
+        self._connections = getattr(mount, "connections", None)
         self.store.start_run(
             {
                 "control": (control or ControlSettings()).__dict__,
@@ -170,6 +171,18 @@ class Guider:
             self._event(t_start, message)
             return Step(self.state, None, message=message)
 
+    def _after_reconnection(self, t: float) -> None:
+        """The mount came back (maybe restarted, maybe re-pointed): start the control afresh."""
+        connections = self.mount.check() if hasattr(self.mount, "check") else None
+        if connections == self._connections:
+            return
+        first = self._connections is None or self._connections == 0
+        self._connections = connections
+        if not first:
+            self.controller.reset()
+            self.state = GuiderState.PULL_IN
+            self._event(t, "mount back: the control starts afresh (pull-in)")
+
     def note(self, t: float, message: str) -> None:
         """Log an event of the night (a skipped file, the mount lost...)."""
         self._event(t, message)
@@ -197,6 +210,7 @@ class Guider:
             return Step(self.state, shift, message="paused: no correction")
         if hold:
             return Step(self.state, shift, message=f"no correction: {hold}")
+        self._after_reconnection(t_start)
         errors = self.calibration.to_mount((shift.x, shift.y))
         next_start = t_start + self.cadence
         decisions = self.controller.decide(

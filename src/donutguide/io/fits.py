@@ -83,7 +83,11 @@ def read_frame(path: str | os.PathLike, hdu: int | str | None = None) -> Frame:
         msg = f"no such file: {path!r} (expected a FITS image)"
         raise InputError(msg)
     if hdu in (None, 0):
-        plain = read_plain_primary(path)
+        try:
+            plain = read_plain_primary(path)
+        except (OSError, ValueError) as error:  # locked, vanished or shrinking while read
+            msg = f"could not read {path} ({type(error).__name__}: {error})"
+            raise InputError(msg) from error
         if plain is not None:
             return Frame(data=plain[0], header=plain[1], path=path, hdu=0)
     try:

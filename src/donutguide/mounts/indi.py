@@ -161,17 +161,25 @@ class IndiMount:
             self.client.wait(lambda: self._value("TELESCOPE_TRACK_STATE", "TRACK_ON"), "tracking")
 
     def goto(self, ra: float, dec: float, timeout_s: float = 120.0) -> None:
-        """Slew to (ra, dec) in degrees and track; wait until the slew ends."""
+        """Slew to (ra, dec) in degrees and track; wait until it is there (within 1')."""
         self.unpark()
-        self.client.send("Switch", self.device, "ON_COORD_SET", {"TRACK": True})
+        self.track()
+        self.client.send(
+            "Switch", self.device, "ON_COORD_SET", {"TRACK": True, "SLEW": False, "SYNC": False}
+        )
+        before = self.client.serial()
         self.client.send(
             "Number", self.device, "EQUATORIAL_EOD_COORD", {"RA": ra / 15.0, "DEC": dec}
         )
-        self.client.wait(lambda: self._is("EQUATORIAL_EOD_COORD", "Busy"), "starting the slew")
-        self.client.wait(
-            lambda: self._is("EQUATORIAL_EOD_COORD", "Ok"), "slewing", timeout=timeout_s
-        )
-        self.track()
+
+        def arrived() -> bool:
+            vector = self._get("EQUATORIAL_EOD_COORD", "")
+            off_ra = (15.0 * vector.values["RA"] - ra + 180.0) % 360.0 - 180.0
+            off_ra *= math.cos(math.radians(dec))
+            near = max(abs(off_ra), abs(vector.values["DEC"] - dec)) < 1.0 / 60.0
+            return vector.serial > before and vector.state == "Ok" and near
+
+        self.client.wait(arrived, f"slewing to RA {ra:.4f} Dec {dec:+.4f}", timeout=timeout_s)
 
     # -- helpers -----------------------------------------------------------------------
 

@@ -49,6 +49,7 @@ class ReconnectingMount:
         self._wait = backoff[0]
         self._next_try = 0.0
         self._known: dict = {}
+        self.connections = 0  # grows at every (re)connection: the mount may have moved meanwhile
 
     @property
     def available(self) -> bool:
@@ -58,7 +59,21 @@ class ReconnectingMount:
     def connect(self) -> ReconnectingMount:
         """Open the backend now; raise `MountError` if it cannot be reached."""
         self.backend = self.open_mount()
+        self.connections += 1
         return self
+
+    def check(self) -> int:
+        """Reconnect now if the mount is away and it is time; return `connections`."""
+        self._backend()
+        return self.connections
+
+    def start(self) -> bool:
+        """Connect if the mount can be reached now; else say so, and try again later."""
+        if self._backend() is not None:
+            return True
+        self.lost_at = self.clock()
+        self.on_event(f"mount not reachable: {self.problem}; measuring, and trying again")
+        return False
 
     def close(self) -> None:
         if self.backend is not None and hasattr(self.backend, "close"):
@@ -130,8 +145,11 @@ class ReconnectingMount:
             self._next_try = now + self._wait
             self._wait = min(2.0 * self._wait, self.backoff[1])
             return None
-        gap = "" if self.lost_at is None else f" after {now - self.lost_at:.0f} s away"
-        self.on_event(f"mount reconnected{gap}")
+        self.connections += 1
+        if self.lost_at is None:
+            self.on_event(f"mount connected: {self.backend!r}")
+        else:
+            self.on_event(f"mount reconnected after {now - self.lost_at:.0f} s away")
         self.lost_at, self.problem, self._wait = None, "", self.backoff[0]
         return self.backend
 

@@ -1,0 +1,196 @@
+"""Every table and key of ``observatory.toml``: its check, its comment and its default.
+
+The ``[control]`` keys and most ``[measure]`` keys are derived from the fields of
+`ControlSettings` and `MeasureOptions`, so a new field is a new key with its default.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import types
+import typing
+
+from donutguide.config.checks import (
+    ANY,
+    NONNEGATIVE,
+    OMIT,
+    POSITIVE,
+    Bound,
+    Key,
+    address,
+    boolean,
+    choice,
+    device,
+    integer,
+    keyword,
+    number,
+    optional,
+    pair,
+    path,
+    section,
+    text,
+)
+from donutguide.config.tables import BACKENDS, INDI_ADDRESS, INDI_DEVICE, KeywordConfig
+from donutguide.guide.control import ControlSettings
+from donutguide.measure.options import ESTIMATORS, MeasureOptions
+
+__all__ = ["schema"]
+
+_BACKEND_NAMES = '"indi", "alpaca" or "none" (dry run: measure and log, send nothing)'
+_CONTROL_BOUNDS = {
+    "max_pulse_ms": POSITIVE,
+    "outlier_factor": POSITIVE,
+    "pe_period": POSITIVE,
+    **dict.fromkeys(("proportional", "integral", "derivative"), NONNEGATIVE),
+    **dict.fromkeys(("deadband_ms", "pull_in_frames", "outlier_floor_ms"), NONNEGATIVE),
+}
+_CONTROL_WHAT = {
+    "proportional": "PID proportional gains (ra, dec)",
+    "integral": "PID integral gains (ra, dec)",
+    "derivative": "PID derivative gains (ra, dec)",
+    "deadband_ms": "ms; corrections shorter than this are not sent",
+    "max_pulse_ms": "ms; the longest pulse sent (longer requests are clamped)",
+    "pull_in_frames": "frames after a new reference corrected at full gain",
+    "outlier_factor": "a shift this many times the recent scatter off is held back once",
+    "outlier_floor_ms": "ms; deviations smaller than this are never outliers",
+    "predictive": "learn and predict the mount's error (drift, periodic error)",
+    "pe_period": "s; known periodic-error period (left out: found from the data)",
+}
+_MEASURE_BOUNDS = dict.fromkeys(
+    ("min_significance", "max_sigma", "defect_threshold", "defect_sharpness", "lowpass"),
+    POSITIVE,
+)
+_MEASURE_WHAT = {
+    "min_significance": "smallest correlation-peak significance that is trusted",
+    "max_sigma": "px; largest one-sigma uncertainty that is trusted",
+    "min_similarity": "smallest 2-D agreement with the reference, once shifted, that is trusted",
+    "repair_defects": "remove cosmic rays and hot pixels from the projections",
+    "defect_threshold": "noise sigmas above the sky that make a defect candidate",
+    "defect_sharpness": "how much sharper than its neighbours a defect is (stars stay < 6.5)",
+    "fixed_pattern": "remove column/row patterns and the smooth sky before correlating",
+    "estimator": "sub-pixel peak estimator",
+    "lowpass": "cycles per px; low-pass cut-off of the correlation",
+}
+_EXAMPLES = {"pe_period": "480.0"}
+
+
+def _for_type(hint, bound: Bound, name: str) -> Key:
+    """The check for a dataclass field of type ``hint``."""
+    args = typing.get_args(hint)
+    if typing.get_origin(hint) in (typing.Union, types.UnionType) and type(None) in args:
+        return optional(bound)
+    if typing.get_origin(hint) is tuple and args == (float, float):
+        return pair(bound)
+    if name == "estimator":
+        return choice(ESTIMATORS)
+    kinds = {bool: boolean, int: lambda: integer(bound), float: lambda: number(bound)}
+    if hint in kinds:
+        return kinds[hint]()
+    if hint is str:
+        return text()
+    msg = f"no configuration check for {name}: {hint}"
+    raise TypeError(msg)
+
+
+def _derived(cls, bounds: dict, what: dict, skip: tuple = ()) -> dict[str, Key]:
+    """Keys for the fields of a dataclass, with its defaults."""
+    hints, defaults = typing.get_type_hints(cls), cls()
+    keys = {}
+    for f in dataclasses.fields(cls):
+        if f.name not in skip:
+            default = getattr(defaults, f.name)
+            key = _for_type(hints[f.name], bounds.get(f.name, ANY), f.name)
+            keys[f.name] = key.about(
+                what.get(f.name, f"see {cls.__name__}.{f.name}"),
+                OMIT if default is None else default,
+                _EXAMPLES.get(f.name, "<number>"),
+            )
+    return keys
+
+
+def _keywords() -> dict[str, Key]:
+    what = {
+        "exposure": "exposure time (s)",
+        "filter": "filter name",
+        "field": "target or field name",
+        "binning": "binning",
+        "pier_side": "pier side (EAST/WEST)",
+        "date": "exposure start (UTC)",
+        "image_type": "image type (light, flat...)",
+    }
+    defaults = KeywordConfig()
+    return {
+        name: keyword().about(f"keyword of the {words}", getattr(defaults, name))
+        for name, words in what.items()
+    }
+
+
+def _mount() -> dict[str, Key]:
+    return {
+        "backend": choice(BACKENDS, _BACKEND_NAMES).about("how the mount is driven", "indi"),
+        "address": address().about(
+            "where the mount listens; required for indi and alpaca", INDI_ADDRESS
+        ),
+        "device": device().about(
+            "INDI device name, or alpaca device number (default 0)", INDI_DEVICE
+        ),
+        "timeout": number(POSITIVE).about("s allowed for each mount command", 10.0),
+        "guide_rates": pair(Bound("in (0, 2]", lambda v: 0 < v <= 2), empty=True).about(
+            "guide rates in x sidereal ([] = ask the mount)", []
+        ),
+        "settle": number(NONNEGATIVE).about("s after a pulse ends before a frame counts", 1.0),
+    }
+
+
+def _camera() -> dict[str, Key]:
+    return {
+        "plate_scale": number(POSITIVE).about(
+            "arcsec per unbinned pixel (needed unless calibration is given)", 1.0
+        ),
+        "angle": number(Bound("from -360 to 360", lambda v: -360 <= v <= 360)).about(
+            "deg, the camera angle on the sky", 0.0
+        ),
+        "parity": choice((1, -1), "1 or -1").about("image parity (-1: mirrored)", 1),
+        "calibration": path().about(
+            "file saved by `donutguide calibrate`, used instead of the three above", ""
+        ),
+    }
+
+
+def _measure() -> dict[str, Key]:
+    return {
+        "mask": path().about("FITS or .npy file of pixels to exclude (non-zero = excluded)", ""),
+        "region": section().about("sub-region to measure (1-based, inclusive)", ""),
+        "border": integer(NONNEGATIVE).about("px ignored at every edge of the frame", 0),
+        "max_shift": number(POSITIVE).about("px, largest star motion searched for", 50.0),
+        **_derived(MeasureOptions, _MEASURE_BOUNDS, _MEASURE_WHAT, skip=("max_shift",)),
+    }
+
+
+def _run() -> dict[str, Key]:
+    return {
+        "folder": path(empty=False).about(
+            "where the log (guide.sqlite) and the reference library go", "runs/observatory"
+        ),
+        "watch": path().about("the folder the camera software writes into (--watch overrides)", ""),
+        "cadence": number(NONNEGATIVE).about(
+            "s between exposure starts when frames do not say (0 = learn from frames)", 0.0
+        ),
+        "give_up": number(POSITIVE).about(
+            "s an unreadable file may stay unchanged before it is logged as corrupt", 10.0
+        ),
+    }
+
+
+@functools.cache
+def schema() -> dict[str, dict[str, Key]]:
+    """Every table, in the template's order, and its keys: ``schema()["mount"]["address"]``."""
+    return {
+        "mount": _mount(),
+        "camera": _camera(),
+        "keywords": _keywords(),
+        "control": _derived(ControlSettings, _CONTROL_BOUNDS, _CONTROL_WHAT),
+        "measure": _measure(),
+        "run": _run(),
+    }

@@ -1,0 +1,99 @@
+"""The tables of ``observatory.toml`` other than ``[control]``, as frozen dataclasses.
+
+``[control]`` is `donutguide.guide.control.ControlSettings` itself; `Config` (in
+`donutguide.config.model`) holds all six tables.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from donutguide.measure.options import MeasureOptions
+
+__all__ = [
+    "BACKENDS",
+    "INDI_ADDRESS",
+    "INDI_DEVICE",
+    "CameraConfig",
+    "KeywordConfig",
+    "MeasureConfig",
+    "MountConfig",
+    "RunConfig",
+]
+
+BACKENDS = ("indi", "alpaca", "none")  # "none": a dry run, corrections are logged, not sent
+INDI_ADDRESS = "127.0.0.1:7624"
+INDI_DEVICE = "Telescope Simulator"
+
+
+@dataclass(frozen=True)
+class MountConfig:
+    """``[mount]``: the backend, where it listens, and how pulses are timed.
+
+    The backend ``"none"`` is a dry run: frames are measured and the corrections that
+    would be sent are logged, but no mount is driven and no address is needed.
+    """
+
+    backend: str = "indi"
+    address: str | None = INDI_ADDRESS
+    device: str | int = INDI_DEVICE
+    timeout: float = 10.0
+    guide_rates: tuple[float, float] | None = None
+    settle: float = 1.0
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    """``[camera]``: the optics, or a calibration file that replaces them."""
+
+    plate_scale: float | None = 1.0
+    angle: float = 0.0
+    parity: int = 1
+    calibration: Path | None = None
+
+
+@dataclass(frozen=True)
+class KeywordConfig:
+    """``[keywords]``: the FITS header keywords the camera software writes."""
+
+    exposure: str = "EXPTIME"
+    filter: str = "FILTER"
+    field: str = "OBJECT"
+    binning: str = "XBINNING"
+    pier_side: str = "PIERSIDE"
+    date: str = "DATE-OBS"
+    image_type: str = "IMAGETYP"
+
+
+@dataclass(frozen=True)
+class MeasureConfig:
+    """``[measure]``: which pixels to use, and the `MeasureOptions` (``options``)."""
+
+    mask: Path | None = None
+    region: str | None = None
+    border: int = 0
+    max_shift: float = 50.0
+    options: MeasureOptions = field(default_factory=lambda: MeasureOptions(max_shift=50.0))
+
+    def option_kwargs(self) -> dict[str, Any]:
+        """The `MeasureOptions` other than ``max_shift``, e.g. for ``Guider(measure_options=)``."""
+        fields = dataclasses.fields(MeasureOptions)
+        return {f.name: getattr(self.options, f.name) for f in fields if f.name != "max_shift"}
+
+    def reference_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments of `donutguide.Reference`: the pixels to use and every option."""
+        pixels = {"region": self.region, "mask": self.mask, "border": self.border}
+        return {**pixels, **self.option_kwargs(), "max_shift": self.max_shift}
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """``[run]``: where the log goes, where frames arrive, and their cadence."""
+
+    folder: Path = Path("runs/observatory")
+    watch: Path | None = None
+    cadence: float = 0.0
+    give_up: float = 10.0

@@ -1,0 +1,137 @@
+"""The measured calibration on the sky: pulse the real mount, measure the real frames.
+
+The camera software keeps exposing into the watched folder. The first frame
+is the reference; after each pulse the mount is waited for, and the first
+frame that started after the pulse ended (plus the settle time) gives the star
+position. `calibrate` does the pulsing pattern and the checks.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import replace
+
+from donutguide.guide.calibration import Calibration, CalibrationError, calibrate
+from donutguide.guide.watch import exposure_start
+from donutguide.mounts.base import Direction, Mount
+from donutguide.reference import Reference
+from donutguide.sources.folder import Arrival, FolderSource
+
+__all__ = ["calibrate_from_folder"]
+
+
+class _Frames:
+    """The folder's new frames, fetched in the background, taken one at a time."""
+
+    def __init__(self, source: FolderSource, timeout: float):
+        self.timeout = timeout
+        self.stop = threading.Event()
+        self.queue: queue.Queue[Arrival] = queue.Queue()
+        arrivals = source.arrivals(self.stop, existing=False)
+        self.thread = threading.Thread(target=self._pump, args=(arrivals,), daemon=True)
+        self.thread.start()
+
+    def _pump(self, arrivals) -> None:
+        for arrival in arrivals:
+            self.queue.put(arrival)
+
+    def next(self, after: float = float("-inf")) -> Arrival:
+        """The next science frame whose exposure started at or after ``after`` (unix s)."""
+        deadline = time.monotonic() + self.timeout
+        while True:
+            left = deadline - time.monotonic()
+            try:
+                arrival = self.queue.get(timeout=max(left, 0.01))
+            except queue.Empty:
+                msg = (
+                    f"no new science frame arrived in the watched folder within "
+                    f"{self.timeout:g} s: is the camera software saving frames there?"
+                )
+                raise CalibrationError(msg) from None
+            if arrival.status == "frame" and exposure_start(arrival) >= after:
+                return arrival
+
+    def close(self) -> None:
+        self.stop.set()
+        self.thread.join(timeout=5.0)
+
+
+def calibrate_from_folder(
+    mount: Mount,
+    source: FolderSource,
+    *,
+    duration_ms: float = 1000.0,
+    steps: int = 6,
+    backlash_steps: int = 2,
+    settle: float = 1.0,
+    frame_timeout: float = 120.0,
+    measure_options: dict | None = None,
+    binning_keyword: str = "XBINNING",
+    report: Callable[[str], None] | None = None,
+) -> Calibration:
+    """Measure the calibration with ``mount`` and the frames arriving in ``source``.
+
+    Parameters
+    ----------
+    mount : Mount
+    source : FolderSource
+    duration_ms, steps, backlash_steps
+        The pulsing pattern (see `donutguide.guide.calibrate`).
+    settle : float
+        Seconds after a pulse ends before an exposure counts.
+    frame_timeout : float
+        Longest wait for a frame, seconds.
+    measure_options : dict or None
+        Keyword arguments of `donutguide.Reference`.
+    binning_keyword : str
+        Header keyword of the binning (the calibration is saved for it).
+    report : callable(str) or None
+        Told of each step.
+
+    Raises
+    ------
+    CalibrationError
+        When the mount refuses pulses, no frames come, a frame cannot be
+        measured, or the result fails its checks.
+    """
+    report = report or (lambda message: None)
+    frames = _Frames(source, frame_timeout)
+    try:
+        first = frames.next()
+        reference = Reference(first.frame, **(measure_options or {}))
+        report(f"reference frame {first.path.name}")
+
+        def step(direction: Direction, milliseconds: float) -> tuple[float, float]:
+            pulse = mount.pulse_guide(direction, milliseconds)
+            if pulse.applied_ms <= 0:
+                raise CalibrationError(
+                    f"the mount did not apply a {direction.name} pulse: {pulse.note}"
+                )
+            if hasattr(mount, "wait_pulses"):
+                mount.wait_pulses(milliseconds / 1000.0 + 30.0)
+            arrival = frames.next(after=time.time() + settle)
+            shift = reference.measure(arrival.frame)
+            if not shift.ok:
+                raise CalibrationError(f"{arrival.path.name} could not be measured: {shift.reason}")
+            report(
+                f"{direction.name.lower():5s} {milliseconds:.0f} ms -> "
+                f"x {shift.x:+8.2f}  y {shift.y:+8.2f} px  ({arrival.path.name})"
+            )
+            return shift.x, shift.y
+
+        measured = calibrate(
+            step,
+            duration_ms=duration_ms,
+            steps=steps,
+            backlash_steps=backlash_steps,
+            expected_rates=mount.guide_rates(),
+            declination=mount.declination(),
+            pier_side=mount.pier_side(),
+        )
+        binning = int((first.frame.header or {}).get(binning_keyword) or 1)
+        return replace(measured, binning=binning)
+    finally:
+        frames.close()

@@ -1,0 +1,49 @@
+"""No mount: a dry run that measures and logs the pulses it would send, and sends none."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from donutguide.mounts.base import Direction, Pulse
+
+__all__ = ["DryRunMount"]
+
+
+@dataclass
+class DryRunMount:
+    """Answers like a mount; every pulse is logged as not applied.
+
+    Parameters
+    ----------
+    rates : (float, float)
+        Guide rates to assume (x sidereal).
+    dec : float
+        Declination to assume, degrees.
+    side : str
+        Pier side to assume.
+    """
+
+    rates: tuple[float, float] = (0.5, 0.5)
+    dec: float = 0.0
+    side: str = "unknown"
+
+    def connect(self) -> DryRunMount:
+        return self
+
+    def close(self) -> None:
+        pass
+
+    def pulse_guide(self, direction: Direction, duration_ms: float) -> Pulse:
+        return Pulse(direction, duration_ms, 0.0, "dry run: not sent")
+
+    def guide_rates(self) -> tuple[float, float]:
+        return self.rates
+
+    def declination(self) -> float:
+        return self.dec
+
+    def pier_side(self) -> str:
+        return self.side
+
+    def is_pulse_guiding(self) -> bool:
+        return False

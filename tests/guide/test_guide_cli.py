@@ -1,0 +1,119 @@
+"""`donutguide guide` and `calibrate` as a user runs them, with the dry-run mount."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+from astropy.io import fits
+
+from donutguide.mounts.indi import IndiMount
+from tests.guide.test_real_servers import DEC, RA, Guiding
+from tests.helpers import rendered_pair, run_cli
+from tests.indi_server import running_indi
+
+DRY_RUN = """
+[mount]
+backend = "none"
+
+[camera]
+plate_scale = 1.0
+
+[run]
+folder = "run"
+watch = "frames"
+"""
+
+
+def _setup(tmp_path, text=DRY_RUN):
+    config = tmp_path / "observatory.toml"
+    config.write_text(text, encoding="utf-8")
+    (tmp_path / "frames").mkdir()
+    return config
+
+
+@pytest.fixture(params=["none", pytest.param("indi", marks=pytest.mark.indi)])
+def observatory(request, tmp_path):
+    """An observatory.toml for a dry run, or for the real INDI telescope simulator."""
+    if request.param == "none":
+        yield _setup(tmp_path)
+        return
+    with running_indi() as server:
+        mount = IndiMount(server.address).connect()
+        mount.goto(RA, DEC)
+        mount.close()
+        indi = f'backend = "indi"\naddress = "{server.address}"\ntimeout = 5.0\n'
+        yield _setup(tmp_path, DRY_RUN.replace('backend = "none"\n', indi))
+
+
+def _write(path, image, header):
+    fits.PrimaryHDU(image.astype(np.float32), fits.Header(header)).writeto(path)
+
+
+def test_a_bad_configuration_is_one_clear_message(tmp_path):
+    config = tmp_path / "observatory.toml"
+    config.write_text('[mount]\nbackend = "indi"\ntimeout = "long"\n[camra]\n')
+    result = run_cli("guide", "--config", config, "--watch", tmp_path)
+    assert result.returncode == 2
+    assert "mount.timeout" in result.stderr and "camra" in result.stderr
+    assert "Traceback" not in result.stderr + result.stdout
+
+
+def test_no_folder_to_watch_and_no_mount_to_calibrate_are_refused(tmp_path):
+    config = _setup(tmp_path)
+    config.write_text(DRY_RUN.replace('watch = "frames"\n', ""))
+    result = run_cli("guide", "--config", config)
+    assert result.returncode == 2 and "--watch" in result.stderr
+    result = run_cli("calibrate", "--config", config, "--watch", tmp_path)
+    assert result.returncode == 2 and "needs a mount" in result.stderr
+
+
+def test_half_written_and_corrupt_files_and_a_restart(tmp_path, observatory):
+    config = observatory
+    frames = tmp_path / "frames"
+    reference, frame, _ = rendered_pair((1.5, -0.75), shape=(128, 128))
+    _write(frames / "a-reference.fits", reference, {"OBJECT": "F"})
+    (frames / "b-corrupt.fits").write_bytes(b"SIMPLE  = T" + bytes(range(256)) * 40)
+    (frames / "notes.txt").write_text("not a frame")
+    _write(frames / "c-dark.fits", frame, {"IMAGETYP": "Dark Frame"})
+    guiding = Guiding(config)
+    try:
+        guiding.wait_for(1)
+        whole = frames / "d-science.fits"
+        _write(tmp_path / "whole.fits", frame, {"OBJECT": "F"})
+        data = (tmp_path / "whole.fits").read_bytes()
+        with open(whole, "wb") as out:  # the camera software is still writing it
+            out.write(data[: len(data) // 2])
+            out.flush()
+            time.sleep(3.0)  # long enough for the watcher to look at it, more than once
+            rows = guiding.rows("SELECT file FROM frames")
+            assert not any("d-science" in file for (file,) in rows)
+            out.write(data[len(data) // 2 :])
+        guiding.wait_for(3, timeout=120)  # the science frame, and the corrupt file given up
+    finally:
+        assert guiding.stop() == 0, guiding.output()
+    rows = {
+        file.rsplit("/", 1)[-1]: (ok, x, y, reason)
+        for file, ok, x, y, reason in guiding.rows("SELECT file, ok, x, y, reason FROM frames")
+    }
+    ok, x, y, _ = rows["d-science.fits"]
+    assert ok == 1 and abs(x - 1.5) < 0.05 and abs(y + 0.75) < 0.05  # the whole frame
+    assert rows["b-corrupt.fits"][0] == 0 and rows["b-corrupt.fits"][3]
+    assert "notes.txt" not in rows and "c-dark.fits" not in rows
+    events = [m for (m,) in guiding.rows("SELECT message FROM events")]
+    assert any("c-dark.fits skipped" in m for m in events)
+    if "none" in config.read_text():
+        dry = guiding.rows("SELECT note FROM corrections WHERE note LIKE 'dry run%'")
+        assert dry, "the dry run logs what it would have sent"
+    else:
+        assert guiding.rows("SELECT applied_ms FROM corrections WHERE applied_ms > 0")
+    # started again: files already in the log are not measured again
+    again = Guiding(config)
+    try:
+        _write(frames / "e-science.fits", frame, {"OBJECT": "F"})
+        again.wait_for(len(rows) + 1)
+    finally:
+        assert again.stop() == 0
+    files = [file for (file,) in again.rows("SELECT file FROM frames")]
+    assert len(files) == len(set(files)) == len(rows) + 1

@@ -33,7 +33,13 @@ from alpaca import exceptions as ascom
 from alpaca.telescope import GuideDirections, Telescope
 
 from donutguide.errors import DonutguideWarning, InputError
-from donutguide.mounts.base import SIDEREAL_ARCSEC_PER_S, Direction, MountError, Pulse
+from donutguide.mounts.base import (
+    SIDEREAL_ARCSEC_PER_S,
+    Direction,
+    MountError,
+    MountRefused,
+    Pulse,
+)
 
 __all__ = ["AlpacaMount"]
 
@@ -65,7 +71,7 @@ _REFUSALS = (
 )
 
 
-class _Refused(MountError):
+class _Refused(MountRefused):
     """The driver answered, but refused the request (an ASCOM error)."""
 
     def __init__(self, message: str, reason: str) -> None:

@@ -8,13 +8,17 @@ from typing import Protocol
 
 from donutguide.errors import DonutguideError
 
-__all__ = ["SIDEREAL_ARCSEC_PER_S", "Direction", "Mount", "MountError", "Pulse"]
+__all__ = ["SIDEREAL_ARCSEC_PER_S", "Direction", "Mount", "MountError", "MountRefused", "Pulse"]
 
 SIDEREAL_ARCSEC_PER_S = 15.041
 
 
 class MountError(DonutguideError):
     """The mount could not be reached or refused a command."""
+
+
+class MountRefused(MountError):
+    """The mount answered, and said no (not offered, not allowed now): it is still there."""
 
 
 class Direction(enum.Enum):
@@ -45,12 +49,16 @@ class Direction(enum.Enum):
 
 @dataclass(frozen=True)
 class Pulse:
-    """A guide pulse as requested and as the mount really applied it."""
+    """A guide pulse as requested and as the mount really applied it.
+
+    ``sent`` is False when nothing reached the mount (dry run, mount away).
+    """
 
     direction: Direction
     requested_ms: float
     applied_ms: float
     note: str = ""
+    sent: bool = True
 
 
 class Mount(Protocol):

@@ -82,7 +82,8 @@ def test_the_template_names_every_key_with_a_comment():
     tables = {"backend", "address", "calibration", "mask", "watch", "cadence", "give_up"}
     assert names | tables <= set(written)
     run = len(dataclasses.fields(RunConfig))
-    assert len(written) == 6 + 4 + 7 + len(dataclasses.fields(ControlSettings)) + 3 + 10 + run
+    camera = len(dataclasses.fields(CameraConfig))
+    assert len(written) == 6 + camera + 7 + len(dataclasses.fields(ControlSettings)) + 3 + 10 + run
     for number, line in enumerate(lines):
         if key.match(line):
             assert lines[number - 1].startswith("# ") and not key.match(lines[number - 1]), line
@@ -361,12 +362,17 @@ def test_the_calibration_file_is_read_or_the_optics_used(tmp_path):
     config = _load("[camera]\ncalibration = 'cal.json'\n", folder=tmp_path)
     config.check_files()
     np.testing.assert_allclose(config.read_calibration().matrix, saved.matrix)
-    moved = config.guide_calibration(guide_rates=(0.5, 0.5), declination=40.0)
-    np.testing.assert_allclose(moved.matrix, saved.for_pointing(40.0, "west").matrix)
+    np.testing.assert_allclose(config.guide_calibration().matrix, saved.matrix)
     optics = _load("[camera]\nplate_scale = 0.5\nangle = 30\n").guide_calibration(
-        guide_rates=(0.5, 0.5), declination=20.0
+        guide_rates=(0.5, 0.5)
     )
-    np.testing.assert_allclose(optics.matrix, saved.matrix)
+    np.testing.assert_allclose(optics.for_pointing(20.0, "west").matrix, saved.matrix)
+    east = _load("[camera]\nplate_scale = 1\npier_side = 'east'\n").guide_calibration(
+        guide_rates=(0.5, 0.5)
+    )
+    assert east.pier_side == "east"
+    with pytest.raises(ConfigError, match=r"mount\.guide_rates"):
+        _load("[camera]\nplate_scale = 0.5\n").guide_calibration()
     missing = _load("[camera]\ncalibration = 'gone.json'\n", folder=tmp_path)
     with pytest.raises(ConfigError, match=r'camera\.calibration = ".*gone\.json": no such file'):
         missing.check_files()

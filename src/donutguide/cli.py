@@ -5,9 +5,10 @@ from __future__ import annotations
 import typer
 
 from donutguide.commands.align import align
+from donutguide.commands.calibrate import calibrate
 from donutguide.commands.config import config_app
 from donutguide.commands.demo import demo
-from donutguide.commands.guide import calibrate, guide
+from donutguide.commands.guide import guide
 from donutguide.commands.log import log_app
 from donutguide.commands.measure import measure
 from donutguide.commands.paper import limit_mag, paper

@@ -81,6 +81,9 @@ def test_a_pier_flip_turns_the_matrix_and_dec_scales_ra():
     assert np.allclose(high.matrix[:, 1], base.matrix[:, 1])
     binned = base.for_pointing(0.0, "west", binning=2)
     assert np.allclose(binned.matrix, 0.5 * base.matrix)
+    untold = base.for_pointing(0.0, "unknown")  # a side not reported keeps the known one
+    assert untold.pier_side == "west"
+    assert np.allclose(untold.for_pointing(0.0, "east").matrix, -base.matrix)
 
 
 def test_pulses_undo_the_shift_they_are_computed_for():

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import socket
 import time
 
 import numpy as np
@@ -75,6 +76,7 @@ def test_half_written_and_corrupt_files_and_a_restart(tmp_path, observatory):
     reference, frame, _ = rendered_pair((1.5, -0.75), shape=(128, 128))
     _write(frames / "a-reference.fits", reference, {"OBJECT": "F"})
     (frames / "b-corrupt.fits").write_bytes(b"SIMPLE  = T" + bytes(range(256)) * 40)
+    _write(frames / "a2-old.fits", frame, {"OBJECT": "F"})  # from before guiding started
     (frames / "notes.txt").write_text("not a frame")
     _write(frames / "c-dark.fits", frame, {"IMAGETYP": "Dark Frame"})
     guiding = Guiding(config)
@@ -90,7 +92,7 @@ def test_half_written_and_corrupt_files_and_a_restart(tmp_path, observatory):
             rows = guiding.rows("SELECT file FROM frames")
             assert not any("d-science" in file for (file,) in rows)
             out.write(data[len(data) // 2 :])
-        guiding.wait_for(3, timeout=120)  # the science frame, and the corrupt file given up
+        guiding.wait_for(4, timeout=120)  # the science frames, and the corrupt file given up
     finally:
         assert guiding.stop() == 0, guiding.output()
     rows = {
@@ -101,6 +103,7 @@ def test_half_written_and_corrupt_files_and_a_restart(tmp_path, observatory):
     assert ok == 1 and abs(x - 1.5) < 0.05 and abs(y + 0.75) < 0.05  # the whole frame
     assert rows["b-corrupt.fits"][0] == 0 and rows["b-corrupt.fits"][3]
     assert "notes.txt" not in rows and "c-dark.fits" not in rows
+    assert rows["a2-old.fits"][3] == "not used: it was exposed before guiding started"
     events = [m for (m,) in guiding.rows("SELECT message FROM events")]
     assert any("c-dark.fits skipped" in m for m in events)
     if "none" in config.read_text():
@@ -117,3 +120,36 @@ def test_half_written_and_corrupt_files_and_a_restart(tmp_path, observatory):
         assert again.stop() == 0
     files = [file for (file,) in again.rows("SELECT file FROM frames")]
     assert len(files) == len(set(files)) == len(rows) + 1
+
+
+def test_an_unreachable_mount_is_logged_and_the_frames_still_measured(tmp_path):
+    with socket.socket() as probe:  # a port where nothing listens
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    indi = f'backend = "indi"\naddress = "127.0.0.1:{port}"\ntimeout = 2.0\n'
+    config = _setup(
+        tmp_path, DRY_RUN.replace('backend = "none"\n', indi + "guide_rates = [0.5, 0.5]\n")
+    )
+    reference, frame, _ = rendered_pair((2.0, 1.0), shape=(128, 128))
+    guiding = Guiding(config)
+    try:
+        guiding.wait_ready()
+        _write(tmp_path / "frames" / "a.fits", reference, {"OBJECT": "F"})
+        time.sleep(1.0)
+        _write(tmp_path / "frames" / "b.fits", frame, {"OBJECT": "F"})
+        guiding.wait_for(2)
+    finally:
+        assert guiding.stop() == 0, guiding.output()
+    ok, x = guiding.rows("SELECT ok, x FROM frames WHERE file LIKE '%b.fits'")[0]
+    assert ok == 1 and abs(x - 2.0) < 0.05
+    notes = guiding.rows("SELECT sent_ms, note FROM corrections")
+    assert notes and all(sent == 0 and note.startswith("not sent") for sent, note in notes)
+    events = " ".join(m for (m,) in guiding.rows("SELECT message FROM events"))
+    assert "mount not reachable" in events and "declination is unknown" in events
+
+
+def test_a_run_folder_that_cannot_be_written_is_one_message(tmp_path):
+    config = _setup(tmp_path, DRY_RUN.replace('folder = "run"', 'folder = "observatory.toml/run"'))
+    result = run_cli("guide", "--config", config)
+    assert result.returncode == 2 and "cannot write the guide log" in result.stderr
+    assert "Traceback" not in result.stderr

@@ -7,7 +7,7 @@ import sqlite3
 import numpy as np
 
 from donutguide.guide import Calibration, ControlSettings, Guider, GuiderState, Store
-from donutguide.guide.references import ReferenceLibrary
+from donutguide.guide.references import ReferenceLibrary, describe_key, reference_key
 from donutguide.mounts import MountModel, SimulatedMount
 from donutguide.sources import SimulatedCamera, Sky
 
@@ -109,3 +109,10 @@ def test_paused_guiding_measures_but_sends_nothing(tmp_path):
     guider.resume()
     assert guider.state is not GuiderState.PAUSED
     assert any(s.pulses for s, _ in _run(camera, guider, 4))
+
+
+def test_reference_keys_normalise_binning_and_pier_side():
+    key = reference_key({"XBINNING": 2.0, "PIERSIDE": " West "}, (10, 20))
+    assert key["binning"] == "2" and key["pier_side"] == "west"
+    assert reference_key({"XBINNING": "junk", "PIERSIDE": "?"}, (10, 20))["binning"] == "1"
+    assert describe_key(key) == "field (unnamed), filter (none), bin 2, 20x10, pier west"

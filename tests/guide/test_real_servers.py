@@ -95,6 +95,14 @@ class Guiding:
             assert time.monotonic() < deadline, self.output()
             time.sleep(0.2)
 
+    def wait_ready(self, timeout: float = 60.0) -> None:
+        """Wait until it says it is watching the folder."""
+        deadline = time.monotonic() + timeout
+        while "watching" not in self.output():
+            assert self.process.poll() is None, self.output()
+            assert time.monotonic() < deadline, self.output()
+            time.sleep(0.1)
+
     def output(self) -> str:
         return self.log.read_text(errors="replace")
 

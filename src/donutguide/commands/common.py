@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-__all__ = ["Border", "Hdu", "Mask", "Region", "Trim", "geometry"]
+__all__ = ["Border", "Hdu", "Mask", "Region", "Trim", "fail", "geometry"]
 
 Border = Annotated[int, typer.Option(help="Pixels to ignore at every edge of the frame.")]
 Region = Annotated[
@@ -30,3 +30,10 @@ def geometry(border: int, region: str | None, mask: Path | None, hdu: str | None
     if hdu is not None and hdu.lstrip("-").isdigit():
         chosen_hdu = int(hdu)
     return {"border": border, "region": region, "mask": mask, "hdu": chosen_hdu, "trim": trim}
+
+
+def fail(message: str) -> typer.Exit:
+    """Print each line of ``message`` as ``error: ...``; return the exit (status 2) to raise."""
+    for line in message.splitlines():
+        typer.echo(f"error: {line}", err=True)
+    return typer.Exit(2)

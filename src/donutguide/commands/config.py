@@ -8,6 +8,7 @@ from typing import Annotated
 
 import typer
 
+from donutguide.commands.common import fail
 from donutguide.config import Config, ConfigError, load_config, template
 
 __all__ = ["config_app"]
@@ -17,12 +18,6 @@ config_app = typer.Typer(
 )
 
 
-def _fail(message: str) -> typer.Exit:
-    for line in message.splitlines():
-        typer.echo(f"error: {line}", err=True)
-    return typer.Exit(2)
-
-
 @config_app.command("init")
 def init(
     path: Annotated[Path, typer.Argument(help="Where to write it.")] = Path("observatory.toml"),
@@ -30,11 +25,12 @@ def init(
 ) -> None:
     """Write a commented configuration file with every key at its default."""
     if path.exists() and not force:
-        raise _fail(f"{path} already exists; give --force to overwrite it")
+        raise fail(f"{path} already exists; give --force to overwrite it")
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(template(), encoding="utf-8")
     except OSError as error:
-        raise _fail(f"cannot write {path}: {error.strerror or error}") from error
+        raise fail(f"cannot write {path}: {error.strerror or error}") from error
     typer.echo(f"wrote {path}; edit it, then check it with: donutguide config check {path}")
 
 
@@ -72,5 +68,5 @@ def check(path: Annotated[Path, typer.Argument(help="The configuration file.")])
         config = load_config(path)
         config.check_files()
     except ConfigError as error:
-        raise _fail(str(error)) from error
+        raise fail(str(error)) from error
     typer.echo("\n".join(_summary(config)))

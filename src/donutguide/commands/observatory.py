@@ -4,23 +4,31 @@ from __future__ import annotations
 
 import signal
 import threading
+import time
+import warnings
 from collections.abc import Callable
 from pathlib import Path
+from typing import Annotated
 
 import typer
 
+from donutguide.commands.common import fail
 from donutguide.config import Config, ConfigError, load_config
-from donutguide.errors import DonutguideError
+from donutguide.errors import DonutguideError, DonutguideWarning
 from donutguide.mounts import AlpacaMount, DryRunMount, IndiMount, Mount, ReconnectingMount
 from donutguide.sources.folder import FolderSource
 
-__all__ = ["fail", "folder_source", "open_config", "open_mount", "stop_on_signals"]
-
-
-def fail(message: str) -> typer.Exit:
-    """Print ``error: message`` and return the exit (status 2) to raise."""
-    typer.echo(f"error: {message}", err=True)
-    return typer.Exit(2)
+__all__ = [
+    "ConfigPath",
+    "Watch",
+    "connect_mount",
+    "fail",
+    "folder_source",
+    "open_config",
+    "open_mount",
+    "say",
+    "stop_on_signals",
+]
 
 
 def open_config(path: Path) -> Config:
@@ -33,13 +41,41 @@ def open_config(path: Path) -> Config:
     return config
 
 
-def _backend(config: Config) -> Mount:
+ConfigPath = Annotated[
+    Path, typer.Option("--config", "-c", help="The observatory.toml (see `config init`).")
+]
+Watch = Annotated[
+    Path | None,
+    typer.Option(help="Folder the camera software saves frames into (default: run.watch)."),
+]
+
+
+def say(message: str) -> None:
+    """One line of the night, with the time."""
+    typer.echo(f"{time.strftime('%H:%M:%S')}  {message}")
+
+
+def connect_mount(config: Config, on_event: Callable[[str], None] = say) -> Mount:
+    """The configured backend, connected; its warnings (parked...) go to ``on_event``.
+
+    Raises
+    ------
+    MountError
+        When it cannot be reached or cannot be pulse-guided.
+    """
     mount = config.mount
-    if mount.backend == "indi":
-        return IndiMount(mount.address, str(mount.device), timeout=mount.timeout).connect()
-    if mount.backend == "alpaca":
-        return AlpacaMount(mount.address, int(mount.device), timeout=mount.timeout).connect()
-    return DryRunMount(rates=mount.guide_rates or (0.5, 0.5))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", DonutguideWarning)
+        if mount.backend == "indi":
+            backend = IndiMount(mount.address, str(mount.device), timeout=mount.timeout)
+        elif mount.backend == "alpaca":
+            backend = AlpacaMount(mount.address, int(mount.device), timeout=mount.timeout)
+        else:
+            backend = DryRunMount(rates=mount.guide_rates or (0.5, 0.5))
+        backend.connect()
+    for warning in caught:
+        on_event(str(warning.message))
+    return backend
 
 
 def open_mount(config: Config, on_event: Callable[[str], None]) -> ReconnectingMount:
@@ -47,7 +83,7 @@ def open_mount(config: Config, on_event: Callable[[str], None]) -> ReconnectingM
 
     A mount that cannot be reached at start is reported, and tried again later.
     """
-    mount = ReconnectingMount(lambda: _backend(config), on_event=on_event)
+    mount = ReconnectingMount(lambda: connect_mount(config, on_event), on_event=on_event)
     mount.start()
     return mount
 

@@ -108,31 +108,36 @@ class Config:
         if problems:
             raise ConfigError(self.source, problems)
 
-    def guide_calibration(
-        self,
-        *,
-        guide_rates: tuple[float, float],
-        declination: float,
-        pier_side: str = "west",
-        binning: int = 1,
-    ) -> Calibration:
-        """The calibration to guide with: the saved file moved to this pointing, or the optics.
+    def guide_calibration(self, *, guide_rates: tuple[float, float] | None = None) -> Calibration:
+        """The calibration as made: the saved file, or the optics (at Dec 0, on
+        ``camera.pier_side``); the guider moves it to each field's pointing.
 
         ``guide_rates`` (x sidereal, as the mount reports them) are used with the optics
         unless ``mount.guide_rates`` gives them.
+
+        Raises
+        ------
+        ConfigError
+            When the optics are to be used but the guide rates are not known.
         """
         saved = self.read_calibration()
         if saved is not None:
-            return saved.for_pointing(declination, pier_side, binning)
+            return saved
         camera = self.camera
         if camera.plate_scale is None:
             raise ConfigError(self.source, ["camera.plate_scale is missing"])
+        rates = self.mount.guide_rates or guide_rates
+        if rates is None:
+            problem = (
+                "the guide rates are not known (the mount did not say): "
+                "set mount.guide_rates, e.g. [0.5, 0.5]"
+            )
+            raise ConfigError(self.source, [problem])
         return Calibration.from_optics(
             plate_scale=camera.plate_scale,
             angle=camera.angle,
-            guide_rates=self.mount.guide_rates or guide_rates,
-            declination=declination,
+            guide_rates=rates,
+            declination=0.0,
             parity=camera.parity,
-            pier_side=pier_side,
-            binning=binning,
+            pier_side=camera.pier_side,
         )

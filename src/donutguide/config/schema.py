@@ -152,8 +152,12 @@ def _camera() -> dict[str, Key]:
             "deg, the camera angle on the sky", 0.0
         ),
         "parity": choice((1, -1), "1 or -1").about("image parity (-1: mirrored)", 1),
+        "pier_side": choice(("west", "east"), '"west" or "east"').about(
+            "side of the pier at which the angle holds (the camera turns 180 deg at a flip)",
+            "west",
+        ),
         "calibration": path().about(
-            "file saved by `donutguide calibrate`, used instead of the three above", ""
+            "file saved by `donutguide calibrate`, used instead of the four above", ""
         ),
     }
 

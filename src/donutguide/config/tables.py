@@ -52,6 +52,7 @@ class CameraConfig:
     plate_scale: float | None = 1.0
     angle: float = 0.0
     parity: int = 1
+    pier_side: str = "west"
     calibration: Path | None = None
 
 

@@ -80,6 +80,8 @@ class Calibration:
             matrix[:, 0] *= new / old
         if pier_side != self.pier_side and "unknown" not in (pier_side, self.pier_side):
             matrix = -matrix
+        if pier_side == "unknown":
+            pier_side = self.pier_side  # not told: it stays where it was made
         matrix *= self.binning / binning
         return Calibration(matrix, declination, pier_side, binning)
 

@@ -14,13 +14,15 @@ import time
 from collections.abc import Callable
 from dataclasses import replace
 
+import numpy as np
+
 from donutguide.guide.calibration import Calibration, CalibrationError, calibrate
 from donutguide.guide.watch import exposure_start
-from donutguide.mounts.base import Direction, Mount
+from donutguide.mounts.base import SIDEREAL_ARCSEC_PER_S, Direction, Mount
 from donutguide.reference import Reference
 from donutguide.sources.folder import Arrival, FolderSource
 
-__all__ = ["calibrate_from_folder"]
+__all__ = ["calibrate_from_folder", "suggested_pulse_ms"]
 
 
 class _Frames:
@@ -59,6 +61,18 @@ class _Frames:
         self.thread.join(timeout=5.0)
 
 
+def suggested_pulse_ms(
+    plate_scale: float, guide_rates: tuple[float, float], pulses: int, walk_px: float = 15.0
+) -> float:
+    """A pulse length that walks the stars ``walk_px`` in Dec over ``pulses`` pulses.
+
+    Far enough to measure the speed well, not so far that the stars leave the
+    search (or the frame); between 50 ms and 5 s, in steps of 10 ms.
+    """
+    px_per_ms = guide_rates[1] * SIDEREAL_ARCSEC_PER_S / 1000.0 / plate_scale
+    return float(np.clip(round(walk_px / (pulses * px_per_ms), -1), 50.0, 5000.0))
+
+
 def calibrate_from_folder(
     mount: Mount,
     source: FolderSource,
@@ -69,6 +83,7 @@ def calibrate_from_folder(
     settle: float = 1.0,
     frame_timeout: float = 120.0,
     measure_options: dict | None = None,
+    guide_rates: tuple[float, float] | None = None,
     binning_keyword: str = "XBINNING",
     report: Callable[[str], None] | None = None,
 ) -> Calibration:
@@ -86,6 +101,8 @@ def calibrate_from_folder(
         Longest wait for a frame, seconds.
     measure_options : dict or None
         Keyword arguments of `donutguide.Reference`.
+    guide_rates : (float, float) or None
+        Guide rates to check the result against (default: ask the mount).
     binning_keyword : str
         Header keyword of the binning (the calibration is saved for it).
     report : callable(str) or None
@@ -127,7 +144,7 @@ def calibrate_from_folder(
             duration_ms=duration_ms,
             steps=steps,
             backlash_steps=backlash_steps,
-            expected_rates=mount.guide_rates(),
+            expected_rates=guide_rates or mount.guide_rates(),
             declination=mount.declination(),
             pier_side=mount.pier_side(),
         )

@@ -17,7 +17,7 @@ from donutguide.errors import InputError
 from donutguide.frames import Frame
 from donutguide.guide.calibration import Calibration
 from donutguide.guide.control import AxisDecision, Controller, ControlSettings
-from donutguide.guide.references import ReferenceLibrary, reference_key
+from donutguide.guide.references import ReferenceLibrary, describe_key, reference_key
 from donutguide.guide.store import Store
 from donutguide.mounts.base import Direction, Mount, MountError, Pulse
 from donutguide.reference import Reference
@@ -87,6 +87,7 @@ class Guider:
         self.state = GuiderState.WAITING
         self._resume_to = GuiderState.WAITING
         self.reference: Reference | None = None
+        self.reference_name = ""
         self.key: dict | None = None
         self.calibration = calibration
         self._connections = getattr(mount, "connections", None)
@@ -127,18 +128,14 @@ class Guider:
             )
             self._event(t, message)
             return Step(self.state, None, message=message)
-        pier_side = self.mount.pier_side()
-        if pier_side == "unknown" and key["pier_side"] in ("east", "west"):
-            pier_side = key["pier_side"]
-        calibration = self.base_calibration.for_pointing(
-            self.mount.declination(), pier_side, int(key["binning"] or 1)
-        )
+        calibration = self._calibration_for(key, t)
         if stored is None:
             self.library.save(key, frame.data)
         self.reference, self.key, self.calibration = candidate, key, calibration
         self.controller.reset()
         self.state = GuiderState.PULL_IN
-        message = f"new reference from {source} for {key}"
+        self.reference_name = frame.name if stored is None else f"library ({frame.name})"
+        message = f"new reference from {source} for {describe_key(key)}"
         self._event(t, message)
         if stored is None:
             self.store.frame(
@@ -160,6 +157,9 @@ class Guider:
         """
         try:
             key = reference_key(frame.header, frame.data.shape)
+            if not key["pier_side"]:  # the header does not say: the mount may
+                side = self._mount_reading("pier_side", "unknown")
+                key["pier_side"] = side if side in ("east", "west") else ""
             if self.key is None or key != self.key:
                 return self._new_reference(frame, key, t_start)
             return self._guide(frame, t_start, exposure, hold)
@@ -176,12 +176,35 @@ class Guider:
         connections = self.mount.check() if hasattr(self.mount, "check") else None
         if connections == self._connections:
             return
-        first = self._connections is None or self._connections == 0
         self._connections = connections
-        if not first:
-            self.controller.reset()
+        if self.key is not None:
+            self.calibration = self._calibration_for(self.key, t)
+        self.controller.reset()
+        if self.state is GuiderState.GUIDING:
             self.state = GuiderState.PULL_IN
-            self._event(t, "mount back: the control starts afresh (pull-in)")
+        self._event(t, "mount connected: the control starts afresh")
+
+    def _mount_reading(self, name: str, fallback):
+        """``mount.<name>()``, or ``fallback`` when the mount cannot say."""
+        try:
+            return getattr(self.mount, name)()
+        except MountError:
+            return fallback
+
+    def _calibration_for(self, key: dict, t: float) -> Calibration:
+        """The calibration moved to this field's declination, pier side and binning."""
+        side = self._mount_reading("pier_side", "unknown")
+        if side == "unknown" and key["pier_side"] in ("east", "west"):
+            side = key["pier_side"]
+        declination = self._mount_reading("declination", None)
+        if declination is None:
+            declination = self.base_calibration.declination
+            self._event(
+                t,
+                f"the mount's declination is unknown: RA pulses sized for Dec {declination:.0f} "
+                "until it answers",
+            )
+        return self.base_calibration.for_pointing(declination, side, int(key["binning"]))
 
     def note(self, t: float, message: str) -> None:
         """Log an event of the night (a skipped file, the mount lost...)."""
@@ -202,7 +225,7 @@ class Guider:
             flux_ratio=shift.flux_ratio,
             similarity=shift.similarity,
             state=self.state.value,
-            reference=self.reference.path or "",
+            reference=self.reference_name,
         )
         if not shift.ok:
             return Step(self.state, shift, message=f"no correction: {shift.reason}")
@@ -228,7 +251,7 @@ class Guider:
                 axis=name,
                 mode=decision.mode,
                 requested_ms=decision.requested_ms,
-                sent_ms=abs(decision.requested_ms),
+                sent_ms=abs(decision.requested_ms) if pulse is not None and pulse.sent else 0.0,
                 applied_ms=pulse.applied_ms if pulse else 0.0,
                 direction=pulse.direction.value if pulse else "",
                 clamped=int(decision.clamped),

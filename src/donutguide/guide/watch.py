@@ -2,9 +2,10 @@
 and, when it can be trusted, turned into pulses.
 
 A frame is measured and logged but not used for a correction when it was
-exposed while the mount was still moving (it started before the last pulse
-ended plus the settle time), or when it arrived after a frame that started
-later. Calibration frames and unreadable files are logged and skipped.
+exposed before guiding started, or while the mount was still moving (it started
+before the last pulse ended plus the settle time), or when it arrived after a
+frame that started later. Calibration frames and unreadable files are logged and
+skipped.
 """
 
 from __future__ import annotations
@@ -12,7 +13,10 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
+
+import numpy as np
 
 from donutguide.config import KeywordConfig
 from donutguide.frames import Frame
@@ -21,7 +25,8 @@ from donutguide.sources.folder import Arrival, FolderSource
 
 __all__ = ["exposure_start", "guide_folder", "normalise"]
 
-_CLOCK_TOLERANCE = 3600.0  # a header time further than this from the file's is not believed
+_CLOCK_TOLERANCE = 60.0  # s: a header time further than this from the file's is not believed
+_CADENCE_FRAMES = 5
 
 
 def normalise(frame: Frame, keywords) -> Frame:
@@ -42,16 +47,87 @@ def normalise(frame: Frame, keywords) -> Frame:
     return Frame(frame.data, {k: v for k, v in values.items() if v is not None}, frame.path)
 
 
-def exposure_start(arrival: Arrival) -> float:
-    """When the exposure started (unix s): the header's time, else the file's time."""
+def _file_start(arrival: Arrival) -> float:
+    """When the exposure started by the file's time: written at its end."""
     exposure = arrival.exposure or 0.0
     try:
-        written = arrival.path.stat().st_mtime - exposure
+        return arrival.path.stat().st_mtime - exposure
     except OSError:
-        written = time.time() - exposure
+        return time.time() - exposure
+
+
+def exposure_start(arrival: Arrival) -> float:
+    """When the exposure started (unix s): the header's time, else the file's time."""
+    written = _file_start(arrival)
     if arrival.t_start is not None and abs(arrival.t_start - written) < _CLOCK_TOLERANCE:
         return arrival.t_start
     return written
+
+
+class _Night:
+    """What guiding from a folder remembers between frames."""
+
+    def __init__(self, guider: Guider, settle: float):
+        self.guider, self.settle = guider, settle
+        self.started = time.time()
+        self.quiet_since = -math.inf  # exposures before this saw the mount move
+        self.latest: float | None = None
+        self.intervals: deque[float] = deque(maxlen=_CADENCE_FRAMES)
+        self.clock_told = False
+
+    def unusable(self, arrival: Arrival) -> None:
+        """Log a skipped or unreadable file (an unreadable one as a frame not trusted)."""
+        now = time.time()
+        what = "skipped" if arrival.status == "skipped" else "not readable"
+        reason = arrival.reason.replace(str(arrival.path), arrival.path.name)
+        self.guider.note(now, f"{arrival.path.name} {what}: {reason}")
+        if arrival.status == "error":
+            self.guider.store.frame(
+                file=str(arrival.path),
+                t_start=now,
+                ok=0,
+                reason=reason,
+                state=self.guider.state.value,
+            )
+
+    def start_of(self, arrival: Arrival) -> float:
+        """The exposure's start; says once when the header's clock cannot be believed."""
+        start = exposure_start(arrival)
+        if arrival.t_start is not None and start != arrival.t_start and not self.clock_told:
+            self.clock_told = True
+            self.guider.note(
+                time.time(),
+                f"{arrival.path.name}: its DATE-OBS is {arrival.t_start - start:+.0f} s from the "
+                "file's time; using the file times (is the camera computer's clock right?)",
+            )
+        return start
+
+    def hold(self, arrival: Arrival, start: float) -> str:
+        """Why this frame must not be corrected from, or ''."""
+        if start + (arrival.exposure or 0.0) < self.started:
+            return "it was exposed before guiding started"
+        if arrival.late:
+            return "it arrived after a frame that started later"
+        if start < self.quiet_since:
+            return "exposed while the mount was moving"
+        return ""
+
+    def learn_cadence(self, start: float) -> None:
+        """The time between exposures: the median of the last few intervals."""
+        if self.latest is not None and start > self.latest:
+            self.intervals.append(start - self.latest)
+            self.guider.cadence = float(np.median(self.intervals))
+        self.latest = start if self.latest is None else max(self.latest, start)
+
+    def after(self, step: Step) -> None:
+        """Wait for the pulses sent to end; exposures count again after the settle time."""
+        applied = [p.applied_ms for p in step.pulses if p is not None and p.applied_ms > 0]
+        if not applied:
+            return
+        mount = self.guider.mount
+        if hasattr(mount, "wait_pulses") and not mount.wait_pulses(max(applied) / 1000 + 10.0):
+            self.guider.note(time.time(), "the mount still reports a pulse running")
+        self.quiet_since = time.time() + self.settle
 
 
 def guide_folder(
@@ -79,39 +155,18 @@ def guide_folder(
     """
     report = report or (lambda arrival, step: None)
     keywords = keywords or KeywordConfig()
-    mount = guider.mount
-    quiet_since = -math.inf
-    last_start = None
+    night = _Night(guider, settle)
     for arrival in source.arrivals(stop):
-        now = time.time()
         if arrival.status != "frame":
-            what = "skipped" if arrival.status == "skipped" else "not readable"
-            guider.note(now, f"{arrival.path.name} {what}: {arrival.reason}")
-            if arrival.status == "error":
-                guider.store.frame(
-                    file=str(arrival.path),
-                    t_start=now,
-                    ok=0,
-                    reason=arrival.reason,
-                    state=guider.state.value,
-                )
+            night.unusable(arrival)
             report(arrival, None)
             continue
-        t_start = exposure_start(arrival)
-        exposure = arrival.exposure or 0.0
-        hold = ""
-        if arrival.late:
-            hold = "it arrived after a frame that started later"
-        elif t_start < quiet_since:
-            hold = "exposed while the mount was moving"
-        if last_start is not None and t_start > last_start and not arrival.late:
-            guider.cadence = t_start - last_start
-        last_start = t_start if last_start is None else max(last_start, t_start)
-        frame = normalise(arrival.frame, keywords)
-        step = guider.step(frame, t_start, exposure, hold=hold)
-        if any(p is not None and p.applied_ms > 0 for p in step.pulses):
-            longest = max(p.applied_ms for p in step.pulses if p is not None) / 1000.0
-            if hasattr(mount, "wait_pulses") and not mount.wait_pulses(longest + 10.0):
-                guider.note(time.time(), "the mount still reports a pulse running")
-            quiet_since = time.time() + settle
+        start = night.start_of(arrival)
+        hold = night.hold(arrival, start)
+        if not arrival.late:
+            night.learn_cadence(start)
+        step = guider.step(
+            normalise(arrival.frame, keywords), start, arrival.exposure or 0.0, hold=hold
+        )
+        night.after(step)
         report(arrival, step)

@@ -151,6 +151,9 @@ class AlpacaMount:
     def __repr__(self) -> str:
         return f"AlpacaMount({self.address!r}, {self.device}, timeout={self.timeout:g})"
 
+    def __str__(self) -> str:
+        return self._where
+
     def __enter__(self) -> AlpacaMount:
         self.connect()
         return self

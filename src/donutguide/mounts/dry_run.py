@@ -27,6 +27,9 @@ class DryRunMount:
     dec: float = 0.0
     side: str = "unknown"
 
+    def __str__(self) -> str:
+        return "no mount (dry run: corrections are logged, not sent)"
+
     def connect(self) -> DryRunMount:
         return self
 
@@ -34,7 +37,7 @@ class DryRunMount:
         pass
 
     def pulse_guide(self, direction: Direction, duration_ms: float) -> Pulse:
-        return Pulse(direction, duration_ms, 0.0, "dry run: not sent")
+        return Pulse(direction, duration_ms, 0.0, "dry run: not sent", sent=False)
 
     def guide_rates(self) -> tuple[float, float]:
         return self.rates

@@ -13,7 +13,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
-from donutguide.mounts.base import Direction, Mount, MountError, Pulse
+from donutguide.mounts.base import Direction, Mount, MountError, MountRefused, Pulse
 
 __all__ = ["ReconnectingMount"]
 
@@ -83,12 +83,14 @@ class ReconnectingMount:
     def pulse_guide(self, direction: Direction, duration_ms: float) -> Pulse:
         backend = self._backend()
         if backend is None:
-            return Pulse(direction, duration_ms, 0.0, f"not sent: {self.problem}")
+            return Pulse(direction, duration_ms, 0.0, f"not sent: {self.problem}", sent=False)
         try:
             return backend.pulse_guide(direction, duration_ms)
+        except MountRefused as error:
+            return Pulse(direction, duration_ms, 0.0, f"refused by the mount: {error}")
         except MountError as error:
             self._lose(error)
-            return Pulse(direction, duration_ms, 0.0, f"not sent: {error}")
+            return Pulse(direction, duration_ms, 0.0, f"not sent: {error}", sent=False)
 
     def guide_rates(self) -> tuple[float, float]:
         return self._ask("guide_rates")
@@ -119,6 +121,8 @@ class ReconnectingMount:
         if backend is not None:
             try:
                 value = getattr(backend, name)()
+            except MountRefused:
+                raise  # it answered: it is there, it just cannot tell
             except MountError as error:
                 self._lose(error)
             else:
@@ -147,7 +151,7 @@ class ReconnectingMount:
             return None
         self.connections += 1
         if self.lost_at is None:
-            self.on_event(f"mount connected: {self.backend!r}")
+            self.on_event(f"mount connected: {self.backend}")
         else:
             self.on_event(f"mount reconnected after {now - self.lost_at:.0f} s away")
         self.lost_at, self.problem, self._wait = None, "", self.backoff[0]

@@ -44,6 +44,8 @@ class PointingCamera:
         self.drift = np.asarray(drift, dtype=float)
         self.t0 = time.time()
         self.last = (self.ra0, self.dec0)
+        side = mount.pier_side()
+        self.side = side if side in ("east", "west") else "west"  # a camera on the west side
         self.count = 0
         self.now = 0.0
         self.camera = SimulatedCamera(
@@ -58,9 +60,9 @@ class PointingCamera:
             seed=seed,
         )
 
-    # what SimulatedCamera asks of its mount
+    # what SimulatedCamera asks of its mount: the side the real mount reports
     def pier_side(self) -> str:
-        return "west"
+        return self.side
 
     def error(self, t):
         """Pointing offset (West, North) in arcsec on the sky: reported motion + injected."""
@@ -83,6 +85,8 @@ class PointingCamera:
         """Write one frame from the pointing now; return its path and the true star offset."""
         try:
             self.last = self.mount.pointing()
+            side = self.mount.pier_side()
+            self.side = side if side in ("east", "west") else "west"
         except MountError:
             pass  # the mount is away: the stars stay where they were
         started = datetime.now(timezone.utc)

@@ -42,9 +42,10 @@ def test_calibrate_measures_the_optics_through_the_real_mount(tmp_path):
             thread.join(timeout=10)
     assert result.returncode == 0, result.stdout + result.stderr
     saved = Calibration.from_dict(json.loads((tmp_path / "calibration.json").read_text()))
+    assert saved.pier_side == camera.side  # as the mount reports it
     expected = Calibration.from_optics(
         plate_scale=10.0, angle=0.0, guide_rates=(0.5, 0.5), declination=DEC
-    )
+    ).for_pointing(DEC, camera.side)  # the test's camera sits as the optics say on the west
     for axis in (0, 1):
         error = np.linalg.norm(saved.matrix[:, axis] - expected.matrix[:, axis])
         assert error <= 0.1 * np.linalg.norm(expected.matrix[:, axis]), saved.matrix

@@ -2,14 +2,21 @@
 
 from __future__ import annotations
 
+import os
+import shutil
+import subprocess
+import tempfile
+import threading
 import time
+from pathlib import Path
 
 import pytest
 
 from donutguide.mounts.base import Direction, MountError
 from donutguide.mounts.indi import IndiMount
+from donutguide.mounts.indi_client import IndiClient
 from donutguide.mounts.reconnecting import ReconnectingMount
-from tests.indi_server import running_indi
+from tests.indi_server import _PORT, IndiServer, running_indi
 
 pytestmark = pytest.mark.indi
 
@@ -20,6 +27,42 @@ RA, DEC = 150.0, 60.0
 def server():
     with running_indi() as server:
         yield server
+
+
+class _SerialMountServer(IndiServer):
+    """indiserver running LX200 Basic: a driver for a serial mount, here with no port."""
+
+    def start(self) -> None:
+        command = ["nsenter", f"--net=/proc/{self.bridge.pid}/ns/net"]
+        command += ["indiserver", "-p", str(_PORT), "indi_lx200basic"]
+        with open(self.folder / "indiserver.log", "ab") as log:
+            self.server = subprocess.Popen(
+                command,
+                stdout=subprocess.DEVNULL,
+                stderr=log,
+                env={**os.environ, "HOME": str(self.folder)},
+            )
+        deadline = time.monotonic() + 20
+        while not self._answers():
+            if self.server.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError("indiserver did not start: see indiserver.log")
+            time.sleep(0.1)
+
+
+@pytest.fixture
+def serial_server():
+    for tool in ("indiserver", "indi_lx200basic", "unshare", "nsenter", "ip"):
+        if shutil.which(tool) is None:
+            pytest.skip(f"{tool} not found (Debian packages indi-bin, util-linux, iproute2)")
+    if os.geteuid() != 0:
+        pytest.skip("the INDI tests run indiserver in a private network namespace: run as root")
+    with tempfile.TemporaryDirectory(prefix="donutguide-indi-") as folder:
+        server = _SerialMountServer(Path(folder))
+        try:
+            server.open()
+            yield server
+        finally:
+            server.close()
 
 
 @pytest.fixture
@@ -44,6 +87,15 @@ def test_connect_reads_the_standard_properties(mount):
     assert mount.guide_rates() == (0.5, 0.5)
     assert mount.declination() == pytest.approx(dec)
     assert mount.pier_side() in ("east", "west", "unknown")
+
+
+def test_guide_rates_and_name_are_known_as_soon_as_connect_returns(server):
+    mount = IndiMount(server.address, timeout=10).connect()
+    try:
+        assert mount.guide_rates() == (0.5, 0.5)  # GUIDE_RATE is the last property defined
+        assert str(mount) == f"INDI device 'Telescope Simulator' at {server.address}"
+    finally:
+        mount.close()
 
 
 def test_north_and_south_pulses_move_dec_by_rate_times_duration(mount):
@@ -113,3 +165,27 @@ def test_a_hung_server_is_an_error_after_the_timeout(server):
     finally:
         server.resume()
         mount.close()
+
+
+def test_a_driver_that_cannot_open_its_port_is_an_error_at_once(serial_server):
+    device = "LX200 Basic"
+    setup = IndiClient(serial_server.address, timeout=10)
+    setup.connect()
+    try:  # a port that exists nowhere, and no search for others
+        setup.wait(lambda: setup.vector(device, "DEVICE_AUTO_SEARCH"), "waiting for the driver")
+        setup.send("Switch", device, "DEVICE_AUTO_SEARCH", {"INDI_DISABLED": True})
+        setup.send("Text", device, "DEVICE_PORT", {"PORT": "/nonexistent/donutguide-tty"})
+        setup.wait(
+            lambda: setup.vector(device, "DEVICE_PORT").values["PORT"].startswith("/nonexistent"),
+            "setting the port",
+        )
+    finally:
+        setup.close()
+    mount = IndiMount(serial_server.address, device, timeout=60)  # a timeout would take 60 s
+    with pytest.raises(MountError, match="failed to connect") as caught:
+        mount.connect()
+    assert "/nonexistent/donutguide-tty" in str(caught.value)
+    assert "did not answer" not in str(caught.value)
+    assert not mount.client.connected
+    reader = f"indi-reader {serial_server.address}"
+    assert not any(t.name == reader and t.is_alive() for t in threading.enumerate())

@@ -5,14 +5,15 @@ Uses the standard telescope properties: ``CONNECTION``, ``EQUATORIAL_EOD_COORD``
 the driver offers it, and the timed guide pulses ``TELESCOPE_TIMED_GUIDE_NS`` /
 ``TELESCOPE_TIMED_GUIDE_WE`` (ms). A pulse is sent, and accepted when the driver
 marks the property busy (or done); it has ended when the driver marks it done.
-The driver refusing it (state Alert) is reported as a pulse not applied.
+The driver refusing it (state Alert) is reported as a pulse not applied; a driver
+refusing to connect (state Alert on ``CONNECTION``) is an error at once, with its reason.
 """
 
 from __future__ import annotations
 
 import math
 
-from donutguide.mounts.base import Direction, MountError, Pulse
+from donutguide.mounts.base import Direction, MountError, MountRefused, Pulse
 from donutguide.mounts.indi_client import IndiClient
 
 __all__ = ["IndiMount"]
@@ -52,35 +53,71 @@ class IndiMount:
     def __repr__(self) -> str:
         return f"IndiMount({self.address!r}, {self.device!r})"
 
+    def __str__(self) -> str:
+        return f"INDI device {self.device!r} at {self.address}"
+
     # -- connection ------------------------------------------------------------------
 
     def connect(self) -> IndiMount:
-        """Connect to the server and the device; check it can take timed guide pulses."""
+        """Connect to the server and the device; check it can take timed guide pulses.
+
+        Raises
+        ------
+        MountError
+            When the server cannot be reached, the device is not on it, its driver
+            refuses to connect (e.g. it cannot open its serial port) or it offers no
+            timed guide pulses. The connection to the server is closed then.
+        """
         self.client.connect()
         try:
-            self._get("CONNECTION", f"waiting for device {self.device!r} to appear")
-        except MountError as error:
+            self._connect_device()
+        except BaseException:
             self.client.close()
+            raise
+        return self
+
+    def _connect_device(self) -> None:
+        try:
+            connection = self._get("CONNECTION", f"waiting for device {self.device!r} to appear")
+        except MountError as error:
             known = self.client.devices()
-            raise MountError(
-                f"{error} (devices on this server: {', '.join(known) or 'none'})"
-            ) from None
-        if not self._get("CONNECTION", "").values.get("CONNECT"):
-            self.client.send("Switch", self.device, "CONNECTION", {"CONNECT": True})
-            self.client.wait(
-                lambda: self._is("CONNECTION", "Ok") and self._value("CONNECTION", "CONNECT"),
-                f"connecting device {self.device!r}",
-            )
+            msg = f"{error} (devices on this server: {', '.join(known) or 'none'})"
+            raise MountError(msg) from None
+        if not (connection.values.get("CONNECT") and connection.state == "Ok"):
+            self._connect_driver()
+        # Everything the driver defined on connecting is announced once this returns.
+        self.client.sync(self.device, "CONNECTION", f"reading the properties of {self.device!r}")
         for name in (*_PULSE_PROPERTIES, "EQUATORIAL_EOD_COORD"):
             try:
                 self._get(name, f"waiting for {name}")
             except MountError:
-                self.client.close()
-                raise MountError(
+                msg = (
                     f"INDI device {self.device!r} at {self.address} does not offer {name}: "
                     "it cannot be pulse-guided"
-                ) from None
-        return self
+                )
+                raise MountError(msg) from None
+
+    def _connect_driver(self) -> None:
+        """Ask the driver to connect to its hardware; raise at once if it reports failure."""
+        before = self.client.serial()
+        self.client.send("Switch", self.device, "CONNECTION", {"CONNECT": True})
+
+        def answered():
+            vector = self.client.vector(self.device, "CONNECTION")
+            if vector is None:
+                return None
+            if vector.serial > before and vector.state == "Alert":
+                return vector
+            return vector if vector.state == "Ok" and vector.values.get("CONNECT") else None
+
+        vector = self.client.wait(answered, f"connecting device {self.device!r}")
+        if vector.state == "Alert":
+            said = [vector.message] if vector.message else []
+            said += self.client.messages_for(self.device, since=before)[-3:]
+            msg = f"INDI device {self.device!r} at {self.address} failed to connect: " + (
+                "; ".join(said) or "its driver reported an error (state Alert), no reason given"
+            )
+            raise MountError(msg)
 
     def close(self) -> None:
         """Close the connection to the server (the device stays connected there)."""
@@ -91,22 +128,49 @@ class IndiMount:
     def pulse_guide(self, direction: Direction, duration_ms: float) -> Pulse:
         """Start a pulse; wait until the driver has taken it (not until it ends)."""
         if not (math.isfinite(duration_ms) and duration_ms > 0):
-            raise MountError(f"a guide pulse must last > 0 ms, not {duration_ms!r}")
+            msg = f"a guide pulse must last > 0 ms, not {duration_ms!r}"
+            raise MountError(msg)
         name, element, other = _PULSE[direction]
         before = self.client.serial()
         self.client.send("Number", self.device, name, {element: duration_ms, other: 0.0})
-        vector = self.client.wait(
-            lambda: (v := self._get(name, "")).serial > before and v,
-            f"sending a {duration_ms:.0f} ms {direction.name.lower()} pulse",
-        )
+
+        def taken():
+            vector = self.client.vector(self.device, name)
+            return vector if vector is not None and vector.serial > before else None
+
+        what = f"sending a {duration_ms:.0f} ms {direction.name.lower()} pulse"
+        vector = self.client.wait(taken, what)
         if vector.state == "Alert":
             why = vector.message or "the driver marked the pulse as failed"
             return Pulse(direction, duration_ms, 0.0, f"refused by the mount: {why}")
         return Pulse(direction, duration_ms, duration_ms)
 
     def guide_rates(self) -> tuple[float, float]:
-        vector = self._get("GUIDE_RATE", "reading GUIDE_RATE")
-        return float(vector.values["GUIDE_RATE_WE"]), float(vector.values["GUIDE_RATE_NS"])
+        """Guide rates (RA, Dec) as fractions of sidereal, from the driver's GUIDE_RATE.
+
+        Raises
+        ------
+        MountRefused
+            When the driver does not report them (the connection is fine).
+        """
+        self._alive()
+        vector = self.client.vector(self.device, "GUIDE_RATE")  # announced during connect()
+        values = {} if vector is None else vector.values
+        rates = (values.get("GUIDE_RATE_WE"), values.get("GUIDE_RATE_NS"))
+        if all(isinstance(rate, float) and rate > 0 for rate in rates):  # NaN fails too
+            return rates
+        if vector is None:
+            problem = "does not report GUIDE_RATE"
+        else:
+            problem = (
+                f"reports GUIDE_RATE as {dict(values)} "
+                "(expected GUIDE_RATE_WE and GUIDE_RATE_NS > 0)"
+            )
+        msg = (
+            f"INDI device {self.device!r} at {self.address} {problem}: give the guide "
+            "rates (x sidereal) as mount.guide_rates in observatory.toml"
+        )
+        raise MountRefused(msg)
 
     def declination(self) -> float:
         return float(self._value("EQUATORIAL_EOD_COORD", "DEC"))
@@ -185,9 +249,8 @@ class IndiMount:
 
     def _alive(self) -> None:
         if self.client.lost or not self.client.connected:
-            raise MountError(
-                f"lost the INDI server at {self.address}: {self.client.lost or 'not connected'}"
-            )
+            msg = f"lost the INDI server at {self.address}: {self.client.lost or 'not connected'}"
+            raise MountError(msg)
 
     def _get(self, name: str, what: str):
         """The property ``name`` of this device, waiting for it to be announced."""
@@ -203,5 +266,9 @@ class IndiMount:
     def _value(self, name: str, element: str):
         vector = self._get(name, f"reading {name}")
         if element not in vector.values:
-            raise MountError(f"INDI property {name} of {self.device!r} has no element {element}")
+            msg = (
+                f"INDI property {name} of {self.device!r} has no element {element} "
+                f"(it has {', '.join(vector.values) or 'none'})"
+            )
+            raise MountError(msg)
         return vector.values[element]

@@ -7,64 +7,97 @@ of every property; callers wait on a condition for the change they expect. The
 client never sends anything but ``getProperties`` and ``new*Vector`` elements,
 built with an XML library (names and values are escaped, never formatted in).
 
-Addresses are ``host:port`` (TCP) or ``unix:/path/to/socket`` (a local socket
-file, for a server that must not listen on the network).
+Addresses are ``host:port`` (TCP, by name, IPv4 or ``[IPv6]``) or
+``unix:/path/to/socket`` (a local socket file, for a server that must not listen
+on the network).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import re
 import socket
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from types import MappingProxyType
 from xml.etree import ElementTree
 
 from donutguide.mounts.base import MountError
 
-__all__ = ["IndiClient", "Vector", "parse_address"]
+__all__ = ["IndiClient", "Message", "Vector", "parse_address"]
 
 _KINDS = ("Number", "Switch", "Text", "Light")
 _VECTOR = re.compile(r"^(def|set)(Number|Switch|Text|Light|BLOB)Vector$")
+_KEPT_MESSAGES = 50
 
 
 def parse_address(address: str) -> tuple[int, object]:
-    """``(socket family, socket address)`` for ``host:port`` or ``unix:/path``."""
+    """``(socket family, socket address)`` for ``host:port`` or ``unix:/path``.
+
+    The family is ``AF_UNIX`` for a socket file and ``AF_UNSPEC`` for TCP, where the
+    host name is resolved (IPv4 or IPv6) when connecting.
+    """
     if address.startswith("unix:"):
         path = address[len("unix:") :]
         if not path:
-            raise MountError(f"INDI address {address!r} names no socket file")
+            msg = f"INDI address {address!r} names no socket file (expected unix:/path/to/socket)"
+            raise MountError(msg)
         return socket.AF_UNIX, path
     host, sep, port = address.rpartition(":")
     if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
-        raise MountError(f"INDI address {address!r} is not host:port (e.g. 127.0.0.1:7624)")
-    return socket.AF_INET, (host.strip("[]"), int(port))
+        msg = (
+            f"INDI address {address!r} is not host:port "
+            "(e.g. 127.0.0.1:7624, localhost:7624, [::1]:7624 or unix:/path/to/socket)"
+        )
+        raise MountError(msg)
+    bracketed = host.startswith("[") and host.endswith("]")
+    if ":" in host and not bracketed:
+        msg = f"INDI address {address!r}: write an IPv6 host in brackets, e.g. [::1]:7624"
+        raise MountError(msg)
+    return socket.AF_UNSPEC, (host[1:-1] if bracketed else host, int(port))
 
 
 def _number(text: str) -> float:
-    """An INDI number: decimal, or sexagesimal ``d:m:s`` / ``d m s``."""
+    """An INDI number: decimal, or sexagesimal ``d:m:s`` / ``d m s``; NaN for anything else."""
     text = text.strip()
     try:
         return float(text)
     except ValueError:
-        parts = re.split(r"[:\s]+", text)
-        sign = -1.0 if parts[0].startswith("-") else 1.0
+        pass
+    parts = re.split(r"[:\s]+", text)
+    try:
         value = sum(abs(float(p)) / 60.0**k for k, p in enumerate(parts))
-        return sign * value
+    except ValueError:
+        return math.nan
+    return -value if parts[0].startswith("-") else value
 
 
-@dataclass
+@dataclass(frozen=True)
 class Vector:
-    """The latest known state of one property."""
+    """The state of one property as of one update (a snapshot: never changes).
+
+    ``values`` maps element names to floats (Number), bools (Switch) or strings.
+    """
 
     device: str
     name: str
     kind: str
     state: str = "Idle"
-    values: dict = field(default_factory=dict)
+    values: Mapping[str, float | bool | str] = field(default_factory=lambda: MappingProxyType({}))
     serial: int = 0
     message: str = ""
+
+
+@dataclass(frozen=True)
+class Message:
+    """A ``message`` element of the server (``device`` is "" for the server's own)."""
+
+    device: str
+    text: str
+    serial: int
 
 
 class IndiClient:
@@ -73,9 +106,10 @@ class IndiClient:
     Parameters
     ----------
     address : str
-        ``host:port`` or ``unix:/path``.
+        ``host:port``, ``[ipv6]:port`` or ``unix:/path``.
     timeout : float
-        Seconds to wait for the connection, and the default for `wait`.
+        Seconds to wait for the connection, for any send to complete, and the
+        default for `wait`.
     """
 
     def __init__(self, address: str, *, timeout: float = 10.0):
@@ -88,28 +122,33 @@ class IndiClient:
         self._vectors: dict[tuple[str, str], Vector] = {}
         self._serial = 0
         self.lost: str = ""
-        self.messages: list[str] = []
+        self.messages: list[Message] = []
 
     def connect(self) -> None:
         """Open the connection and ask for every property."""
-        connection = socket.socket(self._family, socket.SOCK_STREAM)
-        try:
-            connection.settimeout(self.timeout)
-            connection.connect(self._target)
-        except OSError as error:
-            connection.close()
-            raise MountError(
-                f"cannot connect to the INDI server at {self.address}: {error}"
-            ) from None
-        connection.settimeout(None)
-        self._socket, self.lost = connection, ""
-        self._reader = threading.Thread(target=self._read, name="indi-reader", daemon=True)
+        self.close()
+        connection = self._open()
+        with self._changed:
+            self._vectors.clear()
+            self.messages = []
+            self._socket, self.lost = connection, ""
+        self._reader = threading.Thread(
+            target=self._read, args=(connection,), name=f"indi-reader {self.address}", daemon=True
+        )
         self._reader.start()
-        self._send(ElementTree.Element("getProperties", version="1.7"))
+        try:
+            self._send(ElementTree.Element("getProperties", version="1.7"))
+        except BaseException:
+            self.close()
+            raise
 
     def close(self) -> None:
         """Close the connection (never raises)."""
-        connection, self._socket = self._socket, None
+        with self._changed:
+            connection, self._socket = self._socket, None
+            if connection is not None and not self.lost:
+                self.lost = "the connection was closed by this client"
+            self._changed.notify_all()
         if connection is not None:
             try:
                 connection.shutdown(socket.SHUT_RDWR)
@@ -124,7 +163,7 @@ class IndiClient:
         return self._socket is not None and not self.lost
 
     def vector(self, device: str, name: str) -> Vector | None:
-        """The property as last announced, or None."""
+        """The property as last announced (an unchanging snapshot), or None."""
         with self._changed:
             return self._vectors.get((device, name))
 
@@ -134,37 +173,59 @@ class IndiClient:
             return sorted({device for device, _ in self._vectors})
 
     def serial(self) -> int:
-        """A counter that grows with every update received."""
+        """A counter that grows with every element received."""
         with self._changed:
             return self._serial
+
+    def messages_for(self, device: str, since: int = 0) -> list[str]:
+        """Texts of the server's messages about ``device`` received after serial ``since``."""
+        with self._changed:
+            return [m.text for m in self.messages if m.device == device and m.serial > since]
 
     def wait(self, test: Callable[[], object], what: str, timeout: float | None = None):
         """Wait until ``test()`` returns something true, and return it.
 
-        Raises `MountError` naming ``what`` on timeout or when the connection is lost.
+        ``test`` runs under the client's lock: the properties it reads come from one
+        moment of the stream. Raises `MountError` naming ``what`` on timeout or when
+        the connection is lost.
         """
-        deadline = time.monotonic() + (self.timeout if timeout is None else timeout)
+        timeout = self.timeout if timeout is None else timeout
+        deadline = time.monotonic() + timeout
         with self._changed:
             while True:
                 result = test()
                 if result:
                     return result
                 if self.lost:
-                    raise MountError(
-                        f"lost the INDI server at {self.address} while {what}: {self.lost}"
-                    )
+                    msg = f"lost the INDI server at {self.address} while {what}: {self.lost}"
+                    raise MountError(msg)
                 left = deadline - time.monotonic()
                 if left <= 0:
-                    raise MountError(
+                    msg = (
                         f"the INDI server at {self.address} did not answer within "
-                        f"{self.timeout if timeout is None else timeout:g} s while {what}"
+                        f"{timeout:g} s while {what}"
                     )
+                    raise MountError(msg)
                 self._changed.wait(min(left, 0.5))
+
+    def sync(self, device: str, name: str, what: str) -> None:
+        """Wait until everything ``device`` sent so far has been received.
+
+        Asks the device to define ``name`` again: a driver answers requests in
+        order, so once that definition arrives, all it sent before has too.
+        """
+        before = self.serial()
+        self._send(ElementTree.Element("getProperties", version="1.7", device=device, name=name))
+        self.wait(
+            lambda: (v := self.vector(device, name)) is not None and v.serial > before,
+            what,
+        )
 
     def send(self, kind: str, device: str, name: str, values: dict) -> None:
         """Send a ``new{kind}Vector`` setting the given elements."""
         if kind not in ("Number", "Switch", "Text"):
-            raise ValueError(f"cannot send a {kind} vector")
+            msg = f"cannot send a {kind!r} vector (expected 'Number', 'Switch' or 'Text')"
+            raise ValueError(msg)
         vector = ElementTree.Element(f"new{kind}Vector", device=device, name=name)
         for element, value in values.items():
             item = ElementTree.SubElement(vector, f"one{kind}", name=element)
@@ -176,46 +237,84 @@ class IndiClient:
                 item.text = str(value)
         self._send(vector)
 
+    # -- inside ------------------------------------------------------------------------
+
+    def _open(self) -> socket.socket:
+        """A connected socket, keeping ``timeout`` so that sends cannot block forever."""
+        try:
+            if self._family != socket.AF_UNIX:
+                return socket.create_connection(self._target, timeout=self.timeout)
+            connection = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+            try:
+                connection.settimeout(self.timeout)
+                connection.connect(self._target)
+            except BaseException:
+                connection.close()
+                raise
+            return connection
+        except OSError as error:
+            msg = f"cannot connect to the INDI server at {self.address}: {error}"
+            raise MountError(msg) from None
+
     def _send(self, element: ElementTree.Element) -> None:
         connection = self._socket
         if connection is None or self.lost:
-            raise MountError(
-                f"not connected to the INDI server at {self.address}"
-                + (f": {self.lost}" if self.lost else "")
+            msg = f"not connected to the INDI server at {self.address}" + (
+                f": {self.lost}" if self.lost else ""
             )
+            raise MountError(msg)
         try:
             connection.sendall(ElementTree.tostring(element))
-        except OSError as error:
-            self._lose(f"sending failed: {error}")
-            raise MountError(f"cannot send to the INDI server at {self.address}: {error}") from None
+        except OSError as error:  # a timeout too: part may have gone, the stream is broken
+            self._lose(connection, f"sending failed: {error}")
+            msg = f"cannot send to the INDI server at {self.address}: {error}"
+            raise MountError(msg) from None
 
-    def _lose(self, reason: str) -> None:
+    def _lose(self, connection: socket.socket, reason: str) -> None:
+        """Mark ``connection`` as lost (ignored when it is not the current one)."""
         with self._changed:
-            if not self.lost:
+            if connection is self._socket and not self.lost:
                 self.lost = reason
             self._changed.notify_all()
 
-    def _read(self) -> None:
+    def _read(self, connection: socket.socket) -> None:
+        """The reader thread: parse the stream, hand each top-level element to `_handle`.
+
+        The stream has no root, so a synthetic ``<indi>`` is fed first; each element
+        is removed from it once handled, so that memory stays flat all night.
+        """
         parser = ElementTree.XMLPullParser(events=("start", "end"))
         parser.feed(b"<indi>")
+        root: ElementTree.Element | None = None
         depth = 0
-        connection = self._socket
         try:
             while True:
-                data = connection.recv(65536)
+                try:
+                    data = connection.recv(65536)
+                except TimeoutError:
+                    continue  # a quiet server: no data yet
                 if not data:
-                    self._lose("the server closed the connection")
+                    self._lose(connection, "the server closed the connection")
                     return
                 parser.feed(data)
                 for event, element in parser.read_events():
-                    depth += 1 if event == "start" else -1
-                    if event == "end" and depth == 1:
+                    if event == "start":
+                        depth += 1
+                        root = element if root is None else root
+                        continue
+                    depth -= 1
+                    if depth == 1:
                         self._handle(element)
-                        element.clear()
+                        root.remove(element)
         except ElementTree.ParseError as error:
-            self._lose(f"the server sent something that is not INDI XML ({error})")
+            self._lose(connection, f"the server sent something that is not INDI XML ({error})")
         except OSError as error:
-            self._lose(f"the connection failed ({error})")
+            self._lose(connection, f"the connection failed ({error})")
+        except Exception as error:  # a reader that dies silently would hide the loss
+            self._lose(
+                connection,
+                f"the INDI client failed on what the server sent ({type(error).__name__}: {error})",
+            )
 
     def _handle(self, element: ElementTree.Element) -> None:
         tag, device, name = element.tag, element.get("device", ""), element.get("name", "")
@@ -225,23 +324,32 @@ class IndiClient:
                 for key in [k for k in self._vectors if k[0] == device and name in ("", k[1])]:
                     del self._vectors[key]
             elif tag == "message":
-                self.messages = [*self.messages[-49:], element.get("message", "")]
+                message = Message(device, element.get("message", ""), self._serial)
+                self.messages = [*self.messages[1 - _KEPT_MESSAGES :], message]
             elif match := _VECTOR.match(tag):
                 self._update(match.group(1), match.group(2), device, name, element)
             self._changed.notify_all()
 
     def _update(self, verb: str, kind: str, device, name, element) -> None:
+        """Replace the snapshot of one property by a new one (called under the lock)."""
         if kind not in _KINDS:
             return
-        vector = self._vectors.get((device, name))
-        if vector is None:
+        old = self._vectors.get((device, name))
+        if old is None:
             if verb != "def":
                 return  # an update of a property never defined: ignore it
-            vector = self._vectors[(device, name)] = Vector(device, name, kind)
-        vector.state = element.get("state", vector.state)
-        vector.message = element.get("message", "")
-        vector.serial = self._serial
+            old = Vector(device, name, kind)
+        values = dict(old.values)
         for item in element:
             text = (item.text or "").strip()
-            value = _number(text) if kind == "Number" else text
-            vector.values[item.get("name", "")] = value if kind != "Switch" else text == "On"
+            if kind == "Number":
+                values[item.get("name", "")] = _number(text)
+            else:
+                values[item.get("name", "")] = text == "On" if kind == "Switch" else text
+        self._vectors[(device, name)] = dataclasses.replace(
+            old,
+            state=element.get("state", old.state),
+            values=MappingProxyType(values),
+            serial=self._serial,
+            message=element.get("message", ""),
+        )

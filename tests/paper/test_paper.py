@@ -1,13 +1,29 @@
-"""`donutguide paper --quick` and `donutguide limit-mag`, run as a user runs them."""
+"""`donutguide paper --quick` and `donutguide limit-mag`, run as a user runs them.
+
+The quick report's numbers are checked against the paper's where they agree (Fig. 1's
+error rate, Tables 1, 2 and 4 residuals within the paper's, the limiting SNR below the
+paper's conservative 15, the full-to-new-moon difference of Fig. 9), and against what
+the report says where they do not (the limiting magnitudes, 0.5 mag fainter).
+"""
 
 from __future__ import annotations
 
+import importlib.util
 import math
+import re
 
+import numpy as np
 import pytest
 
-from donutguide.paper.limits import Telescope, limiting_magnitude, snr
-from tests.helpers import run_cli
+from donutguide.paper import original, table2
+from donutguide.paper.limits import CASES, PAPER_AT_100S, Telescope, limiting_magnitude, snr
+from donutguide.paper.seeing import PAPER as SEEING_PAPER
+from donutguide.paper.table1 import PAPER as TABLE1_PAPER
+from donutguide.paper.table2 import PAPER as TABLE2_PAPER
+from tests.helpers import rendered_pair, run_cli
+
+HAS_DONUTS = importlib.util.find_spec("donuts") is not None
+PEER = original.LABEL
 
 
 def test_the_snr_formula_by_hand():
@@ -32,32 +48,154 @@ def test_limits_behave_as_physics_says():
     assert limiting_magnitude(noisy, 10) < limiting_magnitude(Telescope(sky=22.0), 10)
 
 
-@pytest.mark.realdata
-def test_the_quick_report_has_every_test_side_by_side(real, tmp_path):
-    result = run_cli("paper", "--quick", "--out", tmp_path, "--data", real)
+def test_original_settings_scale_with_the_frame():
+    assert original.settings_for((2048, 2048)) == original.Settings(64, 32)
+    assert original.settings_for((1027, 1056)) == original.Settings(64, 32)
+    assert original.settings_for((50, 50)) == original.Settings(6, 2)
+
+
+def test_original_reports_star_motion_not_the_correction():
+    assert original.available() is HAS_DONUTS
+    if not HAS_DONUTS:
+        return  # nothing to measure; the report says the column is left out (tested below)
+    reference, frame, _ = rendered_pair((3.4, -2.1), shape=(256, 256), n_stars=60)
+    x, y = original.Original(reference).measure(frame)
+    assert abs(x - 3.4) < 0.15 and abs(y + 2.1) < 0.15
+
+
+def _section(report: str, title: str) -> str:
+    start = report.index(f"## {title}")
+    end = report.find("\n## ", start + 1)
+    return report[start : end if end > 0 else None]
+
+
+def _table(section: str) -> tuple[list[str], list[list[str]]]:
+    lines = [line for line in section.splitlines() if line.startswith("|")]
+    cells = [[c.strip() for c in line.strip("|").split("|")] for line in lines]
+    return cells[0], cells[2:]
+
+
+def _column(header: list[str], rows: list[list[str]], name: str, label: str) -> float:
+    row = next(r for r in rows if r[0] == label)
+    return float(row[header.index(name)])
+
+
+@pytest.fixture(scope="module")
+def report(real, tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper")
+    result = run_cli("paper", "--quick", "--out", out, "--data", real)
     assert result.returncode == 0, result.stderr
-    report = (tmp_path / "report.md").read_text()
+    for name in ("fig1", "table1", "table2", "snr", "fig9", "table4", "fig10"):
+        assert (out / f"{name}.png").stat().st_size > 5000
+    return (out / "report.md").read_text()
+
+
+@pytest.mark.realdata
+def test_the_quick_report_has_every_test_and_its_run_time(report):
     for title in (
         "Fig. 1",
         "Table 1",
         "Table 2",
-        "limiting SNR",
+        "Section 3.5: limiting SNR",
         "Table 3 / Fig. 9",
         "Table 4",
         "Fig. 10",
     ):
-        assert f"## {title}" in report or title in report
-    for name in ("fig1", "table1", "table2", "snr", "fig9", "table4", "fig10"):
-        assert (tmp_path / f"{name}.png").stat().st_size > 5000
-    assert "| paper |" in report or "paper:" in report
-    # the checks that hold: Fig. 1, Tables 1 and 2, Fig. 10
-    for holds in (
-        "wrong < 0.5 % passed",
-        "mean residual < 0.2 px (paper's claim) passed",
-        "residual < 0.05 px passed",
-        "guided 5x better than tracking passed",
-    ):
-        assert holds in report, holds
+        assert f"## {title}" in report, title
+    assert re.search(r"Run: quick \(reduced trial counts\), \d+ s wall time", report)
+    assert "guided 5x better than tracking passed" in report
+
+
+@pytest.mark.realdata
+def test_fig1_error_rate_as_low_as_the_papers(report):
+    _, rows = _table(_section(report, "Fig. 1"))
+    wrong = next(r for r in rows if r[0] == "wrong, integer peak")[2]
+    assert float(re.search(r"\(([\d.]+) %\)", wrong).group(1)) <= 0.5  # paper: 0.07 %
+
+
+@pytest.mark.realdata
+def test_table1_and_table2_residuals_within_the_papers(report):
+    header, rows = _table(_section(report, "Table 1"))
+    worst_x = max(v[0] for v in TABLE1_PAPER.values())
+    worst_y = max(v[1] for v in TABLE1_PAPER.values())
+    # Not the Kepler FFI: +-40 px in its 120 px window is a third of it, and the full run
+    # shows false accepts there (the report says so); the paper's frames were 1-2k px.
+    for label in ("MicroObservatory", "NITES", "AuxTel"):
+        assert _column(header, rows, "mean abs res x", label) <= worst_x, label
+        assert _column(header, rows, "mean abs res y", label) <= worst_y, label
+    header, rows = _table(_section(report, "Table 2"))
+    worst_x = max(v[1] for v in TABLE2_PAPER.values())
+    worst_y = max(v[2] for v in TABLE2_PAPER.values())
+    for label in ("MicroObservatory", "NITES"):
+        assert _column(header, rows, "mean abs res x", label) <= worst_x, label
+        assert _column(header, rows, "mean abs res y", label) <= worst_y, label
+    assert "residual within the paper's worst series (0.12 / 0.08 px) passed" in report
+
+
+@pytest.mark.realdata
+def test_table4_residuals_within_the_papers_at_every_seeing(report):
+    header, rows = _table(_section(report, "Table 4"))
+    ours = [r for r in rows if not r[0].startswith("paper")]
+    assert len(ours) == len(SEEING_PAPER) == 9
+    for row, (_, paper_x, paper_y) in zip(ours, SEEING_PAPER, strict=True):
+        assert float(row[header.index("mean abs res x")]) <= paper_x
+        assert float(row[header.index("mean abs res y")]) <= paper_y
+
+
+@pytest.mark.realdata
+def test_limiting_snr_within_the_papers_conservative_15(report):
+    section = _section(report, "Section 3.5")
+    header, rows = _table(section)
+    assert float(rows[0][header.index("donutguide")]) <= 15.0  # the paper's ~9 is not reached
+    assert "SNR 15 (the paper's conservative limit) suffices passed" in section
+
+
+@pytest.mark.realdata
+def test_limiting_magnitudes_as_computed_and_the_gap_explained(report):
+    section = _section(report, "Table 3 / Fig. 9")
+    header, rows = _table(section)
+    for name, paper in PAPER_AT_100S.items():
+        ours = _column(header, rows, "donutguide", f"V at 100 s, {name}")
+        assert math.isclose(ours, limiting_magnitude(CASES[name], 100.0), abs_tol=1e-3)
+        assert 0.3 < ours - paper < 0.7  # the known, explained offset: not tuned away
+        assert f"{name} within 0.3 mag FAILED" in section
+    difference = _column(header, rows, "donutguide", "new minus full moon at 100 s (mag)")
+    assert abs(difference - 1.5) <= 0.3
+    assert "new - full moon within 0.3 mag passed" in section
+    assert "our numbers are kept" in section
+
+
+@pytest.mark.realdata
+def test_the_original_donuts_column_where_it_is_installed(report):
+    sections = [
+        _section(report, title) for title in ("Table 1", "Table 2", "Section 3.5", "Table 4")
+    ]
+    if not HAS_DONUTS:
+        assert all(original.MISSING in section for section in sections)
+        assert not any(PEER in name for section in sections for name in _table(section)[0])
+        return
+    for section in sections:
+        assert any(PEER in name for name in _table(section)[0])
+    header, rows = _table(sections[0])
+    for label in ("MicroObservatory", "NITES"):  # a sign slip would leave 2x the shift
+        assert _column(header, rows, f"{PEER} res x", label) < 0.2, label
+        assert _column(header, rows, f"{PEER} res y", label) < 0.2, label
+    header, rows = _table(sections[1])
+    assert _column(header, rows, f"{PEER} res x", "NITES") < 0.05
+    header, rows = _table(sections[2])
+    assert 0.5 <= float(rows[0][header.index(PEER)]) <= 20.0
+
+
+@pytest.mark.realdata
+def test_the_column_is_left_out_saying_so_without_donuts(real, tmp_path, monkeypatch):
+    (tmp_path / "real").mkdir()
+    (tmp_path / "real" / "nites-donuts").symlink_to(real / "nites-donuts")
+    monkeypatch.setattr(original, "available", lambda: False)
+    section = table2.run(tmp_path, True, tmp_path / "real")
+    assert not any(PEER in name for name in section.header)
+    assert original.MISSING in section.notes
+    nites = next(row for row in section.rows if row[0] == "NITES")
+    assert len(nites) == len(section.header) and np.isfinite(nites[3])
 
 
 def test_limit_mag_command():

@@ -8,7 +8,7 @@ import numpy as np
 
 from donutguide.io import read_frame
 
-__all__ = ["SOURCES", "crop_pair", "load"]
+__all__ = ["SOURCES", "crop_pair", "load", "means"]
 
 # (label, PSF in the paper's terms, file below the real-data folder)
 SOURCES = (
@@ -37,3 +37,8 @@ def crop_pair(image: np.ndarray, dx: int, dy: int, margin: int) -> tuple[np.ndar
     rows, cols = slice(margin, height - margin), slice(margin, width - margin)
     moved = image[margin - dy : height - margin - dy, margin - dx : width - margin - dx]
     return image[rows, cols], moved
+
+
+def means(errors: np.ndarray) -> tuple[float, float]:
+    """Mean |residual| in x and y of an (n, 2) array; nan where nothing was measured."""
+    return tuple(map(float, errors.mean(axis=0))) if len(errors) else (np.nan, np.nan)

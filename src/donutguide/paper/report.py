@@ -46,16 +46,28 @@ def _cell(value) -> str:
     return str(value)
 
 
-def write_report(sections: list[Section], out: Path, quick: bool) -> Path:
-    """Write ``out/report.md`` from the sections (figures are already in ``out``)."""
+def write_report(
+    sections: list[Section],
+    out: Path,
+    quick: bool,
+    seconds: float | None = None,
+    peer: str = "",
+) -> Path:
+    """Write ``out/report.md`` from the sections (figures are already in ``out``).
+
+    ``seconds`` is the run's wall time; ``peer`` a line on the original donuts column.
+    """
     out.mkdir(parents=True, exist_ok=True)
     mode = "quick (reduced trial counts)" if quick else "full"
+    took = f", {seconds:.0f} s wall time" if seconds is not None else ""
     text = [
         "# DONUTS (McCormac et al. 2013) reproduced with donutguide",
         "",
-        f"Run: {mode}. Each section gives the paper's figure and ours side by side.",
+        f"Run: {mode}{took}. Each section gives the paper's figure and ours side by side.",
         "",
     ]
+    if peer:
+        text += [peer, ""]
     text += [section.markdown() for section in sections]
     path = out / "report.md"
     path.write_text("\n".join(text))

@@ -7,14 +7,47 @@ from pathlib import Path
 import numpy as np
 from scipy.ndimage import gaussian_filter
 
-from donutguide.paper.frames import crop_pair, load
+from donutguide.paper import original
+from donutguide.paper.frames import crop_pair, load, means
 from donutguide.paper.plots import figure
 from donutguide.paper.report import Section
 from donutguide.reference import Reference
 
-__all__ = ["run"]
+__all__ = ["GROWTHS", "PAPER", "run"]
 
-_PAPER = ((1.32, 0.18, 0.11, 0), (1.58, 0.18, 0.10, 20), (2.97, 0.18, 0.11, 125))
+GROWTHS = (0, 20, 35, 50, 65, 80, 95, 110, 125)  # % increase in FWHM, the paper's Table 4
+# The paper's Table 4 (NGTS-1): FWHM (px), mean |residual| x, y, at each growth above.
+PAPER = (
+    (1.32, 0.18, 0.11),
+    (1.58, 0.18, 0.10),
+    (1.78, 0.18, 0.10),
+    (1.98, 0.19, 0.10),
+    (2.18, 0.20, 0.09),
+    (2.37, 0.20, 0.09),
+    (2.58, 0.21, 0.09),
+    (2.78, 0.22, 0.09),
+    (2.98, 0.23, 0.09),
+)
+
+
+def _residuals(image, blur, shifts, peer) -> tuple[np.ndarray, int, np.ndarray]:
+    """|measured - applied| of donutguide (trusted ones), its refusals, and the original's."""
+    reference, _ = crop_pair(image, 0, 0, 20)  # the same window for every shift
+    engine = Reference(reference, max_shift=25)
+    theirs = original.Original(reference) if peer else None
+    ours, peers, rejected = [], [], 0
+    for dx, dy in shifts:
+        _, frame = crop_pair(image, int(dx), int(dy), 20)
+        frame = gaussian_filter(frame, blur) if blur > 0 else frame
+        shift = engine.measure(frame)
+        if shift.ok:
+            ours.append((shift.x - dx, shift.y - dy))
+        else:
+            rejected += 1
+        if theirs is not None:
+            x, y = theirs.measure(frame)
+            peers.append((x - dx, y - dy))
+    return np.abs(np.array(ours).reshape(-1, 2)), rejected, np.abs(np.array(peers).reshape(-1, 2))
 
 
 def run(out: Path, quick: bool, real: Path) -> Section:
@@ -23,54 +56,64 @@ def run(out: Path, quick: bool, real: Path) -> Section:
         return Section("Table 4: changes in seeing", "Kepler FFI frame not found.", ("-",))
     image = np.where(np.isfinite(image), image, np.nanmedian(image))  # blur cannot take NaN
     count = 20 if quick else 200
+    peer = original.available()
     fwhm = 1.6  # the Kepler FFI's stars (MANIFEST)
     rng = np.random.default_rng(21)
+    header = ("FWHM (px)", "mean abs res x", "mean abs res y", "increase %", "refused")
+    if peer:
+        header += tuple(f"{original.LABEL} {name}" for name in ("res x", "res y", "> 1 px"))
+    header += ("paper FWHM", "paper res x", "paper res y")
+    shifts = rng.integers(-20, 21, (count, 2))  # the same shifts at every seeing, as the paper
     rows, residuals = [], []
-    for growth in (0, 20, 40, 60, 80, 100, 125):
+    for growth, paper in zip(GROWTHS, PAPER, strict=True):
         wider = fwhm * (1 + growth / 100)
         blur = np.sqrt(max(wider**2 - fwhm**2, 0.0)) / 2.3548
-        errors, rejected = [], 0
-        for dx, dy in rng.integers(-20, 21, (count, 2)):
-            reference, frame = crop_pair(image, int(dx), int(dy), 20)
-            frame = gaussian_filter(frame, blur) if blur > 0 else frame
-            shift = Reference(reference, max_shift=25).measure(frame)
-            if shift.ok:
-                errors.append((shift.x - dx, shift.y - dy))
-            else:
-                rejected += 1
-        errors = np.abs(np.array(errors))
-        residuals.append(errors.mean(axis=0))
-        rows.append(
-            (
-                f"{wider:.2f}",
-                float(errors[:, 0].mean()),
-                float(errors[:, 1].mean()),
-                growth,
-                rejected,
-            )
-        )
-    rows += [(f"paper {f:.2f}", x, y, g, "-") for f, x, y, g in _PAPER]
+        ours, rejected, theirs = _residuals(image, blur, shifts, peer)
+        residuals.append((*means(ours), *(means(theirs) if peer else ())))
+        row = (f"{wider:.2f}", *means(ours), growth, rejected)
+        if peer:
+            row += (*means(theirs), int(np.sum(theirs.max(axis=1) > 1.0)))
+        rows.append((*row, f"{paper[0]:.2f}", paper[1], paper[2]))
 
     def draw(axes):
-        growths = [0, 20, 40, 60, 80, 100, 125]
-        values = np.array(residuals)
-        axes.plot(growths, values[:, 0], "o-", label="x")
-        axes.plot(growths, values[:, 1], "s-", label="y")
+        values, paper = np.array(residuals), np.array(PAPER)
+        axes.plot(GROWTHS, values[:, 0], "o-", label="donutguide x")
+        axes.plot(GROWTHS, values[:, 1], "s-", label="donutguide y")
+        if peer:
+            axes.plot(GROWTHS, values[:, 2], "o--", label=f"{original.LABEL} x")
+            axes.plot(GROWTHS, values[:, 3], "s--", label=f"{original.LABEL} y")
+        axes.plot(GROWTHS, paper[:, 1], "k^:", label="paper x (NGTS-1)")
+        axes.plot(GROWTHS, paper[:, 2], "kv:", label="paper y (NGTS-1)")
         axes.set(xlabel="FWHM increase (%)", ylabel="mean |residual| (px)", title="Table 4")
         axes.legend(fontsize=8)
 
-    worst = float(np.max(residuals))
+    notes = [
+        "means over the trusted measurements; 'refused' counts the frames the measurement "
+        "itself flagged (a dense under-sampled field shifted by up to 20 px)",
+        "the paper's NGTS-1 frames are not public: its numbers are for a different "
+        "under-sampled field (FWHM 1.32 px) shifted within +-40 px",
+    ]
+    if peer:
+        notes.append(
+            f"{original.LABEL}: the same blurred windows, every shift counted ('> 1 px': its "
+            "misses by more than a pixel), "
+            f"{original.settings_for(crop_pair(image, 0, 0, 20)[0].shape).describe()}"
+        )
+    else:
+        notes.append(original.MISSING)
+    ours_worst = float(np.max(np.array(residuals)[:, :2]))
+    within = all(r[0] <= p[1] and r[1] <= p[2] for r, p in zip(residuals, PAPER, strict=True))
     return Section(
         "Table 4: changes in seeing",
         f"Kepler FFI crop (under-sampled, FWHM 1.6 px) as the reference; comparisons are the "
         f"same frame offset by whole pixels and blurred by a Gaussian to +20 % ... +125 % FWHM "
-        f"(as the paper did); {count} shifts within +-20 px at each step.",
-        ("FWHM (px)", "mean abs res x", "mean abs res y", "increase %", "refused"),
+        f"(the paper's eight steps); the same {count} shifts within +-20 px at each step.",
+        header,
         rows,
         figure(out / "table4.png", draw),
-        [
-            "means over the trusted measurements; 'refused' counts the frames the measurement "
-            "itself flagged (a dense under-sampled field shifted by up to 20 px)"
-        ],
-        {"residual < 0.2 px at every seeing": worst < 0.2},
+        notes,
+        {
+            "residual < 0.2 px at every seeing": ours_worst < 0.2,
+            "residual within the paper's at every seeing": within,
+        },
     )

@@ -2,58 +2,89 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 from donutguide.align.run import shift_image
 from donutguide.io import read_frame
+from donutguide.paper import original
+from donutguide.paper.frames import means
 from donutguide.paper.plots import figure
 from donutguide.paper.report import Section
 from donutguide.reference import Reference
 
-__all__ = ["run"]
+__all__ = ["PAPER", "run"]
 
 SERIES = (
     ("MicroObservatory", "microobservatory-hatp32", "*.FITS.gz"),
     ("NITES", "nites-donuts", "*.fit"),
 )
+# The paper's mean residuals over each complete series (section 3 text): frames, x, y.
+PAPER = {
+    "INT WFC": (167, 0.02, 0.01),
+    "NGTS-P": (150, 0.12, 0.08),
+    "WHT AG2": ("-", 0.002, 0.006),
+    "NGTS-1": (600, 0.09, 0.08),
+}
+
+
+def _read(path: Path) -> np.ndarray:
+    return read_frame(path).data.astype(np.float64)
+
+
+def _shift_back(paths: list[Path], measure: Callable) -> tuple[np.ndarray, np.ndarray]:
+    """Shifts of each frame against the first, and what is left after moving it back."""
+    measured, residual = [], []
+    for path in paths[1:]:
+        data = _read(path)
+        x, y = measure(data)
+        if not (np.isfinite(x) and np.isfinite(y)):
+            continue
+        again = measure(shift_image(data, -x, -y))
+        measured.append((x, y))
+        residual.append(again)
+    return np.abs(np.array(measured).reshape(-1, 2)), np.abs(np.array(residual).reshape(-1, 2))
+
+
+def _ours(reference: Reference) -> Callable:
+    def measure(data):
+        shift = reference.measure(data)
+        return (shift.x, shift.y) if shift.ok else (np.nan, np.nan)
+
+    return measure
 
 
 def run(out: Path, quick: bool, real: Path) -> Section:
-    rows, curves = [], {}
+    peer = original.available()
+    header = ("series", "frames", "mean abs shift", "mean abs res x", "mean abs res y")
+    if peer:
+        header += (f"{original.LABEL} frames", f"{original.LABEL} res x", f"{original.LABEL} res y")
+    blank = ("-",) * (len(header) - 5)
+    rows, curves, settings = [], {}, []
     for label, folder, pattern in SERIES:
         paths = sorted((real / folder).glob(pattern))
         if not paths:
-            rows.append((label, "-", "-", "-", "series not found"))
+            rows.append((label, "-", "-", "-", "series not found", *blank))
             continue
         paths = paths[: 12 if quick else 60]
-        first = read_frame(paths[0]).data.astype(np.float64)
-        reference = Reference(first)
-        measured, residual = [], []
-        for path in paths[1:]:
-            data = read_frame(path).data.astype(np.float64)
-            shift = reference.measure(data)
-            if not shift.ok:
-                continue
-            again = reference.measure(shift_image(data, -shift.x, -shift.y))
-            measured.append((shift.x, shift.y))
-            residual.append((again.x, again.y))
-        measured, residual = np.array(measured), np.abs(np.array(residual))
+        first = _read(paths[0])
+        measured, residual = _shift_back(paths, _ours(Reference(first)))
         curves[label] = residual
-        rows.append(
-            (
-                label,
-                len(residual),
-                float(np.abs(measured).mean()),
-                float(residual[:, 0].mean()),
-                float(residual[:, 1].mean()),
-            )
+        row = (
+            label,
+            len(residual),
+            float(np.mean(means(measured))),
+            *means(residual),
         )
-    rows += [
-        ("paper: NGTS-1 (worst)", 10, 0.2, 0.06, 0.08),
-        ("paper: INT WFC", 10, 3.0, 0.01, 0.01),
-    ]
+        if peer:
+            theirs = original.Original(first)
+            _, left = _shift_back(paths, theirs.measure)
+            row += (len(left), *means(left))
+            settings.append(f"{label}: {theirs.settings.describe()}")
+        rows.append(row)
+    rows += [(f"paper: {k}", v[0], "-", v[1], v[2], *blank) for k, v in PAPER.items()]
 
     def draw(axes):
         for label, values in curves.items():
@@ -62,22 +93,30 @@ def run(out: Path, quick: bool, real: Path) -> Section:
         axes.set(xlabel="frame", ylabel="abs residual after correction (px)", title="Table 2")
         axes.legend(fontsize=8)
 
-    worst = max(
-        (
-            max(r[3], r[4])
-            for r in rows
-            if isinstance(r[3], float) and not str(r[0]).startswith("paper")
-        ),
-        default=np.nan,
+    notes = ["the paper's rows are its means over each complete series (section 3 text)"]
+    if peer:
+        notes.append(
+            f"{original.LABEL}: the same frames as arrays, each moved back by its own measured "
+            "shift (the same band-limited shift) and measured again by it; " + "; ".join(settings)
+        )
+    else:
+        notes.append(original.MISSING)
+    worst = max((max(means(v)) for v in curves.values()), default=np.nan)
+    worst_x, worst_y = (max(v[i] for v in PAPER.values()) for i in (1, 2))
+    within = bool(curves) and all(
+        means(v)[0] <= worst_x and means(v)[1] <= worst_y for v in curves.values()
     )
     return Section(
         "Table 2: a real series, corrected and re-measured",
         "Each frame of a real series is measured against the first, moved back by the measured "
         "shift (a band-limited shift, as `donutguide align --write-aligned` does) and measured "
         "again: the residual is what guiding on that frame would have left.",
-        ("series", "frames", "mean abs shift", "mean abs res x", "mean abs res y"),
+        header,
         rows,
         figure(out / "table2.png", draw),
-        [],
-        {"residual < 0.05 px": worst < 0.05},
+        notes,
+        {
+            "residual < 0.05 px": worst < 0.05,
+            f"residual within the paper's worst series ({worst_x} / {worst_y} px)": within,
+        },
     )

@@ -131,3 +131,19 @@ def test_real_frame_cut_at_known_integer_offsets(data):
         shift = measure_shift(reference, frame)
         assert shift.ok, shift.reason
         assert abs(shift.x - dx) < 0.02 and abs(shift.y - dy) < 0.02, (dx, dy, shift)
+
+
+def test_large_offsets_of_a_small_real_frame_are_right_or_refused(data):
+    """Windows of a 200 px frame offset by up to 40 px share only 2/3 of their sky: a
+    measurement may be refused, but one that is trusted must be right (these two once
+    matched a bright star to a faint one, 10x the reference's light, and were trusted)."""
+    image = read_frame(data / "kplr-ffi_ch01_test.fits.gz").data.astype(float)
+    reference = image[40:160, 40:160]
+    engine = Reference(reference, max_shift=45)
+    for dx, dy in [(-37, 17), (-38, 23), (25, -30), (-12, 33)]:
+        frame = image[40 - dy : 160 - dy, 40 - dx : 160 - dx]
+        shift = engine.measure(frame)
+        if shift.ok:
+            assert abs(shift.x - dx) < 0.05 and abs(shift.y - dy) < 0.05, (dx, dy, shift)
+        else:
+            assert shift.reason

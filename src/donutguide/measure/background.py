@@ -16,6 +16,8 @@ from itertools import pairwise
 
 import numpy as np
 
+from donutguide.measure.robust import median, robust_spread, row_medians
+
 __all__ = ["MIN_STRIPS", "axis_background", "smooth_profile"]
 
 MIN_STRIPS = 5
@@ -35,7 +37,10 @@ def _low_quantile(values: np.ndarray) -> np.ndarray:
     position = (values.shape[0] - 1) * _QUANTILE
     low = int(np.floor(position))
     high = min(low + 1, values.shape[0] - 1)
-    ordered = np.sort(values, axis=0)
+    # each column is sorted in place in a column-major copy: numpy sorts
+    # contiguous columns about twice as fast as strided ones
+    ordered = np.array(values, order="F")
+    ordered.sort(axis=0)
     part = position - low
     return (1.0 - part) * ordered[low] + part * ordered[high]
 
@@ -51,9 +56,9 @@ def smooth_profile(level: np.ndarray, block: int) -> np.ndarray:
     edges = np.linspace(0, n, n_blocks + 1).astype(int)
     centres = 0.5 * (edges[:-1] + edges[1:]) - 0.5
     if np.all(np.diff(edges) == block):
-        medians = np.median(level[: n_blocks * block].reshape(n_blocks, block), axis=1)
+        medians = row_medians(level[: n_blocks * block].reshape(n_blocks, block))
     else:
-        medians = np.array([np.median(level[a:b]) for a, b in pairwise(edges)])
+        medians = np.array([median(level[a:b]) for a, b in pairwise(edges)])
     return np.interp(np.arange(n), centres, medians)
 
 
@@ -83,7 +88,7 @@ def axis_background(
     if fixed_pattern:
         residual = level - smooth
         spread = _QUARTILE_SPREAD * noise / np.sqrt(strip_length * strips.shape[0])
-        typical = 1.4826 * np.median(np.abs(residual - np.median(residual)))
+        typical = robust_spread(residual)
         if typical > _PATTERNED * spread:  # banding everywhere: take all of it
             return level
         significant = np.abs(residual) > _FEATURE_SIGMAS * spread

@@ -87,6 +87,14 @@ def _frequencies(size: int, lowpass: float | None):
     return omega, weight, low
 
 
+@lru_cache(maxsize=32)
+def _root(size: int, lowpass: float | None) -> np.ndarray:
+    """Square root of the low-pass weight of `_frequencies` (it filters each projection)."""
+    root = np.sqrt(_frequencies(size, lowpass)[2])
+    root.flags.writeable = False
+    return root
+
+
 class AxisReference:
     """The reference projection along one axis, ready to be matched.
 
@@ -130,6 +138,7 @@ class AxisReference:
         self.max_lag = max(1, limit)
         self.estimator = estimator
         self.omega, self.weight, self.filter = _frequencies(self.size, lowpass)
+        self.root_filter = _root(self.size, lowpass)
         self.conjugate = np.conj(spectrum) * self.filter
         self.energy = float(np.dot(self.weight, np.abs(spectrum) ** 2 * self.filter))
         self.slope_power = self._slope_power(spectrum)
@@ -137,7 +146,18 @@ class AxisReference:
             self.null_spread = float(
                 np.sqrt(np.dot(self.weight, np.abs(spectrum * self.filter) ** 2))
             )
-            self.cumulative = self._filtered_energy(spectrum)
+            self._prepare_search(self._filtered_energy(spectrum))
+
+    def _prepare_search(self, cumulative: np.ndarray) -> None:
+        """Lags to search, and the reference's part of the overlap energy at each.
+
+        Neither depends on the frame, so both are made once.
+        """
+        n = self.length
+        self.lags = np.arange(-self.max_lag, self.max_lag + 1)
+        low, high = np.maximum(0, -self.lags), np.minimum(n, n - self.lags)
+        self.reference_overlap = cumulative[high] - cumulative[low]
+        self.frame_span = (low + self.lags, high + self.lags)
 
     @staticmethod
     def _pad(max_shift: float | None, n: int) -> int:
@@ -156,7 +176,7 @@ class AxisReference:
 
     def _filtered_energy(self, spectrum: np.ndarray) -> np.ndarray:
         """Cumulative energy of the filtered projection, sample by sample."""
-        filtered = fft.irfft(spectrum * np.sqrt(self.filter), self.size)[: self.length]
+        filtered = fft.irfft(spectrum * self.root_filter, self.size)[: self.length]
         return _cumulative_energy(filtered)
 
     def _slope_power(self, spectrum: np.ndarray) -> float:
@@ -171,9 +191,11 @@ class AxisReference:
         """
         spectrum, cross = self._spectra(projection)
         correlation = fft.irfft(cross, self.size)
-        lags = np.arange(-self.max_lag, self.max_lag + 1)
+        lags = self.lags
         values = correlation[lags]
-        overlap = self._overlap(self.cumulative, self._filtered_energy(spectrum), lags)
+        cumulative = self._filtered_energy(spectrum)
+        low, high = self.frame_span
+        overlap = self.reference_overlap * (cumulative[high] - cumulative[low])
         normalised = values / np.sqrt(np.maximum(overlap, 1e-300))
         peaks = _local_maxima(normalised)
         ranked = peaks[np.argsort(normalised[peaks])[::-1][:_CANDIDATES]]
@@ -211,12 +233,6 @@ class AxisReference:
         elif not np.isfinite(lag):
             reason = "the correlation peak could not be refined to sub-pixel"
         return AxisMatch(float(lag), sigma, found.significance, float(amplitude), reason)
-
-    def _overlap(self, first: np.ndarray, second: np.ndarray, lags: np.ndarray) -> np.ndarray:
-        """Product of two cumulative energies over the overlap at each lag."""
-        n = self.length
-        low, high = np.maximum(0, -lags), np.minimum(n, n - lags)
-        return (first[high] - first[low]) * (second[high + lags] - second[low + lags])
 
     def _three_point(self, correlation: np.ndarray, start: int) -> tuple[float, float, float]:
         left, centre, right = (float(correlation[start + d]) for d in (-1, 0, 1))

@@ -16,7 +16,7 @@ import numpy as np
 
 from donutguide.measure.sky import Sky
 
-__all__ = ["Defects", "find_defects"]
+__all__ = ["Defects", "find_defects", "screen_candidates"]
 
 _LINE = 8  # a line is a column (row) with more sharp pixels than this and a quarter of its length
 _ALONG_COLUMN = [1, 6]  # the neighbours above and below in _OFFSETS
@@ -51,8 +51,30 @@ class Defects:
         return int(self.rows.size)
 
 
-def find_defects(
+def screen_candidates(
     image: np.ndarray, candidates: np.ndarray, *, sky: Sky, sharpness: float
+) -> np.ndarray:
+    """Which candidates may be defects, from a cheap first look (see `_may_be_sharp`).
+
+    Meant to be made where the pixels are at hand (`donutguide.measure.sums`
+    screens each band of the frame as it finds its bright pixels). Candidates
+    on the outermost rows and columns always pass.
+    """
+    height, width = image.shape
+    if height < 3 or width < 3:
+        return np.ones(candidates.size, dtype=bool)
+    rows, cols = _position(candidates, width)
+    inner = _off_edge(rows, cols, image.shape)
+    return ~inner | _may_be_sharp(image, candidates, inner, sky, sharpness)
+
+
+def find_defects(
+    image: np.ndarray,
+    candidates: np.ndarray,
+    *,
+    sky: Sky,
+    sharpness: float,
+    screened: bool = False,
 ) -> Defects:
     """Return the candidates that are sharper than a star.
 
@@ -66,21 +88,20 @@ def find_defects(
         Sky surface and noise of the image.
     sharpness : float
         Ratio, above the sky, of a defect to its third brightest neighbour.
+    screened : bool
+        Whether the candidates are those that `screen_candidates` kept.
     """
     height, width = image.shape
     if candidates.size == 0 or height < 3 or width < 3:
         return Defects.none()
-    rows, cols = np.divmod(candidates, width)
-    inner = (rows > 0) & (rows < height - 1) & (cols > 0) & (cols < width - 1)
-    inner &= _may_be_sharp(image, rows, cols, inner, sky, sharpness)
-    edge = (rows == 0) | (rows == height - 1) | (cols == 0) | (cols == width - 1)
+    rows, cols = _position(candidates, width)
+    inner = _off_edge(rows, cols, image.shape)
+    edge = ~inner
+    if not screened:
+        inner &= _may_be_sharp(image, candidates, inner, sky, sharpness)
     order = np.concatenate((np.flatnonzero(inner), np.flatnonzero(edge)))
     rows, cols = rows[order], cols[order]
-    n_inner = int(inner.sum())
-    values = np.empty(rows.size)
-    around = np.empty((rows.size, len(_OFFSETS)))
-    _gather_inner(image, rows[:n_inner], cols[:n_inner], values[:n_inner], around[:n_inner])
-    _gather_edge(image, rows[n_inner:], cols[n_inner:], values[n_inner:], around[n_inner:])
+    values, around = _gather(image, rows, cols, int(inner.sum()))
     local = sky.at(rows, cols)
     sharp, excess = _sharp(values, around, local, sky.noise, sharpness)
     column, row = _in_lines(rows, cols, sharp, image.shape)
@@ -100,6 +121,28 @@ def find_defects(
     return Defects(rows[sharp], cols[sharp], excess[sharp])
 
 
+def _gather(image, rows, cols, n_inner: int) -> tuple[np.ndarray, np.ndarray]:
+    """Values and 8 neighbours of pixels, the first ``n_inner`` off the outermost lines."""
+    values = np.empty(rows.size)
+    around = np.empty((rows.size, len(_OFFSETS)))
+    _gather_inner(image, rows[:n_inner], cols[:n_inner], values[:n_inner], around[:n_inner])
+    if n_inner < rows.size:
+        _gather_edge(image, rows[n_inner:], cols[n_inner:], values[n_inner:], around[n_inner:])
+    return values, around
+
+
+def _position(candidates: np.ndarray, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rows and columns of flat indices (``np.divmod`` costs several times more)."""
+    rows = candidates // width
+    return rows, candidates - rows * width
+
+
+def _off_edge(rows: np.ndarray, cols: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """Whether each pixel is off the outermost rows and columns."""
+    height, width = shape
+    return (rows > 0) & (rows < height - 1) & (cols > 0) & (cols < width - 1)
+
+
 def _line_mask(along: list[int]) -> np.ndarray:
     mask = np.zeros(8, dtype=bool)
     mask[along] = True
@@ -109,25 +152,26 @@ def _line_mask(along: list[int]) -> np.ndarray:
 _LINE_MASKS = {_ALONG_COLUMN[0]: _line_mask(_ALONG_COLUMN), _ALONG_ROW[0]: _line_mask(_ALONG_ROW)}
 
 
-def _may_be_sharp(image, rows, cols, inner, sky: Sky, sharpness: float) -> np.ndarray:
+def _may_be_sharp(image, candidates, inner, sky: Sky, sharpness: float) -> np.ndarray:
     """A cheap first look at 4 neighbours: a defect has at most 2 of them bright.
 
     Star cores, most of the candidates in a rich field, fail here and are not
     gathered further. The sky's median level stands in for the local sky.
+    ``candidates`` are flat indices, ``inner`` says which are off the outermost
+    rows and columns.
     """
-    keep = np.zeros(rows.size, dtype=bool)
-    index = np.flatnonzero(inner)
-    width = image.shape[1]
-    flat = image.ravel() if image.flags.c_contiguous else None
-    if flat is None:
+    if not image.flags.c_contiguous:
         return inner.copy()
-    at = rows[index] * width + cols[index]
+    width = image.shape[1]
+    flat = image.ravel()
+    at = candidates[inner]
     values = flat[at].astype(np.float64)
     bar = sky.level + (values - sky.level) / sharpness
     bright = np.zeros(at.size, dtype=np.int8)
     for step in (-width, width, -1, 1):
         bright += flat[at + step] > bar
-    keep[index] = bright <= 2
+    keep = np.zeros(candidates.size, dtype=bool)
+    keep[inner] = bright <= 2
     return keep
 
 
@@ -141,6 +185,9 @@ def _sharp(values, around, local, noise, sharpness):
     third = np.maximum(ordered[:, -3] - local, noise)
     sharp = (values - local) > sharpness * third
     counted = np.isfinite(ordered)
+    if counted.all():  # the common case, without the per-row counting
+        k = around.shape[1]
+        return sharp, values - 0.5 * (ordered[:, (k - 1) // 2] + ordered[:, k // 2])
     n = counted.sum(axis=1)
     first = around.shape[1] - n
     middle = first + (n - 1) // 2

@@ -30,6 +30,7 @@ __all__ = ["MIN_SIZE", "ProjectionReference"]
 MIN_SIZE = 4
 _REFINE_LAGS = 2
 _FALLBACK_SIMILARITY = 0.7
+_BRIGHTER = 2.0  # a match this much brighter than the reference is suspect
 _REFINE_EDGE = 8
 _REFINE_STEPS = 2
 _REFINE_TOLERANCE = 0.02  # px: a cut this far off changes the result by < 1e-3 px
@@ -249,6 +250,13 @@ class ProjectionReference:
                     f"{options.max_sigma:g} px): too little starlight"
                     f" (flux ratio {axis.amplitude:.2f})"
                 )
+        brighter = max(along_x.amplitude, along_y.amplitude)
+        if not reasons and brighter > _BRIGHTER and similarity < _FALLBACK_SIMILARITY:
+            reasons.append(
+                f"the matched sky holds {brighter:.1f}x the reference's starlight but the stars "
+                f"line up only weakly in 2-D (similarity {similarity:.2f}; with more than "
+                f"{_BRIGHTER:g}x it must be >= {_FALLBACK_SIMILARITY:g}): a wrong match?"
+            )
         if not reasons and similarity < options.min_similarity:
             reasons.append(
                 f"the frame's stars do not line up with the reference's in 2-D (similarity "

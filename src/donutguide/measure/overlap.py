@@ -10,6 +10,8 @@ small shifts cost little.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from donutguide.measure.projections import Projections
@@ -28,8 +30,15 @@ def overlap(length: int, shift: int) -> tuple[slice, slice]:
 
 def coverage(length: int, low: float, high: float) -> np.ndarray:
     """Weight of each row (or column) inside ``[low, high)``: 1, 0, or the part inside."""
-    index = np.arange(length)
+    index = _index(length)
     return np.clip(np.minimum(index + 1.0, high) - np.maximum(index, low), 0.0, 1.0)
+
+
+@lru_cache(maxsize=8)
+def _index(length: int) -> np.ndarray:
+    index = np.arange(length, dtype=float)
+    index.flags.writeable = False
+    return index
 
 
 def _outside(projections: Projections, weight: np.ndarray, axis: int) -> np.ndarray:
@@ -44,8 +53,10 @@ def _outside(projections: Projections, weight: np.ndarray, axis: int) -> np.ndar
     total = np.zeros(pixels.shape[1])
     if lines.size:
         part = missing[lines]
-        total += part @ pixels[lines].astype(np.float64) - part.sum() * level
-        total -= part @ projections.sky.line_sums(axis, lines)
+        # einsum rather than @: OpenBLAS would run the wider products on threads
+        total += np.einsum("l,lp->p", part, pixels[lines].astype(np.float64))
+        total -= part.sum() * level
+        total -= projections.sky.weighted_line_sums(axis, lines, part)
     rows, cols, excess = projections.corrections
     along, across = (rows, cols) if axis == 0 else (cols, rows)
     out = missing[along] > 0

@@ -8,12 +8,13 @@ found from the strip sums are subtracted. The frame itself is never modified.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
 from donutguide.errors import InputError
 from donutguide.measure.background import axis_background
-from donutguide.measure.defects import Defects, find_defects
+from donutguide.measure.defects import Defects, find_defects, screen_candidates
 from donutguide.measure.options import MeasureOptions
 from donutguide.measure.sky import Sky, fit_sky
 from donutguide.measure.sums import PixelSums, pixel_sums
@@ -151,18 +152,22 @@ def project(
     height, width = image.shape
     sky = fit_sky(image)
     image, invalid = _fill_nan(image, sky.level)
-    threshold = None
+    threshold = screen = None
     if options.repair_defects:
         threshold = sky.level + options.defect_threshold * sky.noise
+        screen = partial(screen_candidates, sky=sky, sharpness=options.defect_sharpness)
     sums = pixel_sums(
         image,
         n_strips=max(1, min(_MAX_STRIPS, height // _MIN_STRIP)),
         n_blocks=max(1, min(_MAX_BLOCKS, width // _MIN_STRIP)),
         threshold=threshold,
+        screen=screen,
     )
     defects = Defects.none()
     if threshold is not None:
-        defects = find_defects(image, sums.candidates, sky=sky, sharpness=options.defect_sharpness)
+        defects = find_defects(
+            image, sums.candidates, sky=sky, sharpness=options.defect_sharpness, screened=True
+        )
     corrections = (defects.rows, defects.cols, defects.excess)
     if excluded is not None and excluded[0].size:
         masked, defects = _excluded_excess(image, excluded, sky, defects)

@@ -14,6 +14,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from donutguide.measure.robust import median, robust_spread
+
 __all__ = ["Sky", "fit_sky"]
 
 _SAMPLES = 1 << 10
@@ -42,8 +44,10 @@ class Sky:
         """The surface at pixels ``(rows, cols)``."""
         u = _scaled(np.asarray(cols, dtype=float), self.shape[1])
         v = _scaled(np.asarray(rows, dtype=float), self.shape[0])
+        powers_u, powers_v = (1.0, u, u * u), (1.0, v, v * v)  # the powers in _POWERS
         return sum(
-            c * u**a * v**b for c, (a, b) in zip(self.coefficients, _POWERS, strict=False)
+            c * powers_u[a] * powers_v[b]
+            for c, (a, b) in zip(self.coefficients, _POWERS, strict=False)
         ) + np.zeros_like(u)
 
     def sums(self, axis: int, start: int = 0, stop: int | None = None) -> np.ndarray:
@@ -53,25 +57,53 @@ class Sky:
         """
         across = self.shape[axis]
         stop = across if stop is None else stop
-        return self._sums(axis, np.arange(start, stop)[None, :])[0]
+        return self._sums(axis, _strip_weights(across, axis, start, stop - start, 1))[0]
 
     def line_sums(self, axis: int, lines: np.ndarray) -> np.ndarray:
         """The surface along each of the rows (axis 0) or columns (axis 1) ``lines``."""
-        return self._sums(axis, np.asarray(lines)[:, None])
+        inner = _scaled(np.asarray(lines, dtype=float), self.shape[axis])
+        weights = np.stack([inner ** powers[1 - axis] for powers in _POWERS], axis=1)
+        return self._sums(axis, weights)
+
+    def weighted_line_sums(self, axis: int, lines: np.ndarray, weights: np.ndarray) -> np.ndarray:
+        """``weights @ line_sums(axis, lines)``, without making each line."""
+        inner = _scaled(np.asarray(lines, dtype=float), self.shape[axis])
+        terms = self.coefficients.size
+        along = self.shape[1 - axis]
+        per_term = np.array([weights @ inner ** powers[1 - axis] for powers in _POWERS[:terms]])
+        return (per_term * self.coefficients) @ _outer_powers(along, axis, terms)
 
     def strip_sums(self, axis: int, strip: int, n_strips: int) -> np.ndarray:
         """Sums of the surface over consecutive strips of ``strip`` rows (or columns)."""
-        return self._sums(axis, np.arange(n_strips * strip).reshape(n_strips, strip))
+        return self._sums(axis, _strip_weights(self.shape[axis], axis, 0, strip, n_strips))
 
-    def _sums(self, axis: int, groups: np.ndarray) -> np.ndarray:
-        """Sums over each row of ``groups`` (indices across ``axis``), per position along."""
-        across, along = self.shape[axis], self.shape[1 - axis]
-        inner = _scaled(groups.astype(float), across)
+    def _sums(self, axis: int, weights: np.ndarray) -> np.ndarray:
+        """Sums of the surface per position along ``axis``, from `_weights` across it."""
         terms = self.coefficients.size
-        weights = np.stack(
-            [np.sum(inner ** _POWERS[t][1 - axis], axis=1) for t in range(terms)], axis=1
-        )
-        return (weights * self.coefficients) @ _outer_powers(along, axis, terms)
+        along = self.shape[1 - axis]
+        return (weights[:, :terms] * self.coefficients) @ _outer_powers(along, axis, terms)
+
+
+def _weights(groups: np.ndarray, across: int, axis: int) -> np.ndarray:
+    """Sum over each row of ``groups`` (indices across ``axis``) of each term's power there.
+
+    Shape (len(groups), number of terms): the part of each term of the surface
+    that does not vary along the projection.
+    """
+    inner = _scaled(groups.astype(float), across)
+    return np.stack([np.sum(inner ** powers[1 - axis], axis=1) for powers in _POWERS], axis=1)
+
+
+@lru_cache(maxsize=64)
+def _strip_weights(across: int, axis: int, start: int, strip: int, n_strips: int) -> np.ndarray:
+    """`_weights` of consecutive strips of ``strip`` lines from ``start``.
+
+    They do not depend on the frame, only on its shape: they are kept.
+    """
+    groups = np.arange(start, start + n_strips * strip).reshape(n_strips, strip)
+    weights = _weights(groups, across, axis)
+    weights.flags.writeable = False
+    return weights
 
 
 @lru_cache(maxsize=16)
@@ -83,34 +115,52 @@ def _outer_powers(along: int, axis: int, terms: int) -> np.ndarray:
     return powers
 
 
-def _robust_spread(values: np.ndarray) -> float:
-    centre = np.median(values)
-    return 1.4826 * float(np.median(np.abs(values - centre)))
+@lru_cache(maxsize=8)
+def _samples(shape: tuple[int, int]):
+    """The step of the regular grid of pixels the sky is fitted to, and its design matrix.
+
+    The design has one row per grid pixel (C order) and one column per term of
+    the surface. Both are the same for every frame of a shape, so are kept.
+    """
+    height, width = shape
+    step = max(1, int(np.sqrt(height * width / _SAMPLES)))
+    rows, cols = np.mgrid[0:height:step, 0:width:step]
+    u, v = _scaled(cols.ravel().astype(float), width), _scaled(rows.ravel().astype(float), height)
+    design = np.stack([u**a * v**b for a, b in _POWERS], axis=1)
+    design.flags.writeable = False
+    return step, design
+
+
+def _least_squares(design: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Least-squares coefficients, from the normal equations.
+
+    ``np.linalg.lstsq`` on the tall design costs three times as much and
+    starts OpenBLAS threads; the design of a few smooth terms on [-1, 1] is
+    well conditioned, and ``lstsq`` on the small normal equations still gives
+    the minimum-norm answer when it is degenerate (a frame a few rows high).
+    """
+    normal = design.T @ design
+    coefficients, *_ = np.linalg.lstsq(normal, design.T @ values, rcond=None)
+    return coefficients
 
 
 def fit_sky(image: np.ndarray) -> Sky:
     """Fit the sky surface of ``image`` (NaN pixels ignored)."""
-    height, width = image.shape
-    step = max(1, int(np.sqrt(image.size / _SAMPLES)))
-    rows, cols = np.mgrid[0:height:step, 0:width:step]
+    step, design = _samples(image.shape)
     values = np.asarray(image[::step, ::step], dtype=np.float64).ravel()
-    rows, cols = rows.ravel(), cols.ravel()
     finite = np.isfinite(values)
-    values, rows, cols = values[finite], rows[finite], cols[finite]
+    if not finite.all():
+        values, design = values[finite], design[finite]
     if values.size == 0:
         return Sky(image.shape, np.array([np.nan]), float("nan"), float("nan"))
-    level = float(np.median(values))
+    level = median(values)
     terms = len(_POWERS) if values.size >= _MIN_FOR_SURFACE else 1
-    u, v = _scaled(cols.astype(float), width), _scaled(rows.astype(float), height)
-    design = np.stack([u**a * v**b for a, b in _POWERS[:terms]], axis=1)
+    design = design[:, :terms]
     keep = np.ones(values.size, dtype=bool)
-    coefficients = np.zeros(terms)
-    coefficients[0] = level
-    spread = _robust_spread(values)
-    for _ in range(_ROUNDS):
-        coefficients, *_ = np.linalg.lstsq(design[keep], values[keep], rcond=None)
+    for _ in range(_ROUNDS):  # at least one: sets coefficients and spread
+        coefficients = _least_squares(design[keep], values[keep])
         residual = values - design @ coefficients
-        spread = _robust_spread(residual[keep])
+        spread = robust_spread(residual[keep])
         if spread == 0.0:
             break
         keep = np.abs(residual) < _CLIP * spread

@@ -12,10 +12,18 @@ from __future__ import annotations
 import numpy as np
 from scipy import fft
 
-__all__ = ["fourier_peak", "fourier_shift", "gaussian_peak", "parabola_peak", "series_derivatives"]
+__all__ = [
+    "FourierSeries",
+    "fourier_peak",
+    "fourier_shift",
+    "gaussian_peak",
+    "parabola_peak",
+    "series_derivatives",
+]
 
 _NEWTON_STEPS = 12
 _TOLERANCE = 1e-6
+_FINE = 64  # see _phases
 
 
 def parabola_peak(left: float, centre: float, right: float) -> float:
@@ -48,6 +56,31 @@ def series_derivatives(
     return value, slope, curvature
 
 
+class FourierSeries:
+    """A real Fourier series, ready to be evaluated with its derivatives at any lag.
+
+    The series is ``c(s) = sum(weight * Re(spectrum * exp(1j * omega * s)))``
+    with ``omega[k] = k * omega[1]`` (the frequencies of a real FFT), as in
+    `series_derivatives`, which gives the same numbers for several times the work.
+    """
+
+    def __init__(self, spectrum: np.ndarray, omega: np.ndarray, weight: np.ndarray):
+        self._count = spectrum.size
+        self._step = float(omega[1]) if spectrum.size > 1 else 0.0
+        weighted = spectrum * weight
+        self._value = weighted
+        self._slope = weighted * omega  # the slope is minus the imaginary part
+        self._curvature = self._slope * omega  # the curvature minus the real part
+
+    def at(self, lag: float) -> tuple[float, float, float]:
+        """Value, first and second derivative of the series at ``lag``."""
+        phases = _phases(self._step, self._count, lag)
+        value = np.dot(self._value, phases).real
+        slope = -np.dot(self._slope, phases).imag
+        curvature = -np.dot(self._curvature, phases).real
+        return float(value), float(slope), float(curvature)
+
+
 def fourier_peak(
     spectrum: np.ndarray, omega: np.ndarray, weight: np.ndarray, start: float
 ) -> tuple[float, float, float]:
@@ -59,17 +92,20 @@ def fourier_peak(
         Position of the maximum, the series there and its second derivative.
         ``lag`` is NaN when the maximum is not within one sample of ``start``.
     """
+    series = FourierSeries(spectrum, omega, weight)
     lag = float(start)
     for _ in range(_NEWTON_STEPS):
-        value, slope, curvature = series_derivatives(spectrum, omega, weight, lag)
+        value, slope, curvature = series.at(lag)
         step = -slope / curvature if curvature < 0 else 0.5 * np.sign(slope)
         step = float(np.clip(step, -0.5, 0.5))
         lag += step
         if abs(lag - start) > 1.0:
             return float("nan"), value, curvature
         if abs(step) < _TOLERANCE:
-            break
-    value, _, curvature = series_derivatives(spectrum, omega, weight, lag)
+            # converged: the value and curvature a step of < 1e-6 px back are the
+            # same to ~1e-6 relative (no need to evaluate the series again)
+            return lag, value, curvature
+    value, _, curvature = series.at(lag)
     return lag, value, curvature
 
 
@@ -78,5 +114,18 @@ def fourier_shift(signal: np.ndarray, shift: float) -> np.ndarray:
     n = signal.size
     size = fft.next_fast_len(2 * n, real=True)
     spectrum = fft.rfft(signal, size)
-    omega = 2.0 * np.pi * np.arange(spectrum.size) / size
-    return fft.irfft(spectrum * np.exp(-1j * omega * shift), size)[:n]
+    phases = _phases(2.0 * np.pi / size, spectrum.size, -shift)
+    return fft.irfft(spectrum * phases, size)[:n]
+
+
+def _phases(step: float, count: int, lag: float) -> np.ndarray:
+    """``exp(1j * step * k * lag)`` for ``k = 0 .. count - 1``.
+
+    These complex exponentials cost most of a Newton step of `fourier_peak`:
+    with ``k = 64 q + r`` each is the product of one of 64 fine phases and one
+    of ``count / 64`` coarse ones, which is accurate to rounding and costs a
+    fifth of ``np.exp`` on every ``k``.
+    """
+    fine = np.exp(1j * (lag * step) * np.arange(_FINE))
+    coarse = np.exp(1j * (lag * step * _FINE) * np.arange(-(-count // _FINE)))
+    return np.multiply.outer(coarse, fine).ravel()[:count]

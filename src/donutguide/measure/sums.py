@@ -1,15 +1,22 @@
 """One pass over the pixels: strip sums, block sums and bright-pixel candidates.
 
-Everything the measurement needs from a full frame is gathered here, in a single
-read of the pixels (strip by strip, split over two threads for large frames): column sums in
-horizontal strips, row sums in vertical blocks, and the flat indices of pixels
+Everything the measurement needs from a full frame is gathered here: column sums
+in horizontal strips, row sums in vertical blocks, and the flat indices of pixels
 above a threshold. Later steps work on these small arrays only.
+
+The sums are made strip by strip, so that each strip is read from memory once
+and its uses find it in the cache. For large frames the bright pixels are found
+meanwhile, band by band, by a second thread, in a few numpy calls per band: the
+two threads then seldom wait for each other to take the GIL back. (Splitting
+the strips between two threads, each making hundreds of small calls, gained
+nothing on a 2-core machine: most of the time went in handing the GIL over.)
 """
 
 from __future__ import annotations
 
 import itertools
 import os
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import lru_cache
@@ -19,6 +26,7 @@ import numpy as np
 __all__ = ["PixelSums", "accumulator", "pixel_sums"]
 
 _THREADED_PIXELS = 1 << 20
+_BAND_PIXELS = 1 << 20  # bright pixels are searched in bands of about this many pixels
 
 
 @dataclass(frozen=True)
@@ -34,7 +42,8 @@ class PixelSums:
     columns, rows : ndarray
         Column sums and row sums over the whole frame (float64).
     candidates : ndarray of int64
-        Flat (C-order) indices of pixels above the threshold.
+        Flat (C-order) indices of pixels above the threshold (those the screen
+        kept, if one was given).
     """
 
     strips: np.ndarray
@@ -71,47 +80,152 @@ def _threshold_in(dtype: np.dtype, threshold: float):
     return dtype.type(int(np.clip(np.floor(threshold), info.min, info.max)))
 
 
-def _part(image, row0, row1, strip_height, block_width, n_blocks, threshold, acc):
-    """Sums and candidates of the rows ``row0:row1`` (a whole number of strips).
+_FLOAT32_EXACT = 1 << 24  # integers up to this are exact in float32
 
-    Strip by strip, so that each strip is read from memory once and its three
-    uses (column sums, block sums, bright pixels) find it in the cache.
+
+def _float32_is_exact(dtype: np.dtype, length: int) -> bool:
+    """Whether float32 sums of up to ``length`` pixels of ``dtype`` are exact.
+
+    True for small integers (8 and 16 bits) while every partial sum stays
+    within 2**24: each addition is then exact, whatever the order of summation.
     """
-    width = image.shape[1]
-    n_strips = (row1 - row0) // strip_height
-    strips = np.empty((n_strips, width), dtype=acc)
-    blocks, candidates = [], []
-    edges = [row0 + k * strip_height for k in range(n_strips + 1)]
-    if edges[-1] < row1:
-        edges.append(row1)  # the rows left over: in the blocks, not in a strip
+    if dtype.kind == "b":
+        return length <= _FLOAT32_EXACT
+    if dtype.kind not in "ui" or dtype.itemsize > 2:
+        return False
+    info = np.iinfo(dtype)
+    return max(abs(int(info.min)), int(info.max)) * length <= _FLOAT32_EXACT
+
+
+def _sums_float32(chunk, buffer, n_blocks: int, block_width: int):
+    """Column sums and block row sums of ``chunk`` from a float32 copy of it.
+
+    numpy's integer reductions cast in small buffers; on a float32 copy the
+    column sums and (with ``np.einsum``) the block sums cost less than half as
+    much, and with `_float32_is_exact` they are the same exact integers. (BLAS
+    products would be faster still, but OpenBLAS runs products of this size on
+    every core, and its spinning threads then slow the rest of the measurement.)
+    """
+    rows = chunk.shape[0]
+    values = buffer[:rows]
+    np.copyto(values, chunk)
+    columns = np.add.reduce(values, axis=0)
+    cut = values[:, : n_blocks * block_width].reshape(rows, n_blocks, block_width)
+    return columns, np.einsum("rbc->rb", cut)
+
+
+def _sums_exact(chunk, acc, n_blocks: int, block_width: int):
+    """Column sums and block row sums of ``chunk`` with numpy, in ``acc``."""
+    rows = chunk.shape[0]
+    cut = chunk[:, : n_blocks * block_width].reshape(rows, n_blocks, block_width)
+    return chunk.sum(axis=0, dtype=acc), cut.sum(axis=2, dtype=acc)
+
+
+def _bright(image: np.ndarray, threshold) -> np.ndarray:
+    """Flat (C-order) indices of the pixels of ``image`` above ``threshold``.
+
+    Bright pixels are sparse, and ``np.flatnonzero`` of a whole boolean mask
+    costs three times the comparison: the mask is first read as 8-byte words,
+    and only the non-zero words are searched byte by byte.
+    """
+    size = image.size
+    mask = np.empty(-(-size // 8) * 8, dtype=bool)
+    mask[size:] = False
+    np.greater(image, threshold, out=mask[:size].reshape(image.shape))
+    words = np.flatnonzero(mask.view(np.uint64) != 0)
+    found = np.flatnonzero(mask.reshape(-1, 8)[words])
+    return words[found >> 3] * 8 + (found & 7)
+
+
+class _BrightPixels:
+    """The bright pixels of a frame, searched band by band by whichever thread is free.
+
+    A second thread starts on the bands while the calling thread makes the
+    sums, then the calling thread takes the bands left: on a quiet 2-core
+    machine the second thread does most of them side by side with the sums;
+    on a busy one, where it may not get a core soon, nothing waits for it.
+    """
+
+    def __init__(self, image: np.ndarray, threshold, n_bands: int, screen=None):
+        edges = np.linspace(0, image.shape[0], n_bands + 1).astype(int)
+        self._image = image
+        self._threshold = threshold
+        self._screen = screen
+        self._bands = list(itertools.pairwise(edges.tolist()))
+        self._found = [None] * len(self._bands)
+        self._taken = 0
+        self._lock = threading.Lock()
+
+    def _take(self) -> int | None:
+        with self._lock:
+            band, self._taken = self._taken, self._taken + 1
+        return band if band < len(self._bands) else None
+
+    def search(self) -> None:
+        """Search the bands that no thread has taken yet."""
+        while (band := self._take()) is not None:
+            start, stop = self._bands[band]
+            found = _bright(self._image[start:stop], self._threshold)
+            found += start * self._image.shape[1]
+            if self._screen is not None:
+                found = found[self._screen(self._image, found)]
+            self._found[band] = found
+
+    def candidates(self) -> np.ndarray:
+        """Flat indices of the bright pixels, once every band has been searched."""
+        return np.concatenate(self._found)
+
+
+def _strip_sums(image, strip_height: int, block_width: int, n_blocks: int, acc):
+    """Column sums of each full strip, of the rows left over, and block row sums.
+
+    Returns ``(strips, rest_rows, blocks, rest_cols)``: ``rest_rows`` are the
+    column sums of the rows below the last full strip, ``rest_cols`` the row
+    sums of the columns right of the last full block (both float64).
+    """
+    height, width = image.shape
+    n_strips = height // strip_height
+    fast = _float32_is_exact(image.dtype, max(strip_height, block_width))
+    strips = np.empty((n_strips, width), dtype=np.float32 if fast else acc)
+    buffer = np.empty((strip_height, width), dtype=np.float32) if fast else None
+    blocks = []
+    edges = [k * strip_height for k in range(n_strips + 1)]
+    if edges[-1] < height:
+        edges.append(height)  # the rows left over: in the blocks, not in a strip
     rest_rows = np.zeros(width)
     for k, (start, stop) in enumerate(itertools.pairwise(edges)):
         chunk = image[start:stop]
+        if fast:
+            columns, block_sums = _sums_float32(chunk, buffer, n_blocks, block_width)
+        else:
+            columns, block_sums = _sums_exact(chunk, acc, n_blocks, block_width)
         if k < n_strips:
-            strips[k] = chunk.sum(axis=0, dtype=acc)
+            strips[k] = columns
+        elif fast:
+            rest_rows = columns.astype(np.float64)
         else:
             rest_rows = chunk.sum(axis=0, dtype=np.float64)
-        cut = chunk[:, : n_blocks * block_width].reshape(stop - start, n_blocks, block_width)
-        blocks.append(cut.sum(axis=2, dtype=acc))
-        if threshold is not None:
-            candidates.append(np.flatnonzero(chunk > threshold) + start * width)
-    blocks = np.concatenate(blocks)
-    rest_cols = image[row0:row1, n_blocks * block_width :].sum(axis=1, dtype=np.float64)
-    candidates = np.concatenate(candidates) if candidates else np.empty(0, dtype=np.int64)
-    return strips, rest_rows, blocks, rest_cols, candidates
+        blocks.append(block_sums)
+    rest_cols = image[:, n_blocks * block_width :].sum(axis=1, dtype=np.float64)
+    return strips, rest_rows, np.concatenate(blocks), rest_cols
 
 
 @lru_cache(maxsize=1)
 def _pool() -> ThreadPoolExecutor:
-    return ThreadPoolExecutor(max_workers=2, thread_name_prefix="donutguide-sums")
+    return ThreadPoolExecutor(max_workers=1, thread_name_prefix="donutguide-sums")
 
 
-# a forked process has the pool object but not its threads: it must make its own
+# a forked process has the pool object but not its thread: it must make its own
 os.register_at_fork(after_in_child=_pool.cache_clear)
 
 
 def pixel_sums(
-    image: np.ndarray, *, n_strips: int, n_blocks: int, threshold: float | None
+    image: np.ndarray,
+    *,
+    n_strips: int,
+    n_blocks: int,
+    threshold: float | None,
+    screen=None,
 ) -> PixelSums:
     """Gather strip sums, block sums and bright pixels of ``image`` in one pass.
 
@@ -123,27 +237,33 @@ def pixel_sums(
         How many horizontal strips and vertical blocks to sum separately.
     threshold : float or None
         Pixels above it are returned as candidates; None returns none.
+    screen : callable or None
+        ``screen(image, candidates)`` says which of some candidates (flat
+        indices) to keep: a cheap check made band by band, by the thread that
+        found them, while their pixels are in the cache.
     """
     height, width = image.shape
     strip_height = _split(height, n_strips)
     block_width = _split(width, n_blocks)
-    n_strips = height // strip_height
     n_blocks = width // block_width
     acc = accumulator(image.dtype)
+    bright = helper = None
     if threshold is not None:
-        threshold = _threshold_in(image.dtype, threshold)
-    args = (strip_height, block_width, n_blocks, threshold, acc)
-    if image.size >= _THREADED_PIXELS and n_strips >= 2:
-        middle = (n_strips // 2) * strip_height
-        halves = [(0, middle), (middle, height)]
-        parts = list(_pool().map(lambda span: _part(image, *span, *args), halves))
-    else:
-        parts = [_part(image, 0, height, *args)]
-    strips = np.concatenate([p[0] for p in parts]).astype(np.float64)
-    rest_rows = sum(p[1] for p in parts)
-    blocks = np.concatenate([p[2] for p in parts]).astype(np.float64)
-    rest_cols = np.concatenate([p[3] for p in parts])
+        n_bands = max(1, min(height, image.size // _BAND_PIXELS))
+        bright = _BrightPixels(image, _threshold_in(image.dtype, threshold), n_bands, screen)
+        if image.size >= _THREADED_PIXELS:
+            helper = _pool().submit(bright.search)
+    strips, rest_rows, blocks, rest_cols = _strip_sums(
+        image, strip_height, block_width, n_blocks, acc
+    )
+    candidates = np.empty(0, dtype=np.int64)
+    if bright is not None:
+        bright.search()
+        if helper is not None:
+            helper.result()  # the band it is on, and any error it met
+        candidates = bright.candidates()
+    strips = strips.astype(np.float64)
+    blocks = blocks.astype(np.float64)
     columns = strips.sum(axis=0) + rest_rows
-    rows = blocks.sum(axis=1) + rest_cols
-    candidates = np.concatenate([p[4] for p in parts])
+    rows = np.einsum("rb->r", blocks) + rest_cols  # sum(axis=1) is slow over 16 columns
     return PixelSums(strips, blocks, strip_height, block_width, columns, rows, candidates)

@@ -58,14 +58,26 @@ def strip_agreement(
     lower = np.floor(position[inside]).astype(int)
     upper = np.minimum(lower + 1, n_strips - 1)
     fraction = (position[inside] - lower)[:, None]
-    moved = (1 - fraction) * frame[lower] + fraction * frame[upper]
     smoothing = float(np.mean((1 - fraction) ** 2 + fraction**2))
+    seen = frame[:, low_x + step : high_x + step]  # only the columns that overlap
+    moved = (1 - fraction) * seen[lower] + fraction * seen[upper]
     a = reference[inside, low_x:high_x]
-    b = moved[:, low_x + step : high_x + step]
-    a = a - a.mean()
-    b = b - b.mean()
-    signal_a = np.sum(a * a) - a.size * noise[0] ** 2
-    signal_b = np.sum(b * b) - b.size * noise[1] ** 2 * smoothing
+    return _noise_free_correlation(a, moved, noise[0] ** 2, noise[1] ** 2 * smoothing)
+
+
+def _noise_free_correlation(a: np.ndarray, b: np.ndarray, noise_a: float, noise_b: float):
+    """Correlation coefficient of ``a`` and ``b`` with their noise variance taken out.
+
+    ``noise_a`` and ``noise_b`` are the variances of one element's noise. The
+    centred sums come from raw sums, without centred copies: the means of
+    background-subtracted strips are small, so little is cancelled. The sums
+    of products are ``np.einsum``, not ``@``: OpenBLAS would start threads.
+    """
+    n = a.size
+    sum_a, sum_b = a.sum(), b.sum()
+    signal_a = np.einsum("ij,ij->", a, a) - sum_a * sum_a / n - n * noise_a
+    signal_b = np.einsum("ij,ij->", b, b) - sum_b * sum_b / n - n * noise_b
     if signal_a <= 0 or signal_b <= 0:
         return 0.0
-    return float(min(1.0, np.sum(a * b) / np.sqrt(signal_a * signal_b)))
+    cross = np.einsum("ij,ij->", a, b) - sum_a * sum_b / n
+    return float(min(1.0, cross / np.sqrt(signal_a * signal_b)))

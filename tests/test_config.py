@@ -115,6 +115,12 @@ def test_ints_for_floats_lowercase_keywords_and_none_values():
     assert config.measure.options.lowpass is None
 
 
+def test_dec_guiding_is_one_of_four():
+    assert _load("[control]\ndec_guiding = 'north'\n").control.dec_guiding == "north"
+    with pytest.raises(ConfigError, match=r'control\.dec_guiding = "sideways".*"both"'):
+        _load("[control]\ndec_guiding = 'sideways'\n")
+
+
 def test_backends_and_their_addresses():
     assert _load("[mount]\nbackend = 'none'\n").mount.address is None  # a dry run
     alpaca = _load("[mount]\nbackend = 'alpaca'\naddress = 'dome.local:11111'\n").mount

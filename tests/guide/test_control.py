@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+import pytest
+
 from donutguide.guide.control import AxisControl, ControlSettings
 from donutguide.guide.predictor import Predictor
 
@@ -78,3 +80,22 @@ def test_reset_forgets_history():
     axis.applied(-100.0)
     axis.reset()
     assert axis.integral == 0 and axis.applied_total == 0 and not axis.predictor.times
+
+
+def test_dec_guiding_can_be_one_direction_or_off():
+    def dec(mode: str, error: float) -> float:
+        settings = ControlSettings(
+            pull_in_frames=0, predictive=False, deadband_ms=0.0, dec_guiding=mode
+        )
+        return AxisControl(1, settings).decide(error, 0.0, 25.0, 45.0)
+
+    assert dec("both", 100.0).requested_ms < 0 and dec("both", -100.0).requested_ms > 0
+    assert dec("north", 100.0).requested_ms == 0.0  # a South pulse: not sent
+    assert "Dec guiding north" in dec("north", 100.0).note
+    assert dec("north", -100.0).requested_ms > 0
+    assert dec("south", 100.0).requested_ms < 0 and dec("south", -100.0).requested_ms == 0
+    assert dec("off", 100.0).requested_ms == 0 and dec("off", -100.0).requested_ms == 0
+    ra = AxisControl(0, ControlSettings(pull_in_frames=0, predictive=False, dec_guiding="off"))
+    assert ra.decide(100.0, 0.0, 25.0, 45.0).requested_ms < 0  # RA is not touched
+    with pytest.raises(ValueError, match="dec_guiding must be one of"):
+        ControlSettings(dec_guiding="sideways")

@@ -32,7 +32,7 @@ from donutguide.config.checks import (
     text,
 )
 from donutguide.config.tables import BACKENDS, INDI_ADDRESS, INDI_DEVICE, KeywordConfig
-from donutguide.guide.control import ControlSettings
+from donutguide.guide.control import DEC_GUIDING, ControlSettings
 from donutguide.measure.options import ESTIMATORS, MeasureOptions
 
 __all__ = ["schema"]
@@ -56,6 +56,7 @@ _CONTROL_WHAT = {
     "outlier_floor_ms": "ms; deviations smaller than this are never outliers",
     "predictive": "learn and predict the mount's error (drift, periodic error)",
     "pe_period": "s; known periodic-error period (left out: found from the data)",
+    "dec_guiding": 'Dec pulses: "both", "north" or "south" only, or "off"',
 }
 _MEASURE_BOUNDS = dict.fromkeys(
     ("min_significance", "max_sigma", "defect_threshold", "defect_sharpness", "lowpass"),
@@ -84,6 +85,8 @@ def _for_type(hint, bound: Bound, name: str) -> Key:
         return pair(bound)
     if name == "estimator":
         return choice(ESTIMATORS)
+    if name == "dec_guiding":
+        return choice(DEC_GUIDING)
     kinds = {bool: boolean, int: lambda: integer(bound), float: lambda: number(bound)}
     if hint in kinds:
         return kinds[hint]()

@@ -18,7 +18,9 @@ import numpy as np
 
 from donutguide.guide.predictor import Predictor
 
-__all__ = ["AxisControl", "AxisDecision", "ControlSettings", "Controller"]
+__all__ = ["DEC_GUIDING", "AxisControl", "AxisDecision", "ControlSettings", "Controller"]
+
+DEC_GUIDING = ("both", "north", "south", "off")
 
 
 @dataclass(frozen=True)
@@ -44,6 +46,9 @@ class ControlSettings:
         Learn and predict the mount's error (drift, periodic error).
     pe_period : float or None
         Known periodic-error period (s); None: found from the data.
+    dec_guiding : str
+        ``"both"``, ``"north"`` or ``"south"`` (pulses in that direction only, for a
+        mount with Dec backlash guided against its drift), or ``"off"``.
     """
 
     proportional: tuple[float, float] = (0.7, 0.5)
@@ -56,6 +61,12 @@ class ControlSettings:
     outlier_floor_ms: float = 500.0
     predictive: bool = True
     pe_period: float | None = None
+    dec_guiding: str = "both"
+
+    def __post_init__(self) -> None:
+        if self.dec_guiding not in DEC_GUIDING:
+            msg = f"dec_guiding must be one of {', '.join(DEC_GUIDING)}, not {self.dec_guiding!r}"
+            raise ValueError(msg)
 
 
 @dataclass(frozen=True)
@@ -130,6 +141,10 @@ class AxisControl:
 
     def _limit(self, request: float, mode: str) -> AxisDecision:
         s = self.settings
+        if self.index == 1 and s.dec_guiding != "both":
+            allowed = {"north": request > 0, "south": request < 0}.get(s.dec_guiding, False)
+            if not allowed:
+                return AxisDecision(0.0, mode, note=f"Dec guiding {s.dec_guiding}: not sent")
         if abs(request) < s.deadband_ms:
             return AxisDecision(0.0, mode, note=f"{request:+.0f} ms is within the deadband")
         if abs(request) > s.max_pulse_ms:

@@ -33,8 +33,8 @@ _PORT = 7624
 class IndiServer:
     """An indiserver in its own network namespace; ``address`` is for `IndiMount`."""
 
-    def __init__(self, folder: Path):
-        self.folder = folder
+    def __init__(self, folder: Path, driver: str = "indi_simulator_telescope"):
+        self.folder, self.driver = folder, driver
         self.socket = folder / "indi.sock"
         self.address = f"unix:{self.socket}"
         self.bridge: subprocess.Popen | None = None
@@ -56,9 +56,9 @@ class IndiServer:
         self.start()
 
     def start(self) -> None:
-        """Start indiserver (with the telescope simulator) inside the namespace."""
+        """Start indiserver (with its driver) inside the namespace."""
         command = ["nsenter", f"--net=/proc/{self.bridge.pid}/ns/net"]
-        command += ["indiserver", "-p", str(_PORT), "indi_simulator_telescope"]
+        command += ["indiserver", "-p", str(_PORT), self.driver]
         with open(self.folder / "indiserver.log", "ab") as log:
             self.server = subprocess.Popen(
                 command,
@@ -108,15 +108,15 @@ class IndiServer:
 
 
 @contextlib.contextmanager
-def running_indi():
-    """An `IndiServer`, stopped (by PID) when the block ends, even on failure."""
-    for tool in ("indiserver", "indi_simulator_telescope", "unshare", "nsenter", "ip"):
+def running_indi(driver: str = "indi_simulator_telescope"):
+    """An `IndiServer` running ``driver``, stopped (by PID) when the block ends, even on failure."""
+    for tool in ("indiserver", driver, "unshare", "nsenter", "ip"):
         if shutil.which(tool) is None:
             pytest.skip(f"{tool} not found (Debian packages indi-bin, util-linux, iproute2)")
     if os.geteuid() != 0:
         pytest.skip("the INDI tests run indiserver in a private network namespace: run as root")
     with tempfile.TemporaryDirectory(prefix="donutguide-indi-") as folder:
-        server = IndiServer(Path(folder))
+        server = IndiServer(Path(folder), driver)
         try:
             server.open()
             yield server

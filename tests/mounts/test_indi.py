@@ -2,13 +2,8 @@
 
 from __future__ import annotations
 
-import os
-import shutil
-import subprocess
-import tempfile
 import threading
 import time
-from pathlib import Path
 
 import pytest
 
@@ -16,7 +11,7 @@ from donutguide.mounts.base import Direction, MountError
 from donutguide.mounts.indi import IndiMount
 from donutguide.mounts.indi_client import IndiClient
 from donutguide.mounts.reconnecting import ReconnectingMount
-from tests.indi_server import _PORT, IndiServer, running_indi
+from tests.indi_server import running_indi
 
 pytestmark = pytest.mark.indi
 
@@ -29,40 +24,11 @@ def server():
         yield server
 
 
-class _SerialMountServer(IndiServer):
-    """indiserver running LX200 Basic: a driver for a serial mount, here with no port."""
-
-    def start(self) -> None:
-        command = ["nsenter", f"--net=/proc/{self.bridge.pid}/ns/net"]
-        command += ["indiserver", "-p", str(_PORT), "indi_lx200basic"]
-        with open(self.folder / "indiserver.log", "ab") as log:
-            self.server = subprocess.Popen(
-                command,
-                stdout=subprocess.DEVNULL,
-                stderr=log,
-                env={**os.environ, "HOME": str(self.folder)},
-            )
-        deadline = time.monotonic() + 20
-        while not self._answers():
-            if self.server.poll() is not None or time.monotonic() > deadline:
-                raise RuntimeError("indiserver did not start: see indiserver.log")
-            time.sleep(0.1)
-
-
 @pytest.fixture
 def serial_server():
-    for tool in ("indiserver", "indi_lx200basic", "unshare", "nsenter", "ip"):
-        if shutil.which(tool) is None:
-            pytest.skip(f"{tool} not found (Debian packages indi-bin, util-linux, iproute2)")
-    if os.geteuid() != 0:
-        pytest.skip("the INDI tests run indiserver in a private network namespace: run as root")
-    with tempfile.TemporaryDirectory(prefix="donutguide-indi-") as folder:
-        server = _SerialMountServer(Path(folder))
-        try:
-            server.open()
-            yield server
-        finally:
-            server.close()
+    """indiserver running LX200 Basic: a driver for a serial mount, here with no port."""
+    with running_indi("indi_lx200basic") as server:
+        yield server
 
 
 @pytest.fixture

@@ -8,11 +8,11 @@ from typing import Annotated
 
 import typer
 
+from donutguide.commands.common import fail
 from donutguide.commands.observatory import (
     ConfigPath,
     Watch,
     connect_mount,
-    fail,
     folder_source,
     open_config,
     say,

@@ -6,10 +6,10 @@ import math
 import sqlite3
 import time
 
+from donutguide.commands.common import fail
 from donutguide.commands.observatory import (
     ConfigPath,
     Watch,
-    fail,
     folder_source,
     open_config,
     open_mount,

@@ -22,7 +22,6 @@ __all__ = [
     "ConfigPath",
     "Watch",
     "connect_mount",
-    "fail",
     "folder_source",
     "open_config",
     "open_mount",

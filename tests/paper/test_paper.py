@@ -3,7 +3,7 @@
 The quick report's numbers are checked against the paper's where they agree (Fig. 1's
 error rate, Tables 1, 2 and 4 residuals within the paper's, the limiting SNR below the
 paper's conservative 15, the full-to-new-moon difference of Fig. 9), and against what
-the report says where they do not (the limiting magnitudes, 0.5 mag fainter).
+the report says where they do not.
 """
 
 from __future__ import annotations
@@ -11,15 +11,17 @@ from __future__ import annotations
 import importlib.util
 import math
 import re
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from donutguide.paper import original, table2
+from donutguide.paper import ccd, original, table2
 from donutguide.paper.limits import CASES, PAPER_AT_100S, Telescope, limiting_magnitude, snr
 from donutguide.paper.seeing import PAPER as SEEING_PAPER
 from donutguide.paper.table1 import PAPER as TABLE1_PAPER
 from donutguide.paper.table2 import PAPER as TABLE2_PAPER
+from donutguide.sim import Detector, Gaussian, Stars, random_stars, render
 from tests.helpers import rendered_pair, run_cli
 
 HAS_DONUTS = importlib.util.find_spec("donuts") is not None
@@ -32,11 +34,27 @@ def test_the_snr_formula_by_hand():
     inside = 1 - math.exp(-(2.5**2) / (2 * sigma**2))
     star = telescope.photons(20.0) * inside * 100
     sky = telescope.photons(22.0) * 0.25 * 100
-    expected = star / math.sqrt(star + math.pi * 2.5**2 * (sky + 0.2 * 100 + 100))
-    assert math.isclose(snr(telescope, 20.0, 100.0), expected, rel_tol=1e-5)
+    background = math.pi * 2.5**2 * (sky + 0.2 * 100 + 100)
+    # Howell's CCD equation with the sky from as many pixels as the aperture: 1 + 1 = 2
     assert math.isclose(
-        snr(telescope, limiting_magnitude(telescope, 100.0), 100.0), 15.0, rel_tol=1e-6
+        snr(telescope, 20.0, 100.0), star / math.sqrt(star + 2 * background), rel_tol=1e-5
     )
+    known = replace(telescope, background_pixels=math.inf)
+    assert math.isclose(snr(known, 20.0, 100.0), star / math.sqrt(star + background), rel_tol=1e-5)
+    wide = replace(telescope, background_pixels=4 * math.pi * 2.5**2)
+    assert math.isclose(
+        snr(wide, 20.0, 100.0), star / math.sqrt(star + 1.25 * background), rel_tol=1e-5
+    )
+    for case in (telescope, known, wide):
+        limit = limiting_magnitude(case, 100.0)
+        assert math.isclose(snr(case, limit, 100.0), 15.0, rel_tol=1e-9)
+
+
+def test_ccd_signal_for_inverts_snr():
+    for target, pixels, background, n_b in ((15, 19.6, 300.0, None), (0.5, 3.0, 1.0, 7.0)):
+        signal = ccd.signal_for(target, pixels, background, n_b)
+        assert math.isclose(ccd.snr(signal, pixels, background, n_b), target, rel_tol=1e-12)
+    assert math.isclose(ccd.aperture_fraction(2.5, 2.5), 1 - 2**-4)  # r = FWHM: 1 - 1/16
 
 
 def test_limits_behave_as_physics_says():
@@ -151,18 +169,18 @@ def test_limiting_snr_within_the_papers_conservative_15(report):
 
 
 @pytest.mark.realdata
-def test_limiting_magnitudes_as_computed_and_the_gap_explained(report):
+def test_limiting_magnitudes_within_03_mag_of_the_papers(report):
     section = _section(report, "Table 3 / Fig. 9")
     header, rows = _table(section)
     for name, paper in PAPER_AT_100S.items():
         ours = _column(header, rows, "donutguide", f"V at 100 s, {name}")
         assert math.isclose(ours, limiting_magnitude(CASES[name], 100.0), abs_tol=1e-3)
-        assert 0.3 < ours - paper < 0.7  # the known, explained offset: not tuned away
-        assert f"{name} within 0.3 mag FAILED" in section
+        assert abs(ours - paper) <= 0.3
+        assert f"{name} within 0.3 mag passed" in section
     difference = _column(header, rows, "donutguide", "new minus full moon at 100 s (mag)")
     assert abs(difference - 1.5) <= 0.3
     assert "new - full moon within 0.3 mag passed" in section
-    assert "our numbers are kept" in section
+    assert "background known exactly (n_B infinite): 19.50 / 21.07" in section
 
 
 @pytest.mark.realdata
@@ -200,6 +218,47 @@ def test_the_column_is_left_out_saying_so_without_donuts(real, tmp_path, monkeyp
 
 def test_limit_mag_command():
     result = run_cli("limit-mag", "100", "--sky", "22")
-    assert result.returncode == 0 and "V =  21.07" in result.stdout
-    bad = run_cli("limit-mag", "100", "--efficiency", "2")
-    assert bad.returncode == 2 and "--efficiency" in bad.stderr
+    assert result.returncode == 0 and "V =  20.73" in result.stdout
+    known = run_cli("limit-mag", "100", "--sky", "22", "--background-pixels", "inf")
+    assert known.returncode == 0 and "V =  21.07" in known.stdout
+    small = run_cli("limit-mag", "10", "1000", "--radius", "1.25")
+    assert small.returncode == 0 and len(small.stdout.splitlines()) == 2
+    bad = run_cli("limit-mag", "--efficiency", "2", "--dark", "-1", "--radius", "0", "--", "0")
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr
+    for part in (
+        "--efficiency must be in (0, 1], got 2.0",
+        "--dark must be zero or more, got -1.0",
+        "--radius must be positive, got 0.0",
+        "exposure times must be positive seconds",
+    ):
+        assert part in bad.stderr, part
+
+
+def test_field_turn_is_measured_from_the_halves():
+    rng = np.random.default_rng(3)
+    detector = Detector((300, 400))
+    stars = random_stars(detector.shape, 200, rng, flux=(3e3, 1e5))
+    first = render(detector, stars, Gaussian(2.5), rng)
+    for degrees in (0.0, 0.2, -0.3):
+        angle = math.radians(degrees)
+        cx, cy = 199.5, 149.5  # the frame's centre: a turn about it and a (2, -1) px shift
+        x, y = stars.x - cx, stars.y - cy
+        turned = Stars(
+            cx + 2 + x * math.cos(angle) - y * math.sin(angle),
+            cy - 1 + x * math.sin(angle) + y * math.cos(angle),
+            stars.flux,
+        )
+        last = render(detector, turned, Gaussian(2.5), rng)
+        estimate = table2._rotation(first, last)
+        assert abs(math.degrees(estimate) - degrees) <= 0.01 + 0.2 * abs(degrees), degrees
+    assert math.isclose(table2._corner(0.01, (300, 400)), 0.01 * 250)
+
+
+@pytest.mark.realdata
+def test_table2_rigid_field_check_and_the_turning_field(report):
+    section = _section(report, "Table 2")
+    header, rows = _table(section)
+    assert _column(header, rows, "at the corners (px)", "NITES") < table2.RIGID
+    assert _column(header, rows, "at the corners (px)", "MicroObservatory") > table2.RIGID
+    assert f"residual < 0.05 px where the field turned < {table2.RIGID} px" in section
+    assert "passed" in section.split("residual < 0.05 px")[1][:60]

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
+from donutguide.commands.common import fail
 from donutguide.paper.limits import limiting_magnitude, with_options
 
 __all__ = ["limit_mag", "paper"]
@@ -38,33 +40,64 @@ def limit_mag(
     read_noise: Annotated[float, typer.Option(help="Read noise (e-).")] = 10.0,
     dark: Annotated[float, typer.Option(help="Dark current (e-/s/px).")] = 0.2,
     fwhm: Annotated[float, typer.Option(help="Star FWHM (px).")] = 2.5,
+    radius: Annotated[
+        float | None, typer.Option(help="Photometric aperture radius (px) [default: the FWHM].")
+    ] = None,
+    background_pixels: Annotated[
+        float | None,
+        typer.Option(
+            help="Pixels the sky level is estimated from (n_B of the CCD equation) "
+            "[default: as many as the aperture]; 'inf' for a sky known exactly."
+        ),
+    ] = None,
     efficiency: Annotated[float, typer.Option(help="Total efficiency (0-1).")] = 0.5,
     sky: Annotated[float, typer.Option(help="Sky brightness (V mag/arcsec^2).")] = 18.0,
     snr: Annotated[float, typer.Option(help="SNR the guide star must reach.")] = 15.0,
 ) -> None:
-    """The faintest V magnitude of a guide star reaching SNR at each exposure time."""
-    for name, value in (
-        ("aperture", aperture),
-        ("plate-scale", plate_scale),
-        ("fwhm", fwhm),
-        ("snr", snr),
-    ):
-        if not value > 0:
-            typer.echo(f"error: --{name} must be positive, got {value}", err=True)
-            raise typer.Exit(2)
+    """The faintest V magnitude of a guide star reaching SNR at each exposure time.
+
+    Uses Howell's CCD equation with the paper's Table 3 as defaults (a 1 m telescope).
+    """
+    radius = fwhm if radius is None else radius
+    problems = [
+        f"--{name} must be positive, got {value}"
+        for name, value in (
+            ("aperture", aperture),
+            ("plate-scale", plate_scale),
+            ("fwhm", fwhm),
+            ("radius", radius),
+            ("snr", snr),
+            ("background-pixels", math.inf if background_pixels is None else background_pixels),
+        )
+        if not value > 0
+    ]
+    problems += [
+        f"--{name} must be zero or more, got {value}"
+        for name, value in (("read-noise", read_noise), ("dark", dark))
+        if not value >= 0
+    ]
     if not 0 < efficiency <= 1:
-        typer.echo(f"error: --efficiency must be in (0, 1], got {efficiency}", err=True)
-        raise typer.Exit(2)
+        problems.append(f"--efficiency must be in (0, 1], got {efficiency}")
+    if not math.isfinite(sky):
+        problems.append(f"--sky must be a magnitude per square arcsecond, got {sky}")
+    problems += [
+        f"exposure times must be positive seconds, got {seconds}"
+        for seconds in exposure
+        if not (seconds > 0 and math.isfinite(seconds))
+    ]
+    if problems:
+        raise fail("\n".join(problems))
     telescope = with_options(
         aperture=aperture,
         plate_scale=plate_scale,
         read_noise=read_noise,
         dark=dark,
         fwhm=fwhm,
-        radius=fwhm,
+        radius=radius,
         efficiency=efficiency,
         sky=sky,
         target_snr=snr,
+        background_pixels=background_pixels,
     )
     for seconds in exposure:
         typer.echo(f"{seconds:8.1f} s  V = {limiting_magnitude(telescope, seconds):6.2f}")

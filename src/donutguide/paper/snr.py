@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from donutguide.paper import original
+from donutguide.paper import ccd, original
 from donutguide.paper.plots import figure
 from donutguide.paper.report import Section
 from donutguide.reference import Reference
@@ -15,15 +15,19 @@ from donutguide.sim import Detector, Gaussian, Stars, render
 __all__ = ["PAPER", "limit", "run"]
 
 PAPER = 9.0  # "surpassed when the SNR ... reached SNR ~ 9"
+TRUST = (0.15, 0.3)  # max_sigma: donutguide's default, and the paper's 0.3 px criterion
 
 
 def _flux_for(target: float, sky: float, read_noise: float) -> float:
-    """Star electrons giving the paper's aperture SNR ``target`` on this sky."""
-    inside = 1.0 - np.exp(-(2.5**2) / (2 * (2.5 / 2.3548) ** 2))
-    pixels = np.pi * 2.5**2
-    background = pixels * (sky + read_noise**2)
-    signal = 0.5 * (target**2 + np.sqrt(target**4 + 4 * target**2 * background))
-    return signal / inside
+    """Star electrons giving the CCD equation's SNR ``target`` in a radius-2.5 px aperture."""
+    signal = ccd.signal_for(target, np.pi * 2.5**2, sky + read_noise**2)
+    return signal / ccd.aperture_fraction(2.5, 2.5)
+
+
+def trusting(levels, fractions, share: float = 0.9) -> float:
+    """The first SNR from which at least ``share`` of the answers are trusted (nan if none)."""
+    above = [lv for lv, f in zip(levels, fractions, strict=True) if f >= share]
+    return float(above[0]) if above else float("nan")
 
 
 def limit(levels, rms, mean) -> float:
@@ -41,24 +45,31 @@ _DETECTOR = Detector((50, 50), gain=1.0, bias=100.0, read_noise=10.0)
 
 
 def _curves(levels, shifts, peer: bool, rng) -> dict[str, list]:
-    """(rms, mean) |residual| per SNR level, of donutguide and, if asked, the original."""
+    """Per SNR level: (rms, mean) |residual| of donutguide and, if asked, the original,
+    and the fraction of its answers it trusts at each ``max_sigma`` of `TRUST` (the
+    residuals count every answer, trusted or not)."""
     detector, sky = _DETECTOR, 20.0
-    curves = {"ours": [], "peer": []}
+    curves = {"ours": [], "peer": [], **{sigma: [] for sigma in TRUST}}
     for level in levels:
         flux = _flux_for(level, sky, detector.read_noise)
         star = Stars(np.array([24.5]), np.array([25.0]), np.array([flux]))
         clean = render(detector, star, Gaussian(2.5), rng, sky=sky, noise=False)
         reference = Reference(clean, max_shift=15)
+        judges = {sigma: Reference(clean, max_shift=15, max_sigma=sigma) for sigma in TRUST}
         theirs = original.Original(clean) if peer else None
-        ours, peers = [], []
+        ours, peers, trusted = [], [], dict.fromkeys(TRUST, 0)
         for dx, dy in shifts:
             frame = render(detector, star.moved(dx, dy), Gaussian(2.5), rng, sky=sky)
             shift = reference.measure(frame)
             ours.append((shift.x - dx, shift.y - dy))
+            for sigma, judge in judges.items():
+                trusted[sigma] += judge.measure(frame).ok
             if theirs is not None:
                 x, y = theirs.measure(frame)
                 peers.append((x - dx, y - dy))
         curves["ours"].append(_summary(ours))
+        for sigma, count in trusted.items():
+            curves[sigma].append(count / len(shifts))
         if peer:
             curves["peer"].append(_summary(peers))
     return curves
@@ -73,22 +84,33 @@ def run(out: Path, quick: bool) -> Section:
     curves = _curves(levels, shifts, peer, rng)
     found = limit(levels, *zip(*curves["ours"], strict=True))
     header = ("quantity", "paper", "donutguide")
-    row = ("SNR where rms and mean residual drop below 0.3 px", "~9", found)
+    rows = [("SNR where rms and mean residual drop below 0.3 px", "~9", found)]
+    rows += [
+        (
+            f"SNR from which >= 90 % are trusted, max_sigma {sigma} px",
+            "-",
+            trusting(levels, curves[sigma]),
+        )
+        for sigma in TRUST
+    ]
     notes = [
-        "a 50-px projection sums 50 pixels of sky and read noise per element, so a "
-        "projection method needs a higher aperture SNR than a centroid; our limit is higher "
-        "than the paper's ~9 (the paper does not say how it set its stamps' SNR)"
+        "the residuals count every answer, trusted or not, as the paper's do; donutguide "
+        "trusts an answer only when its own one-sigma uncertainty is below measure.max_sigma "
+        "(default 0.15 px, half the paper's 0.3 px criterion), so on one faint star it "
+        "refuses frames the paper would use: with max_sigma 0.3 it trusts from the SNR in "
+        "the last row (nan: not within SNR 20)"
     ]
     if peer:
         theirs = limit(levels, *zip(*curves["peer"], strict=True))
         header += (original.LABEL,)
-        row += (theirs,)
+        rows = [rows[0] + (theirs,)] + [(*row, "-") for row in rows[1:]]
         notes.append(
             f"{original.LABEL}: the same stamps and noise-free reference, "
             f"{original.settings_for(_DETECTOR.shape).describe()}; a wild answer counts as it is"
             + (
-                "; it is a projection method too and gets there at a lower SNR than ours, so "
-                "the projection alone does not explain our higher limit"
+                f"; with the CCD equation of Table 3 it reaches 0.3 px at SNR {theirs:g} (paper "
+                "~9); ours needs a higher SNR on this one-star stamp, for a reason not yet "
+                "found (not the projections: the original projects too)"
                 if theirs < found
                 else ""
             )
@@ -110,11 +132,12 @@ def run(out: Path, quick: bool) -> Section:
     return Section(
         "Section 3.5: limiting SNR",
         "One FWHM 2.5 px star rendered on a 50x50 stamp, read noise 10 e-, sky 20 e-/px, at "
-        f"SNR 0.5-20 (aperture radius 2.5 px: S / sqrt(S + n_pix (sky + RN^2))); "
+        "SNR 0.5-20 (Howell's CCD equation in an aperture of radius 2.5 px, the same as for "
+        "Table 3: S / sqrt(S + 2 n_pix (sky + RN^2))); "
         f"{shifts_per_level} shifts within +-10 px at each SNR; a noise-free reference, as the "
         "paper's simulation implies.",
         header,
-        [row],
+        rows,
         figure(out / "snr.png", draw),
         notes,
         {"SNR 15 (the paper's conservative limit) suffices": found <= 15},

@@ -158,6 +158,11 @@ def test_table4_residuals_within_the_papers_at_every_seeing(report):
     for row, (_, paper_x, paper_y) in zip(ours, SEEING_PAPER, strict=True):
         assert float(row[header.index("mean abs res x")]) <= paper_x
         assert float(row[header.index("mean abs res y")]) <= paper_y
+        # with the original's border a bright star entering at the edge is not seen:
+        # at most one frame in ten refused (without it, ~40 % are, the report says why)
+        assert int(row[header.index("refused")]) <= 2
+        assert int(row[header.index("refused")]) <= int(row[header.index("no border: refused")])
+        assert float(row[header.index("no border: res y")]) <= paper_y
 
 
 @pytest.mark.realdata

@@ -43,8 +43,7 @@ def shift_image(image: np.ndarray, dx: float, dy: float) -> np.ndarray:
     """Move ``image`` by (dx, dy) pixels (band-limited; what comes in is the median level)."""
     image = np.asarray(image, dtype=float)
     level = float(np.median(image))
-    moved = np.apply_along_axis(fourier_shift, 1, image - level, dx)
-    return np.apply_along_axis(fourier_shift, 0, moved, dy) + level
+    return fourier_shift(fourier_shift(image - level, dx, axis=1), dy, axis=0) + level
 
 
 def stacked_reference(members: list[Member], count: int, options: dict) -> np.ndarray:

@@ -109,13 +109,19 @@ def fourier_peak(
     return lag, value, curvature
 
 
-def fourier_shift(signal: np.ndarray, shift: float) -> np.ndarray:
-    """Move ``signal`` by ``shift`` samples (band-limited, zero-padded, not circular)."""
-    n = signal.size
+def fourier_shift(signal: np.ndarray, shift: float, axis: int = -1) -> np.ndarray:
+    """Move ``signal`` by ``shift`` samples along ``axis`` (band-limited, zero-padded,
+    not circular); every line of a 2-D array along that axis at once."""
+    n = signal.shape[axis]
     size = fft.next_fast_len(2 * n, real=True)
-    spectrum = fft.rfft(signal, size)
-    phases = _phases(2.0 * np.pi / size, spectrum.size, -shift)
-    return fft.irfft(spectrum * phases, size)[:n]
+    spectrum = fft.rfft(signal, size, axis=axis)
+    phases = _phases(2.0 * np.pi / size, spectrum.shape[axis], -shift)
+    along = [np.newaxis] * signal.ndim
+    along[axis] = slice(None)
+    moved = fft.irfft(spectrum * phases[tuple(along)], size, axis=axis)
+    keep = [slice(None)] * signal.ndim
+    keep[axis] = slice(0, n)
+    return moved[tuple(keep)]
 
 
 def _phases(step: float, count: int, lag: float) -> np.ndarray:

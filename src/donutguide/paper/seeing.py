@@ -30,24 +30,28 @@ PAPER = (
 )
 
 
-def _residuals(image, blur, shifts, peer) -> tuple[np.ndarray, int, np.ndarray]:
-    """|measured - applied| of donutguide (trusted ones), its refusals, and the original's."""
+def _residuals(image, blur, shifts, peer) -> tuple[list, list[int], np.ndarray]:
+    """|measured - applied| of donutguide's trusted answers and its refusals, with the
+    original's border and with none, and the original's |measured - applied|."""
     reference, _ = crop_pair(image, 0, 0, 20)  # the same window for every shift
-    engine = Reference(reference, max_shift=25)
+    border = original.settings_for(reference.shape).border
+    engines = [Reference(reference, max_shift=25, border=b) for b in (border, 0)]
     theirs = original.Original(reference) if peer else None
-    ours, peers, rejected = [], [], 0
+    ours, peers, rejected = [[], []], [], [0, 0]
+    blurred = gaussian_filter(image, blur) if blur > 0 else image  # the sky, then the window
     for dx, dy in shifts:
-        _, frame = crop_pair(image, int(dx), int(dy), 20)
-        frame = gaussian_filter(frame, blur) if blur > 0 else frame
-        shift = engine.measure(frame)
-        if shift.ok:
-            ours.append((shift.x - dx, shift.y - dy))
-        else:
-            rejected += 1
+        _, frame = crop_pair(blurred, int(dx), int(dy), 20)
+        for index, engine in enumerate(engines):
+            shift = engine.measure(frame)
+            if shift.ok:
+                ours[index].append((shift.x - dx, shift.y - dy))
+            else:
+                rejected[index] += 1
         if theirs is not None:
             x, y = theirs.measure(frame)
             peers.append((x - dx, y - dy))
-    return np.abs(np.array(ours).reshape(-1, 2)), rejected, np.abs(np.array(peers).reshape(-1, 2))
+    trusted = [np.abs(np.array(values).reshape(-1, 2)) for values in ours]
+    return trusted, rejected, np.abs(np.array(peers).reshape(-1, 2))
 
 
 def run(out: Path, quick: bool, real: Path) -> Section:
@@ -59,7 +63,16 @@ def run(out: Path, quick: bool, real: Path) -> Section:
     peer = original.available()
     fwhm = 1.6  # the Kepler FFI's stars (MANIFEST)
     rng = np.random.default_rng(21)
-    header = ("FWHM (px)", "mean abs res x", "mean abs res y", "increase %", "refused")
+    header = (
+        "FWHM (px)",
+        "increase %",
+        "mean abs res x",
+        "mean abs res y",
+        "refused",
+        "no border: res x",
+        "no border: res y",
+        "no border: refused",
+    )
     if peer:
         header += tuple(f"{original.LABEL} {name}" for name in ("res x", "res y", "> 1 px"))
     header += ("paper FWHM", "paper res x", "paper res y")
@@ -69,8 +82,8 @@ def run(out: Path, quick: bool, real: Path) -> Section:
         wider = fwhm * (1 + growth / 100)
         blur = np.sqrt(max(wider**2 - fwhm**2, 0.0)) / 2.3548
         ours, rejected, theirs = _residuals(image, blur, shifts, peer)
-        residuals.append((*means(ours), *(means(theirs) if peer else ())))
-        row = (f"{wider:.2f}", *means(ours), growth, rejected)
+        residuals.append((*means(ours[0]), *(means(theirs) if peer else ())))
+        row = (f"{wider:.2f}", growth, *means(ours[0]), rejected[0], *means(ours[1]), rejected[1])
         if peer:
             row += (*means(theirs), int(np.sum(theirs.max(axis=1) > 1.0)))
         rows.append((*row, f"{paper[0]:.2f}", paper[1], paper[2]))
@@ -87,9 +100,18 @@ def run(out: Path, quick: bool, real: Path) -> Section:
         axes.set(xlabel="FWHM increase (%)", ylabel="mean |residual| (px)", title="Table 4")
         axes.legend(fontsize=8)
 
+    border = original.settings_for(crop_pair(image, 0, 0, 20)[0].shape).border
     notes = [
         "means over the trusted measurements; 'refused' counts the frames the measurement "
         "itself flagged (a dense under-sampled field shifted by up to 20 px)",
+        f"donutguide ignores the same {border} px border as the original (its settings "
+        "scaled to the window): shifts of up to 20 px in a 160 px window move an eighth of "
+        "it in or out, here a saturated star far brighter than any the reference holds, "
+        "which outweighs the rest of the field in the projections; without a border "
+        "donutguide refuses those frames rather than trust them ('no border' columns)",
+        "the residuals of both programs grow with the blur: the stars that cross the edges "
+        "of the window are blurred across them in the frame, not in the reference (the "
+        "frame is the blurred sky cut to the window, as seeing would make it)",
         "the paper's NGTS-1 frames are not public: its numbers are for a different "
         "under-sampled field (FWHM 1.32 px) shifted within +-40 px",
     ]

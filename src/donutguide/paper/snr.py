@@ -30,6 +30,11 @@ def trusting(levels, fractions, share: float = 0.9) -> float:
     return float(above[0]) if above else float("nan")
 
 
+def _or_beyond(level: float, highest: float):
+    """``level``, or '> highest' when it was not reached (nan)."""
+    return level if np.isfinite(level) else f"> {highest:g}"
+
+
 def limit(levels, rms, mean) -> float:
     """The first SNR at which rms and mean |residual| are both below 0.3 px (nan if none)."""
     below = [lv for lv, r, m in zip(levels, rms, mean, strict=True) if r < 0.3 and m < 0.3]
@@ -54,16 +59,17 @@ def _curves(levels, shifts, peer: bool, rng) -> dict[str, list]:
         flux = _flux_for(level, sky, detector.read_noise)
         star = Stars(np.array([24.5]), np.array([25.0]), np.array([flux]))
         clean = render(detector, star, Gaussian(2.5), rng, sky=sky, noise=False)
-        reference = Reference(clean, max_shift=15)
-        judges = {sigma: Reference(clean, max_shift=15, max_sigma=sigma) for sigma in TRUST}
+        # no uncertainty limit here: an answer is trusted at max_sigma s when it is
+        # trusted without one and both its sigmas are <= s (no other rule uses it)
+        reference = Reference(clean, max_shift=15, max_sigma=np.inf)
         theirs = original.Original(clean) if peer else None
         ours, peers, trusted = [], [], dict.fromkeys(TRUST, 0)
         for dx, dy in shifts:
             frame = render(detector, star.moved(dx, dy), Gaussian(2.5), rng, sky=sky)
             shift = reference.measure(frame)
             ours.append((shift.x - dx, shift.y - dy))
-            for sigma, judge in judges.items():
-                trusted[sigma] += judge.measure(frame).ok
+            for sigma in TRUST:
+                trusted[sigma] += shift.ok and max(shift.sigma_x, shift.sigma_y) <= sigma
             if theirs is not None:
                 x, y = theirs.measure(frame)
                 peers.append((x - dx, y - dy))
@@ -89,7 +95,7 @@ def run(out: Path, quick: bool) -> Section:
         (
             f"SNR from which >= 90 % are trusted, max_sigma {sigma} px",
             "-",
-            trusting(levels, curves[sigma]),
+            _or_beyond(trusting(levels, curves[sigma]), levels[-1]),
         )
         for sigma in TRUST
     ]
@@ -98,7 +104,7 @@ def run(out: Path, quick: bool) -> Section:
         "trusts an answer only when its own one-sigma uncertainty is below measure.max_sigma "
         "(default 0.15 px, half the paper's 0.3 px criterion), so on one faint star it "
         "refuses frames the paper would use: with max_sigma 0.3 it trusts from the SNR in "
-        "the last row (nan: not within SNR 20)"
+        "the last row"
     ]
     if peer:
         theirs = limit(levels, *zip(*curves["peer"], strict=True))
@@ -126,7 +132,7 @@ def run(out: Path, quick: bool) -> Section:
                 axes.semilogy(levels, values[:, 0], "o-", color=colour, label=f"{name} rms")
                 axes.semilogy(levels, values[:, 1], "s--", color=colour, label=f"{name} mean")
         axes.axhline(0.3, color="k", ls=":")
-        axes.set(xlabel="SNR (paper's definition)", ylabel="px", title="Limiting SNR")
+        axes.set(xlabel="SNR (CCD equation, as for Table 3)", ylabel="px", title="Limiting SNR")
         axes.legend(fontsize=8)
 
     return Section(

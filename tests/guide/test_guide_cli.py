@@ -48,8 +48,10 @@ def observatory(request, tmp_path):
         yield _setup(tmp_path, DRY_RUN.replace('backend = "none"\n', indi))
 
 
-def _write(path, image, header):
-    fits.PrimaryHDU(image.astype(np.float32), fits.Header(header)).writeto(path)
+def _write(path, image, header, overwrite=False):
+    fits.PrimaryHDU(image.astype(np.float32), fits.Header(header)).writeto(
+        path, overwrite=overwrite
+    )
 
 
 def test_a_bad_configuration_is_one_clear_message(tmp_path):
@@ -153,3 +155,38 @@ def test_a_run_folder_that_cannot_be_written_is_one_message(tmp_path):
     result = run_cli("guide", "--config", config)
     assert result.returncode == 2 and "cannot write the guide log" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+def _wait_until(condition, guiding, timeout: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert guiding.process.poll() is None, guiding.output()
+        assert time.monotonic() < deadline, guiding.output()
+        time.sleep(0.2)
+
+
+def test_silence_is_said_and_a_file_written_again_is_measured_again(tmp_path):
+    config = _setup(tmp_path, DRY_RUN + "quiet = 2.0\nfile_settle = 0.2\n")
+    frames = tmp_path / "frames"
+    reference, _, _ = rendered_pair((0.0, 0.0), shape=(128, 128), seed=4)
+    guiding = Guiding(config)
+    try:
+        guiding.wait_ready()
+        _wait_until(lambda: "no new FITS file" in guiding.output(), guiding)
+        assert "since guiding started" in guiding.output()
+        latest = frames / "latest.fits"  # a camera program that overwrites one file
+        _write(latest, reference, {"OBJECT": "F"})
+        guiding.wait_for(1)
+        moved, _, _ = rendered_pair((0.0, 0.0), shape=(128, 128), seed=4)
+        for count, (dx, dy) in enumerate(((2, 0), (0, -3)), start=2):
+            _write(latest, np.roll(moved, (dy, dx), axis=(0, 1)), {"OBJECT": "F"}, overwrite=True)
+            guiding.wait_for(count)
+    finally:
+        assert guiding.stop() == 0, guiding.output()
+    rows = guiding.rows("SELECT file, x, y FROM frames ORDER BY id")
+    assert [file.rsplit("/", 1)[-1] for file, _, _ in rows] == ["latest.fits"] * 3
+    assert abs(rows[1][1] - 2) < 0.05 and abs(rows[1][2]) < 0.05
+    assert abs(rows[2][1]) < 0.05 and abs(rows[2][2] + 3) < 0.05
+    events = [m for (m,) in guiding.rows("SELECT message FROM events")]
+    assert any(f"no new FITS file in {frames}" in m for m in events)
+    assert any("files arrive again after" in m for m in events)

@@ -247,6 +247,20 @@ def test_existing_false_yields_only_new_files(tmp_path):
         watcher.nothing()
 
 
+def test_a_file_written_again_under_its_name_is_read_again(tmp_path):
+    # some camera programs keep overwriting one file (latest.fits): each version counts
+    write(tmp_path / "old.fits", fits_bytes())
+    with watching(FolderSource(tmp_path, settle=SETTLE), existing=False) as watcher:
+        for seed, date in ((1, "2024-05-01T20:00:00"), (2, "2024-05-01T20:01:00")):
+            write(tmp_path / "latest.fits", fits_bytes(image(seed), DATE_OBS=date))
+            arrival = watcher.next()
+            assert arrival.path.name == "latest.fits" and not arrival.late
+            assert np.array_equal(arrival.frame.data, image(seed))
+        watcher.nothing()  # read once per version, not once per rescan
+        write(tmp_path / "old.fits", fits_bytes(image(3), DATE_OBS="2024-05-01T20:02:00"))
+        assert np.array_equal(watcher.next().frame.data, image(3))  # present at start
+
+
 def test_atomic_rename_is_picked_up(tmp_path):
     data = image(4)
     with watching(FolderSource(tmp_path, settle=SETTLE)) as watcher:

@@ -117,6 +117,8 @@ def guide(config: ConfigPath, watch: Watch = None) -> None:
             settle=settings.mount.settle,
             stop=stop_on_signals(),
             report=lambda arrival, step: say(_line(arrival, step)),
+            tell=say,
+            quiet=settings.run.quiet,
         )
     finally:
         summary = store.summary()

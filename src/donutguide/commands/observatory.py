@@ -102,6 +102,7 @@ def folder_source(config: Config, watch: Path | None, done=None) -> FolderSource
                 "exposure": keywords.exposure,
             },
             give_up=config.run.give_up,
+            settle=config.run.file_settle,
             done=done,
         )
     except DonutguideError as error:

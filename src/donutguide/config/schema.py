@@ -187,6 +187,12 @@ def _run() -> dict[str, Key]:
         "give_up": number(POSITIVE).about(
             "s an unreadable file may stay unchanged before it is logged as corrupt", 10.0
         ),
+        "file_settle": number(NONNEGATIVE).about(
+            "s a new file's size and time must stand still before it is read", 0.5
+        ),
+        "quiet": number(NONNEGATIVE).about(
+            "s without a new file before the log says so (0 = five cadences, >= 60 s)", 0.0
+        ),
     }
 
 

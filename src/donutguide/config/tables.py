@@ -98,3 +98,5 @@ class RunConfig:
     watch: Path | None = None
     cadence: float = 0.0
     give_up: float = 10.0
+    file_settle: float = 0.5
+    quiet: float = 0.0

@@ -27,6 +27,8 @@ __all__ = ["exposure_start", "guide_folder", "normalise"]
 
 _CLOCK_TOLERANCE = 60.0  # s: a header time further than this from the file's is not believed
 _CADENCE_FRAMES = 5
+_QUIET_CADENCES = 5  # no file for this many cadences (and at least _QUIET_LEAST s) is said
+_QUIET_LEAST = 60.0
 
 
 def normalise(frame: Frame, keywords) -> Frame:
@@ -67,13 +69,42 @@ def exposure_start(arrival: Arrival) -> float:
 class _Night:
     """What guiding from a folder remembers between frames."""
 
-    def __init__(self, guider: Guider, settle: float):
-        self.guider, self.settle = guider, settle
+    def __init__(self, guider: Guider, settle: float, folder, tell, quiet: float):
+        self.guider, self.settle, self.folder, self.tell = guider, settle, folder, tell
+        self.quiet = quiet
         self.started = time.time()
         self.quiet_since = -math.inf  # exposures before this saw the mount move
         self.latest: float | None = None
         self.intervals: deque[float] = deque(maxlen=_CADENCE_FRAMES)
         self.clock_told = False
+        self.heard = self.started  # when the last file came (or guiding started)
+        self.silence_told = False
+
+    def say(self, message: str) -> None:
+        """Log an event of the night and tell the observer."""
+        self.guider.note(time.time(), message)
+        self.tell(message)
+
+    def idle(self) -> None:
+        """Say once when no file has come for ``quiet`` s (0: several cadences, a minute at
+        least)."""
+        quiet = time.time() - self.heard
+        limit = self.quiet or max(_QUIET_CADENCES * self.guider.cadence, _QUIET_LEAST)
+        if self.silence_told or quiet < limit:
+            return
+        self.silence_told = True
+        since = "since guiding started" if self.latest is None else "since the last one"
+        self.say(
+            f"no new FITS file in {self.folder} for {quiet:.0f} s {since} (frames expected "
+            f"every {self.guider.cadence:.0f} s): is the camera still saving into this folder?"
+        )
+
+    def heard_from(self) -> None:
+        """A file came: say so if the silence had been reported."""
+        now = time.time()
+        if self.silence_told:
+            self.say(f"files arrive again after {now - self.heard:.0f} s without one")
+        self.heard, self.silence_told = now, False
 
     def unusable(self, arrival: Arrival) -> None:
         """Log a skipped or unreadable file (an unreadable one as a frame not trusted)."""
@@ -95,10 +126,9 @@ class _Night:
         start = exposure_start(arrival)
         if arrival.t_start is not None and start != arrival.t_start and not self.clock_told:
             self.clock_told = True
-            self.guider.note(
-                time.time(),
+            self.say(
                 f"{arrival.path.name}: its DATE-OBS is {arrival.t_start - start:+.0f} s from the "
-                "file's time; using the file times (is the camera computer's clock right?)",
+                "file's time; using the file times (is the camera computer's clock right?)"
             )
         return start
 
@@ -138,6 +168,8 @@ def guide_folder(
     settle: float = 1.0,
     stop: threading.Event | None = None,
     report: Callable[[Arrival, Step | None], None] | None = None,
+    tell: Callable[[str], None] | None = None,
+    quiet: float = 0.0,
 ) -> None:
     """Guide from the frames of ``source`` until ``stop`` is set.
 
@@ -152,11 +184,17 @@ def guide_folder(
     stop : threading.Event or None
     report : callable(arrival, step) or None
         Told of every file (``step`` is None for a skipped or unreadable one).
+    tell : callable(message) or None
+        Told what the night notices besides files (no file for a long time, a camera
+        clock off); it is in the log too.
+    quiet : float
+        Seconds without a new file before that is said; 0: five cadences, at least 60 s.
     """
     report = report or (lambda arrival, step: None)
     keywords = keywords or KeywordConfig()
-    night = _Night(guider, settle)
-    for arrival in source.arrivals(stop):
+    night = _Night(guider, settle, source.folder, tell or (lambda message: None), quiet)
+    for arrival in source.arrivals(stop, idle=night.idle):
+        night.heard_from()
         if arrival.status != "frame":
             night.unusable(arrival)
             report(arrival, None)

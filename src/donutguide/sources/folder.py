@@ -4,7 +4,8 @@ NINA, MaxIm, ACP, Ekos and observatory scripts all end an exposure by writing a 
 file into a folder, some in place (the file grows), some by writing a temporary name and
 renaming it. `FolderSource` watches the folder with :func:`watchfiles.watch` and yields
 each file once, when its size and modification time have stood still for ``settle``
-seconds and it reads as a FITS image. Calibration frames are reported as skipped,
+seconds and it reads as a FITS image; a file written again under the same name (some
+programs keep overwriting one) is yielded again. Calibration frames are reported as skipped,
 unreadable files as errors after ``give_up`` seconds; nothing in the folder can stop the
 watcher. The folder is also re-listed every few seconds, a safety net for network shares
 whose changes send no notification.
@@ -181,7 +182,7 @@ class FolderSource:
         self.give_up = float(give_up)
         self.done = done
         self.recursive = recursive
-        self._handled: set[Path] = set()
+        self._handled: dict[Path, tuple[int, int] | None] = {}  # path: (size, mtime_ns)
         self._latest: float | None = None
         self._check_folder()
 
@@ -191,7 +192,11 @@ class FolderSource:
             raise InputError(msg)
 
     def arrivals(
-        self, stop: threading.Event | None = None, *, existing: bool = True
+        self,
+        stop: threading.Event | None = None,
+        *,
+        existing: bool = True,
+        idle: Callable[[], None] | None = None,
     ) -> Iterator[Arrival]:
         """Yield the folder's files, one `Arrival` each, until ``stop`` is set.
 
@@ -201,7 +206,11 @@ class FolderSource:
             Set it (from any thread) to end the iterator within a fraction of a second.
         existing : bool
             Yield the files already in the folder first (oldest first), except those
-            ``done`` knows; False: only files that appear after this call.
+            ``done`` knows; False: only files that appear (or are written again) after
+            this call.
+        idle : callable, optional
+            Called, in the iterating thread, each time the watcher wakes (a few times
+            a second) with nothing to yield: a place to notice that files stopped coming.
 
         Yields
         ------
@@ -215,10 +224,11 @@ class FolderSource:
             When the folder no longer exists (raised by this call, not by iterating).
         """
         self._check_folder()  # here, not at the first next(): arrivals() itself raises
-        ignored = set() if existing else set(self._scan())
-        return self._watch(stop, ignored)
+        if not existing:  # as if yielded: skipped until written again
+            self._handled.update((path, _looks(path)) for path in self._scan())
+        return self._watch(stop, idle or (lambda: None))
 
-    def _watch(self, stop: threading.Event | None, ignored: set[Path]) -> Iterator[Arrival]:
+    def _watch(self, stop: threading.Event | None, idle: Callable[[], None]) -> Iterator[Arrival]:
         pending: dict[Path, _Pending | None] = {}
         tick = min(max(self.settle / 2.0, 0.05), 0.5)
         changes = watchfiles.watch(
@@ -239,11 +249,15 @@ class FolderSource:
                 if now >= next_scan:
                     paths.update(self._scan())
                     next_scan = now + _RESCAN
-                self._observe(paths - ignored, pending, now)
+                self._observe(paths, pending, now)
+                quiet = True
                 for arrival in self._ready(pending, now):
                     if stop is not None and stop.is_set():
                         return
+                    quiet = False
                     yield arrival
+                if quiet:
+                    idle()
 
     def _scan(self) -> Iterator[Path]:
         """The FITS files now in the folder (and its sub-folders when recursive)."""
@@ -256,10 +270,13 @@ class FolderSource:
     def _observe(self, paths: set[Path], pending: dict, now: float) -> None:
         """Add new candidates to ``pending`` and note which pending files changed."""
         for path in paths:
-            if path in pending or path in self._handled or not is_fits_name(path.name):
+            if path in pending or not is_fits_name(path.name):
                 continue
-            if self.done is not None and self.done(str(path)):
-                self._handled.add(path)
+            if path in self._handled:
+                if self._handled[path] == _looks(path):
+                    continue  # the version already yielded; a new one (overwritten) is read
+            elif self.done is not None and self.done(str(path)):
+                self._handled[path] = _looks(path)
                 continue
             pending[path] = None
         for path, state in list(pending.items()):
@@ -291,10 +308,15 @@ class FolderSource:
             for path in settled[start : start + _CHUNK]:
                 arrival = self._read(path, pending, now)
                 if arrival is not None:
-                    complete.append((arrival, pending.pop(path).mtime_ns / 1e9))
-            complete.sort(key=lambda item: (_first(item[0].t_start, item[1]), item[0].path.name))
-            for arrival, _mtime in complete:
-                self._handled.add(arrival.path)
+                    complete.append((arrival, pending.pop(path)))
+            complete.sort(
+                key=lambda item: (
+                    _first(item[0].t_start, item[1].mtime_ns / 1e9),
+                    item[0].path.name,
+                )
+            )
+            for arrival, state in complete:
+                self._handled[arrival.path] = (state.size, state.mtime_ns)
                 yield self._mark_late(arrival)
 
     def _read(self, path: Path, pending: dict, now: float) -> Arrival | None:
@@ -329,6 +351,15 @@ class FolderSource:
             return replace(arrival, late=True)
         self._latest = arrival.t_start
         return arrival
+
+
+def _looks(path: Path) -> tuple[int, int] | None:
+    """A file's (size, mtime_ns), or None when it cannot be looked at."""
+    try:
+        info = path.stat()
+    except OSError:
+        return None
+    return info.st_size, info.st_mtime_ns
 
 
 def _first(value: float | None, fallback: float) -> float:

@@ -169,7 +169,10 @@ def test_table4_residuals_within_the_papers_at_every_seeing(report):
 def test_limiting_snr_within_the_papers_conservative_15(report):
     section = _section(report, "Section 3.5")
     header, rows = _table(section)
-    assert float(rows[0][header.index("donutguide")]) <= 15.0  # the paper's ~9 is not reached
+    ours = float(rows[0][header.index("donutguide")])
+    assert ours <= 15.0  # the paper's ~9 is not reached
+    # what the bare method needs on the same stamps: ours may not cost much more
+    assert ours <= float(rows[0][header.index("plain projections")]) + 2.0
     assert "SNR 15 (the paper's conservative limit) suffices passed" in section
 
 

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from donutguide.measure.subpixel import parabola_peak
 from donutguide.paper import ccd, original
 from donutguide.paper.plots import figure
 from donutguide.paper.report import Section
@@ -15,6 +16,7 @@ from donutguide.sim import Detector, Gaussian, Stars, render
 __all__ = ["PAPER", "limit", "run"]
 
 PAPER = 9.0  # "surpassed when the SNR ... reached SNR ~ 9"
+_MAX_SHIFT = 15  # px searched: the shifts are within +-10
 TRUST = (0.15, 0.3)  # max_sigma: donutguide's default, and the paper's 0.3 px criterion
 
 
@@ -49,31 +51,52 @@ def _summary(errors: list) -> tuple[float, float]:
 _DETECTOR = Detector((50, 50), gain=1.0, bias=100.0, read_noise=10.0)
 
 
+def _plain(reference: np.ndarray, frame: np.ndarray) -> tuple[float, float]:
+    """Star motion by the bare method of the paper's section 2, nothing added.
+
+    Each axis: the sums of the pixels less their median, correlated with the
+    reference's, the peak within the search range refined by a parabola.
+    """
+    motion = []
+    for axis in (0, 1):  # summing axis 0 gives the x projection
+        ours, theirs = (image.sum(axis=axis) for image in (reference, frame))
+        ours, theirs = ours - np.median(ours), theirs - np.median(theirs)
+        correlation = np.correlate(theirs, ours, mode="full")
+        lags = np.arange(1 - ours.size, ours.size)
+        near = np.flatnonzero(np.abs(lags) <= _MAX_SHIFT)
+        peak = near[np.argmax(correlation[near])]
+        motion.append(lags[peak] + parabola_peak(*correlation[peak - 1 : peak + 2]))
+    return motion[0], motion[1]
+
+
 def _curves(levels, shifts, peer: bool, rng) -> dict[str, list]:
-    """Per SNR level: (rms, mean) |residual| of donutguide and, if asked, the original,
-    and the fraction of its answers it trusts at each ``max_sigma`` of `TRUST` (the
+    """Per SNR level: (rms, mean) |residual| of donutguide, of `_plain` and, if asked, of
+    the original, and the fraction of its answers it trusts at each ``max_sigma`` of `TRUST` (the
     residuals count every answer, trusted or not)."""
     detector, sky = _DETECTOR, 20.0
-    curves = {"ours": [], "peer": [], **{sigma: [] for sigma in TRUST}}
+    curves = {"ours": [], "peer": [], "plain": [], **{sigma: [] for sigma in TRUST}}
     for level in levels:
         flux = _flux_for(level, sky, detector.read_noise)
         star = Stars(np.array([24.5]), np.array([25.0]), np.array([flux]))
         clean = render(detector, star, Gaussian(2.5), rng, sky=sky, noise=False)
         # no uncertainty limit here: an answer is trusted at max_sigma s when it is
         # trusted without one and both its sigmas are <= s (no other rule uses it)
-        reference = Reference(clean, max_shift=15, max_sigma=np.inf)
+        reference = Reference(clean, max_shift=_MAX_SHIFT, max_sigma=np.inf)
         theirs = original.Original(clean) if peer else None
-        ours, peers, trusted = [], [], dict.fromkeys(TRUST, 0)
+        ours, peers, plain, trusted = [], [], [], dict.fromkeys(TRUST, 0)
         for dx, dy in shifts:
             frame = render(detector, star.moved(dx, dy), Gaussian(2.5), rng, sky=sky)
             shift = reference.measure(frame)
             ours.append((shift.x - dx, shift.y - dy))
             for sigma in TRUST:
                 trusted[sigma] += shift.ok and max(shift.sigma_x, shift.sigma_y) <= sigma
+            x, y = _plain(clean, frame)
+            plain.append((x - dx, y - dy))
             if theirs is not None:
                 x, y = theirs.measure(frame)
                 peers.append((x - dx, y - dy))
         curves["ours"].append(_summary(ours))
+        curves["plain"].append(_summary(plain))
         for sigma, count in trusted.items():
             curves[sigma].append(count / len(shifts))
         if peer:
@@ -89,13 +112,15 @@ def run(out: Path, quick: bool) -> Section:
     shifts = rng.uniform(-10, 10, (shifts_per_level, 2))
     curves = _curves(levels, shifts, peer, rng)
     found = limit(levels, *zip(*curves["ours"], strict=True))
-    header = ("quantity", "paper", "donutguide")
-    rows = [("SNR where rms and mean residual drop below 0.3 px", "~9", found)]
+    bare = limit(levels, *zip(*curves["plain"], strict=True))
+    header = ("quantity", "paper", "donutguide", "plain projections")
+    rows = [("SNR where rms and mean residual drop below 0.3 px", "~9", found, bare)]
     rows += [
         (
             f"SNR from which >= 90 % are trusted, max_sigma {sigma} px",
             "-",
             _or_beyond(trusting(levels, curves[sigma]), levels[-1]),
+            "-",
         )
         for sigma in TRUST
     ]
@@ -104,7 +129,10 @@ def run(out: Path, quick: bool) -> Section:
         "trusts an answer only when its own one-sigma uncertainty is below measure.max_sigma "
         "(default 0.15 px, half the paper's 0.3 px criterion), so on one faint star it "
         "refuses frames the paper would use: with max_sigma 0.3 it trusts from the SNR in "
-        "the last row"
+        "the last row",
+        "plain projections: the bare method of the paper's section 2 on the same stamps "
+        "(sums less their median, correlated, a parabola through the peak; nothing cleaned "
+        "or weighted), to tell what the method costs from what an implementation adds",
     ]
     if peer:
         theirs = limit(levels, *zip(*curves["peer"], strict=True))
@@ -115,8 +143,10 @@ def run(out: Path, quick: bool) -> Section:
             f"{original.settings_for(_DETECTOR.shape).describe()}; a wild answer counts as it is"
             + (
                 f"; with the CCD equation of Table 3 it reaches 0.3 px at SNR {theirs:g} (paper "
-                "~9); ours needs a higher SNR on this one-star stamp, for a reason not yet "
-                "found (not the projections: the original projects too)"
+                "~9): it weighs every pixel down with its distance from the frame's centre, "
+                "where this test's one star always sits, which cuts the noise of the empty "
+                "pixels (the plain projections, unweighted, need about the SNR ours do); on "
+                "a full field the same weighting discounts the stars near the edges"
                 if theirs < found
                 else ""
             )
@@ -125,7 +155,11 @@ def run(out: Path, quick: bool) -> Section:
         notes.append(original.MISSING)
 
     def draw(axes):
-        lines = (("ours", "donutguide", "tab:blue"), ("peer", original.LABEL, "k"))
+        lines = (
+            ("ours", "donutguide", "tab:blue"),
+            ("peer", original.LABEL, "k"),
+            ("plain", "plain projections", "tab:grey"),
+        )
         for key, name, colour in lines:
             if curves[key]:
                 values = np.array(curves[key])

@@ -83,7 +83,9 @@ def test_the_template_names_every_key_with_a_comment():
     assert names | tables <= set(written)
     run = len(dataclasses.fields(RunConfig))
     camera = len(dataclasses.fields(CameraConfig))
-    assert len(written) == 6 + camera + 7 + len(dataclasses.fields(ControlSettings)) + 3 + 10 + run
+    keywords = len(dataclasses.fields(KeywordConfig))
+    control = len(dataclasses.fields(ControlSettings))
+    assert len(written) == 6 + camera + keywords + control + 3 + 10 + run
     for number, line in enumerate(lines):
         if key.match(line):
             assert lines[number - 1].startswith("# ") and not key.match(lines[number - 1]), line

@@ -190,3 +190,24 @@ def test_silence_is_said_and_a_file_written_again_is_measured_again(tmp_path):
     events = [m for (m,) in guiding.rows("SELECT message FROM events")]
     assert any(f"no new FITS file in {frames}" in m for m in events)
     assert any("files arrive again after" in m for m in events)
+
+
+def test_a_dry_run_sizes_ra_pulses_by_the_headers_declination(tmp_path):
+    config = _setup(tmp_path)
+    reference, frame, _ = rendered_pair((2.0, 0.0), shape=(128, 128), seed=5)
+    guiding = Guiding(config)
+    try:
+        guiding.wait_ready()
+        header = {"OBJECT": "F", "OBJCTDEC": "+60 00 00"}  # as MaxIm and NINA write it
+        _write(tmp_path / "frames" / "a.fits", reference, header)
+        guiding.wait_for(1)
+        _write(tmp_path / "frames" / "b.fits", frame, header)
+        guiding.wait_for(2)
+    finally:
+        assert guiding.stop() == 0, guiding.output()
+    (x,) = guiding.rows("SELECT x FROM frames WHERE file LIKE '%b.fits'")[0]
+    rows = guiding.rows("SELECT requested_ms FROM corrections WHERE axis = 'ra'")
+    # 1"/px at guide rate 0.5 (7.52"/s on the equator): 133 ms per px there, twice at Dec 60
+    assert rows and abs(rows[0][0] / abs(x) - 2 * 1000 / 7.52) < 10
+    events = " ".join(m for (m,) in guiding.rows("SELECT message FROM events"))
+    assert "sized for the frame header's Dec +60.0" in events

@@ -16,7 +16,7 @@ from donutguide import InputError
 from donutguide.io.fits import read_frame
 from donutguide.sources import folder
 from donutguide.sources.folder import FolderSource, is_fits_name
-from donutguide.sources.headers import exposure_time, start_time
+from donutguide.sources.headers import declination, exposure_time, start_time
 
 SETTLE = 0.2
 WAIT = 15.0  # the longest any test waits for one arrival
@@ -133,6 +133,25 @@ def test_start_time(header, expected):
 def test_exposure_falls_back_to_exposure_keyword():
     assert exposure_time({"EXPOSURE": 5}) == 5.0
     assert exposure_time({"EXPTIME": "n/a"}) is None
+
+
+@pytest.mark.parametrize(
+    ("header", "expected"),
+    [
+        ({"OBJCTDEC": "+45 12 30"}, 45.208333),
+        ({"OBJCTDEC": "-05:30:00"}, -5.5),
+        ({"OBJCTDEC": "-00 30 00"}, -0.5),
+        ({"OBJCTDEC": "12d30m00s"}, 12.5),
+        ({"OBJCTDEC": "n/a", "DEC": 33.25}, 33.25),
+        ({"DEC": "-20.5"}, -20.5),
+        ({"OBJCTDEC": "+91 00 00"}, None),
+        ({"OBJCTDEC": "45 61 00"}, None),
+        ({"DEC": True}, None),
+        ({}, None),
+    ],
+)
+def test_declination(header, expected):
+    assert declination(header) == (None if expected is None else pytest.approx(expected))
 
 
 def test_non_fits_names_are_ignored(tmp_path):

@@ -121,6 +121,7 @@ def _keywords() -> dict[str, Key]:
         "pier_side": "pier side (EAST/WEST)",
         "date": "exposure start (UTC)",
         "image_type": "image type (light, flat...)",
+        "declination": "pointing's declination, used when the mount cannot say (DEC tried too)",
     }
     defaults = KeywordConfig()
     return {

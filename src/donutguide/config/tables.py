@@ -67,6 +67,7 @@ class KeywordConfig:
     pier_side: str = "PIERSIDE"
     date: str = "DATE-OBS"
     image_type: str = "IMAGETYP"
+    declination: str = "OBJCTDEC"
 
 
 @dataclass(frozen=True)

@@ -91,6 +91,7 @@ class Guider:
         self.key: dict | None = None
         self.calibration = calibration
         self._connections = getattr(mount, "connections", None)
+        self._header_dec: float | None = None  # the last frame's DEC, when the mount is mute
         self.store.start_run(
             {
                 "control": (control or ControlSettings()).__dict__,
@@ -157,6 +158,7 @@ class Guider:
         """
         try:
             key = reference_key(frame.header, frame.data.shape)
+            self._header_dec = _header_declination(frame.header)
             if not key["pier_side"]:  # the header does not say: the mount may
                 side = self._mount_reading("pier_side", "unknown")
                 key["pier_side"] = side if side in ("east", "west") else ""
@@ -197,7 +199,14 @@ class Guider:
         if side == "unknown" and key["pier_side"] in ("east", "west"):
             side = key["pier_side"]
         declination = self._mount_reading("declination", None)
-        if declination is None:
+        if declination is None and self._header_dec is not None:
+            declination = self._header_dec
+            self._event(
+                t,
+                f"the mount's declination is unknown: RA pulses sized for the frame header's "
+                f"Dec {declination:+.1f} until it answers",
+            )
+        elif declination is None:
             declination = self.base_calibration.declination
             self._event(
                 t,
@@ -209,6 +218,10 @@ class Guider:
     def note(self, t: float, message: str) -> None:
         """Log an event of the night (a skipped file, the mount lost...)."""
         self._event(t, message)
+
+    def unreadable(self, t: float, file: str, reason: str) -> None:
+        """Log a frame that could not be read: a row of its own, never trusted."""
+        self.store.frame(file=file, t_start=t, ok=0, reason=reason, state=self.state.value)
 
     def _guide(self, frame: Frame, t_start: float, exposure: float = 0.0, hold: str = "") -> Step:
         shift = self.reference.measure(frame)
@@ -264,3 +277,13 @@ class Guider:
             self.state = GuiderState.GUIDING
             self._event(t_start, "pull-in done: guiding")
         return Step(self.state, shift, decisions, tuple(pulses))
+
+
+def _header_declination(header) -> float | None:
+    """The header's ``DEC`` in degrees (as `donutguide.guide.watch.normalise` puts it)."""
+    value = header.get("DEC") if header is not None else None
+    try:
+        degrees = float(value)
+    except (TypeError, ValueError):
+        return None
+    return degrees if -90.0 <= degrees <= 90.0 else None

@@ -22,6 +22,7 @@ from donutguide.config import KeywordConfig
 from donutguide.frames import Frame
 from donutguide.guide.loop import Guider, Step
 from donutguide.sources.folder import Arrival, FolderSource
+from donutguide.sources.headers import declination
 
 __all__ = ["exposure_start", "guide_folder", "normalise"]
 
@@ -32,7 +33,7 @@ _QUIET_LEAST = 60.0
 
 
 def normalise(frame: Frame, keywords) -> Frame:
-    """The frame with a header under the names the guider knows.
+    """The frame with a header under the names the guider knows (``DEC`` in degrees).
 
     ``keywords`` names the header keywords the camera software writes (a
     `donutguide.config.KeywordConfig`).
@@ -46,6 +47,7 @@ def normalise(frame: Frame, keywords) -> Frame:
         "EXPTIME": keywords.exposure,
     }
     values = {ours: header.get(theirs) for ours, theirs in names.items()}
+    values["DEC"] = declination(header, keywords.declination)
     return Frame(frame.data, {k: v for k, v in values.items() if v is not None}, frame.path)
 
 
@@ -113,13 +115,7 @@ class _Night:
         reason = arrival.reason.replace(str(arrival.path), arrival.path.name)
         self.guider.note(now, f"{arrival.path.name} {what}: {reason}")
         if arrival.status == "error":
-            self.guider.store.frame(
-                file=str(arrival.path),
-                t_start=now,
-                ok=0,
-                reason=reason,
-                state=self.guider.state.value,
-            )
+            self.guider.unreadable(now, str(arrival.path), reason)
 
     def start_of(self, arrival: Arrival) -> float:
         """The exposure's start; says once when the header's clock cannot be believed."""

@@ -17,14 +17,15 @@ class DryRunMount:
     ----------
     rates : (float, float)
         Guide rates to assume (x sidereal).
-    dec : float
-        Declination to assume, degrees.
+    dec : float or None
+        Declination to assume, degrees; None: unknown (the guider then sizes RA
+        pulses by the frames' header).
     side : str
         Pier side to assume.
     """
 
     rates: tuple[float, float] = (0.5, 0.5)
-    dec: float = 0.0
+    dec: float | None = None
     side: str = "unknown"
 
     def __str__(self) -> str:
@@ -42,7 +43,7 @@ class DryRunMount:
     def guide_rates(self) -> tuple[float, float]:
         return self.rates
 
-    def declination(self) -> float:
+    def declination(self) -> float | None:
         return self.dec
 
     def pier_side(self) -> str:

@@ -15,11 +15,14 @@ import re
 from collections.abc import Iterable
 from typing import Any
 
-__all__ = ["exposure_time", "image_type", "is_calibration", "start_time"]
+__all__ = ["declination", "exposure_time", "image_type", "is_calibration", "start_time"]
 
 _DATE = re.compile(r"(\d{4})-(\d{2})-(\d{2})(?:[T ](.+))?")
 _TIME = re.compile(r"(\d{1,2}):(\d{2}):(\d{2}(?:\.\d*)?)Z?")
 _NOISE_WORDS = {"frame", "field", "master", "image"}
+_SEXAGESIMAL = re.compile(
+    r"([+-]?)\s*(\d{1,2})[\s:d]+(\d{1,2})(?:[\s:m']+(\d{1,2}(?:\.\d*)?))?[\s\"s]*"
+)
 
 
 def _get(header: Any, keyword: str) -> Any:
@@ -86,6 +89,37 @@ def exposure_time(header: Any, keyword: str = "EXPTIME") -> float | None:
         if math.isfinite(seconds) and seconds >= 0:
             return seconds
     return None
+
+
+def declination(header: Any, keyword: str = "OBJCTDEC") -> float | None:
+    """Declination in degrees from ``keyword``, else ``DEC``; None when unknown.
+
+    Degrees as a number (``DEC = 45.2083``) or sexagesimal text (MaxIm and NINA's
+    ``OBJCTDEC = '+45 12 30'``, also with ``:`` or ``d m s``).
+    """
+    for name in (keyword, "DEC"):
+        value = _get(header, name)
+        if isinstance(value, bool) or value is None:
+            continue
+        degrees = _degrees(value)
+        if degrees is not None and -90.0 <= degrees <= 90.0:
+            return degrees
+    return None
+
+
+def _degrees(value: Any) -> float | None:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        pass
+    match = _SEXAGESIMAL.fullmatch(str(value))
+    if match is None:
+        return None
+    sign, whole, minutes, seconds = match.groups()
+    if int(minutes) > 59 or (seconds is not None and float(seconds) >= 60):
+        return None
+    magnitude = int(whole) + int(minutes) / 60.0 + float(seconds or 0.0) / 3600.0
+    return -magnitude if sign == "-" else magnitude
 
 
 def image_type(header: Any, keyword: str = "IMAGETYP") -> str | None:

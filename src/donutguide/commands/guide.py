@@ -126,7 +126,7 @@ def guide(config: ConfigPath, watch: Watch = None) -> None:
         store.close()
     rms = summary["rms_px"]
     say(
-        f"stopped: {summary['frames']} frame(s), {summary['rejected']} not trusted"
+        f"stopped: {summary['frames']} frame(s) measured, {summary['rejected']} not trusted"
         + (f", rms {rms:.3f} px" if math.isfinite(rms) else "")
         + f"; log {store.path}"
     )

@@ -20,9 +20,10 @@ from xml.etree import ElementTree
 
 import pytest
 
-from donutguide.mounts.base import MountError, MountRefused
+from donutguide.mounts.base import Direction, MountError, MountRefused
 from donutguide.mounts.indi import IndiMount
 from donutguide.mounts.indi_client import IndiClient, _number, parse_address
+from donutguide.mounts.reconnecting import ReconnectingMount
 
 DEVICE = "Fake Mount"
 
@@ -394,5 +395,46 @@ def test_a_driver_without_guide_rate_is_a_refusal_not_a_lost_mount(scripted):
         with pytest.raises(MountRefused, match=r"does not report GUIDE_RATE.*observatory\.toml"):
             mount.guide_rates()
         assert mount.client.connected
+    finally:
+        mount.close()
+
+
+def test_the_drivers_warnings_and_errors_are_told_once(scripted):
+    on_connect = [
+        connection(True, "set"),
+        *PULSES,
+        GUIDE_RATE,
+        message("[INFO] Mount is unparked."),
+    ]
+    connected = driver(connected=False, on_connect=on_connect)
+    said = [
+        message("[INFO] Timed guide North 100 ms"),
+        message("[WARNING] Mount is close to the meridian limit"),
+        message("[ERROR] Motor stalled on the DEC axis"),
+    ]
+
+    def answer(element: ElementTree.Element) -> list:
+        if element.tag == "newNumberVector":
+            values = {"TIMED_GUIDE_N": 100.0, "TIMED_GUIDE_S": 0.0}
+            return [*said, vector("set", "Number", element.get("name"), values, "Busy")]
+        return connected(element)
+
+    server = scripted(answer)
+    events: list[str] = []
+    mount = ReconnectingMount(
+        lambda: IndiMount(server.address, DEVICE, timeout=10).connect(), on_event=events.append
+    )
+    mount.connect()
+    try:
+        assert mount.backend.news() == []  # what came with the connection is old, and INFO
+        assert mount.pulse_guide(Direction.NORTH, 100).applied_ms == 100
+        mount.check()
+        told = [e for e in events if "driver says" in e]
+        assert told == [
+            "the mount's driver says: [WARNING] Mount is close to the meridian limit",
+            "the mount's driver says: [ERROR] Motor stalled on the DEC axis",
+        ]
+        mount.check()  # each is told once
+        assert len([e for e in events if "driver says" in e]) == 2
     finally:
         mount.close()

@@ -25,6 +25,7 @@ _PULSE = {
     Direction.EAST: ("TELESCOPE_TIMED_GUIDE_WE", "TIMED_GUIDE_E", "TIMED_GUIDE_W"),
 }
 _PULSE_PROPERTIES = ("TELESCOPE_TIMED_GUIDE_NS", "TELESCOPE_TIMED_GUIDE_WE")
+_WORTH_TELLING = ("[WARNING]", "[ERROR]")  # INDI drivers' own prefixes for their messages
 
 
 class IndiMount:
@@ -49,6 +50,7 @@ class IndiMount:
     ):
         self.address, self.device, self.timeout = address, device, timeout
         self.client = IndiClient(address, timeout=timeout)
+        self._heard = 0  # the serial up to which the driver's messages were looked at
 
     def __repr__(self) -> str:
         return f"IndiMount({self.address!r}, {self.device!r})"
@@ -74,7 +76,19 @@ class IndiMount:
         except BaseException:
             self.client.close()
             raise
+        self._heard = self.client.serial()
         return self
+
+    def news(self) -> list[str]:
+        """The driver's warnings and errors received since the last call (or connect).
+
+        INDI drivers say what goes wrong in ``message`` elements (``[WARNING] ...``,
+        ``[ERROR] ...``), often without refusing anything: a guide log should show them.
+        """
+        latest = self.client.serial()
+        said = self.client.messages_for(self.device, since=self._heard, until=latest)
+        self._heard = latest
+        return [text for text in said if text.lstrip().upper().startswith(_WORTH_TELLING)]
 
     def _connect_device(self) -> None:
         try:

@@ -177,10 +177,13 @@ class IndiClient:
         with self._changed:
             return self._serial
 
-    def messages_for(self, device: str, since: int = 0) -> list[str]:
-        """Texts of the server's messages about ``device`` received after serial ``since``."""
+    def messages_for(self, device: str, since: int = 0, until: float = math.inf) -> list[str]:
+        """Texts of the server's messages about ``device`` received after serial ``since``
+        (and up to serial ``until``)."""
         with self._changed:
-            return [m.text for m in self.messages if m.device == device and m.serial > since]
+            return [
+                m.text for m in self.messages if m.device == device and since < m.serial <= until
+            ]
 
     def wait(self, test: Callable[[], object], what: str, timeout: float | None = None):
         """Wait until ``test()`` returns something true, and return it.

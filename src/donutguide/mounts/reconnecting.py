@@ -63,8 +63,12 @@ class ReconnectingMount:
         return self
 
     def check(self) -> int:
-        """Reconnect now if the mount is away and it is time; return `connections`."""
-        self._backend()
+        """Reconnect now if the mount is away and it is time; tell what the driver said
+        (its warnings and errors, where the backend reports them); return `connections`."""
+        backend = self._backend()
+        if backend is not None and hasattr(backend, "news"):
+            for text in backend.news():
+                self.on_event(f"the mount's driver says: {text}")
         return self.connections
 
     def start(self) -> bool:

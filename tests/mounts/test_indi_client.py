@@ -401,6 +401,7 @@ def test_a_driver_without_guide_rate_is_a_refusal_not_a_lost_mount(scripted):
 
 def test_the_drivers_warnings_and_errors_are_told_once(scripted):
     on_connect = [
+        message("[WARNING] Mount is parked"),  # said while connecting: news too
         connection(True, "set"),
         *PULSES,
         GUIDE_RATE,
@@ -426,15 +427,17 @@ def test_the_drivers_warnings_and_errors_are_told_once(scripted):
     )
     mount.connect()
     try:
-        assert mount.backend.news() == []  # what came with the connection is old, and INFO
+        mount.relay()
+        assert events == ["the mount's driver says: [WARNING] Mount is parked"]  # not INFO
         assert mount.pulse_guide(Direction.NORTH, 100).applied_ms == 100
         mount.check()
         told = [e for e in events if "driver says" in e]
         assert told == [
+            "the mount's driver says: [WARNING] Mount is parked",
             "the mount's driver says: [WARNING] Mount is close to the meridian limit",
             "the mount's driver says: [ERROR] Motor stalled on the DEC axis",
         ]
         mount.check()  # each is told once
-        assert len([e for e in events if "driver says" in e]) == 2
+        assert len([e for e in events if "driver says" in e]) == 3
     finally:
         mount.close()

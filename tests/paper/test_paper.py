@@ -224,6 +224,16 @@ def test_the_column_is_left_out_saying_so_without_donuts(real, tmp_path, monkeyp
     assert len(nites) == len(section.header) and np.isfinite(nites[3])
 
 
+def test_limit_mag_refuses_infinities_and_says_when_there_is_no_answer():
+    bad = run_cli("limit-mag", "100", "--fwhm", "inf", "--read-noise", "inf")
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr
+    assert "--fwhm must be a positive number, got inf" in bad.stderr
+    assert "--read-noise must be zero or more, got inf" in bad.stderr
+    huge = run_cli("limit-mag", "100", "--fwhm", "1e200")
+    assert huge.returncode == 2 and "Traceback" not in huge.stderr
+    assert "no limiting magnitude at 100 s" in huge.stderr
+
+
 def test_limit_mag_command():
     result = run_cli("limit-mag", "100", "--sky", "22")
     assert result.returncode == 0 and "V =  20.73" in result.stdout
@@ -236,7 +246,7 @@ def test_limit_mag_command():
     for part in (
         "--efficiency must be in (0, 1], got 2.0",
         "--dark must be zero or more, got -1.0",
-        "--radius must be positive, got 0.0",
+        "--radius must be a positive number, got 0.0",
         "exposure times must be positive seconds",
     ):
         assert part in bad.stderr, part

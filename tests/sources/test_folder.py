@@ -142,6 +142,12 @@ def test_exposure_falls_back_to_exposure_keyword():
         ({"OBJCTDEC": "-05:30:00"}, -5.5),
         ({"OBJCTDEC": "-00 30 00"}, -0.5),
         ({"OBJCTDEC": "12d30m00s"}, 12.5),
+        ({"OBJCTDEC": "12d30m"}, 12.5),
+        ({"OBJCTDEC": "45D12M30S"}, 45.208333),
+        ({"OBJCTDEC": "+45*12:30"}, 45.208333),  # LX200 style
+        ({"OBJCTDEC": "+045 12 30"}, 45.208333),
+        ({"OBJCTDEC": "+45 12.5"}, 45.208333),
+        ({"OBJCTDEC": "45°12'30\""}, 45.208333),
         ({"OBJCTDEC": "n/a", "DEC": 33.25}, 33.25),
         ({"DEC": "-20.5"}, -20.5),
         ({"OBJCTDEC": "+91 00 00"}, None),
@@ -278,6 +284,20 @@ def test_a_file_written_again_under_its_name_is_read_again(tmp_path):
         watcher.nothing()  # read once per version, not once per rescan
         write(tmp_path / "old.fits", fits_bytes(image(3), DATE_OBS="2024-05-01T20:02:00"))
         assert np.array_equal(watcher.next().frame.data, image(3))  # present at start
+
+
+def test_the_same_exposure_rewritten_with_a_new_header_is_not_a_new_frame(tmp_path):
+    # a plate solver adds its WCS to the file the camera wrote: one exposure, not two
+    date = "2024-05-01T20:00:00"
+    with watching(FolderSource(tmp_path, settle=SETTLE)) as watcher:
+        write(tmp_path / "m1.fits", fits_bytes(image(5), DATE_OBS=date))
+        assert watcher.next().status == "frame"
+        write(tmp_path / "m1.fits", fits_bytes(image(5), DATE_OBS=date, PLTSOLVD=True))
+        again = watcher.next()
+        assert again.status == "skipped" and again.frame is None
+        assert "same exposure written again" in again.reason
+        write(tmp_path / "m1.fits", fits_bytes(image(6), DATE_OBS=date))  # new pixels
+        assert watcher.next().status == "frame"
 
 
 def test_atomic_rename_is_picked_up(tmp_path):

@@ -60,7 +60,7 @@ def limit_mag(
     """
     radius = fwhm if radius is None else radius
     problems = [
-        f"--{name} must be positive, got {value}"
+        f"--{name} must be a positive number, got {value}"
         for name, value in (
             ("aperture", aperture),
             ("plate-scale", plate_scale),
@@ -69,12 +69,12 @@ def limit_mag(
             ("snr", snr),
             ("background-pixels", math.inf if background_pixels is None else background_pixels),
         )
-        if not value > 0
+        if not (value > 0 and (math.isfinite(value) or name == "background-pixels"))
     ]
     problems += [
         f"--{name} must be zero or more, got {value}"
         for name, value in (("read-noise", read_noise), ("dark", dark))
-        if not value >= 0
+        if not (value >= 0 and math.isfinite(value))
     ]
     if not 0 < efficiency <= 1:
         problems.append(f"--efficiency must be in (0, 1], got {efficiency}")
@@ -100,4 +100,13 @@ def limit_mag(
         background_pixels=background_pixels,
     )
     for seconds in exposure:
-        typer.echo(f"{seconds:8.1f} s  V = {limiting_magnitude(telescope, seconds):6.2f}")
+        try:
+            magnitude = limiting_magnitude(telescope, seconds)
+        except (OverflowError, ValueError, ZeroDivisionError):
+            magnitude = math.nan
+        if not math.isfinite(magnitude):
+            raise fail(
+                f"no limiting magnitude at {seconds:g} s: the options give no finite answer "
+                "(values too large or too small for the CCD equation)"
+            )
+        typer.echo(f"{seconds:8.1f} s  V = {magnitude:6.2f}")

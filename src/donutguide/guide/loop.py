@@ -157,6 +157,7 @@ class Guider:
         exposed while the mount moved, or arrived after a later frame).
         """
         try:
+            self.relay()
             key = reference_key(frame.header, frame.data.shape)
             self._header_dec = _header_declination(frame.header)
             if not key["pier_side"]:  # the header does not say: the mount may
@@ -203,8 +204,8 @@ class Guider:
             declination = self._header_dec
             self._event(
                 t,
-                f"the mount's declination is unknown: RA pulses sized for the frame header's "
-                f"Dec {declination:+.1f} until it answers",
+                f"the mount does not give its declination: RA pulses sized for the frame "
+                f"header's Dec {declination:+.1f}",
             )
         elif declination is None:
             declination = self.base_calibration.declination
@@ -214,6 +215,11 @@ class Guider:
                 "until it answers",
             )
         return self.base_calibration.for_pointing(declination, side, int(key["binning"]))
+
+    def relay(self) -> None:
+        """Pass on what the mount's driver said lately (its warnings and errors)."""
+        if hasattr(self.mount, "relay"):
+            self.mount.relay()
 
     def note(self, t: float, message: str) -> None:
         """Log an event of the night (a skipped file, the mount lost...)."""

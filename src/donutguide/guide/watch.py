@@ -80,6 +80,7 @@ class _Night:
         self.intervals: deque[float] = deque(maxlen=_CADENCE_FRAMES)
         self.clock_told = False
         self.heard = self.started  # when the last file came (or guiding started)
+        self.any_file = False
         self.silence_told = False
 
     def say(self, message: str) -> None:
@@ -90,12 +91,13 @@ class _Night:
     def idle(self) -> None:
         """Say once when no file has come for ``quiet`` s (0: several cadences, a minute at
         least)."""
+        self.guider.relay()  # the driver's warnings, while no frame comes
         quiet = time.time() - self.heard
         limit = self.quiet or max(_QUIET_CADENCES * self.guider.cadence, _QUIET_LEAST)
         if self.silence_told or quiet < limit:
             return
         self.silence_told = True
-        since = "since guiding started" if self.latest is None else "since the last one"
+        since = "since the last one" if self.any_file else "since guiding started"
         self.say(
             f"no new FITS file in {self.folder} for {quiet:.0f} s {since} (frames expected "
             f"every {self.guider.cadence:.0f} s): is the camera still saving into this folder?"
@@ -106,7 +108,7 @@ class _Night:
         now = time.time()
         if self.silence_told:
             self.say(f"files arrive again after {now - self.heard:.0f} s without one")
-        self.heard, self.silence_told = now, False
+        self.heard, self.silence_told, self.any_file = now, False, True
 
     def unusable(self, arrival: Arrival) -> None:
         """Log a skipped or unreadable file (an unreadable one as a frame not trusted)."""

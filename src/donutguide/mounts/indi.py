@@ -71,12 +71,12 @@ class IndiMount:
             timed guide pulses. The connection to the server is closed then.
         """
         self.client.connect()
+        self._heard = self.client.serial()  # what the driver says on connecting is news
         try:
             self._connect_device()
         except BaseException:
             self.client.close()
             raise
-        self._heard = self.client.serial()
         return self
 
     def news(self) -> list[str]:

@@ -63,13 +63,19 @@ class ReconnectingMount:
         return self
 
     def check(self) -> int:
-        """Reconnect now if the mount is away and it is time; tell what the driver said
-        (its warnings and errors, where the backend reports them); return `connections`."""
-        backend = self._backend()
-        if backend is not None and hasattr(backend, "news"):
-            for text in backend.news():
-                self.on_event(f"the mount's driver says: {text}")
+        """Reconnect now if the mount is away and it is time; return `connections`."""
+        self._backend()
+        self.relay()
         return self.connections
+
+    def relay(self) -> None:
+        """Tell (``on_event``) the warnings and errors the driver gave since last time,
+        where the backend reports them (`IndiMount.news`); never reconnects."""
+        backend = self.backend
+        if backend is None or not hasattr(backend, "news"):
+            return
+        for text in backend.news():
+            self.on_event(f"the mount's driver says: {text}")
 
     def start(self) -> bool:
         """Connect if the mount can be reached now; else say so, and try again later."""

@@ -99,14 +99,19 @@ def variants() -> dict[str, tuple[float, float]]:
 
 
 def _notes() -> list[str]:
-    listed = "; ".join(f"{name}: {a:.2f} / {b:.2f}" for name, (a, b) in variants().items())
+    found = variants()
+    listed = "; ".join(f"{name}: {a:.2f} / {b:.2f}" for name, (a, b) in found.items())
+    known = found["background known exactly (n_B infinite)"]
+    above = (known[0] - PAPER_AT_100S["full moon"], known[1] - PAPER_AT_100S["new moon"])
     return [
         "the paper's 19 and 20.5 are its text's 'V ~ 19 and 20.5' at 100 s, read off its "
-        "Fig. 9; Table 3 fixes every input but the background's own noise, for which we take "
-        "the CCD equation of Howell's handbook (which the paper cites) with the background "
-        "estimated from as many pixels as the aperture holds",
-        f"other readings (V at 100 s, full / new moon), not used: {listed}; a perfectly "
-        "known background would put the limits 0.4 mag fainter than the paper's",
+        "Fig. 9; Table 3 fixes every input but the background's own noise, which the paper "
+        "does not state: we assume the CCD equation of Howell's handbook (which the paper "
+        "cites) with the background estimated from as many pixels as the aperture holds; the "
+        "limiting-SNR test uses the same definition",
+        f"other readings (V at 100 s, full / new moon), not used: {listed}; with a perfectly "
+        f"known background the limits would be {above[0]:.2f} / {above[1]:.2f} mag fainter "
+        "than the paper's",
     ]
 
 

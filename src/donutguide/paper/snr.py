@@ -145,8 +145,9 @@ def run(out: Path, quick: bool) -> Section:
                 f"; with the CCD equation of Table 3 it reaches 0.3 px at SNR {theirs:g} (paper "
                 "~9): it weighs every pixel down with its distance from the frame's centre, "
                 "where this test's one star always sits, which cuts the noise of the empty "
-                "pixels (the plain projections, unweighted, need about the SNR ours do); on "
-                "a full field the same weighting discounts the stars near the edges"
+                f"pixels (the plain projections, unweighted, need SNR {bare:g}, ours "
+                f"{found:g}); on a full field the same weighting discounts the stars near "
+                "the edges"
                 if theirs < found
                 else ""
             )

@@ -143,10 +143,14 @@ def run(out: Path, quick: bool, real: Path) -> Section:
         "where the field turned (the last two columns: the angle from the shifts of the "
         "first and last frames' halves, and how far it moves the corners) no single shift "
         "fits every star, and which stars are measured moves the answer: donutguide uses the "
-        "stars both frames share, a set that changes once the frame is moved back, so its "
-        "re-measurement is a few hundredths of a pixel from zero on MicroObservatory's "
-        "turning field; a rigid field (NITES) re-measures to ~0.001 px. No truth is known "
-        "for either series",
+        "stars both frames share, a set that changes once the frame is moved back, so a "
+        "turning field re-measures further from zero than a rigid one ("
+        + "; ".join(
+            f"{label}: {max(means(curves[label])):.3f} px, turned {corners[label]:.2f} px at "
+            "the corners"
+            for label in curves
+        )
+        + "). No truth is known for either series",
     ]
     if peer:
         notes.append(
@@ -160,11 +164,12 @@ def run(out: Path, quick: bool, real: Path) -> Section:
     within = bool(curves) and all(
         means(v)[0] <= worst_x and means(v)[1] <= worst_y for v in curves.values()
     )
-    checks = {f"residual within the paper's worst series ({worst_x} / {worst_y} px)": within}
-    if rigid:
-        checks[f"residual < 0.05 px where the field turned < {RIGID} px at the corners"] = (
-            max(max(m) for m in rigid) < 0.05
-        )
+    checks = {
+        f"residual within the paper's worst series ({worst_x} / {worst_y} px)": within,
+        # no rigid series at all (none found, or every turn unmeasured) fails, not vanishes
+        f"residual < 0.05 px where the field turned < {RIGID} px at the corners": bool(rigid)
+        and max(max(m) for m in rigid) < 0.05,
+    }
     return Section(
         "Table 2: a real series, corrected and re-measured",
         "Each frame of a real series is measured against the first, moved back by the measured "

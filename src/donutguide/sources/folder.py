@@ -18,6 +18,7 @@ import os
 import stat
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import closing
 from dataclasses import dataclass, replace
@@ -54,6 +55,8 @@ _SUFFIXES = tuple(
 _TEMPORARY = {"tmp", "temp", "part", "partial", "crdownload", "download", "swp"}
 _RESCAN = 3.0  # seconds between listings of the folder
 _CHUNK = 16  # files read (and held in memory) at a time when many are ready at once
+_RECENT = 16  # files yielded last, which a rescan looks at again (for rewrites)
+_SAMPLE = (29, 31)  # rows and columns apart of the pixels that tell two exposures apart
 
 
 def is_fits_name(name: str) -> bool:
@@ -183,6 +186,8 @@ class FolderSource:
         self.done = done
         self.recursive = recursive
         self._handled: dict[Path, tuple[int, int] | None] = {}  # path: (size, mtime_ns)
+        self._recent: deque[Path] = deque(maxlen=_RECENT)
+        self._prints: dict[Path, tuple] = {}  # path: what its last yielded exposure was
         self._latest: float | None = None
         self._check_folder()
 
@@ -245,11 +250,12 @@ class FolderSource:
         with closing(changes):
             for batch in changes:
                 now = time.monotonic()
-                paths = {Path(raw) for _change, raw in batch}
+                changed = {Path(raw) for _change, raw in batch}
+                listed: set[Path] = set()
                 if now >= next_scan:
-                    paths.update(self._scan())
+                    listed = set(self._scan()) - changed
                     next_scan = now + _RESCAN
-                self._observe(paths, pending, now)
+                self._observe(changed, listed, pending, now)
                 quiet = True
                 for arrival in self._ready(pending, now):
                     if stop is not None and stop.is_set():
@@ -267,12 +273,20 @@ class FolderSource:
                 if is_fits_name(name):
                     yield Path(root, name)
 
-    def _observe(self, paths: set[Path], pending: dict, now: float) -> None:
-        """Add new candidates to ``pending`` and note which pending files changed."""
-        for path in paths:
+    def _observe(self, changed: set[Path], listed: set[Path], pending: dict, now: float) -> None:
+        """Add new candidates to ``pending`` and note which pending files changed.
+
+        ``changed`` are the files the watcher reported, ``listed`` the others a listing
+        found. A file already yielded is a candidate again when it was written again;
+        of the listed ones only the last few yielded are looked at, so that a listing
+        of a night's files costs no call per file.
+        """
+        for path in changed | listed:
             if path in pending or not is_fits_name(path.name):
                 continue
             if path in self._handled:
+                if path in listed and path not in self._recent:
+                    continue
                 if self._handled[path] == _looks(path):
                     continue  # the version already yielded; a new one (overwritten) is read
             elif self.done is not None and self.done(str(path)):
@@ -317,7 +331,30 @@ class FolderSource:
             )
             for arrival, state in complete:
                 self._handled[arrival.path] = (state.size, state.mtime_ns)
-                yield self._mark_late(arrival)
+                if arrival.path not in self._recent:
+                    self._recent.append(arrival.path)
+                yield self._mark_late(self._unless_again(arrival))
+
+    def _unless_again(self, arrival: Arrival) -> Arrival:
+        """Skip a frame that is the exposure last yielded under its name, written again.
+
+        Plate solvers and some camera programs rewrite a file to add to its header:
+        the same exposure must not be measured (and corrected from) twice.
+        """
+        if arrival.status != "frame":
+            return arrival
+        data = arrival.frame.data
+        sample = data[:: _SAMPLE[0], :: _SAMPLE[1]]
+        seen = (arrival.t_start, data.shape, data.dtype.str, hash(sample.tobytes()))
+        before = self._prints.get(arrival.path)
+        self._prints[arrival.path] = seen
+        if before != seen:
+            return arrival
+        reason = (
+            "the same exposure written again (same start and pixels; its header changed?): "
+            "not measured twice"
+        )
+        return replace(arrival, frame=None, status="skipped", reason=reason)
 
     def _read(self, path: Path, pending: dict, now: float) -> Arrival | None:
         """The arrival of a settled file, or None (left pending) while it does not read."""

@@ -21,7 +21,9 @@ _DATE = re.compile(r"(\d{4})-(\d{2})-(\d{2})(?:[T ](.+))?")
 _TIME = re.compile(r"(\d{1,2}):(\d{2}):(\d{2}(?:\.\d*)?)Z?")
 _NOISE_WORDS = {"frame", "field", "master", "image"}
 _SEXAGESIMAL = re.compile(
-    r"([+-]?)\s*(\d{1,2})[\s:d]+(\d{1,2})(?:[\s:m']+(\d{1,2}(?:\.\d*)?))?[\s\"s]*"
+    r"([+-]?)\s*(\d{1,3})\s*[\s:d*°]\s*(\d{1,2}(?:\.\d*)?)"  # degrees and minutes
+    r"\s*(?:[\s:m']\s*(\d{1,2}(?:\.\d*)?)\s*[\"s]?|[m'])?\s*",  # seconds, or none
+    re.IGNORECASE,
 )
 
 
@@ -95,7 +97,8 @@ def declination(header: Any, keyword: str = "OBJCTDEC") -> float | None:
     """Declination in degrees from ``keyword``, else ``DEC``; None when unknown.
 
     Degrees as a number (``DEC = 45.2083``) or sexagesimal text (MaxIm and NINA's
-    ``OBJCTDEC = '+45 12 30'``, also with ``:`` or ``d m s``).
+    ``OBJCTDEC = '+45 12 30'``, also ``+45:12:30``, ``+45*12:30``, ``45d12m30s``,
+    ``45°12'30"`` or ``+45 12.5``).
     """
     for name in (keyword, "DEC"):
         value = _get(header, name)
@@ -116,9 +119,9 @@ def _degrees(value: Any) -> float | None:
     if match is None:
         return None
     sign, whole, minutes, seconds = match.groups()
-    if int(minutes) > 59 or (seconds is not None and float(seconds) >= 60):
+    if float(minutes) >= 60 or (seconds is not None and float(seconds) >= 60):
         return None
-    magnitude = int(whole) + int(minutes) / 60.0 + float(seconds or 0.0) / 3600.0
+    magnitude = int(whole) + float(minutes) / 60.0 + float(seconds or 0.0) / 3600.0
     return -magnitude if sign == "-" else magnitude
 
 

@@ -211,3 +211,23 @@ def test_a_dry_run_sizes_ra_pulses_by_the_headers_declination(tmp_path):
     assert rows and abs(rows[0][0] / abs(x) - 2 * 1000 / 7.52) < 10
     events = " ".join(m for (m,) in guiding.rows("SELECT message FROM events"))
     assert "sized for the frame header's Dec +60.0" in events
+
+
+def test_a_watched_folder_that_goes_away_and_comes_back_is_said(tmp_path):
+    config = _setup(tmp_path, DRY_RUN + "file_settle = 0.2\n")
+    frames = tmp_path / "frames"
+    reference, _, _ = rendered_pair((0.0, 0.0), shape=(96, 96), seed=6)
+    guiding = Guiding(config)
+    try:
+        guiding.wait_ready()
+        frames.rmdir()  # an unmounted share, a folder deleted by mistake
+        _wait_until(lambda: "is gone" in guiding.output(), guiding)
+        frames.mkdir()
+        _wait_until(lambda: "is back" in guiding.output(), guiding)
+        _write(frames / "a.fits", reference, {"OBJECT": "F"})
+        guiding.wait_for(1)  # and files are picked up again
+    finally:
+        assert guiding.stop() == 0, guiding.output()
+    events = [m for (m,) in guiding.rows("SELECT message FROM events")]
+    assert any(f"the watched folder {frames} is gone" in m for m in events)
+    assert any(f"the watched folder {frames} is back" in m for m in events)

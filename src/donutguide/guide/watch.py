@@ -11,6 +11,7 @@ skipped.
 from __future__ import annotations
 
 import math
+import os
 import threading
 import time
 from collections import deque
@@ -81,6 +82,7 @@ class _Night:
         self.clock_told = False
         self.heard = self.started  # when the last file came (or guiding started)
         self.any_file = False
+        self.folder_there = True
         self.silence_told = False
 
     def say(self, message: str) -> None:
@@ -89,9 +91,19 @@ class _Night:
         self.tell(message)
 
     def idle(self) -> None:
-        """Say once when no file has come for ``quiet`` s (0: several cadences, a minute at
-        least)."""
-        self.guider.relay()  # the driver's warnings, while no frame comes
+        """While no file comes: pass on the driver's warnings, say when the folder goes
+        or comes back, and once when no file has come for ``quiet`` s (0: several
+        cadences, a minute at least)."""
+        self.guider.relay()
+        there = os.path.isdir(self.folder)
+        if there != self.folder_there:
+            self.folder_there = there
+            self.say(
+                f"the watched folder {self.folder} is back"
+                if there
+                else f"the watched folder {self.folder} is gone (deleted, or its disk or share "
+                "unmounted): waiting for it to come back"
+            )
         quiet = time.time() - self.heard
         limit = self.quiet or max(_QUIET_CADENCES * self.guider.cadence, _QUIET_LEAST)
         if self.silence_told or quiet < limit:

@@ -147,3 +147,18 @@ def test_large_offsets_of_a_small_real_frame_are_right_or_refused(data):
             assert abs(shift.x - dx) < 0.05 and abs(shift.y - dy) < 0.05, (dx, dy, shift)
         else:
             assert shift.reason
+
+
+def test_a_bright_star_coming_in_at_the_edge_is_measured_without_the_edges(data):
+    """A saturated star just outside the reference's window (column 181 of the FFI)
+    comes into the frame at its edge and outweighs the field in the projections; the
+    first answer does not line up in 2-D, and the frame is measured again without a
+    band at its edges (as the original's border would have it)."""
+    image = read_frame(data / "kplr-ffi_ch01_test.fits.gz").data.astype(float)
+    image = np.where(np.isfinite(image), image, np.nanmedian(image))
+    engine = Reference(image[20:180, 20:180], max_shift=25)
+    for dx, dy in [(-5, 4), (-8, 5), (-11, -3), (-16, 12)]:
+        frame = image[20 - dy : 180 - dy, 20 - dx : 180 - dx]
+        shift = engine.measure(frame)
+        assert shift.ok, (dx, dy, shift.reason)
+        assert abs(shift.x - dx) < 0.05 and abs(shift.y - dy) < 0.05, (dx, dy, shift)

@@ -115,6 +115,21 @@ def test_another_star_field_is_refused(seed):
     assert measured.similarity < 0.5
 
 
+@pytest.mark.parametrize(("size", "count"), [(512, 150), (256, 60), (200, 40)])
+def test_another_sparse_field_is_never_trusted_at_any_offset(size, count):
+    # with a wide search, the few brightest stars of two unrelated fields line up in
+    # both projections (and in coarse strips) at some offset: the pixel-level check
+    # of the brightest peaks must refuse every one
+    detector = Detector((size, size))
+    for seed in range(100, 112):
+        rng = np.random.default_rng(seed)
+        reference = render(detector, random_stars(detector.shape, count, rng), Gaussian(2.5), rng)
+        other = render(detector, random_stars(detector.shape, count, rng), Gaussian(2.5), rng)
+        for max_shift in (None, 50):
+            measured = Reference(reference, max_shift=max_shift).measure(other)
+            assert not measured.ok, (seed, max_shift, measured)
+
+
 def test_seeing_change_does_not_bias_the_shift():
     detector = Detector((384, 384))
     rng = np.random.default_rng(13)

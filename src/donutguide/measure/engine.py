@@ -5,7 +5,10 @@
    lags are kept (`correlate`).
 3. A coarse 2-D check picks the pair of lags whose strips agree (`verify`).
 4. Each axis is refined to sub-pixel on the sky both frames cover (`overlap`).
-5. The result is judged: significance, uncertainty, 2-D agreement.
+5. The result is judged: significance, uncertainty, 2-D agreement, and whether the
+   reference's brightest stars are where the shift puts them (`stars`).
+6. A frame refused for not lining up is measured once more without a band at its
+   edges, where stars come in and go out; that answer must line up clearly.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from donutguide.measure.options import MeasureOptions
 from donutguide.measure.overlap import common_projections
 from donutguide.measure.projections import Projections, project
 from donutguide.measure.shift import Shift
+from donutguide.measure.stars import BrightPeaks, found_fraction
 from donutguide.measure.subpixel import fourier_shift
 from donutguide.measure.verify import strip_agreement
 
@@ -34,6 +38,9 @@ _BRIGHTER = 2.0  # a match this much brighter than the reference is suspect
 _REFINE_EDGE = 8
 _REFINE_STEPS = 2
 _REFINE_TOLERANCE = 0.02  # px: a cut this far off changes the result by < 1e-3 px
+_INNER_LEAST = 32  # px: a frame less its edge band must keep at least this much
+_PEAKS_ASKED = 4  # the pixel-level check speaks when this many bright peaks can be looked at
+_PEAKS_FOUND = 0.5  # and then at least this share of them must be found
 
 
 def _check_pixels(image: np.ndarray, what: str) -> None:
@@ -88,13 +95,18 @@ class ProjectionReference:
         Pixels left out of every frame, as index arrays into ``image``.
     """
 
-    def __init__(self, image: np.ndarray, options: MeasureOptions, excluded=None):
+    def __init__(
+        self, image: np.ndarray, options: MeasureOptions, excluded=None, *, edges: bool = True
+    ):
         _check_pixels(image, "the reference")
         self.shape = image.shape
         self.options = options
         self.excluded = excluded
         self._image = np.array(image)
         self._reduced = _Reduced.of(project(self._image, options, excluded), options)
+        self._edges = edges  # whether a refused frame is tried again without its edges
+        self._inner: tuple[int, ProjectionReference] | None = None
+        self._peaks: BrightPeaks | None = None  # found at the first measurement
 
     @property
     def projections(self) -> Projections:
@@ -136,7 +148,55 @@ class ProjectionReference:
             excluded = _union(self.excluded, invalid, self.shape[1])
             reduced = _Reduced.of(project(self._image, self.options, excluded), self.options)
             frame = project(image, self.options, excluded)
-        return self._match(reduced, frame)
+        shift = self._match(reduced, frame)
+        if shift.ok or not self._edges or not _edges_may_explain(shift, self.options):
+            return shift
+        return self._without_edges(image, shift)
+
+    def _without_edges(self, image: np.ndarray, refused: Shift) -> Shift:
+        """Measure again without a band at every edge; keep the refusal unless trusted.
+
+        What enters or leaves at the edges is in the frame's projections but not in
+        the reference's: a bright star coming in can outweigh the whole field (the
+        original program ignores a border for this reason). The band is as wide as the
+        largest shift searched, at most an eighth of the frame; the search again goes
+        no further than the largest shift (or the band, when none is set), and the
+        answer must line up clearly in 2-D and hold no more than twice the reference's
+        starlight.
+        """
+        inner = self._inner_reference()
+        if inner is None:
+            return refused
+        band, reference = inner
+        retried = reference.measure(image[band:-band, band:-band])
+        # a second chance must agree clearly, as a fallback candidate must, and with the
+        # edges gone the frame should hold no more light than the reference (clouds: less)
+        clear = (
+            retried.ok
+            and retried.similarity >= _FALLBACK_SIMILARITY
+            and retried.flux_ratio <= _BRIGHTER
+        )
+        return retried if clear else refused
+
+    def _inner_reference(self) -> tuple[int, ProjectionReference] | None:
+        """The reference less its edge band (made once), or None when too small."""
+        if self._inner is None:
+            reach = self.options.max_shift
+            band = int(min(min(self.shape) // 8, math.inf if reach is None else math.ceil(reach)))
+            if band < 1 or min(self.shape) - 2 * band < _INNER_LEAST:
+                self._edges = False
+                return None
+            excluded = None
+            if self.excluded is not None:
+                rows, cols = self.excluded
+                inside = (rows >= band) & (rows < self.shape[0] - band)
+                inside &= (cols >= band) & (cols < self.shape[1] - band)
+                excluded = (rows[inside] - band, cols[inside] - band)
+            image = self._image[band:-band, band:-band]
+            # no wider search than the band explains: far shifts leave too little in common
+            options = replace(self.options, max_shift=band if reach is None else reach)
+            self._inner = (band, ProjectionReference(image, options, excluded, edges=False))
+        return self._inner
 
     def _match(self, reduced: _Reduced, frame: Projections) -> Shift:
         found_x = reduced.x.correlate(frame.x, frame.noise_x)
@@ -152,6 +212,8 @@ class ProjectionReference:
         along_x = replace(along_x, significance=found_x.significance)
         along_y = replace(along_y, significance=found_y.significance)
         reason = self._reason(along_x, along_y, similarity)
+        if not reason:
+            reason = self._stars_in_place(frame, along_x, along_y)
         return Shift(
             x=along_x.shift,
             y=along_y.shift,
@@ -229,6 +291,27 @@ class ProjectionReference:
             best_similarity = min(best_similarity, self.options.min_similarity - 1e-3)
         return (*best, best_similarity)
 
+    def _stars_in_place(self, frame: Projections, along_x: AxisMatch, along_y: AxisMatch) -> str:
+        """Why the shift fails the pixel-level check (`donutguide.measure.stars`), or ''."""
+        if self._peaks is None:
+            reference = self._reduced.projections
+            rows, cols, _ = reference.corrections
+            self._peaks = BrightPeaks.of(reference.pixels, reference.sky, (rows, cols))
+        ratio = 0.5 * (along_x.amplitude + along_y.amplitude)
+        share, asked = found_fraction(
+            self._peaks,
+            frame.pixels,
+            frame.sky,
+            (along_x.shift, along_y.shift),
+            ratio,
+        )
+        if asked < _PEAKS_ASKED or not share < _PEAKS_FOUND:
+            return ""
+        return (
+            f"the reference's brightest stars are not where the shift puts them (found "
+            f"{round(share * asked)} of {asked}, need {_PEAKS_FOUND:.0%}): another field?"
+        )
+
     def _reason(self, along_x: AxisMatch, along_y: AxisMatch, similarity: float) -> str:
         """Say why the measurement must not be used, or return ''."""
         options = self.options
@@ -265,6 +348,18 @@ class ProjectionReference:
         if not reasons and not (math.isfinite(along_x.shift) and math.isfinite(along_y.shift)):
             reasons.append("the shift is not a finite number")
         return "; ".join(reasons)
+
+
+def _edges_may_explain(shift: Shift, options: MeasureOptions) -> bool:
+    """Whether a refusal could come from what crossed the frame's edges.
+
+    The stars not lining up in 2-D, or a peak that would not refine: yes. Too
+    little starlight or no peak at all (cloud, an empty frame): no, a smaller
+    frame would only hold less.
+    """
+    if not (math.isfinite(shift.x) and math.isfinite(shift.y)):
+        return True
+    return not shift.similarity >= options.min_similarity or "wrong match" in shift.reason
 
 
 def _first_guess(axis: AxisReference, found, start: int, noise: float) -> float:

@@ -108,7 +108,9 @@ def run(out: Path, quick: bool, real: Path) -> Section:
         "scaled to the window): shifts of up to 20 px in a 160 px window move an eighth of "
         "it in or out, here a saturated star far brighter than any the reference holds, "
         "which outweighs the rest of the field in the projections; without a border "
-        "donutguide refuses those frames rather than trust them ('no border' columns)",
+        "('no border' columns) donutguide finds the first answer does not line up and "
+        "measures the frame again without a band at its edges, trusting the second answer "
+        "only if it lines up clearly; the rest are refused",
         "the residuals of both programs grow with the blur: the stars that cross the edges "
         "of the window are blurred across them in the frame, not in the reference (the "
         "frame is the blurred sky cut to the window, as seeing would make it)",

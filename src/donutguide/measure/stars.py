@@ -59,8 +59,9 @@ class BrightPeaks:
         box_noise = noise * (2 * _HALF + 1)
         good = (light > _SIGMAS * box_noise) & (light > _STARLIKE * top)
         if defects is not None and len(defects[0]):
-            for row, col in zip(*defects, strict=True):
-                good &= (np.abs(rows - row) > _HALF) | (np.abs(cols - col) > _HALF)
+            marked = np.zeros(image.shape, dtype=bool)  # defects and masked pixels
+            marked[defects[0], defects[1]] = True
+            good &= ~_boxes_touch(marked, rows, cols)
         rows, cols, light = rows[good], cols[good], light[good]
         picked: list[int] = []
         taken = np.zeros(rows.size, dtype=bool)
@@ -75,6 +76,15 @@ class BrightPeaks:
             )
         keep = np.array(picked, dtype=np.int64)
         return cls(rows[keep], cols[keep], light[keep])
+
+
+def _boxes_touch(marked: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """Whether the box centred on each (row, col) holds a marked pixel."""
+    offsets = np.arange(-_HALF, _HALF + 1)
+    box = marked[
+        rows[:, None, None] + offsets[None, :, None], cols[:, None, None] + offsets[None, None, :]
+    ]
+    return box.any(axis=(1, 2))
 
 
 def _boxes(image: np.ndarray, rows: np.ndarray, cols: np.ndarray, sky: Sky) -> np.ndarray:

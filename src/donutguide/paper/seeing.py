@@ -30,14 +30,10 @@ PAPER = (
 )
 
 
-def _residuals(image, blur, shifts, peer) -> tuple[list, list[int], np.ndarray]:
-    """|measured - applied| of donutguide's trusted answers and its refusals, with the
-    original's border and with none, and the original's |measured - applied|."""
-    reference, _ = crop_pair(image, 0, 0, 20)  # the same window for every shift
-    border = original.settings_for(reference.shape).border
-    engines = [Reference(reference, max_shift=25, border=b) for b in (border, 0)]
-    theirs = original.Original(reference) if peer else None
-    ours, peers, rejected = [[], []], [], [0, 0]
+def _residuals(image, blur, shifts, engines, theirs) -> tuple[list, list[int], np.ndarray]:
+    """|measured - applied| of each donutguide engine's trusted answers and its refusals,
+    and of the original's answers (``theirs``, or None)."""
+    ours, peers, rejected = [[] for _ in engines], [], [0] * len(engines)
     blurred = gaussian_filter(image, blur) if blur > 0 else image  # the sky, then the window
     for dx, dy in shifts:
         _, frame = crop_pair(blurred, int(dx), int(dy), 20)
@@ -61,6 +57,11 @@ def run(out: Path, quick: bool, real: Path) -> Section:
     image = np.where(np.isfinite(image), image, np.nanmedian(image))  # blur cannot take NaN
     count = 20 if quick else 200
     peer = original.available()
+    reference, _ = crop_pair(image, 0, 0, 20)  # the same window for every shift and seeing
+    settings = original.settings_for(reference.shape)
+    # with the original's border, and with none
+    engines = [Reference(reference, max_shift=25, border=b) for b in (settings.border, 0)]
+    theirs_engine = original.Original(reference) if peer else None
     fwhm = 1.6  # the Kepler FFI's stars (MANIFEST)
     rng = np.random.default_rng(21)
     header = (
@@ -81,7 +82,7 @@ def run(out: Path, quick: bool, real: Path) -> Section:
     for growth, paper in zip(GROWTHS, PAPER, strict=True):
         wider = fwhm * (1 + growth / 100)
         blur = np.sqrt(max(wider**2 - fwhm**2, 0.0)) / 2.3548
-        ours, rejected, theirs = _residuals(image, blur, shifts, peer)
+        ours, rejected, theirs = _residuals(image, blur, shifts, engines, theirs_engine)
         residuals.append((*means(ours[0]), *(means(theirs) if peer else ())))
         row = (f"{wider:.2f}", growth, *means(ours[0]), rejected[0], *means(ours[1]), rejected[1])
         if peer:
@@ -100,11 +101,10 @@ def run(out: Path, quick: bool, real: Path) -> Section:
         axes.set(xlabel="FWHM increase (%)", ylabel="mean |residual| (px)", title="Table 4")
         axes.legend(fontsize=8)
 
-    border = original.settings_for(crop_pair(image, 0, 0, 20)[0].shape).border
     notes = [
         "means over the trusted measurements; 'refused' counts the frames the measurement "
         "itself flagged (a dense under-sampled field shifted by up to 20 px)",
-        f"donutguide ignores the same {border} px border as the original (its settings "
+        f"donutguide ignores the same {settings.border} px border as the original (its settings "
         "scaled to the window): shifts of up to 20 px in a 160 px window move an eighth of "
         "it in or out, here a saturated star far brighter than any the reference holds, "
         "which outweighs the rest of the field in the projections; without a border "
@@ -121,7 +121,7 @@ def run(out: Path, quick: bool, real: Path) -> Section:
         notes.append(
             f"{original.LABEL}: the same blurred windows, every shift counted ('> 1 px': its "
             "misses by more than a pixel), "
-            f"{original.settings_for(crop_pair(image, 0, 0, 20)[0].shape).describe()}"
+            f"{settings.describe()}"
         )
     else:
         notes.append(original.MISSING)

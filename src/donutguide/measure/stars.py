@@ -61,7 +61,7 @@ class BrightPeaks:
         if defects is not None and len(defects[0]):
             marked = np.zeros(image.shape, dtype=bool)  # defects and masked pixels
             marked[defects[0], defects[1]] = True
-            good &= ~_boxes_touch(marked, rows, cols)
+            good &= ~_box_pixels(marked, rows, cols).any(axis=(1, 2))
         rows, cols, light = rows[good], cols[good], light[good]
         picked: list[int] = []
         taken = np.zeros(rows.size, dtype=bool)
@@ -78,22 +78,18 @@ class BrightPeaks:
         return cls(rows[keep], cols[keep], light[keep])
 
 
-def _boxes_touch(marked: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-    """Whether the box centred on each (row, col) holds a marked pixel."""
+def _box_pixels(image: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """The pixels of the box centred on each (row, col), all inside: (n, size, size)."""
     offsets = np.arange(-_HALF, _HALF + 1)
-    box = marked[
+    return image[
         rows[:, None, None] + offsets[None, :, None], cols[:, None, None] + offsets[None, None, :]
     ]
-    return box.any(axis=(1, 2))
 
 
 def _boxes(image: np.ndarray, rows: np.ndarray, cols: np.ndarray, sky: Sky) -> np.ndarray:
     """Light above the sky surface in the box centred on each (row, col) (all inside)."""
-    offsets = np.arange(-_HALF, _HALF + 1)
-    box = image[
-        rows[:, None, None] + offsets[None, :, None], cols[:, None, None] + offsets[None, None, :]
-    ]
-    return box.sum(axis=(1, 2), dtype=np.float64) - sky.at(rows, cols) * (2 * _HALF + 1) ** 2
+    light = _box_pixels(image, rows, cols).sum(axis=(1, 2), dtype=np.float64)
+    return light - sky.at(rows, cols) * (2 * _HALF + 1) ** 2
 
 
 def found_fraction(

@@ -21,6 +21,7 @@ from donutguide.guide.references import ReferenceLibrary, describe_key, referenc
 from donutguide.guide.store import Store
 from donutguide.mounts.base import Direction, Mount, MountError, Pulse
 from donutguide.reference import Reference
+from donutguide.sources.headers import declination
 
 __all__ = ["Guider", "GuiderState", "Step"]
 
@@ -159,7 +160,7 @@ class Guider:
         try:
             self.relay()
             key = reference_key(frame.header, frame.data.shape)
-            self._header_dec = _header_declination(frame.header)
+            self._header_dec = declination(frame.header, "DEC")  # normalise puts it there
             if not key["pier_side"]:  # the header does not say: the mount may
                 side = self._mount_reading("pier_side", "unknown")
                 key["pier_side"] = side if side in ("east", "west") else ""
@@ -283,13 +284,3 @@ class Guider:
             self.state = GuiderState.GUIDING
             self._event(t_start, "pull-in done: guiding")
         return Step(self.state, shift, decisions, tuple(pulses))
-
-
-def _header_declination(header) -> float | None:
-    """The header's ``DEC`` in degrees (as `donutguide.guide.watch.normalise` puts it)."""
-    value = header.get("DEC") if header is not None else None
-    try:
-        degrees = float(value)
-    except (TypeError, ValueError):
-        return None
-    return degrees if -90.0 <= degrees <= 90.0 else None

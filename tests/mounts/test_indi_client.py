@@ -430,14 +430,14 @@ def test_the_drivers_warnings_and_errors_are_told_once(scripted):
         mount.relay()
         assert events == ["the mount's driver says: [WARNING] Mount is parked"]  # not INFO
         assert mount.pulse_guide(Direction.NORTH, 100).applied_ms == 100
-        mount.check()
+        mount.relay()
         told = [e for e in events if "driver says" in e]
         assert told == [
             "the mount's driver says: [WARNING] Mount is parked",
             "the mount's driver says: [WARNING] Mount is close to the meridian limit",
             "the mount's driver says: [ERROR] Motor stalled on the DEC axis",
         ]
-        mount.check()  # each is told once
+        mount.relay()  # each is told once
         assert len([e for e in events if "driver says" in e]) == 3
     finally:
         mount.close()

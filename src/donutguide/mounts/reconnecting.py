@@ -65,7 +65,6 @@ class ReconnectingMount:
     def check(self) -> int:
         """Reconnect now if the mount is away and it is time; return `connections`."""
         self._backend()
-        self.relay()
         return self.connections
 
     def relay(self) -> None:

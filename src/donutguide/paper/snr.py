@@ -26,10 +26,14 @@ def _flux_for(target: float, sky: float, read_noise: float) -> float:
     return signal / ccd.aperture_fraction(2.5, 2.5)
 
 
+def _first(levels, passed) -> float:
+    """The first of ``levels`` whose entry of ``passed`` is true (nan if none)."""
+    return next((float(lv) for lv, ok in zip(levels, passed, strict=True) if ok), float("nan"))
+
+
 def trusting(levels, fractions, share: float = 0.9) -> float:
     """The first SNR from which at least ``share`` of the answers are trusted (nan if none)."""
-    above = [lv for lv, f in zip(levels, fractions, strict=True) if f >= share]
-    return float(above[0]) if above else float("nan")
+    return _first(levels, [f >= share for f in fractions])
 
 
 def _or_beyond(level: float, highest: float):
@@ -39,8 +43,7 @@ def _or_beyond(level: float, highest: float):
 
 def limit(levels, rms, mean) -> float:
     """The first SNR at which rms and mean |residual| are both below 0.3 px (nan if none)."""
-    below = [lv for lv, r, m in zip(levels, rms, mean, strict=True) if r < 0.3 and m < 0.3]
-    return float(below[0]) if below else float("nan")
+    return _first(levels, [r < 0.3 and m < 0.3 for r, m in zip(rms, mean, strict=True)])
 
 
 def _summary(errors: list) -> tuple[float, float]:

@@ -159,3 +159,27 @@ def _serve(path: str, port: int) -> None:
 
 if __name__ == "__main__":
     _serve(sys.argv[1], int(sys.argv[2]))
+
+
+def point_west_of_meridian(mount, ra: float, dec: float, hours: float = 3.0) -> None:
+    """Slew ``mount`` (an IndiMount on the simulator) to (ra, dec) degrees, with the site's
+    longitude set so that the field stands ``hours`` west of the meridian now.
+
+    The simulator chooses its pier side from the hour angle and, on the other side,
+    reverses the sense of its Dec pulses; a fixed RA would put the field on either
+    side depending on the time of day the tests run.
+    """
+    days = time.time() / 86400.0 - 10957.5  # days since J2000.0 (UT)
+    greenwich = (18.697374558 + 24.06570982441908 * days) % 24.0  # sidereal time, hours
+    longitude = ((ra / 15.0 + hours - greenwich) * 15.0) % 360.0
+    site = mount.client.vector(mount.device, "GEOGRAPHIC_COORD")
+    if site is not None:
+        values = {**site.values, "LONG": longitude}
+        mount.client.send("Number", mount.device, "GEOGRAPHIC_COORD", values)
+
+        def moved():
+            now = mount.client.vector(mount.device, "GEOGRAPHIC_COORD")
+            return now is not None and abs(now.values["LONG"] - longitude) < 0.01
+
+        mount.client.wait(moved, "setting the simulator's site")
+    mount.goto(ra, dec)

@@ -12,7 +12,7 @@ from astropy.io import fits
 from donutguide.mounts.indi import IndiMount
 from tests.guide.test_real_servers import DEC, RA, Guiding
 from tests.helpers import rendered_pair, run_cli
-from tests.indi_server import running_indi
+from tests.indi_server import point_west_of_meridian, running_indi
 
 DRY_RUN = """
 [mount]
@@ -42,7 +42,7 @@ def observatory(request, tmp_path):
         return
     with running_indi() as server:
         mount = IndiMount(server.address).connect()
-        mount.goto(RA, DEC)
+        point_west_of_meridian(mount, RA, DEC)
         mount.close()
         indi = f'backend = "indi"\naddress = "{server.address}"\ntimeout = 5.0\n'
         yield _setup(tmp_path, DRY_RUN.replace('backend = "none"\n', indi))

@@ -26,7 +26,7 @@ from alpaca.telescope import Telescope
 from donutguide.mounts.alpaca import AlpacaMount
 from donutguide.mounts.indi import IndiMount
 from tests.alpaca_server import running_alpaca
-from tests.indi_server import running_indi
+from tests.indi_server import point_west_of_meridian, running_indi
 from tests.pointing_camera import PointingCamera
 
 RA, DEC = 150.0, 60.0
@@ -141,7 +141,7 @@ def indi_observatory(folder: Path, **camera_options):
     """indiserver with the mount pointed at (RA, DEC), a config and a camera on it."""
     with running_indi() as server:
         mount = IndiMount(server.address).connect()
-        mount.goto(RA, DEC)
+        point_west_of_meridian(mount, RA, DEC)
         config = _config(folder, "indi", server.address, "Telescope Simulator", 10.0)
         camera = PointingCamera(mount, folder / "frames", plate_scale=10.0, **camera_options)
         try:
@@ -205,7 +205,7 @@ def test_guiding_survives_indiserver_killed_and_restarted(tmp_path):
             server.start()
             camera.mount.close()
             camera.mount = IndiMount(server.address).connect()  # the observatory points again
-            camera.mount.goto(RA, DEC)
+            point_west_of_meridian(camera.mount, RA, DEC)
             truths = _run(camera, guiding, 36.0)
             assert max(float(np.hypot(*t)) for t in truths[-4:]) <= TOLERANCE
             events = [m for (m,) in guiding.rows("SELECT message FROM events")]

@@ -11,7 +11,7 @@ from donutguide.mounts.base import Direction, MountError
 from donutguide.mounts.indi import IndiMount
 from donutguide.mounts.indi_client import IndiClient
 from donutguide.mounts.reconnecting import ReconnectingMount
-from tests.indi_server import running_indi
+from tests.indi_server import point_west_of_meridian, running_indi
 
 pytestmark = pytest.mark.indi
 
@@ -34,7 +34,7 @@ def serial_server():
 @pytest.fixture
 def mount(server):
     mount = IndiMount(server.address, timeout=10).connect()
-    mount.goto(RA, DEC)
+    point_west_of_meridian(mount, RA, DEC)
     yield mount
     mount.close()
 

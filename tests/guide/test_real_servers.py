@@ -85,7 +85,12 @@ class Guiding:
         if not self.database.exists():
             return []
         with sqlite3.connect(self.database, timeout=10) as connection:
-            return connection.execute(query).fetchall()
+            try:
+                return connection.execute(query).fetchall()
+            except sqlite3.OperationalError as error:
+                if "no such table" in str(error):  # the log file exists, its tables not yet
+                    return []
+                raise
 
     def wait_for(self, count: int, timeout: float = 60.0) -> None:
         """Wait until ``count`` frames are in the log."""

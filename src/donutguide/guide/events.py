@@ -1,0 +1,272 @@
+"""The guider's event stream: typed facts of the night, published to subscribers.
+
+One producer (the guide loop), many consumers: the log, the console, the
+PHD2-compatible server, the web monitor. A consumer on the loop's own thread
+(`EventBus.subscribe`) is called in order as each event is published; it is
+part of the loop (the log is one) and must be quick. A consumer on another
+thread (`EventBus.queue`) reads from a bounded queue of its own: the loop never
+waits for it, and when it falls behind the oldest events are dropped and
+counted, never the loop stalled.
+
+Times are unix seconds (``wall``: when the event was published).
+"""
+
+from __future__ import annotations
+
+import collections
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from donutguide.measure.shift import Shift
+
+__all__ = [
+    "Alert",
+    "Correction",
+    "Dithered",
+    "Event",
+    "EventBus",
+    "FrameMeasured",
+    "FrameRefused",
+    "MountBack",
+    "MountLost",
+    "ReferenceChanged",
+    "SettleBegin",
+    "SettleDone",
+    "Settling",
+    "StateChanged",
+    "Subscription",
+]
+
+
+@dataclass(frozen=True)
+class Event:
+    """Something that happened; ``wall`` is when (unix s)."""
+
+    wall: float = field(default_factory=time.time, kw_only=True)
+
+
+@dataclass(frozen=True)
+class Correction:
+    """One axis's decision for a frame, and what the mount really did.
+
+    ``axis`` is ``"ra"`` or ``"dec"``; ``requested_ms`` is signed (+ West / + North);
+    ``sent_ms`` and ``applied_ms`` are magnitudes; ``direction`` is ``"N"``, ``"S"``,
+    ``"E"``, ``"W"`` or ``""`` when no pulse was sent; ``guide_px`` is the star motion
+    the request stands for along that axis (px, signed as the error it corrects).
+    """
+
+    axis: str
+    mode: str
+    requested_ms: float
+    sent_ms: float = 0.0
+    applied_ms: float = 0.0
+    direction: str = ""
+    clamped: bool = False
+    note: str = ""
+    guide_px: float = 0.0
+
+
+@dataclass(frozen=True)
+class FrameMeasured(Event):
+    """A science frame measured and trusted (``used`` False: held back, see ``reason``).
+
+    ``number`` counts the frames measured in this run from 1 (PHD2's ``Frame``);
+    ``row`` is the frame's row in the log. ``ra_px`` and ``dec_px`` are the star
+    motion along the mount's axes (px; + toward where a West / North pulse moves
+    the stars back from). ``preview`` is a small 8-bit image of the frame (at most
+    ``PREVIEW_SIZE`` px a side) or None.
+    """
+
+    number: int
+    row: int
+    file: str
+    t_start: float
+    exposure: float
+    state: str
+    shift: Shift
+    used: bool = True
+    reason: str = ""
+    ra_px: float = 0.0
+    dec_px: float = 0.0
+    corrections: tuple[Correction, ...] = ()
+    preview: np.ndarray | None = field(default=None, compare=False, repr=False)
+
+
+@dataclass(frozen=True)
+class FrameRefused(Event):
+    """A frame that could not be used: not trusted, unreadable, or skipped by an error.
+
+    ``shift`` is the measurement when there was one (its numbers kept for the log).
+    """
+
+    number: int
+    row: int
+    file: str
+    t_start: float
+    state: str
+    reason: str
+    shift: Shift | None = None
+    preview: np.ndarray | None = field(default=None, compare=False, repr=False)
+
+
+@dataclass(frozen=True)
+class StateChanged(Event):
+    """The guider went from ``previous`` to ``state`` (`GuiderState` values)."""
+
+    state: str
+    previous: str
+    message: str = ""
+
+
+@dataclass(frozen=True)
+class ReferenceChanged(Event):
+    """A new reference: from ``file`` or the library; ``stars`` are its brightest
+    stars' (x, y) pixels; ``lock`` is the guide point (x, y) the stars are held at."""
+
+    file: str
+    source: str
+    field: str
+    shape: tuple[int, int]
+    stars: tuple[tuple[float, float], ...] = ()
+    lock: tuple[float, float] = (0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class Dithered(Event):
+    """The lock position moved by (``dx``, ``dy``) px from the original one."""
+
+    dx: float
+    dy: float
+    ra_only: bool = False
+
+
+@dataclass(frozen=True)
+class SettleBegin(Event):
+    """Settling starts: in range within ``pixels`` for ``time`` s, give up at ``timeout``."""
+
+    pixels: float
+    time: float
+    timeout: float
+
+
+@dataclass(frozen=True)
+class Settling(Event):
+    """One frame while settling: ``distance`` px from the lock position."""
+
+    distance: float
+    time: float
+    settle_time: float
+    star_locked: bool
+
+
+@dataclass(frozen=True)
+class SettleDone(Event):
+    """Settling ended: ``status`` 0 settled, 1 failed (``error`` says why)."""
+
+    status: int
+    error: str = ""
+    total_frames: int = 0
+    dropped_frames: int = 0
+
+
+@dataclass(frozen=True)
+class MountLost(Event):
+    """The mount stopped answering."""
+
+    message: str
+
+
+@dataclass(frozen=True)
+class MountBack(Event):
+    """The mount answers again after ``away`` s."""
+
+    message: str
+    away: float = 0.0
+
+
+@dataclass(frozen=True)
+class Alert(Event):
+    """What the guider tells the observer; ``level`` is ``"info"``, ``"warning"`` or
+    ``"error"``."""
+
+    message: str
+    level: str = "info"
+
+
+class Subscription:
+    """A consumer's own bounded queue of events, read from its own thread.
+
+    When it holds ``maxsize`` events the oldest is dropped (``dropped`` counts
+    them): the publisher never waits.
+    """
+
+    def __init__(self, bus: EventBus, maxsize: int):
+        self._bus = bus
+        self._events: collections.deque[Event] = collections.deque(maxlen=maxsize)
+        self._ready = threading.Condition()
+        self.dropped = 0
+        self.closed = False
+
+    def put(self, event: Event) -> None:
+        with self._ready:
+            if len(self._events) == self._events.maxlen:
+                self.dropped += 1
+            self._events.append(event)
+            self._ready.notify_all()
+
+    def get(self, timeout: float | None = None) -> Event | None:
+        """The next event, or None when none came within ``timeout`` s or it is closed."""
+        with self._ready:
+            if not self._events and not self.closed:
+                self._ready.wait(timeout)
+            return self._events.popleft() if self._events else None
+
+    def close(self) -> None:
+        """Stop receiving (and wake a reader waiting in `get`)."""
+        self._bus.unsubscribe(self)
+        with self._ready:
+            self.closed = True
+            self._ready.notify_all()
+
+
+class EventBus:
+    """Publishes events to the loop's own consumers and to queued ones."""
+
+    def __init__(self) -> None:
+        self._inline: list[Callable[[Event], None]] = []
+        self._queues: list[Subscription] = []
+        self._lock = threading.Lock()
+
+    def subscribe(self, handler: Callable[[Event], None]) -> None:
+        """Call ``handler(event)`` on the publishing thread, in order, for every event."""
+        with self._lock:
+            self._inline.append(handler)
+
+    def queue(self, maxsize: int = 1000) -> Subscription:
+        """A queue of every event from now on, for a consumer on another thread."""
+        subscription = Subscription(self, maxsize)
+        with self._lock:
+            self._queues.append(subscription)
+        return subscription
+
+    def unsubscribe(self, consumer: Callable[[Event], None] | Subscription) -> None:
+        """Stop delivering to ``consumer`` (a handler or a `Subscription`)."""
+        with self._lock:
+            if consumer in self._inline:
+                self._inline.remove(consumer)
+            if consumer in self._queues:
+                self._queues.remove(consumer)
+
+    def publish(self, event: Event) -> None:
+        """Deliver ``event``: inline handlers first (an error in one propagates), then
+        the queues (never blocking)."""
+        with self._lock:
+            inline, queues = list(self._inline), list(self._queues)
+        for handler in inline:
+            handler(event)
+        for subscription in queues:
+            subscription.put(event)

@@ -11,6 +11,7 @@ from donutguide.commands.demo import demo
 from donutguide.commands.guide import guide
 from donutguide.commands.log import log_app
 from donutguide.commands.measure import measure
+from donutguide.commands.monitor import monitor
 from donutguide.commands.paper import limit_mag, paper
 
 __all__ = ["app"]
@@ -29,6 +30,7 @@ app.command()(calibrate)
 app.command()(align)
 app.command()(paper)
 app.command("limit-mag")(limit_mag)
+app.command()(monitor)
 app.add_typer(log_app, name="log")
 app.add_typer(config_app, name="config")
 

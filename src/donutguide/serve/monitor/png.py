@@ -50,11 +50,12 @@ def encode_png(image: np.ndarray) -> bytes:
     )
 
 
-def stretch(image: np.ndarray, low: float = 1.0, high: float = 99.8) -> np.ndarray:
+def stretch(image: np.ndarray, low: float = 30.0, high: float = 99.9) -> np.ndarray:
     """A display stretch: the ``low``–``high`` percentiles mapped to 0–255 on a square root.
 
-    The square root lifts the faint stars and the sky noise without burning out
-    the bright stars; a flat image comes back mid-grey.
+    In a star field most pixels are sky, so the 30th percentile sits just under
+    it: the sky shows dark grey, and the square root lifts the faint stars
+    without burning out the bright ones. A flat image comes back mid-grey.
     """
     values = np.asarray(image, dtype=float)
     finite = values[np.isfinite(values)]

@@ -71,11 +71,15 @@ function frameBox(canvas, frames, lo, hi) {
     g.beginPath(); g.moveTo(MARGIN.left, y); g.lineTo(width - MARGIN.right, y); g.stroke();
     g.fillText(Number(v.toPrecision(3)).toString(), 4, y + 4);
   }
-  const ticks = 6;
-  for (let k = 0; k <= ticks; k++) {
-    const t = t0 + ((t1 - t0) * k) / ticks, label = clock(t);
-    const x = Math.min(box.x(t), width - MARGIN.right - g.measureText(label).width / 2);
-    g.fillText(label, x - g.measureText(label).width / 2, height - 6);
+  const every = [10, 30, 60, 120, 300, 600, 900, 1800, 3600, 7200, 14400]
+    .find((s) => s >= (t1 - t0) / 7) || 14400;
+  for (let t = Math.ceil(t0 / every) * every; t <= t1; t += every) {
+    const label = clock(t), half = g.measureText(label).width / 2;
+    g.strokeStyle = COLOURS.grid;
+    g.beginPath(); g.moveTo(box.x(t), MARGIN.top); g.lineTo(box.x(t), height - MARGIN.bottom);
+    g.stroke();
+    const x = Math.max(MARGIN.left + half, Math.min(box.x(t), width - MARGIN.right - half));
+    g.fillText(label, x - half, height - 6);
   }
   return box;
 }
@@ -246,7 +250,8 @@ function showFrame(s) {
     image.hidden = false;
     $("no-frame").hidden = true;
   }
-  const ref = s.reference, overlay = $("overlay"), last = view.frames[view.frames.length - 1];
+  const ref = s.reference, overlay = $("overlay");
+  const last = view.frames.findLast((f) => !f.refused && f.x !== null);
   if (!ref) {
     overlay.replaceChildren();
     return;

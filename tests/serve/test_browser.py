@@ -1,0 +1,75 @@
+"""The monitor page in a real browser (headless Chromium), fed a guider's events as they come."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from donutguide.guide.events import EventBus, StateChanged
+from donutguide.serve.monitor import Monitor
+from tests.browser import chromium
+from tests.serve.night import frame_events, reference_event, refused_event, shifts
+
+
+@pytest.fixture(scope="module")
+def night():
+    reference, changed = reference_event()
+    return changed, frame_events(reference, shifts(10))
+
+
+def _text_becomes(driver, element_id, text, timeout=20.0):
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    WebDriverWait(driver, timeout).until(
+        lambda d: d.find_element("id", element_id).text == text,
+        message=f"#{element_id} did not read {text!r}",
+    )
+
+
+_INKED = """
+const canvas = document.getElementById(arguments[0]);
+const pixels = canvas.getContext("2d").getImageData(0, 0, canvas.width, canvas.height).data;
+let inked = 0;
+for (let k = 0; k < pixels.length; k += 4) if (pixels[k + 2] > 200 && pixels[k] < 120) inked++;
+return inked;
+"""
+
+
+def test_the_page_follows_the_guider_frame_by_frame(night, tmp_path):
+    changed, frames = night
+    bus = EventBus()
+    with Monitor(bus, port=0, title="browser test") as monitor, chromium() as driver:
+        for event in (changed, *frames[:3]):
+            bus.publish(event)
+        driver.get(monitor.url)
+        _text_becomes(driver, "frames", "3")
+        _text_becomes(driver, "state", "Guiding")
+        for event in (*frames[3:8], refused_event(9, 90.0)):
+            bus.publish(event)
+        _text_becomes(driver, "frames", "8")  # pushed: the page does not reload
+        assert driver.find_element("id", "refused").text == "(1 refused)"
+        bus.publish(StateChanged("paused", "guiding", "paused by the observer"))
+        _text_becomes(driver, "state", "Paused")
+
+        graph = driver.find_element("id", "graph")
+        assert graph.tag_name == "canvas"
+        assert int(graph.get_attribute("data-points")) == 2 * 8  # RA and Dec of 8 frames
+        assert driver.execute_script(_INKED, "graph") > 50  # the RA line really drawn
+        assert driver.find_element("id", "rms-all-ra").text != "–"
+        image = driver.find_element("id", "frame")
+        width = driver.execute_script("return arguments[0].naturalWidth", image)
+        assert width == frames[7].preview.shape[1]  # the latest frame's thumbnail
+        circles = driver.find_elements("css selector", "#overlay circle")
+        assert len(circles) == len(changed.stars) + 1  # its bright stars and the guide star
+
+        shot = tmp_path / "monitor.png"
+        assert driver.save_screenshot(str(shot))
+        errors = [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
+        assert errors == []
+    pixels = np.asarray(Image.open(io.BytesIO(shot.read_bytes())).convert("RGB"))
+    assert pixels.shape[0] > 500 and pixels.shape[1] > 1000
+    assert pixels.std() > 10  # not blank
+    assert len(np.unique(pixels.reshape(-1, 3), axis=0)) > 100

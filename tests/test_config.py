@@ -16,6 +16,7 @@ from donutguide.config import (
     ConfigError,
     KeywordConfig,
     MeasureConfig,
+    MonitorConfig,
     MountConfig,
     RunConfig,
     load_config,
@@ -71,6 +72,7 @@ def test_the_template_loads_to_the_defaults(tmp_path):
     assert config.measure.options == dataclasses.replace(MeasureOptions(), max_shift=50.0)
     assert config.run.folder == tmp_path / "runs" / "observatory"
     assert config.run.watch is None and config.run.cadence == 0.0
+    assert config.monitor == MonitorConfig(port=8400, host="127.0.0.1")
     assert config.source == str(path)
 
 
@@ -85,7 +87,8 @@ def test_the_template_names_every_key_with_a_comment():
     camera = len(dataclasses.fields(CameraConfig))
     keywords = len(dataclasses.fields(KeywordConfig))
     control = len(dataclasses.fields(ControlSettings))
-    assert len(written) == 6 + camera + keywords + control + 3 + 10 + run
+    monitor = len(dataclasses.fields(MonitorConfig))
+    assert len(written) == 6 + camera + keywords + control + 3 + 10 + run + monitor
     for number, line in enumerate(lines):
         if key.match(line):
             assert lines[number - 1].startswith("# ") and not key.match(lines[number - 1]), line
@@ -210,7 +213,8 @@ def test_backends_and_their_addresses():
         (
             "[sky]\nx = 1",
             "unknown table [sky]",
-            "(the tables are [mount], [camera], [keywords], [control], [measure], [run])",
+            "(the tables are [mount], [camera], [keywords], [control], [measure], [run], "
+            "[monitor])",
         ),
         (
             "[mount]\naddress = 'h:1'\nzzz = 1",
@@ -300,6 +304,10 @@ def test_backends_and_their_addresses():
         ),
         ("[run]\nfolder = ''", 'run.folder = "" is empty', "expected a path"),
         ("[run]\nwatch = 3", "run.watch = 3 is a number", "expected a path"),
+        ("[monitor]\nport = 70000", "monitor.port = 70000 is out of range", "from 0 to 65535"),
+        ("[monitor]\nport = 'web'", 'monitor.port = "web" is a string', "a whole number"),
+        ("[monitor]\nhost = ''", 'monitor.host = "" is empty', "an address to listen on"),
+        ("[monitor]\nhost = 'my host'", 'monitor.host = "my host" is not an address', ""),
         ("mount = 3", "mount = 3 is a number", "expected a table [mount]"),
     ],
 )

@@ -20,6 +20,7 @@ from donutguide.config.tables import (
     CameraConfig,
     KeywordConfig,
     MeasureConfig,
+    MonitorConfig,
     MountConfig,
     RunConfig,
 )
@@ -32,6 +33,7 @@ __all__ = [
     "ConfigError",
     "KeywordConfig",
     "MeasureConfig",
+    "MonitorConfig",
     "MountConfig",
     "RunConfig",
     "load_config",

@@ -24,6 +24,7 @@ __all__ = [
     "ANY",
     "NONNEGATIVE",
     "OMIT",
+    "PORT",
     "POSITIVE",
     "Bad",
     "Bound",
@@ -32,6 +33,7 @@ __all__ = [
     "boolean",
     "choice",
     "device",
+    "host",
     "integer",
     "keyword",
     "kind",
@@ -78,6 +80,7 @@ class Bound:
 ANY = Bound("", lambda v: True)
 POSITIVE = Bound("> 0", lambda v: v > 0)
 NONNEGATIVE = Bound(">= 0", lambda v: v >= 0)
+PORT = Bound("from 0 to 65535", lambda v: 0 <= v <= 65535)
 
 
 def kind(value) -> str:
@@ -176,6 +179,18 @@ def _text(value) -> str:
 def text() -> Key:
     """Any string."""
     return Key(_text, "a string")
+
+
+def _host(value) -> str:
+    value = _text(value)
+    if not value.strip() or any(c.isspace() for c in value):
+        raise Bad("is not an address" if value.strip() else "is empty")
+    return value
+
+
+def host() -> Key:
+    """An address to listen on (``127.0.0.1``, ``0.0.0.0``, ``::1``), never empty."""
+    return Key(_host, "an address to listen on: 127.0.0.1 (this machine only) or 0.0.0.0")
 
 
 def choice(options: tuple, names: str = "") -> Key:

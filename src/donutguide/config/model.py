@@ -19,6 +19,7 @@ from donutguide.config.tables import (
     CameraConfig,
     KeywordConfig,
     MeasureConfig,
+    MonitorConfig,
     MountConfig,
     RunConfig,
 )
@@ -39,6 +40,7 @@ class Config:
     measure: MeasureConfig = field(default_factory=MeasureConfig)
     run: RunConfig = field(default_factory=RunConfig)
     source: str = ""
+    monitor: MonitorConfig = field(default_factory=MonitorConfig)
 
     @classmethod
     def from_dict(
@@ -66,7 +68,8 @@ class Config:
         run.setdefault("folder", folder / RunConfig.folder)
         keywords = KeywordConfig(**given["keywords"])
         control = ControlSettings(**given["control"])
-        return cls(mount, camera, keywords, control, measure, RunConfig(**run), source)
+        run_config, monitor = RunConfig(**run), MonitorConfig(**given["monitor"])
+        return cls(mount, camera, keywords, control, measure, run_config, source, monitor)
 
     def read_calibration(self) -> Calibration | None:
         """The calibration saved in ``camera.calibration``, or None when none is named."""

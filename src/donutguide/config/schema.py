@@ -15,6 +15,7 @@ from donutguide.config.checks import (
     ANY,
     NONNEGATIVE,
     OMIT,
+    PORT,
     POSITIVE,
     Bound,
     Key,
@@ -22,6 +23,7 @@ from donutguide.config.checks import (
     boolean,
     choice,
     device,
+    host,
     integer,
     keyword,
     number,
@@ -197,6 +199,15 @@ def _run() -> dict[str, Key]:
     }
 
 
+def _monitor() -> dict[str, Key]:
+    return {
+        "port": integer(PORT).about(
+            "TCP port of the web monitor served while guiding (0 = none)", 8400
+        ),
+        "host": host().about("where it listens (0.0.0.0: every interface)", "127.0.0.1"),
+    }
+
+
 @functools.cache
 def schema() -> dict[str, dict[str, Key]]:
     """Every table, in the template's order, and its keys: ``schema()["mount"]["address"]``."""
@@ -207,4 +218,5 @@ def schema() -> dict[str, dict[str, Key]]:
         "control": _derived(ControlSettings, _CONTROL_BOUNDS, _CONTROL_WHAT),
         "measure": _measure(),
         "run": _run(),
+        "monitor": _monitor(),
     }

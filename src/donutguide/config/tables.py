@@ -20,6 +20,7 @@ __all__ = [
     "CameraConfig",
     "KeywordConfig",
     "MeasureConfig",
+    "MonitorConfig",
     "MountConfig",
     "RunConfig",
 ]
@@ -101,3 +102,11 @@ class RunConfig:
     give_up: float = 10.0
     file_settle: float = 0.5
     quiet: float = 0.0
+
+
+@dataclass(frozen=True)
+class MonitorConfig:
+    """``[monitor]``: the web page of the night served while guiding (``port = 0``: none)."""
+
+    port: int = 8400
+    host: str = "127.0.0.1"

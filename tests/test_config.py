@@ -306,7 +306,7 @@ def test_backends_and_their_addresses():
         ("[run]\nwatch = 3", "run.watch = 3 is a number", "expected a path"),
         ("[monitor]\nport = 70000", "monitor.port = 70000 is out of range", "from 0 to 65535"),
         ("[monitor]\nport = 'web'", 'monitor.port = "web" is a string', "a whole number"),
-        ("[monitor]\nhost = ''", 'monitor.host = "" is empty', "an address to listen on"),
+        ("[monitor]\nhost = ''", 'monitor.host = "" is empty', "127.0.0.1 (this machine only)"),
         ("[monitor]\nhost = 'my host'", 'monitor.host = "my host" is not an address', ""),
         ("mount = 3", "mount = 3 is a number", "expected a table [mount]"),
     ],

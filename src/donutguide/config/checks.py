@@ -190,7 +190,7 @@ def _host(value) -> str:
 
 def host() -> Key:
     """An address to listen on (``127.0.0.1``, ``0.0.0.0``, ``::1``), never empty."""
-    return Key(_host, "an address to listen on: 127.0.0.1 (this machine only) or 0.0.0.0")
+    return Key(_host, "127.0.0.1 (this machine only), 0.0.0.0 (every interface) or an address")
 
 
 def choice(options: tuple, names: str = "") -> Key:

@@ -204,7 +204,7 @@ def _monitor() -> dict[str, Key]:
         "port": integer(PORT).about(
             "TCP port of the web monitor served while guiding (0 = none)", 8400
         ),
-        "host": host().about("where it listens (0.0.0.0: every interface)", "127.0.0.1"),
+        "host": host().about("the address the web monitor listens on", "127.0.0.1"),
     }
 
 

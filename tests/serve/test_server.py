@@ -209,3 +209,31 @@ def test_it_listens_on_127_0_0_1_only_and_lets_the_port_go_when_stopped():
         server.stop()
     with pytest.raises(ConnectionRefusedError):
         socket.create_connection(("127.0.0.1", port), timeout=2).close()
+
+
+def test_a_monitor_that_falls_behind_drops_the_oldest_events_and_says_how_many(events):
+    bus = EventBus()
+    monitor = Monitor(bus, port=0, queue_size=3)  # not yet reading its queue
+    try:
+        frames = events[1:]
+        for event in frames:
+            bus.publish(event)
+        monitor.start()
+        _until(lambda: monitor.state.status()["last"] == 3)
+        status = monitor.state.status()
+        assert status["dropped"] == len(frames) - 3
+        assert [f["n"] for f in monitor.state.frames_since(0)] == [f.number for f in frames[-3:]]
+    finally:
+        monitor.stop()
+
+
+def test_an_event_the_page_cannot_show_is_reported_and_the_next_ones_still_shown(monitor, events):
+    bus, running = monitor
+    broken = events[1].__class__(**{**events[1].__dict__, "corrections": ("not a correction",)})
+    bus.publish(broken)
+    bus.publish(events[2])
+    _until(lambda: running.state.status()["last"] == 1)
+    last = running.state.status()["messages"][-1]
+    assert last["level"] == "error"
+    assert last["text"].startswith("the monitor could not show a FrameMeasured: ")
+    assert running.state.frames_since(0)[0]["n"] == events[2].number

@@ -2,22 +2,71 @@
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
 from donutguide.commands.common import fail
-from donutguide.commands.observatory import stop_on_signals
+from donutguide.commands.observatory import say, stop_on_signals
+from donutguide.config import Config
 from donutguide.errors import InputError
-from donutguide.serve.monitor import MonitorServer, replay
+from donutguide.guide.events import EventBus
+from donutguide.serve.monitor import Monitor, MonitorServer, replay
 
-__all__ = ["Host", "monitor"]
+__all__ = ["Host", "MonitorPort", "monitor", "serving_monitor"]
 
 Host = Annotated[
     str,
     typer.Option(help="Address to listen on: 127.0.0.1 is this machine only; 0.0.0.0 the LAN."),
 ]
+MonitorPort = Annotated[
+    int | None,
+    typer.Option(
+        "--monitor-port",
+        min=0,
+        max=65535,
+        help="Port of the web monitor (default: monitor.port of the configuration, 8400; 0: none).",
+    ),
+]
+
+
+def _cannot_listen(host: str, port: int, error: OSError, hint: str) -> typer.Exit:
+    return fail(f"the monitor cannot listen on {host}:{port}: {error.strerror or error}; {hint}")
+
+
+@contextlib.contextmanager
+def serving_monitor(
+    bus: EventBus, config: Config, port: int | None = None, host: str | None = None
+) -> Iterator[Monitor | None]:
+    """The web monitor of a guide run while the block runs, or None when its port is 0.
+
+    ``port`` and ``host`` (the command's options) override the configuration's
+    ``[monitor]`` table. A port already taken ends the command with one clear
+    message before the night starts.
+    """
+    port = config.monitor.port if port is None else port
+    host = host or config.monitor.host
+    if port == 0:
+        yield None
+        return
+    try:
+        live = Monitor(
+            bus,
+            host=host,
+            port=port,
+            title=str(config.run.folder),
+            plate_scale=config.camera.plate_scale,
+        )
+    except OSError as error:
+        raise _cannot_listen(
+            host, port, error, "choose another with --monitor-port (0: none)"
+        ) from None
+    with live:
+        say(f"monitor: {live.url}")
+        yield live
 
 
 def monitor(
@@ -43,7 +92,7 @@ def monitor(
     try:
         server = MonitorServer(state, host=host, port=port)
     except OSError as error:
-        raise fail(f"cannot listen on {host}:{port}: {error.strerror or error}") from None
+        raise _cannot_listen(host, port, error, "choose another with --port") from None
     stop = stop_on_signals()
     status = state.status()
     with server:

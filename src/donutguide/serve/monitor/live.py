@@ -44,8 +44,8 @@ class Monitor:
         queue_size: int = 10_000,
     ):
         self.state = MonitorState(mode="live", title=title, plate_scale=plate_scale)
-        self.server = MonitorServer(self.state, host=host, port=port)
-        self._subscription = bus.queue(queue_size)
+        self.server = MonitorServer(self.state, host=host, port=port)  # may raise OSError
+        self._subscription = bus.queue(queue_size)  # only once there is a server
         self._stopping = threading.Event()
         self._pump = threading.Thread(target=self._drain, name="monitor-events", daemon=True)
 

@@ -38,10 +38,25 @@ return inked;
 """
 
 
+def _choose_views(driver, rms):
+    """Arcseconds, then x / y: the RMS table follows what is chosen."""
+    from selenium.webdriver.support.ui import Select
+
+    assert driver.find_element("id", "rms-all-ra").text == f"{rms['ra']:.3f}"
+    Select(driver.find_element("id", "units")).select_by_value("arcsec")
+    _text_becomes(driver, "rms-all-ra", f"{0.5 * rms['ra']:.2f}")  # 0.5 arcsec/px
+    Select(driver.find_element("id", "axes")).select_by_value("xy")
+    _text_becomes(driver, "rms-all-ra", f"{0.5 * rms['x']:.2f}")
+    label = driver.find_element("css selector", "#rms tbody tr:first-child th").text
+    assert label == "x"
+    Select(driver.find_element("id", "window")).select_by_value("5")  # the last 5 minutes
+    assert int(driver.find_element("id", "graph").get_attribute("data-points")) > 0
+
+
 def test_the_page_follows_the_guider_frame_by_frame(night, tmp_path):
     changed, frames = night
     bus = EventBus()
-    with Monitor(bus, port=0, title="browser test") as monitor, chromium() as driver:
+    with Monitor(bus, port=0, plate_scale=0.5) as monitor, chromium() as driver:
         for event in (changed, *frames[:3]):
             bus.publish(event)
         driver.get(monitor.url)
@@ -64,6 +79,8 @@ def test_the_page_follows_the_guider_frame_by_frame(night, tmp_path):
         assert width == frames[7].preview.shape[1]  # the latest frame's thumbnail
         circles = driver.find_elements("css selector", "#overlay circle")
         assert len(circles) == len(changed.stars) + 1  # its bright stars and the guide star
+
+        _choose_views(driver, monitor.state.status()["rms"]["all"])
 
         shot = tmp_path / "monitor.png"
         assert driver.save_screenshot(str(shot))

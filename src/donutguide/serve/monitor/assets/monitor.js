@@ -317,6 +317,11 @@ function connect() {
   });
   source.addEventListener("status", (event) => {
     view.status = JSON.parse(event.data);
+    if (view.status.last < view.frames.length) {  // a new run behind the same address
+      source.close();
+      view.frames = [];
+      connect();
+    }
     redraw();
   });
   source.onopen = () => { $("link").textContent = "connected"; $("link").className = "live"; };

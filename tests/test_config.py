@@ -16,7 +16,6 @@ from donutguide.config import (
     ConfigError,
     KeywordConfig,
     MeasureConfig,
-    MonitorConfig,
     MountConfig,
     RunConfig,
     load_config,
@@ -72,7 +71,7 @@ def test_the_template_loads_to_the_defaults(tmp_path):
     assert config.measure.options == dataclasses.replace(MeasureOptions(), max_shift=50.0)
     assert config.run.folder == tmp_path / "runs" / "observatory"
     assert config.run.watch is None and config.run.cadence == 0.0
-    assert config.monitor == MonitorConfig(port=8400, host="127.0.0.1")
+    assert (config.run.monitor_port, config.run.monitor_host) == (8400, "127.0.0.1")
     assert config.source == str(path)
 
 
@@ -87,8 +86,7 @@ def test_the_template_names_every_key_with_a_comment():
     camera = len(dataclasses.fields(CameraConfig))
     keywords = len(dataclasses.fields(KeywordConfig))
     control = len(dataclasses.fields(ControlSettings))
-    monitor = len(dataclasses.fields(MonitorConfig))
-    assert len(written) == 6 + camera + keywords + control + 3 + 10 + run + monitor
+    assert len(written) == 6 + camera + keywords + control + 3 + 10 + run
     for number, line in enumerate(lines):
         if key.match(line):
             assert lines[number - 1].startswith("# ") and not key.match(lines[number - 1]), line
@@ -213,8 +211,7 @@ def test_backends_and_their_addresses():
         (
             "[sky]\nx = 1",
             "unknown table [sky]",
-            "(the tables are [mount], [camera], [keywords], [control], [measure], [run], "
-            "[monitor])",
+            "(the tables are [mount], [camera], [keywords], [control], [measure], [run])",
         ),
         (
             "[mount]\naddress = 'h:1'\nzzz = 1",
@@ -304,10 +301,14 @@ def test_backends_and_their_addresses():
         ),
         ("[run]\nfolder = ''", 'run.folder = "" is empty', "expected a path"),
         ("[run]\nwatch = 3", "run.watch = 3 is a number", "expected a path"),
-        ("[monitor]\nport = 70000", "monitor.port = 70000 is out of range", "from 0 to 65535"),
-        ("[monitor]\nport = 'web'", 'monitor.port = "web" is a string', "a whole number"),
-        ("[monitor]\nhost = ''", 'monitor.host = "" is empty', "127.0.0.1 (this machine only)"),
-        ("[monitor]\nhost = 'my host'", 'monitor.host = "my host" is not an address', ""),
+        ("[run]\nmonitor_port = 70000", "run.monitor_port = 70000 is out of range", "0 to 65535"),
+        ("[run]\nmonitor_port = 'web'", 'run.monitor_port = "web" is a string', "a whole number"),
+        (
+            "[run]\nmonitor_host = ''",
+            'run.monitor_host = "" is empty',
+            "127.0.0.1 (this machine only)",
+        ),
+        ("[run]\nmonitor_host = 'my host'", 'run.monitor_host = "my host" is not an address', ""),
         ("mount = 3", "mount = 3 is a number", "expected a table [mount]"),
     ],
 )

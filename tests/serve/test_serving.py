@@ -10,7 +10,7 @@ import pytest
 import typer
 
 from donutguide.commands.monitor import serving_monitor
-from donutguide.config import Config, MonitorConfig
+from donutguide.config import Config, RunConfig
 from donutguide.guide.events import EventBus, StateChanged
 
 
@@ -21,14 +21,14 @@ def _free_port() -> int:
 
 
 def test_port_0_serves_nothing():
-    config = Config(monitor=MonitorConfig(port=0))
+    config = Config(run=RunConfig(monitor_port=0))
     with serving_monitor(EventBus(), config) as monitor:
         assert monitor is None
 
 
 def test_the_option_overrides_the_configuration_and_the_port_is_let_go_after(capsys):
     bus, port = EventBus(), _free_port()
-    config = Config(monitor=MonitorConfig(port=0))  # off in the file, on from the option
+    config = Config(run=RunConfig(monitor_port=0))  # off in the file, on from the option
     with serving_monitor(bus, config, port=port) as monitor:
         assert monitor.url == f"http://127.0.0.1:{port}/"
         bus.publish(StateChanged("guiding", "pull-in"))
@@ -46,7 +46,7 @@ def test_a_port_already_taken_is_one_clear_message_before_the_night(capsys):
         port = taken.getsockname()[1]
         with (
             pytest.raises(typer.Exit) as stopped,
-            serving_monitor(EventBus(), Config(monitor=MonitorConfig(port=port))),
+            serving_monitor(EventBus(), Config(run=RunConfig(monitor_port=port))),
         ):
             pytest.fail("the block must not run")
     assert stopped.value.exit_code == 2

@@ -28,7 +28,7 @@ MonitorPort = Annotated[
         "--monitor-port",
         min=0,
         max=65535,
-        help="Port of the web monitor (default: monitor.port of the configuration, 8400; 0: none).",
+        help="Port of the web monitor (default: run.monitor_port, 8400; 0: none).",
     ),
 ]
 
@@ -44,11 +44,11 @@ def serving_monitor(
     """The web monitor of a guide run while the block runs, or None when its port is 0.
 
     ``port`` and ``host`` (the command's options) override the configuration's
-    ``[monitor]`` table. A port already taken ends the command with one clear
-    message before the night starts.
+    ``run.monitor_port`` and ``run.monitor_host``. A port already taken ends the
+    command with one clear message before the night starts.
     """
-    port = config.monitor.port if port is None else port
-    host = host or config.monitor.host
+    port = config.run.monitor_port if port is None else port
+    host = host or config.run.monitor_host
     if port == 0:
         yield None
         return

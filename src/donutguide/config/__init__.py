@@ -20,7 +20,6 @@ from donutguide.config.tables import (
     CameraConfig,
     KeywordConfig,
     MeasureConfig,
-    MonitorConfig,
     MountConfig,
     RunConfig,
 )
@@ -33,7 +32,6 @@ __all__ = [
     "ConfigError",
     "KeywordConfig",
     "MeasureConfig",
-    "MonitorConfig",
     "MountConfig",
     "RunConfig",
     "load_config",

@@ -24,7 +24,6 @@ __all__ = [
     "ANY",
     "NONNEGATIVE",
     "OMIT",
-    "PORT",
     "POSITIVE",
     "Bad",
     "Bound",
@@ -80,7 +79,6 @@ class Bound:
 ANY = Bound("", lambda v: True)
 POSITIVE = Bound("> 0", lambda v: v > 0)
 NONNEGATIVE = Bound(">= 0", lambda v: v >= 0)
-PORT = Bound("from 0 to 65535", lambda v: 0 <= v <= 65535)
 
 
 def kind(value) -> str:

@@ -19,7 +19,6 @@ from donutguide.config.tables import (
     CameraConfig,
     KeywordConfig,
     MeasureConfig,
-    MonitorConfig,
     MountConfig,
     RunConfig,
 )
@@ -40,7 +39,6 @@ class Config:
     measure: MeasureConfig = field(default_factory=MeasureConfig)
     run: RunConfig = field(default_factory=RunConfig)
     source: str = ""
-    monitor: MonitorConfig = field(default_factory=MonitorConfig)
 
     @classmethod
     def from_dict(
@@ -68,8 +66,7 @@ class Config:
         run.setdefault("folder", folder / RunConfig.folder)
         keywords = KeywordConfig(**given["keywords"])
         control = ControlSettings(**given["control"])
-        run_config, monitor = RunConfig(**run), MonitorConfig(**given["monitor"])
-        return cls(mount, camera, keywords, control, measure, run_config, source, monitor)
+        return cls(mount, camera, keywords, control, measure, RunConfig(**run), source)
 
     def read_calibration(self) -> Calibration | None:
         """The calibration saved in ``camera.calibration``, or None when none is named."""

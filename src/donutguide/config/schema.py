@@ -15,7 +15,6 @@ from donutguide.config.checks import (
     ANY,
     NONNEGATIVE,
     OMIT,
-    PORT,
     POSITIVE,
     Bound,
     Key,
@@ -39,6 +38,7 @@ from donutguide.measure.options import ESTIMATORS, MeasureOptions
 
 __all__ = ["schema"]
 
+_PORT = Bound("0 to 65535", lambda v: 0 <= v <= 65535)
 _BACKEND_NAMES = '"indi", "alpaca" or "none" (dry run: measure and log, send nothing)'
 _CONTROL_BOUNDS = {
     "max_pulse_ms": POSITIVE,
@@ -196,15 +196,10 @@ def _run() -> dict[str, Key]:
         "quiet": number(NONNEGATIVE).about(
             "s without a new file before the log says so (0 = five cadences, >= 60 s)", 0.0
         ),
-    }
-
-
-def _monitor() -> dict[str, Key]:
-    return {
-        "port": integer(PORT).about(
+        "monitor_port": integer(_PORT).about(
             "TCP port of the web monitor served while guiding (0 = none)", 8400
         ),
-        "host": host().about("the address the web monitor listens on", "127.0.0.1"),
+        "monitor_host": host().about("the address the web monitor listens on", "127.0.0.1"),
     }
 
 
@@ -218,5 +213,4 @@ def schema() -> dict[str, dict[str, Key]]:
         "control": _derived(ControlSettings, _CONTROL_BOUNDS, _CONTROL_WHAT),
         "measure": _measure(),
         "run": _run(),
-        "monitor": _monitor(),
     }

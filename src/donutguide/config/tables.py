@@ -20,7 +20,6 @@ __all__ = [
     "CameraConfig",
     "KeywordConfig",
     "MeasureConfig",
-    "MonitorConfig",
     "MountConfig",
     "RunConfig",
 ]
@@ -94,7 +93,7 @@ class MeasureConfig:
 
 @dataclass(frozen=True)
 class RunConfig:
-    """``[run]``: where the log goes, where frames arrive, and their cadence."""
+    """``[run]``: where the log goes, where frames arrive, their cadence, and the monitor."""
 
     folder: Path = Path("runs/observatory")
     watch: Path | None = None
@@ -102,11 +101,5 @@ class RunConfig:
     give_up: float = 10.0
     file_settle: float = 0.5
     quiet: float = 0.0
-
-
-@dataclass(frozen=True)
-class MonitorConfig:
-    """``[monitor]``: the web page of the night served while guiding (``port = 0``: none)."""
-
-    port: int = 8400
-    host: str = "127.0.0.1"
+    monitor_port: int = 8400
+    monitor_host: str = "127.0.0.1"

@@ -38,6 +38,21 @@ return inked;
 """
 
 
+def _hover_the_refused_frame(driver):
+    """The mouse over the refused frame's mark shows its reason."""
+    from selenium.webdriver.common.action_chains import ActionChains
+
+    graph = driver.find_element("id", "graph")
+    x = driver.execute_script("return view.drawn.find((d) => d.f.refused).x")
+    ActionChains(driver).move_to_element_with_offset(
+        graph, int(x - graph.size["width"] / 2), 0
+    ).perform()
+    tip = driver.find_element("id", "tip")
+    assert tip.is_displayed()
+    assert "refused: no clear correlation peak: thick cloud" in tip.text
+    assert "frame-0009.fits" in tip.text
+
+
 def _choose_views(driver, rms):
     """Arcseconds, then x / y: the RMS table follows what is chosen."""
     from selenium.webdriver.support.ui import Select
@@ -80,6 +95,7 @@ def test_the_page_follows_the_guider_frame_by_frame(night, tmp_path):
         circles = driver.find_elements("css selector", "#overlay circle")
         assert len(circles) == len(changed.stars) + 1  # its bright stars and the guide star
 
+        _hover_the_refused_frame(driver)
         _choose_views(driver, monitor.state.status()["rms"]["all"])
 
         shot = tmp_path / "monitor.png"

@@ -7,11 +7,12 @@ import socket
 import urllib.request
 
 import pytest
-import typer
 
 from donutguide.commands.monitor import serving_monitor
 from donutguide.config import Config, RunConfig
-from donutguide.guide.events import EventBus, StateChanged
+from donutguide.guide.events import Alert, EventBus, StateChanged
+from donutguide.guide.store import Store
+from tests.helpers import run_cli
 
 
 def _free_port() -> int:
@@ -39,17 +40,30 @@ def test_the_option_overrides_the_configuration_and_the_port_is_let_go_after(cap
         socket.create_connection(("127.0.0.1", port), timeout=2).close()
 
 
-def test_a_port_already_taken_is_one_clear_message_before_the_night(capsys):
+def test_a_port_already_taken_is_said_and_the_night_guided_without_the_page(capsys):
+    bus, heard = EventBus(), []
+    bus.subscribe(heard.append)
     with socket.socket() as taken:
         taken.bind(("127.0.0.1", 0))
         taken.listen()
         port = taken.getsockname()[1]
-        with (
-            pytest.raises(typer.Exit) as stopped,
-            serving_monitor(EventBus(), Config(run=RunConfig(monitor_port=port))),
-        ):
-            pytest.fail("the block must not run")
-    assert stopped.value.exit_code == 2
-    error = capsys.readouterr().err
-    assert f"error: the monitor cannot listen on 127.0.0.1:{port}: Address already in use" in error
-    assert "--monitor-port" in error
+        with serving_monitor(bus, Config(run=RunConfig(monitor_port=port))) as monitor:
+            assert monitor is None
+    said = f"the monitor cannot listen on 127.0.0.1:{port}: Address already in use; guiding"
+    assert said in capsys.readouterr().out
+    (alert,) = heard
+    assert isinstance(alert, Alert) and alert.level == "warning" and said in alert.message
+    assert "--monitor-port" in alert.message
+
+
+def test_donutguide_monitor_on_a_port_already_taken_is_one_clear_message(tmp_path):
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        log = Store(tmp_path / "guide.sqlite")
+        log.start_run({})
+        log.close()
+        result = run_cli("monitor", tmp_path, "--port", port)
+    assert result.returncode == 2
+    assert f"error: the monitor cannot listen on 127.0.0.1:{port}" in result.stderr

@@ -13,7 +13,7 @@ from donutguide.commands.common import fail
 from donutguide.commands.observatory import say, stop_on_signals
 from donutguide.config import Config
 from donutguide.errors import InputError
-from donutguide.guide.events import EventBus
+from donutguide.guide.events import Alert, EventBus
 from donutguide.serve.monitor import Monitor, MonitorServer, replay
 
 __all__ = ["Host", "MonitorPort", "monitor", "serving_monitor"]
@@ -33,10 +33,6 @@ MonitorPort = Annotated[
 ]
 
 
-def _cannot_listen(host: str, port: int, error: OSError, hint: str) -> typer.Exit:
-    return fail(f"the monitor cannot listen on {host}:{port}: {error.strerror or error}; {hint}")
-
-
 @contextlib.contextmanager
 def serving_monitor(
     bus: EventBus, config: Config, port: int | None = None, host: str | None = None
@@ -44,8 +40,10 @@ def serving_monitor(
     """The web monitor of a guide run while the block runs, or None when its port is 0.
 
     ``port`` and ``host`` (the command's options) override the configuration's
-    ``run.monitor_port`` and ``run.monitor_host``. A port already taken ends the
-    command with one clear message before the night starts.
+    ``run.monitor_port`` and ``run.monitor_host``. A port that cannot be listened
+    on (another guider has it) is said, on the console and in the log (an
+    `Alert` on ``bus``), and the night is guided without the page: as PHD2 does
+    when its event server cannot start, the guiding matters more than its view.
     """
     port = config.run.monitor_port if port is None else port
     host = host or config.run.monitor_host
@@ -61,9 +59,14 @@ def serving_monitor(
             plate_scale=config.camera.plate_scale,
         )
     except OSError as error:
-        raise _cannot_listen(
-            host, port, error, "choose another with --monitor-port (0: none)"
-        ) from None
+        message = (
+            f"the monitor cannot listen on {host}:{port}: {error.strerror or error}; guiding "
+            "without it (another port: --monitor-port or run.monitor_port)"
+        )
+        say(message)
+        bus.publish(Alert(message, level="warning"))
+        yield None
+        return
     with live:
         say(f"monitor: {live.url}")
         yield live
@@ -92,7 +95,10 @@ def monitor(
     try:
         server = MonitorServer(state, host=host, port=port)
     except OSError as error:
-        raise _cannot_listen(host, port, error, "choose another with --port") from None
+        raise fail(
+            f"the monitor cannot listen on {host}:{port}: {error.strerror or error}; "
+            "choose another with --port"
+        ) from None
     stop = stop_on_signals()
     status = state.status()
     with server:

@@ -12,7 +12,7 @@ import tempfile
 
 import pytest
 
-__all__ = ["chromium"]
+__all__ = ["chromium", "text_becomes"]
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMEDRIVER = "/usr/bin/chromedriver"
@@ -52,3 +52,13 @@ def chromium():
             yield driver
         finally:
             driver.quit()
+
+
+def text_becomes(driver, element_id: str, text: str, timeout: float = 20.0) -> None:
+    """Wait until the page's element ``#element_id`` reads ``text``."""
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    WebDriverWait(driver, timeout).until(
+        lambda d: d.find_element("id", element_id).text == text,
+        message=f"#{element_id} did not read {text!r}",
+    )

@@ -10,7 +10,7 @@ from PIL import Image
 
 from donutguide.guide.events import EventBus, StateChanged
 from donutguide.serve.monitor import Monitor
-from tests.browser import chromium
+from tests.browser import chromium, text_becomes
 from tests.serve.night import frame_events, reference_event, refused_event, shifts
 
 
@@ -18,15 +18,6 @@ from tests.serve.night import frame_events, reference_event, refused_event, shif
 def night():
     reference, changed = reference_event()
     return changed, frame_events(reference, shifts(10))
-
-
-def _text_becomes(driver, element_id, text, timeout=20.0):
-    from selenium.webdriver.support.ui import WebDriverWait
-
-    WebDriverWait(driver, timeout).until(
-        lambda d: d.find_element("id", element_id).text == text,
-        message=f"#{element_id} did not read {text!r}",
-    )
 
 
 _INKED = """
@@ -59,9 +50,9 @@ def _choose_views(driver, rms):
 
     assert driver.find_element("id", "rms-all-ra").text == f"{rms['ra']:.3f}"
     Select(driver.find_element("id", "units")).select_by_value("arcsec")
-    _text_becomes(driver, "rms-all-ra", f"{0.5 * rms['ra']:.2f}")  # 0.5 arcsec/px
+    text_becomes(driver, "rms-all-ra", f"{0.5 * rms['ra']:.2f}")  # 0.5 arcsec/px
     Select(driver.find_element("id", "axes")).select_by_value("xy")
-    _text_becomes(driver, "rms-all-ra", f"{0.5 * rms['x']:.2f}")
+    text_becomes(driver, "rms-all-ra", f"{0.5 * rms['x']:.2f}")
     label = driver.find_element("css selector", "#rms tbody tr:first-child th").text
     assert label == "x"
     Select(driver.find_element("id", "window")).select_by_value("5")  # the last 5 minutes
@@ -75,14 +66,14 @@ def test_the_page_follows_the_guider_frame_by_frame(night, tmp_path):
         for event in (changed, *frames[:3]):
             bus.publish(event)
         driver.get(monitor.url)
-        _text_becomes(driver, "frames", "3")
-        _text_becomes(driver, "state", "Guiding")
+        text_becomes(driver, "frames", "3")
+        text_becomes(driver, "state", "Guiding")
         for event in (*frames[3:8], refused_event(9, 90.0)):
             bus.publish(event)
-        _text_becomes(driver, "frames", "8")  # pushed: the page does not reload
+        text_becomes(driver, "frames", "8")  # pushed: the page does not reload
         assert driver.find_element("id", "refused").text == "(1 refused)"
         bus.publish(StateChanged("paused", "guiding", "paused by the observer"))
-        _text_becomes(driver, "state", "Paused")
+        text_becomes(driver, "state", "Paused")
 
         graph = driver.find_element("id", "graph")
         assert graph.tag_name == "canvas"

@@ -164,6 +164,9 @@ class MonitorState:
         record = {"refused": True, "used": False, "reason": event.reason, "ra": None, "dec": None}
         record.update(ra_ms=0.0, dec_ms=0.0, ra_requested_ms=0.0, dec_requested_ms=0.0)
         self._frame(event, record)
+        message = getattr(event, "message", "")  # a frame skipped by an error says why
+        if message:
+            self._message(event.wall, message, "warning")
 
     def _state_changed(self, event: StateChanged) -> None:
         self._state = event.state

@@ -2,14 +2,21 @@
 
 from __future__ import annotations
 
+import os
 import sqlite3
+import threading
+import time
 
 import numpy as np
+from astropy.io import fits
 
 from donutguide.guide import Calibration, ControlSettings, Guider, GuiderState, Store
 from donutguide.guide.references import ReferenceLibrary, describe_key, reference_key
+from donutguide.guide.watch import guide_folder
 from donutguide.mounts import MountModel, SimulatedMount
+from donutguide.mounts.base import Direction
 from donutguide.sources import SimulatedCamera, Sky
+from donutguide.sources.folder import FolderSource
 
 
 def _rig(folder, sky=None, model=None, seed=2):
@@ -116,3 +123,56 @@ def test_reference_keys_normalise_binning_and_pier_side():
     assert key["binning"] == "2" and key["pier_side"] == "west"
     assert reference_key({"XBINNING": "junk", "PIERSIDE": "?"}, (10, 20))["binning"] == "1"
     assert describe_key(key) == "field (unnamed), filter (none), bin 2, 20x10, pier west"
+
+
+def _restarted(folder, frames: int = 6):
+    """A guider that ran ``frames`` frames, then a new one on the same run folder whose
+    mount was moved 15 px off (so the stored reference asks for a correction)."""
+    _, camera, guider = _rig(folder)
+    _run(camera, guider, frames)
+    guider.store.close()
+    mount, camera2, guider2 = _rig(folder)
+    mount.now = 500.0
+    mount.pulse_guide(Direction.WEST, 2000.0)
+    mount.now = 503.0
+    return mount, camera2, guider2
+
+
+def test_a_held_frame_that_switches_to_a_stored_reference_sends_nothing(tmp_path):
+    _, camera, guider = _restarted(tmp_path)
+    frame, truth = camera.expose()
+    step = guider.step(frame, truth["start"], camera.exposure, hold="exposed while moving")
+    assert step.shift is not None and step.shift.ok  # measured against the stored reference
+    assert abs(step.shift.x) + abs(step.shift.y) > 5.0  # it would have asked for a correction
+    assert step.pulses == ()
+    row = guider.store.rows("frames", guider.store.run)[-1]
+    assert row["exposure"] == camera.exposure
+    assert row["reason"] == "not used: exposed while moving"
+    assert all(c["frame"] != row["id"] for c in guider.store.rows("corrections"))
+    later = _run(camera, guider, 2)
+    assert any(s.pulses for s, _ in later)  # the next frames are guided from
+
+
+def test_the_stale_first_frame_after_a_restart_sends_nothing(tmp_path):
+    _, camera, guider = _restarted(tmp_path)
+    frame, _ = camera.expose()
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    path = folder / "stale.fits"
+    fits.PrimaryHDU(frame.data, fits.Header(frame.header)).writeto(path)
+    written = time.time() - 3600.0  # saved an hour before this run started
+    os.utime(path, (written, written))
+    seen = []
+    stop = threading.Event()
+
+    def report(arrival, step):
+        seen.append((arrival, step))
+        stop.set()
+
+    guide_folder(guider, FolderSource(folder, settle=0.0), stop=stop, report=report)
+    ((_, step),) = seen
+    assert step.shift is not None and step.shift.ok
+    assert step.pulses == ()
+    row = guider.store.rows("frames", guider.store.run)[-1]
+    assert row["reason"] == "not used: it was exposed before guiding started"
+    assert all(c["frame"] != row["id"] for c in guider.store.rows("corrections"))

@@ -5,11 +5,13 @@ from __future__ import annotations
 import dataclasses
 import json
 import re
+import subprocess
 import sys
 
 import numpy as np
 import pytest
 
+from donutguide.commands.files import check_files, guide_calibration, read_calibration
 from donutguide.config import (
     CameraConfig,
     Config,
@@ -368,22 +370,22 @@ def test_the_calibration_file_is_read_or_the_optics_used(tmp_path):
     )
     (tmp_path / "cal.json").write_text(json.dumps(saved.as_dict()))
     config = _load("[camera]\ncalibration = 'cal.json'\n", folder=tmp_path)
-    config.check_files()
-    np.testing.assert_allclose(config.read_calibration().matrix, saved.matrix)
-    np.testing.assert_allclose(config.guide_calibration().matrix, saved.matrix)
-    optics = _load("[camera]\nplate_scale = 0.5\nangle = 30\n").guide_calibration(
-        guide_rates=(0.5, 0.5)
+    check_files(config)
+    np.testing.assert_allclose(read_calibration(config).matrix, saved.matrix)
+    np.testing.assert_allclose(guide_calibration(config).matrix, saved.matrix)
+    optics = guide_calibration(
+        _load("[camera]\nplate_scale = 0.5\nangle = 30\n"), guide_rates=(0.5, 0.5)
     )
     np.testing.assert_allclose(optics.for_pointing(20.0, "west").matrix, saved.matrix)
-    east = _load("[camera]\nplate_scale = 1\npier_side = 'east'\n").guide_calibration(
-        guide_rates=(0.5, 0.5)
+    east = guide_calibration(
+        _load("[camera]\nplate_scale = 1\npier_side = 'east'\n"), guide_rates=(0.5, 0.5)
     )
     assert east.pier_side == "east"
     with pytest.raises(ConfigError, match=r"mount\.guide_rates"):
-        _load("[camera]\nplate_scale = 0.5\n").guide_calibration()
+        guide_calibration(_load("[camera]\nplate_scale = 0.5\n"))
     missing = _load("[camera]\ncalibration = 'gone.json'\n", folder=tmp_path)
     with pytest.raises(ConfigError, match=r'camera\.calibration = ".*gone\.json": no such file'):
-        missing.check_files()
+        check_files(missing)
 
 
 # -- the command line -------------------------------------------------------------------------
@@ -436,3 +438,13 @@ def test_config_check_on_a_bad_file_is_one_clear_message(tmp_path):
         assert result.returncode == 2 and "Traceback" not in result.stderr
     missing = run_cli("config", "check", tmp_path / "missing.toml")
     assert missing.returncode == 2 and "no such file" in missing.stderr
+
+
+@pytest.mark.parametrize(
+    ("imported", "absent"),
+    [("donutguide.config", "donutguide.guide"), ("donutguide.guide", "donutguide.config")],
+)
+def test_the_configuration_and_the_guider_do_not_import_each_other(imported, absent):
+    check = f"import {imported}, sys; assert {absent!r} not in sys.modules, {absent!r}"
+    result = subprocess.run([sys.executable, "-c", check], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr

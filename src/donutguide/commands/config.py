@@ -9,6 +9,7 @@ from typing import Annotated
 import typer
 
 from donutguide.commands.common import fail
+from donutguide.commands.files import check_files
 from donutguide.config import Config, ConfigError, load_config, template
 
 __all__ = ["config_app"]
@@ -66,7 +67,7 @@ def check(path: Annotated[Path, typer.Argument(help="The configuration file.")])
     """Load a configuration file and print what it says, or what is wrong with it."""
     try:
         config = load_config(path)
-        config.check_files()
+        check_files(config)
     except ConfigError as error:
         raise fail(str(error)) from error
     typer.echo("\n".join(_summary(config)))

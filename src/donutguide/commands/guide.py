@@ -7,6 +7,7 @@ import sqlite3
 import time
 
 from donutguide.commands.common import fail
+from donutguide.commands.files import guide_calibration
 from donutguide.commands.observatory import (
     ConfigPath,
     Watch,
@@ -61,7 +62,7 @@ def _calibration(config: Config, mount) -> Calibration:
                 f"{error}; set mount.guide_rates in {config.source}"
             ) from None
     try:
-        return config.guide_calibration(guide_rates=rates)
+        return guide_calibration(config, guide_rates=rates)
     except ConfigError as error:
         raise fail(str(error)) from None
 

@@ -13,6 +13,7 @@ from typing import Annotated
 import typer
 
 from donutguide.commands.common import fail
+from donutguide.commands.files import check_files
 from donutguide.config import Config, ConfigError, load_config
 from donutguide.errors import DonutguideError, DonutguideWarning
 from donutguide.mounts import AlpacaMount, DryRunMount, IndiMount, Mount, ReconnectingMount
@@ -34,7 +35,7 @@ def open_config(path: Path) -> Config:
     """The configuration, or exit 2 with its one message."""
     try:
         config = load_config(path)
-        config.check_files()
+        check_files(config)
     except ConfigError as error:
         raise fail(str(error)) from None
     return config

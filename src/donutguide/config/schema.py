@@ -32,8 +32,8 @@ from donutguide.config.checks import (
     text,
 )
 from donutguide.config.tables import BACKENDS, INDI_ADDRESS, INDI_DEVICE, KeywordConfig
-from donutguide.guide.control import DEC_GUIDING, ControlSettings
 from donutguide.measure.options import ESTIMATORS, MeasureOptions
+from donutguide.settings import DEC_GUIDING, ControlSettings
 
 __all__ = ["schema"]
 

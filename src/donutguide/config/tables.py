@@ -1,6 +1,7 @@
 """The tables of ``observatory.toml`` other than ``[control]``, as frozen dataclasses.
 
-``[control]`` is `donutguide.guide.control.ControlSettings` itself; `Config` (in
+``[control]`` is `donutguide.settings.ControlSettings` itself and ``[keywords]`` is
+`donutguide.sources.headers.HeaderKeywords` (named `KeywordConfig` here); `Config` (in
 `donutguide.config.model`) holds all six tables.
 """
 
@@ -12,6 +13,9 @@ from pathlib import Path
 from typing import Any
 
 from donutguide.measure.options import MeasureOptions
+from donutguide.sources.headers import HeaderKeywords
+
+KeywordConfig = HeaderKeywords  # ``[keywords]``
 
 __all__ = [
     "BACKENDS",
@@ -54,20 +58,6 @@ class CameraConfig:
     parity: int = 1
     pier_side: str = "west"
     calibration: Path | None = None
-
-
-@dataclass(frozen=True)
-class KeywordConfig:
-    """``[keywords]``: the FITS header keywords the camera software writes."""
-
-    exposure: str = "EXPTIME"
-    filter: str = "FILTER"
-    field: str = "OBJECT"
-    binning: str = "XBINNING"
-    pier_side: str = "PIERSIDE"
-    date: str = "DATE-OBS"
-    image_type: str = "IMAGETYP"
-    declination: str = "OBJCTDEC"
 
 
 @dataclass(frozen=True)

@@ -19,11 +19,10 @@ from collections.abc import Callable
 
 import numpy as np
 
-from donutguide.config import KeywordConfig
 from donutguide.frames import Frame
 from donutguide.guide.loop import Guider, Step
 from donutguide.sources.folder import Arrival, FolderSource
-from donutguide.sources.headers import declination
+from donutguide.sources.headers import HeaderKeywords, declination
 
 __all__ = ["exposure_start", "guide_folder", "normalise"]
 
@@ -37,7 +36,7 @@ def normalise(frame: Frame, keywords) -> Frame:
     """The frame with a header under the names the guider knows (``DEC`` in degrees).
 
     ``keywords`` names the header keywords the camera software writes (a
-    `donutguide.config.KeywordConfig`).
+    `HeaderKeywords`).
     """
     header = frame.header if frame.header is not None else {}
     names = {
@@ -187,7 +186,7 @@ def guide_folder(
     ----------
     guider : Guider
     source : FolderSource
-    keywords : KeywordConfig or None
+    keywords : HeaderKeywords or None
         The header keywords of the camera software (default: the usual ones).
     settle : float
         Seconds after a pulse ends before a new exposure counts.
@@ -201,7 +200,7 @@ def guide_folder(
         Seconds without a new file before that is said; 0: five cadences, at least 60 s.
     """
     report = report or (lambda arrival, step: None)
-    keywords = keywords or KeywordConfig()
+    keywords = keywords or HeaderKeywords()
     night = _Night(guider, settle, source.folder, tell or (lambda message: None), quiet)
     for arrival in source.arrivals(stop, idle=night.idle):
         night.heard_from()

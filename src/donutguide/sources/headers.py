@@ -13,9 +13,17 @@ import calendar
 import math
 import re
 from collections.abc import Iterable
+from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["declination", "exposure_time", "image_type", "is_calibration", "start_time"]
+__all__ = [
+    "HeaderKeywords",
+    "declination",
+    "exposure_time",
+    "image_type",
+    "is_calibration",
+    "start_time",
+]
 
 _DATE = re.compile(r"(\d{4})-(\d{2})-(\d{2})(?:[T ](.+))?")
 _TIME = re.compile(r"(\d{1,2}):(\d{2}):(\d{2}(?:\.\d*)?)Z?")
@@ -25,6 +33,20 @@ _SEXAGESIMAL = re.compile(
     r"\s*(?:[\s:m']\s*(\d{1,2}(?:\.\d*)?)\s*[\"s]?|[m'])?\s*",  # seconds, or none
     re.IGNORECASE,
 )
+
+
+@dataclass(frozen=True)
+class HeaderKeywords:
+    """The FITS header keywords the camera software writes, one per fact."""
+
+    exposure: str = "EXPTIME"
+    filter: str = "FILTER"
+    field: str = "OBJECT"
+    binning: str = "XBINNING"
+    pier_side: str = "PIERSIDE"
+    date: str = "DATE-OBS"
+    image_type: str = "IMAGETYP"
+    declination: str = "OBJCTDEC"
 
 
 def _get(header: Any, keyword: str) -> Any:

@@ -127,8 +127,7 @@ def calibrate_from_folder(
                 raise CalibrationError(
                     f"the mount did not apply a {direction.name} pulse: {pulse.note}"
                 )
-            if hasattr(mount, "wait_pulses"):
-                mount.wait_pulses(milliseconds / 1000.0 + 30.0)
+            mount.wait_pulses(milliseconds / 1000.0 + 30.0)
             arrival = frames.next(after=time.time() + settle)
             shift = reference.measure(arrival.frame)
             if not shift.ok:

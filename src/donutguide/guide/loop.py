@@ -91,7 +91,7 @@ class Guider:
         self.reference_name = ""
         self.key: dict | None = None
         self.calibration = calibration
-        self._connections = getattr(mount, "connections", None)
+        self._connections = mount.connections
         self._header_dec: float | None = None  # the last frame's DEC, when the mount is mute
         self.store.start_run(
             {
@@ -162,7 +162,7 @@ class Guider:
             key = reference_key(frame.header, frame.data.shape)
             self._header_dec = declination(frame.header, "DEC")  # normalise puts it there
             if not key["pier_side"]:  # the header does not say: the mount may
-                side = self._mount_reading("pier_side", "unknown")
+                side = self._reading(self.mount.pier_side, "unknown")
                 key["pier_side"] = side if side in ("east", "west") else ""
             if self.key is None or key != self.key:
                 return self._new_reference(frame, key, t_start, exposure, hold)
@@ -177,7 +177,7 @@ class Guider:
 
     def _after_reconnection(self, t: float) -> None:
         """The mount came back (maybe restarted, maybe re-pointed): start the control afresh."""
-        connections = self.mount.check() if hasattr(self.mount, "check") else None
+        connections = self.mount.check()
         if connections == self._connections:
             return
         self._connections = connections
@@ -188,19 +188,20 @@ class Guider:
             self.state = GuiderState.PULL_IN
         self._event(t, "mount connected: the control starts afresh")
 
-    def _mount_reading(self, name: str, fallback):
-        """``mount.<name>()``, or ``fallback`` when the mount cannot say."""
+    @staticmethod
+    def _reading(read, fallback):
+        """``read()`` (a mount's reading), or ``fallback`` when the mount cannot say."""
         try:
-            return getattr(self.mount, name)()
+            return read()
         except MountError:
             return fallback
 
     def _calibration_for(self, key: dict, t: float) -> Calibration:
         """The calibration moved to this field's declination, pier side and binning."""
-        side = self._mount_reading("pier_side", "unknown")
+        side = self._reading(self.mount.pier_side, "unknown")
         if side == "unknown" and key["pier_side"] in ("east", "west"):
             side = key["pier_side"]
-        declination = self._mount_reading("declination", None)
+        declination = self._reading(self.mount.declination, None)
         if declination is None and self._header_dec is not None:
             declination = self._header_dec
             self._event(
@@ -219,8 +220,7 @@ class Guider:
 
     def relay(self) -> None:
         """Pass on what the mount's driver said lately (its warnings and errors)."""
-        if hasattr(self.mount, "relay"):
-            self.mount.relay()
+        self.mount.relay()
 
     def note(self, t: float, message: str) -> None:
         """Log an event of the night (a skipped file, the mount lost...)."""

@@ -164,7 +164,7 @@ class _Night:
         if not applied:
             return
         mount = self.guider.mount
-        if hasattr(mount, "wait_pulses") and not mount.wait_pulses(max(applied) / 1000 + 10.0):
+        if not mount.wait_pulses(max(applied) / 1000 + 10.0):
             self.guider.note(time.time(), "the mount still reports a pulse running")
         self.quiet_since = time.time() + self.settle
 

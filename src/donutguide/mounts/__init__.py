@@ -1,7 +1,7 @@
 """Layer 3, actuation: one small class per mount backend behind the `Mount` protocol."""
 
 from donutguide.mounts.alpaca import AlpacaMount
-from donutguide.mounts.base import Direction, Mount, MountError, Pulse
+from donutguide.mounts.base import Direction, Mount, MountBase, MountError, MountNotice, Pulse
 from donutguide.mounts.dry_run import DryRunMount
 from donutguide.mounts.indi import IndiMount
 from donutguide.mounts.reconnecting import ReconnectingMount
@@ -13,8 +13,10 @@ __all__ = [
     "DryRunMount",
     "IndiMount",
     "Mount",
+    "MountBase",
     "MountError",
     "MountModel",
+    "MountNotice",
     "Pulse",
     "ReconnectingMount",
     "SimulatedMount",

@@ -36,6 +36,7 @@ from donutguide.errors import DonutguideWarning, InputError
 from donutguide.mounts.base import (
     SIDEREAL_ARCSEC_PER_S,
     Direction,
+    MountBase,
     MountError,
     MountRefused,
     Pulse,
@@ -106,7 +107,7 @@ def _root_cause(exc: BaseException) -> str:
     return str(exc)
 
 
-class AlpacaMount:
+class AlpacaMount(MountBase):
     """An ASCOM Alpaca telescope, implementing the `Mount` protocol.
 
     Parameters

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from donutguide.mounts.base import Direction, Pulse
+from donutguide.mounts.base import Direction, MountBase, Pulse
 
 __all__ = ["DryRunMount"]
 
 
 @dataclass
-class DryRunMount:
+class DryRunMount(MountBase):
     """Answers like a mount; every pulse is logged as not applied.
 
     Parameters
@@ -30,12 +30,6 @@ class DryRunMount:
 
     def __str__(self) -> str:
         return "no mount (dry run: corrections are logged, not sent)"
-
-    def connect(self) -> DryRunMount:
-        return self
-
-    def close(self) -> None:
-        pass
 
     def pulse_guide(self, direction: Direction, duration_ms: float) -> Pulse:
         return Pulse(direction, duration_ms, 0.0, "dry run: not sent", sent=False)

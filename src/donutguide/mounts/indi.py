@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 
-from donutguide.mounts.base import Direction, MountError, MountRefused, Pulse
+from donutguide.mounts.base import Direction, MountBase, MountError, MountRefused, Pulse
 from donutguide.mounts.indi_client import IndiClient
 
 __all__ = ["IndiMount"]
@@ -28,7 +28,7 @@ _PULSE_PROPERTIES = ("TELESCOPE_TIMED_GUIDE_NS", "TELESCOPE_TIMED_GUIDE_WE")
 _WORTH_TELLING = ("[WARNING]", "[ERROR]")  # INDI drivers' own prefixes for their messages
 
 
-class IndiMount:
+class IndiMount(MountBase):
     """A telescope device on an INDI server.
 
     Parameters

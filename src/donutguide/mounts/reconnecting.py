@@ -13,12 +13,20 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
-from donutguide.mounts.base import Direction, Mount, MountError, MountRefused, Pulse
+from donutguide.mounts.base import (
+    Direction,
+    Mount,
+    MountBase,
+    MountError,
+    MountNotice,
+    MountRefused,
+    Pulse,
+)
 
 __all__ = ["ReconnectingMount"]
 
 
-class ReconnectingMount:
+class ReconnectingMount(MountBase):
     """Wraps a backend opened by ``open_mount()``; reopens it after a failure.
 
     Parameters
@@ -28,7 +36,8 @@ class ReconnectingMount:
     backoff : (float, float)
         First and longest wait between reconnection attempts, seconds.
     on_event : callable(str) or None
-        Told, in words, when the mount is lost and when it is back.
+        Told, in words, when the mount is lost and when it is back, and what its driver
+        says (`relay`); the listener (`listen`) is told the same as `MountNotice`.
     clock : callable() -> float
         Monotonic seconds (for tests).
     """
@@ -67,25 +76,26 @@ class ReconnectingMount:
         self._backend()
         return self.connections
 
-    def relay(self) -> None:
-        """Tell (``on_event``) the warnings and errors the driver gave since last time,
-        where the backend reports them (`IndiMount.news`); never reconnects."""
-        backend = self.backend
-        if backend is None or not hasattr(backend, "news"):
-            return
-        for text in backend.news():
-            self.on_event(f"the mount's driver says: {text}")
+    def news(self) -> list[str]:
+        """What the backend's driver said since last time; never reconnects."""
+        return self.backend.news() if self.backend is not None else []
+
+    def notify(self, notice: MountNotice) -> None:
+        """Tell ``on_event`` the notice's words, and the listener the notice."""
+        self.on_event(notice.message)
+        super().notify(notice)
 
     def start(self) -> bool:
         """Connect if the mount can be reached now; else say so, and try again later."""
         if self._backend() is not None:
             return True
         self.lost_at = self.clock()
-        self.on_event(f"mount not reachable: {self.problem}; measuring, and trying again")
+        message = f"mount not reachable: {self.problem}; measuring, and trying again"
+        self.notify(MountNotice(message, "lost"))
         return False
 
     def close(self) -> None:
-        if self.backend is not None and hasattr(self.backend, "close"):
+        if self.backend is not None:
             self.backend.close()
         self.backend = None
 
@@ -102,21 +112,21 @@ class ReconnectingMount:
             return Pulse(direction, duration_ms, 0.0, f"not sent: {error}", sent=False)
 
     def guide_rates(self) -> tuple[float, float]:
-        return self._ask("guide_rates")
+        return self._ask("guide_rates", lambda backend: backend.guide_rates())
 
-    def declination(self) -> float:
-        return self._ask("declination")
+    def declination(self) -> float | None:
+        return self._ask("declination", lambda backend: backend.declination())
 
     def pier_side(self) -> str:
-        return self._ask("pier_side")
+        return self._ask("pier_side", lambda backend: backend.pier_side())
 
     def is_pulse_guiding(self) -> bool:
-        return bool(self._ask("is_pulse_guiding", False))
+        return bool(self._ask("is_pulse_guiding", lambda b: b.is_pulse_guiding(), False))
 
     def wait_pulses(self, timeout_s: float) -> bool:
         """Wait for running pulses to end (True at once when the mount is away)."""
         backend = self._backend()
-        if backend is None or not hasattr(backend, "wait_pulses"):
+        if backend is None:
             return True
         try:
             return backend.wait_pulses(timeout_s)
@@ -124,12 +134,12 @@ class ReconnectingMount:
             self._lose(error)
             return True
 
-    def _ask(self, name: str, fallback=None):
-        """A backend reading, or the last one known while the mount is away."""
+    def _ask(self, name: str, read: Callable[[Mount], object], fallback=None):
+        """A backend reading (``read(backend)``), or the last one known while it is away."""
         backend = self._backend()
         if backend is not None:
             try:
-                value = getattr(backend, name)()
+                value = read(backend)
             except MountRefused:
                 raise  # it answered: it is there, it just cannot tell
             except MountError as error:
@@ -160,15 +170,16 @@ class ReconnectingMount:
             return None
         self.connections += 1
         if self.lost_at is None:
-            self.on_event(f"mount connected: {self.backend}")
+            self.notify(MountNotice(f"mount connected: {self.backend}"))
         else:
-            self.on_event(f"mount reconnected after {now - self.lost_at:.0f} s away")
+            away = now - self.lost_at
+            self.notify(MountNotice(f"mount reconnected after {away:.0f} s away", "back", away))
         self.lost_at, self.problem, self._wait = None, "", self.backoff[0]
         return self.backend
 
     def _lose(self, error: MountError) -> None:
         backend, self.backend = self.backend, None
-        if backend is not None and hasattr(backend, "close"):
+        if backend is not None:
             try:
                 backend.close()
             except MountError:
@@ -177,5 +188,6 @@ class ReconnectingMount:
         self.problem = str(error)
         if self.lost_at is None:
             self.lost_at = now
-            self.on_event(f"mount lost: {error}; guiding goes on measuring, no pulses sent")
+            message = f"mount lost: {error}; guiding goes on measuring, no pulses sent"
+            self.notify(MountNotice(message, "lost"))
         self._next_try = now + self._wait

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from donutguide.mounts.base import SIDEREAL_ARCSEC_PER_S, Direction, Pulse
+from donutguide.mounts.base import SIDEREAL_ARCSEC_PER_S, Direction, MountBase, Pulse
 
 __all__ = ["MountModel", "SimulatedMount"]
 
@@ -71,7 +71,7 @@ class _Running:
 
 
 @dataclass
-class SimulatedMount:
+class SimulatedMount(MountBase):
     """A mount following `MountModel`; tell it the time with `now`."""
 
     model: MountModel = field(default_factory=MountModel)

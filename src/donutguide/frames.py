@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from donutguide.sources.facts import FrameFacts
 
 __all__ = ["Frame"]
 
@@ -25,12 +28,16 @@ class Frame:
         File the frame was read from.
     hdu : int or None
         Index of the HDU read.
+    facts : FrameFacts or None
+        What the header says about the exposure, read once where the frame came
+        from (`donutguide.sources.facts.frame_facts`); None when not read yet.
     """
 
     data: np.ndarray
     header: Any = None
     path: str | None = None
     hdu: int | None = None
+    facts: FrameFacts | None = None
 
     def keyword(self, name: str, default: Any = None) -> Any:
         """Return header keyword ``name``, or ``default`` when absent."""

@@ -11,11 +11,12 @@ import numpy as np
 from astropy.io import fits
 
 from donutguide.guide import Calibration, ControlSettings, Guider, GuiderState, Store
-from donutguide.guide.references import ReferenceLibrary, describe_key, reference_key
+from donutguide.guide.references import ReferenceLibrary
 from donutguide.guide.watch import guide_folder
 from donutguide.mounts import MountModel, SimulatedMount
 from donutguide.mounts.base import Direction
 from donutguide.sources import SimulatedCamera, Sky
+from donutguide.sources.facts import describe_key, frame_facts
 from donutguide.sources.folder import FolderSource
 
 
@@ -119,10 +120,19 @@ def test_paused_guiding_measures_but_sends_nothing(tmp_path):
 
 
 def test_reference_keys_normalise_binning_and_pier_side():
-    key = reference_key({"XBINNING": 2.0, "PIERSIDE": " West "}, (10, 20))
+    key = frame_facts({"XBINNING": 2.0, "PIERSIDE": " West "}).reference_key((10, 20))
     assert key["binning"] == "2" and key["pier_side"] == "west"
-    assert reference_key({"XBINNING": "junk", "PIERSIDE": "?"}, (10, 20))["binning"] == "1"
+    assert frame_facts({"XBINNING": "junk", "PIERSIDE": "?"}).reference_key((10, 20)) == {
+        "field": "",
+        "filter": "",
+        "binning": "1",
+        "shape": [10, 20],
+        "pier_side": "",
+    }
     assert describe_key(key) == "field (unnamed), filter (none), bin 2, 20x10, pier west"
+    sub = frame_facts({"XORGSUBF": 100, "YORGSUBF": 50}).reference_key((10, 20))
+    assert sub["origin"] == [100, 50]
+    assert describe_key(sub) == "field (unnamed), filter (none), bin 1, 20x10, at (100, 50)"
 
 
 def _restarted(folder, frames: int = 6):

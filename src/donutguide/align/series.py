@@ -1,10 +1,12 @@
 """Finding the frames of a series, putting them in time order, and sorting out
-frames of different fields, filters, binnings or sizes into groups.
+frames of different fields, filters, binnings, sizes or pier sides into groups (by the
+guider's own rule: `FrameFacts.reference_key`).
 """
 
 from __future__ import annotations
 
 import glob
+import json
 import math
 import os
 import warnings
@@ -12,10 +14,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from astropy.io import fits
-from astropy.time import Time
 from astropy.utils.exceptions import AstropyWarning
 
+from donutguide.sources.facts import frame_facts
+
 __all__ = ["FITS_SUFFIXES", "Group", "Member", "discover", "group_frames"]
+
+_DAY = 86400.0
+_MJD_OF_1970 = 40587.0
 
 FITS_SUFFIXES = (".fits", ".fit", ".fts", ".fits.gz", ".fit.gz", ".fts.gz", ".fits.fz", ".fz")
 
@@ -41,13 +47,17 @@ def discover(inputs: list[str]) -> list[Path]:
 
 @dataclass(frozen=True)
 class Member:
-    """One file: where it is, when it was taken, and what it is (or why unreadable)."""
+    """One file: where it is, when it was taken, and what it is (or why unreadable).
+
+    ``key`` is its `FrameFacts.reference_key` as text: the frames that share it can
+    share a reference.
+    """
 
     path: Path
     time: float = math.nan  # MJD
     exposure: float = math.nan
     filter: str = ""
-    key: tuple = ()
+    key: str = ""
     error: str = ""
 
 
@@ -55,33 +65,21 @@ class Member:
 class Group:
     """Frames that can share a reference."""
 
-    key: tuple
+    key: str
     members: list[Member] = field(default_factory=list)
 
     @property
     def label(self) -> str:
-        target, band, binning, shape = self.key
-        name = target or "field"
-        return f"{name} {band or '-'} bin{binning} {shape[1]}x{shape[0]}"
+        key = json.loads(self.key)
+        height, width = key["shape"]
+        name = key["field"] or "field"
+        side = f" pier {key['pier_side']}" if key["pier_side"] else ""
+        return f"{name} {key['filter'] or '-'} bin{key['binning']} {width}x{height}{side}"
 
 
-def _mjd(header) -> float:
-    for keyword in ("MJD-OBS", "MJD"):
-        if isinstance(header.get(keyword), (int, float)):
-            return float(header[keyword])
-    if isinstance(header.get("JD"), (int, float)):
-        return float(header["JD"]) - 2400000.5
-    value = header.get("DATE-OBS")
-    if value:
-        text = str(value)
-        try:
-            if len(text) > 19 and text[-5] in "+-" and ":" not in text[-5:]:
-                offset = (int(text[-4:-2]) * 60 + int(text[-2:])) * (1 if text[-5] == "+" else -1)
-                return Time(text[:-5], format="isot", scale="utc").mjd - offset / 1440.0
-            return Time(text, scale="utc").mjd
-        except ValueError:
-            return math.nan
-    return math.nan
+def _mjd(start: float | None) -> float:
+    """Unix seconds as a modified Julian date (NaN when unknown)."""
+    return math.nan if start is None else start / _DAY + _MJD_OF_1970
 
 
 def _member(path: Path) -> Member:
@@ -94,21 +92,14 @@ def _member(path: Path) -> Member:
                 )
                 header = hdus[index].header
                 shape = (int(header["NAXIS2"]), int(header["NAXIS1"]))
+                facts = frame_facts(header)
     except StopIteration:
         return Member(path, error=f"{path} holds no 2-D image")
     except Exception as error:
         return Member(path, error=f"could not read {path} ({type(error).__name__}: {error})")
-    binning = header.get("XBINNING", header.get("BINNING", 1))
-    band = str(header.get("FILTER", "") or "").strip()
-    target = str(header.get("OBJECT", "") or "").strip()
-    exposure = header.get("EXPTIME", header.get("EXPOSURE", math.nan))
-    return Member(
-        path,
-        _mjd(header),
-        float(exposure) if exposure is not None else math.nan,
-        band,
-        (target, band, str(binning), shape),
-    )
+    exposure = facts.exposure if facts.exposure is not None else math.nan
+    key = json.dumps(facts.reference_key(shape), sort_keys=True)
+    return Member(path, _mjd(facts.start), exposure, facts.filter, key)
 
 
 def group_frames(paths: list[Path]) -> tuple[list[Group], list[Member]]:

@@ -114,7 +114,6 @@ def guide(config: ConfigPath, watch: Watch = None) -> None:
         guide_folder(
             guider,
             source,
-            keywords=settings.keywords,
             settle=settings.mount.settle,
             stop=stop_on_signals(),
             report=lambda arrival, step: say(_line(arrival, step)),

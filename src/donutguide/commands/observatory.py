@@ -93,15 +93,10 @@ def folder_source(config: Config, watch: Path | None, done=None) -> FolderSource
     folder = watch or config.run.watch
     if folder is None:
         raise fail(f"{config.source}: no folder to watch: give --watch DIR or set run.watch")
-    keywords = config.keywords
     try:
         return FolderSource(
             folder,
-            keywords={
-                "image_type": keywords.image_type,
-                "date": keywords.date,
-                "exposure": keywords.exposure,
-            },
+            keywords=config.keywords,
             give_up=config.run.give_up,
             settle=config.run.file_settle,
             done=done,

@@ -17,11 +17,11 @@ from donutguide.errors import InputError
 from donutguide.frames import Frame
 from donutguide.guide.calibration import Calibration
 from donutguide.guide.control import AxisDecision, Controller, ControlSettings
-from donutguide.guide.references import ReferenceLibrary, describe_key, reference_key
+from donutguide.guide.references import ReferenceLibrary
 from donutguide.guide.store import Store
 from donutguide.mounts.base import Direction, Mount, MountError, Pulse
 from donutguide.reference import Reference
-from donutguide.sources.headers import declination
+from donutguide.sources.facts import describe_key, frame_facts
 
 __all__ = ["Guider", "GuiderState", "Step"]
 
@@ -159,8 +159,9 @@ class Guider:
         """
         try:
             self.relay()
-            key = reference_key(frame.header, frame.data.shape)
-            self._header_dec = declination(frame.header, "DEC")  # normalise puts it there
+            facts = frame.facts or frame_facts(frame.header)
+            key = facts.reference_key(frame.data.shape)
+            self._header_dec = facts.declination
             if not key["pier_side"]:  # the header does not say: the mount may
                 side = self._reading(self.mount.pier_side, "unknown")
                 key["pier_side"] = side if side in ("east", "west") else ""

@@ -19,36 +19,15 @@ from collections.abc import Callable
 
 import numpy as np
 
-from donutguide.frames import Frame
 from donutguide.guide.loop import Guider, Step
 from donutguide.sources.folder import Arrival, FolderSource
-from donutguide.sources.headers import HeaderKeywords, declination
 
-__all__ = ["exposure_start", "guide_folder", "normalise"]
+__all__ = ["exposure_start", "guide_folder"]
 
 _CLOCK_TOLERANCE = 60.0  # s: a header time further than this from the file's is not believed
 _CADENCE_FRAMES = 5
 _QUIET_CADENCES = 5  # no file for this many cadences (and at least _QUIET_LEAST s) is said
 _QUIET_LEAST = 60.0
-
-
-def normalise(frame: Frame, keywords) -> Frame:
-    """The frame with a header under the names the guider knows (``DEC`` in degrees).
-
-    ``keywords`` names the header keywords the camera software writes (a
-    `HeaderKeywords`).
-    """
-    header = frame.header if frame.header is not None else {}
-    names = {
-        "OBJECT": keywords.field,
-        "FILTER": keywords.filter,
-        "XBINNING": keywords.binning,
-        "PIERSIDE": keywords.pier_side,
-        "EXPTIME": keywords.exposure,
-    }
-    values = {ours: header.get(theirs) for ours, theirs in names.items()}
-    values["DEC"] = declination(header, keywords.declination)
-    return Frame(frame.data, {k: v for k, v in values.items() if v is not None}, frame.path)
 
 
 def _file_start(arrival: Arrival) -> float:
@@ -173,7 +152,6 @@ def guide_folder(
     guider: Guider,
     source: FolderSource,
     *,
-    keywords=None,
     settle: float = 1.0,
     stop: threading.Event | None = None,
     report: Callable[[Arrival, Step | None], None] | None = None,
@@ -186,8 +164,6 @@ def guide_folder(
     ----------
     guider : Guider
     source : FolderSource
-    keywords : HeaderKeywords or None
-        The header keywords of the camera software (default: the usual ones).
     settle : float
         Seconds after a pulse ends before a new exposure counts.
     stop : threading.Event or None
@@ -200,7 +176,6 @@ def guide_folder(
         Seconds without a new file before that is said; 0: five cadences, at least 60 s.
     """
     report = report or (lambda arrival, step: None)
-    keywords = keywords or HeaderKeywords()
     night = _Night(guider, settle, source.folder, tell or (lambda message: None), quiet)
     for arrival in source.arrivals(stop, idle=night.idle):
         night.heard_from()
@@ -212,8 +187,6 @@ def guide_folder(
         hold = night.hold(arrival, start)
         if not arrival.late:
             night.learn_cadence(start)
-        step = guider.step(
-            normalise(arrival.frame, keywords), start, arrival.exposure or 0.0, hold=hold
-        )
+        step = guider.step(arrival.frame, start, arrival.exposure or 0.0, hold=hold)
         night.after(step)
         report(arrival, step)

@@ -13,6 +13,7 @@ whose changes send no notification.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import stat
@@ -30,7 +31,8 @@ import watchfiles
 from donutguide.errors import InputError
 from donutguide.frames import Frame
 from donutguide.io.fits import read_frame
-from donutguide.sources.headers import exposure_time, image_type, is_calibration, start_time
+from donutguide.sources.facts import FrameFacts, frame_facts
+from donutguide.sources.headers import HeaderKeywords, is_calibration
 
 __all__ = ["SKIP_TYPES", "Arrival", "FolderSource", "is_fits_name"]
 
@@ -48,7 +50,7 @@ SKIP_TYPES = (
 )
 """Image types (``IMAGETYP`` values, compared case-insensitively) that are not guided on."""
 
-_KEYWORDS = {"image_type": "IMAGETYP", "date": "DATE-OBS", "exposure": "EXPTIME"}
+_KEYWORDS = tuple(field.name for field in dataclasses.fields(HeaderKeywords))
 _SUFFIXES = tuple(
     f"{ext}{pack}" for ext in (".fits", ".fit", ".fts") for pack in ("", ".gz", ".fz")
 )
@@ -93,6 +95,9 @@ class Arrival:
     late : bool
         True for a frame that started before a frame already yielded (it arrived out
         of order): the mount has moved since, so no correction may come from it.
+    facts : FrameFacts or None
+        What the header says (``t_start`` and ``exposure`` are its ``start`` and
+        ``exposure``); None when the file did not read.
     """
 
     path: Path
@@ -102,6 +107,7 @@ class Arrival:
     status: str
     reason: str = ""
     late: bool = False
+    facts: FrameFacts | None = None
 
 
 @dataclass(frozen=True)
@@ -137,9 +143,10 @@ class FolderSource:
     ----------
     folder : str or path-like
         The folder the camera program writes into.
-    keywords : dict, optional
-        FITS keywords for the roles ``"image_type"`` (default ``IMAGETYP``), ``"date"``
-        (``DATE-OBS``) and ``"exposure"`` (``EXPTIME``, falling back to ``EXPOSURE``).
+    keywords : HeaderKeywords or dict, optional
+        The header keywords the camera program writes (a dict names some of the roles
+        of `HeaderKeywords`, e.g. ``{"date": "DATE-OBS"}``); each file's `FrameFacts`
+        are read with them.
     skip_types : iterable of str
         Image types reported as ``"skipped"`` (case, spaces and words such as 'frame'
         or 'master' do not matter: ``'Dark Frame'`` matches ``'dark'``).
@@ -163,13 +170,15 @@ class FolderSource:
         self,
         folder: str | os.PathLike,
         *,
-        keywords: dict[str, str] | None = None,
+        keywords: HeaderKeywords | dict[str, str] | None = None,
         skip_types: Iterable[str] = SKIP_TYPES,
         settle: float = 0.5,
         give_up: float = 60.0,
         done: Callable[[str], bool] | None = None,
         recursive: bool = False,
     ) -> None:
+        if isinstance(keywords, HeaderKeywords):
+            keywords = dataclasses.asdict(keywords)
         unknown = sorted(set(keywords or {}) - set(_KEYWORDS))
         if unknown:
             msg = f"unknown keyword roles {unknown}; expected some of {sorted(_KEYWORDS)}"
@@ -179,7 +188,7 @@ class FolderSource:
                 msg = f"{name} must be a number of seconds >= 0, got {value!r}"
                 raise InputError(msg)
         self.folder = Path(os.path.abspath(os.fspath(folder)))
-        self.keywords = {**_KEYWORDS, **(keywords or {})}
+        self.keywords = HeaderKeywords(**(keywords or {}))
         self.skip_types = tuple(skip_types)
         self.settle = float(settle)
         self.give_up = float(give_up)
@@ -368,17 +377,17 @@ class FolderSource:
             reason = f"{error} (unchanged and unreadable for {self.give_up:g} s)"
             return Arrival(path, None, None, None, "error", reason)
         header = frame.header
-        t_start = start_time(header, self.keywords["date"])
-        exposure = exposure_time(header, self.keywords["exposure"])
-        kind = image_type(header, self.keywords["image_type"])
-        if is_calibration(kind, self.skip_types):
-            keyword = self.keywords["image_type"]
+        facts = frame_facts(header, self.keywords)
+        t_start, exposure = facts.start, facts.exposure
+        if is_calibration(facts.image_type, self.skip_types):
+            keyword = self.keywords.image_type
             reason = f"calibration frame ({keyword} = {header.get(keyword)!r}): not guided on"
-            return Arrival(path, None, t_start, exposure, "skipped", reason)
+            return Arrival(path, None, t_start, exposure, "skipped", reason, facts=facts)
         problem = _blank(frame)
         if problem:
-            return Arrival(path, None, t_start, exposure, "error", problem)
-        return Arrival(path, frame, t_start, exposure, "frame")
+            return Arrival(path, None, t_start, exposure, "error", problem, facts=facts)
+        frame = replace(frame, facts=facts)
+        return Arrival(path, frame, t_start, exposure, "frame", facts=facts)
 
     def _mark_late(self, arrival: Arrival) -> Arrival:
         """Flag a frame that started before one already yielded; remember the latest."""

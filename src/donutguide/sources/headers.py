@@ -26,7 +26,9 @@ __all__ = [
 ]
 
 _DATE = re.compile(r"(\d{4})-(\d{2})-(\d{2})(?:[T ](.+))?")
-_TIME = re.compile(r"(\d{1,2}):(\d{2}):(\d{2}(?:\.\d*)?)Z?")
+_TIME = re.compile(r"(\d{1,2}):(\d{2}):(\d{2}(?:\.\d*)?)(?:Z|([+-])(\d{2}):?(\d{2}))?")
+_DAY = 86400.0
+_JULIAN = (("MJD-OBS", 40587.0), ("MJD", 40587.0), ("JD", 2440587.5))  # the day of 1970-01-01
 _NOISE_WORDS = {"frame", "field", "master", "image"}
 _SEXAGESIMAL = re.compile(
     r"([+-]?)\s*(\d{1,3})\s*[\s:d*°]\s*(\d{1,2}(?:\.\d*)?)"  # degrees and minutes
@@ -63,7 +65,10 @@ def _seconds_of_day(text: str) -> float | None:
     hours, minutes, seconds = int(match[1]), int(match[2]), float(match[3])
     if hours > 23 or minutes > 59 or seconds >= 61:
         return None
-    return hours * 3600.0 + minutes * 60.0 + seconds
+    ahead = 0.0  # a local time's offset east of UTC (``+0100``), seconds
+    if match[4]:
+        ahead = (int(match[5]) * 3600.0 + int(match[6]) * 60.0) * (1 if match[4] == "+" else -1)
+    return hours * 3600.0 + minutes * 60.0 + seconds - ahead
 
 
 def start_time(header: Any, keyword: str = "DATE-OBS") -> float | None:
@@ -74,12 +79,16 @@ def start_time(header: Any, keyword: str = "DATE-OBS") -> float | None:
     header : mapping or None
         FITS header (astropy ``Header`` or a dict).
     keyword : str
-        Keyword holding ``YYYY-MM-DDThh:mm:ss[.fff]`` (a trailing ``Z`` is allowed).
-        When it holds only the date, the time is taken from ``TIME-OBS`` or ``UT``.
+        Keyword holding ``YYYY-MM-DDThh:mm:ss[.fff]`` (a trailing ``Z``, or an offset
+        from UTC such as ``+0100``, is allowed).
+        When it holds only the date, the time is taken from ``TIME-OBS`` or ``UT``;
+        when it is absent, from ``MJD-OBS``, ``MJD`` or ``JD``.
         A number is taken as unix seconds already (as the simulated camera writes).
     """
     value = _get(header, keyword)
-    if isinstance(value, bool) or value is None:
+    if value is None:
+        return _julian_start(header)
+    if isinstance(value, bool):
         return None
     if isinstance(value, (int, float)):
         return float(value) if math.isfinite(value) else None
@@ -98,6 +107,16 @@ def start_time(header: Any, keyword: str = "DATE-OBS") -> float | None:
     if not (1 <= month <= 12 and 1 <= day <= calendar.monthrange(year, month)[1]):
         return None
     return calendar.timegm((year, month, day, 0, 0, 0)) + seconds
+
+
+def _julian_start(header: Any) -> float | None:
+    """Unix seconds from ``MJD-OBS``, ``MJD`` or ``JD`` (days), or None."""
+    for keyword, zero in _JULIAN:
+        value = _get(header, keyword)
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            if math.isfinite(value):
+                return (float(value) - zero) * _DAY
+    return None
 
 
 def exposure_time(header: Any, keyword: str = "EXPTIME") -> float | None:

@@ -117,6 +117,16 @@ class Reference:
         """Star signal over noise of the reference (see `ProjectionReference`)."""
         return self._engine.signal_to_noise
 
+    def stars(self, count: int = 10) -> tuple[tuple[float, float], ...]:
+        """The reference's ``count`` brightest stars, brightest first, as (x, y) pixels
+        of the whole frame (x = column, y = row)."""
+        peaks = self._engine.peaks
+        x0, y0 = self.window.x0, self.window.y0
+        return tuple(
+            (float(col + x0), float(row + y0))
+            for row, col in zip(peaks.rows[:count], peaks.cols[:count], strict=True)
+        )
+
     def measure(self, frame) -> Shift:
         """Return how far the stars of ``frame`` moved relative to the reference.
 

@@ -19,6 +19,7 @@ from donutguide.commands.observatory import (
 )
 from donutguide.config import Config, ConfigError
 from donutguide.guide.calibration import Calibration
+from donutguide.guide.events import Alert, Event, MountBack, MountLost
 from donutguide.guide.loop import Guider, Step
 from donutguide.guide.references import ReferenceLibrary
 from donutguide.guide.store import Store
@@ -48,6 +49,14 @@ def _line(arrival: Arrival, step: Step | None) -> str:
         return f"{name}: {step.message}"
     text = f"{name}: x {shift.x:+7.3f}  y {shift.y:+7.3f} px  [{step.state.value}]"
     return f"{text}  {step.message if not shift.ok or step.message else _pulses(step)}"
+
+
+def _console(event: Event) -> None:
+    """Say what the mount and its driver tell (the frames are said by ``report``)."""
+    if isinstance(event, (MountLost, MountBack)) or (
+        isinstance(event, Alert) and event.source == "mount"
+    ):
+        say(event.message)
 
 
 def _calibration(config: Config, mount) -> Calibration:
@@ -102,13 +111,11 @@ def guide(config: ConfigPath, watch: Watch = None) -> None:
         },
     )
 
-    def event(message: str) -> None:
+    for message in told:  # said before the guider listened to the mount
         guider.note(time.time(), message)
         say(message)
-
-    for message in told:
-        event(message)
-    mount.on_event = event
+    mount.on_event = lambda message: None  # the guider hears the mount from now on
+    guider.events.subscribe(_console)
     say(f"watching {source.folder} — log {store.path}; Ctrl-C to stop")
     try:
         guide_folder(

@@ -8,7 +8,9 @@ thread (`EventBus.queue`) reads from a bounded queue of its own: the loop never
 waits for it, and when it falls behind the oldest events are dropped and
 counted, never the loop stalled.
 
-Times are unix seconds (``wall``: when the event was published).
+Times are unix seconds (``wall``: when the event was published; ``t``: the night's
+time the event is about, e.g. the frame's exposure start, None when it is ``wall``).
+An event with a non-empty ``message`` is a line of the log's events table.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import numpy as np
 from donutguide.measure.shift import Shift
 
 __all__ = [
+    "PREVIEW_SIZE",
     "Alert",
     "Correction",
     "Dithered",
@@ -42,11 +45,21 @@ __all__ = [
 ]
 
 
+PREVIEW_SIZE = 256
+"""The longest side of an event's ``preview`` image, px (small enough for a web page)."""
+
+
 @dataclass(frozen=True)
 class Event:
-    """Something that happened; ``wall`` is when (unix s)."""
+    """Something that happened; ``wall`` is when (unix s), ``t`` the night's time."""
 
     wall: float = field(default_factory=time.time, kw_only=True)
+    t: float | None = field(default=None, kw_only=True)
+
+    @property
+    def when(self) -> float:
+        """The night's time of the event: ``t``, else ``wall``."""
+        return self.wall if self.t is None else self.t
 
 
 @dataclass(frozen=True)
@@ -56,7 +69,8 @@ class Correction:
     ``axis`` is ``"ra"`` or ``"dec"``; ``requested_ms`` is signed (+ West / + North);
     ``sent_ms`` and ``applied_ms`` are magnitudes; ``direction`` is ``"N"``, ``"S"``,
     ``"E"``, ``"W"`` or ``""`` when no pulse was sent; ``guide_px`` is the star motion
-    the request stands for along that axis (px, signed as the error it corrects).
+    the request stands for along that axis (px, signed as the error it corrects:
+    ``requested_ms`` times the calibration's px per ms along the axis).
     """
 
     axis: str
@@ -76,9 +90,12 @@ class FrameMeasured(Event):
 
     ``number`` counts the frames measured in this run from 1 (PHD2's ``Frame``);
     ``row`` is the frame's row in the log. ``ra_px`` and ``dec_px`` are the star
-    motion along the mount's axes (px; + toward where a West / North pulse moves
-    the stars back from). ``preview`` is a small 8-bit image of the frame (at most
-    ``PREVIEW_SIZE`` px a side) or None.
+    motion along the mount's axes (px; + where a West / North pulse moves the stars
+    back: a full correction has ``guide_px`` equal to them). ``preview`` is a small
+    8-bit image of the frame (at most ``PREVIEW_SIZE`` px a side) or None.
+    ``reason`` is the log's reason (``"not used: ..."`` for a held frame; empty when
+    used, or not used because guiding is paused); ``reference`` names the reference
+    it was measured against.
     """
 
     number: int
@@ -94,13 +111,16 @@ class FrameMeasured(Event):
     dec_px: float = 0.0
     corrections: tuple[Correction, ...] = ()
     preview: np.ndarray | None = field(default=None, compare=False, repr=False)
+    reference: str = ""
 
 
 @dataclass(frozen=True)
 class FrameRefused(Event):
     """A frame that could not be used: not trusted, unreadable, or skipped by an error.
 
-    ``shift`` is the measurement when there was one (its numbers kept for the log).
+    ``shift`` is the measurement when there was one (its numbers kept for the log);
+    ``message`` is what the log's events table says of it (a frame skipped by an
+    error), or empty.
     """
 
     number: int
@@ -111,6 +131,9 @@ class FrameRefused(Event):
     reason: str
     shift: Shift | None = None
     preview: np.ndarray | None = field(default=None, compare=False, repr=False)
+    exposure: float | None = None
+    reference: str = ""
+    message: str = ""
 
 
 @dataclass(frozen=True)
@@ -125,7 +148,12 @@ class StateChanged(Event):
 @dataclass(frozen=True)
 class ReferenceChanged(Event):
     """A new reference: from ``file`` or the library; ``stars`` are its brightest
-    stars' (x, y) pixels; ``lock`` is the guide point (x, y) the stars are held at."""
+    stars' (x, y) pixels; ``lock`` is the guide point (x, y) the stars are held at.
+
+    ``source`` is ``"this frame"`` or ``"library"``; ``field`` describes the key in
+    words; ``row`` is the frame's row in the log when the frame itself became the
+    reference (0 for one from the library); ``message`` is the log's line.
+    """
 
     file: str
     source: str
@@ -133,6 +161,9 @@ class ReferenceChanged(Event):
     shape: tuple[int, int]
     stars: tuple[tuple[float, float], ...] = ()
     lock: tuple[float, float] = (0.0, 0.0)
+    row: int = 0
+    state: str = ""
+    message: str = ""
 
 
 @dataclass(frozen=True)
@@ -191,10 +222,11 @@ class MountBack(Event):
 @dataclass(frozen=True)
 class Alert(Event):
     """What the guider tells the observer; ``level`` is ``"info"``, ``"warning"`` or
-    ``"error"``."""
+    ``"error"``; ``source`` is ``"guider"`` or ``"mount"`` (the mount or its driver)."""
 
     message: str
     level: str = "info"
+    source: str = "guider"
 
 
 class Subscription:

@@ -3,29 +3,53 @@
 States: ``waiting`` (no reference yet) -> ``pull-in`` (a few frames after a new
 reference) -> ``guiding``; ``paused`` measures and logs but sends nothing. A frame
 of another field, filter, binning, size or pier side switches reference (from the
-library when known). Any error with one
-frame is logged and the loop goes on; nothing is sent on a frame that is not
-trusted.
+library when known). Any error with one frame is logged and the loop goes on;
+nothing is sent on a frame that is not trusted, nor on one held back.
+
+One frame's path: its `FrameFacts` give the reference key -> the reference
+measures a `Shift` -> the controller decides -> the mount pulses -> the events
+(`donutguide.guide.events`) tell the log, the console and whoever listens.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import enum
-from dataclasses import dataclass
+from collections.abc import Callable
+
+import numpy as np
 
 from donutguide.errors import InputError
 from donutguide.frames import Frame
 from donutguide.guide.calibration import Calibration
 from donutguide.guide.control import AxisDecision, Controller, ControlSettings
+from donutguide.guide.events import (
+    Alert,
+    Correction,
+    Event,
+    EventBus,
+    FrameMeasured,
+    FrameRefused,
+    MountBack,
+    MountLost,
+    ReferenceChanged,
+    StateChanged,
+)
+from donutguide.guide.journal import Journal
+from donutguide.guide.preview import preview
 from donutguide.guide.references import ReferenceLibrary
+from donutguide.guide.requests import Requests
 from donutguide.guide.store import Store
-from donutguide.mounts.base import Direction, Mount, MountError, Pulse
+from donutguide.measure.shift import Shift
+from donutguide.mounts.base import Direction, Mount, MountError, MountNotice, Pulse
 from donutguide.reference import Reference
 from donutguide.sources.facts import describe_key, frame_facts
 
 __all__ = ["Guider", "GuiderState", "Step"]
 
-_MIN_REFERENCE_SNR = 1.0
+_MIN_REFERENCE_SNR = 1.0  # a first frame fainter than this waits for a better one
+_REFERENCE_STARS = 10  # brightest stars of a reference told with it
+_AXES = ("ra", "dec")
 
 
 class GuiderState(enum.Enum):
@@ -35,12 +59,12 @@ class GuiderState(enum.Enum):
     PAUSED = "paused"
 
 
-@dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True)
 class Step:
     """What happened with one frame."""
 
     state: GuiderState
-    shift: object | None
+    shift: Shift | None
     decisions: tuple[AxisDecision, ...] = ()
     pulses: tuple[Pulse | None, ...] = ()
     message: str = ""
@@ -63,6 +87,22 @@ class Guider:
     cadence : float
         Seconds from one exposure start to the next (for prediction), if the
         frames do not tell.
+    measure_options : dict or None
+        Options of `donutguide.Reference` other than ``max_shift``.
+
+    Notes
+    -----
+    **Events.** ``guider.events`` is the `EventBus` the guider publishes on:
+    `FrameMeasured`, `FrameRefused`, `StateChanged`, `ReferenceChanged`,
+    `MountLost`, `MountBack` and `Alert`. The log (`Journal`) is its first
+    subscriber. Subscribe on the loop's thread with ``guider.events.subscribe(f)``
+    (quick handlers only), or from another thread with ``guider.events.queue()``.
+
+    **Requests.** Only the loop's thread touches the mount and the log. Another
+    thread asks the guider to act with ``future = guider.request(action)``:
+    ``action(guider)`` runs on the loop's thread at the start of the next frame,
+    or within about a second while no frame comes (`serve`, called by the folder
+    loop's idle hook); the `concurrent.futures.Future` holds its result or error.
     """
 
     def __init__(
@@ -77,11 +117,12 @@ class Guider:
         cadence: float = 25.0,
         measure_options: dict | None = None,
     ):
+        control = control or ControlSettings()
         self.mount = mount
         self.base_calibration = calibration
         self.store = store
         self.library = library
-        self.controller = Controller(control or ControlSettings())
+        self.controller = Controller(control)
         self.max_shift = max_shift
         self.cadence = cadence
         self.measure_options = measure_options or {}
@@ -93,63 +134,82 @@ class Guider:
         self.calibration = calibration
         self._connections = mount.connections
         self._header_dec: float | None = None  # the last frame's DEC, when the mount is mute
+        self._frames = 0  # frames told in this run
+        self._requests = Requests(self)
+        self.events = EventBus()
         self.store.start_run(
             {
-                "control": (control or ControlSettings()).__dict__,
+                "control": dataclasses.asdict(control),
                 "calibration": calibration.as_dict(),
                 "max_shift": max_shift,
             }
         )
+        self.events.subscribe(Journal(store, lambda: self.state.value))
+        mount.listen(self._heard)
+
+    # -- what other threads ask --------------------------------------------------------
+
+    def request(self, action: Callable[[Guider], object]):
+        """Run ``action(guider)`` on the loop's thread soon; return its `Future`."""
+        return self._requests.put(action)
+
+    def serve(self) -> int:
+        """Run the requests waiting (on the loop's thread only); return how many."""
+        return self._requests.run()
+
+    # -- telling ---------------------------------------------------------------------
+
+    def _publish(self, event: Event) -> None:
+        self.events.publish(event)
+
+    def _enter(self, state: GuiderState, t: float, message: str = "") -> None:
+        """Go to ``state``; ``message`` is the log's line for it."""
+        previous, self.state = self.state, state
+        if previous is not state:
+            self._publish(StateChanged(state.value, previous.value, message, t=t))
+        elif message:
+            self._publish(Alert(message, t=t))
+
+    def _number(self) -> int:
+        self._frames += 1
+        return self._frames
+
+    def note(self, t: float, message: str, level: str = "info") -> None:
+        """Log an event of the night (a skipped file, the mount lost...)."""
+        self._publish(Alert(message, level, t=t))
+
+    def _heard(self, notice: MountNotice) -> None:
+        """What the mount said: lost, back, or its driver's words."""
+        if notice.kind == "lost":
+            self._publish(MountLost(notice.message))
+        elif notice.kind == "back":
+            self._publish(MountBack(notice.message, notice.away))
+        else:
+            level = "warning" if notice.kind == "said" else "info"
+            self._publish(Alert(notice.message, level, "mount"))
+
+    def relay(self) -> None:
+        """Pass on what the mount's driver said lately (its warnings and errors)."""
+        self.mount.relay()
 
     def pause(self, t: float = 0.0) -> None:
         """Keep measuring and logging, but send no pulses."""
         self._resume_to = self.state if self.state is not GuiderState.PAUSED else self._resume_to
-        self.state = GuiderState.PAUSED
-        self._event(t, "paused")
+        self._enter(GuiderState.PAUSED, t, "paused")
 
     def resume(self, t: float = 0.0) -> None:
         """Send pulses again (after a pause the controller starts afresh)."""
         if self.state is GuiderState.PAUSED:
-            self.state = self._resume_to
             self.controller.reset()
-            self._event(t, "resumed")
+            self._enter(self._resume_to, t, "resumed")
 
-    def _event(self, t: float, message: str) -> None:
-        self.store.event(t, self.state.value, message)
+    def unreadable(self, t: float, file: str, reason: str) -> None:
+        """Log a frame that could not be read: a row of its own, never trusted."""
+        row = self.store.reserve_frame()
+        event = FrameRefused(self._number(), row, file, t, self.state.value, reason, t=t)
+        self._publish(event)
 
-    def _new_reference(self, frame: Frame, key: dict, t: float, exposure: float, hold: str) -> Step:
-        stored = self.library.load(key)
-        source = "library" if stored is not None else "this frame"
-        image = stored if stored is not None else frame.data
-        candidate = Reference(image, max_shift=self.max_shift, **self.measure_options)
-        if stored is None and candidate.signal_to_noise < _MIN_REFERENCE_SNR:
-            self.state = GuiderState.WAITING
-            message = (
-                f"{frame.name} has too little starlight to be a reference "
-                f"(signal/noise {candidate.signal_to_noise:.2f}); waiting"
-            )
-            self._event(t, message)
-            return Step(self.state, None, message=message)
-        calibration = self._calibration_for(key, t)
-        if stored is None:
-            self.library.save(key, frame.data)
-        self.reference, self.key, self.calibration = candidate, key, calibration
-        self.controller.reset()
-        self.state = GuiderState.PULL_IN
-        self.reference_name = frame.name if stored is None else f"library ({frame.name})"
-        message = f"new reference from {source} for {describe_key(key)}"
-        self._event(t, message)
-        if stored is None:
-            self.store.frame(
-                file=frame.name,
-                t_start=t,
-                ok=1,
-                reason="reference",
-                state=self.state.value,
-                reference=frame.name,
-            )
-            return Step(self.state, None, message=message)
-        return self._guide(frame, t, exposure, hold)
+    # -- one frame -------------------------------------------------------------------
 
     def step(self, frame: Frame, t_start: float, exposure: float, *, hold: str = "") -> Step:
         """Process one frame that started at ``t_start`` and lasted ``exposure`` s.
@@ -158,6 +218,7 @@ class Guider:
         exposed while the mount moved, or arrived after a later frame).
         """
         try:
+            self.serve()
             self.relay()
             facts = frame.facts or frame_facts(frame.header)
             key = facts.reference_key(frame.data.shape)
@@ -169,12 +230,71 @@ class Guider:
                 return self._new_reference(frame, key, t_start, exposure, hold)
             return self._guide(frame, t_start, exposure, hold)
         except Exception as error:  # one bad frame must never stop the night
-            kind = (
-                "" if isinstance(error, (InputError, MountError)) else f"{type(error).__name__}: "
+            return self._skipped(frame, t_start, exposure, error)
+
+    def _skipped(self, frame: Frame, t_start: float, exposure: float, error: Exception) -> Step:
+        """Log a frame that an error stopped: its row, and the error in words."""
+        known = isinstance(error, (InputError, MountError))
+        reason = f"skipped: {'' if known else f'{type(error).__name__}: '}{error}"
+        message = f"{frame.name} {reason}"
+        try:
+            row = self.store.reserve_frame()
+            self._publish(
+                FrameRefused(
+                    self._number(),
+                    row,
+                    frame.name,
+                    t_start,
+                    self.state.value,
+                    reason,
+                    exposure=exposure,
+                    reference=self.reference_name,
+                    message=message,
+                    t=t_start,
+                )
             )
-            message = f"{frame.name} skipped: {kind}{error}"
-            self._event(t_start, message)
+        except Exception as failure:  # the log itself failed: say it, and go on
+            message = f"{message} (and it could not be logged: {failure})"
+        return Step(self.state, None, message=message)
+
+    def _new_reference(self, frame: Frame, key: dict, t: float, exposure: float, hold: str) -> Step:
+        stored = self.library.load(key)
+        source = "library" if stored is not None else "this frame"
+        image = stored if stored is not None else frame.data
+        candidate = Reference(image, max_shift=self.max_shift, **self.measure_options)
+        if stored is None and candidate.signal_to_noise < _MIN_REFERENCE_SNR:
+            message = (
+                f"{frame.name} has too little starlight to be a reference "
+                f"(signal/noise {candidate.signal_to_noise:.2f}); waiting"
+            )
+            self._enter(GuiderState.WAITING, t, message)
             return Step(self.state, None, message=message)
+        calibration = self._calibration_for(key, t)
+        if stored is None:
+            self.library.save(key, frame.data)
+        self.reference, self.key, self.calibration = candidate, key, calibration
+        self.controller.reset()
+        self._enter(GuiderState.PULL_IN, t)
+        self.reference_name = frame.name if stored is None else f"library ({frame.name})"
+        message = f"new reference from {source} for {describe_key(key)}"
+        height, width = frame.data.shape
+        self._publish(
+            ReferenceChanged(
+                frame.name,
+                source,
+                describe_key(key),
+                (height, width),
+                candidate.stars(_REFERENCE_STARS),
+                ((width - 1) / 2.0, (height - 1) / 2.0),
+                row=self.store.reserve_frame() if stored is None else 0,
+                state=self.state.value,
+                message=message,
+                t=t,
+            )
+        )
+        if stored is None:
+            return Step(self.state, None, message=message)
+        return self._guide(frame, t, exposure, hold)
 
     def _after_reconnection(self, t: float) -> None:
         """The mount came back (maybe restarted, maybe re-pointed): start the control afresh."""
@@ -186,8 +306,8 @@ class Guider:
             self.calibration = self._calibration_for(self.key, t)
         self.controller.reset()
         if self.state is GuiderState.GUIDING:
-            self.state = GuiderState.PULL_IN
-        self._event(t, "mount connected: the control starts afresh")
+            self._enter(GuiderState.PULL_IN, t)
+        self.note(t, "mount connected: the control starts afresh")
 
     @staticmethod
     def _reading(read, fallback):
@@ -205,83 +325,111 @@ class Guider:
         declination = self._reading(self.mount.declination, None)
         if declination is None and self._header_dec is not None:
             declination = self._header_dec
-            self._event(
+            self.note(
                 t,
                 f"the mount does not give its declination: RA pulses sized for the frame "
                 f"header's Dec {declination:+.1f}",
+                "warning",
             )
         elif declination is None:
             declination = self.base_calibration.declination
-            self._event(
+            self.note(
                 t,
                 f"the mount's declination is unknown: RA pulses sized for Dec {declination:.0f} "
                 "until it answers",
+                "warning",
             )
         return self.base_calibration.for_pointing(declination, side, int(key["binning"]))
 
-    def relay(self) -> None:
-        """Pass on what the mount's driver said lately (its warnings and errors)."""
-        self.mount.relay()
-
-    def note(self, t: float, message: str) -> None:
-        """Log an event of the night (a skipped file, the mount lost...)."""
-        self._event(t, message)
-
-    def unreadable(self, t: float, file: str, reason: str) -> None:
-        """Log a frame that could not be read: a row of its own, never trusted."""
-        self.store.frame(file=file, t_start=t, ok=0, reason=reason, state=self.state.value)
+    def _along_axes(self) -> np.ndarray:
+        """Pixels of star motion per ms of pulse along RA and Dec (the matrix's columns)."""
+        return np.hypot(self.calibration.matrix[0], self.calibration.matrix[1])
 
     def _guide(self, frame: Frame, t_start: float, exposure: float = 0.0, hold: str = "") -> Step:
         shift = self.reference.measure(frame)
-        frame_id = self.store.frame(
-            file=frame.name,
-            t_start=t_start,
-            exposure=exposure,
-            x=shift.x,
-            y=shift.y,
-            ok=int(shift.ok),
-            reason=shift.reason or (f"not used: {hold}" if hold else ""),
-            sigma_x=shift.sigma_x,
-            sigma_y=shift.sigma_y,
-            flux_ratio=shift.flux_ratio,
-            similarity=shift.similarity,
-            state=self.state.value,
-            reference=self.reference_name,
-        )
+        state, number = self.state, self._number()
+        facts = {"file": frame.name, "t_start": t_start, "state": state.value, "t": t_start}
+        picture = preview(frame.data)
         if not shift.ok:
+            self._publish(
+                FrameRefused(
+                    number,
+                    self.store.reserve_frame(),
+                    reason=shift.reason,
+                    shift=shift,
+                    preview=picture,
+                    exposure=exposure,
+                    reference=self.reference_name,
+                    **facts,
+                )
+            )
             return Step(self.state, shift, message=f"no correction: {shift.reason}")
-        if self.state is GuiderState.PAUSED:
+        held = "paused" if state is GuiderState.PAUSED else hold
+        decisions, pulses, corrections = (), (), ()
+        if not held:
+            self._after_reconnection(t_start)
+            decisions, pulses, corrections = self._correct(shift, t_start, exposure)
+        back = -self.calibration.to_mount((shift.x, shift.y)) * self._along_axes()
+        self._publish(
+            FrameMeasured(
+                number,
+                self.store.reserve_frame(),
+                exposure=exposure,
+                shift=shift,
+                used=not held,
+                reason=f"not used: {hold}" if hold else "",
+                ra_px=float(back[0]),
+                dec_px=float(back[1]),
+                corrections=corrections,
+                preview=picture,
+                reference=self.reference_name,
+                **facts,
+            )
+        )
+        if state is GuiderState.PAUSED:
             return Step(self.state, shift, message="paused: no correction")
         if hold:
             return Step(self.state, shift, message=f"no correction: {hold}")
-        self._after_reconnection(t_start)
+        self._pulled_in(t_start)
+        return Step(self.state, shift, decisions, pulses)
+
+    def _pulled_in(self, t: float) -> None:
+        if self.state is GuiderState.PULL_IN and self.controller.axes[0].frames >= (
+            self.controller.settings.pull_in_frames
+        ):
+            self._enter(GuiderState.GUIDING, t, "pull-in done: guiding")
+
+    def _correct(self, shift: Shift, t_start: float, exposure: float):
+        """Decide and send the pulses for a trusted shift; what each axis did."""
         errors = self.calibration.to_mount((shift.x, shift.y))
         next_start = t_start + self.cadence
         decisions = self.controller.decide(
             errors, t_start + 0.5 * exposure, next_start, next_start + exposure
         )
-        pulses = []
-        for axis, (name, decision) in enumerate(zip(("ra", "dec"), decisions, strict=True)):
+        scale = self._along_axes()
+        pulses, corrections = [], []
+        for axis, (name, decision) in enumerate(zip(_AXES, decisions, strict=True)):
             pulse = None
             if decision.requested_ms != 0.0:
                 direction = Direction.of(name, decision.requested_ms)
                 pulse = self.mount.pulse_guide(direction, abs(decision.requested_ms))
                 self.controller.axes[axis].applied(direction.sign * pulse.applied_ms)
-            self.store.correction(
-                frame=frame_id,
-                axis=name,
-                mode=decision.mode,
-                requested_ms=decision.requested_ms,
-                sent_ms=abs(decision.requested_ms) if pulse is not None and pulse.sent else 0.0,
-                applied_ms=pulse.applied_ms if pulse else 0.0,
-                direction=pulse.direction.value if pulse else "",
-                clamped=int(decision.clamped),
-                note="; ".join(n for n in (decision.note, pulse.note if pulse else "") if n),
-            )
             pulses.append(pulse)
-        if self.state is GuiderState.PULL_IN and self.controller.axes[0].frames >= (
-            self.controller.settings.pull_in_frames
-        ):
-            self.state = GuiderState.GUIDING
-            self._event(t_start, "pull-in done: guiding")
-        return Step(self.state, shift, decisions, tuple(pulses))
+            corrections.append(_correction(name, decision, pulse, float(scale[axis])))
+        return tuple(decisions), tuple(pulses), tuple(corrections)
+
+
+def _correction(axis: str, decision: AxisDecision, pulse: Pulse | None, px_per_ms: float):
+    """What one axis decided and what the mount did with it."""
+    notes = (decision.note, pulse.note if pulse else "")
+    return Correction(
+        axis=axis,
+        mode=decision.mode,
+        requested_ms=decision.requested_ms,
+        sent_ms=abs(decision.requested_ms) if pulse is not None and pulse.sent else 0.0,
+        applied_ms=pulse.applied_ms if pulse else 0.0,
+        direction=pulse.direction.value if pulse else "",
+        clamped=bool(decision.clamped),
+        note="; ".join(n for n in notes if n),
+        guide_px=decision.requested_ms * px_per_ms,
+    )

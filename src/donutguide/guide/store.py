@@ -1,43 +1,39 @@
-"""The guiding log: an SQLite file (WAL) in the run folder, written row by row.
+"""The guiding log: an SQLite file (WAL) in the run folder, written record by record.
 
-Every frame, every correction and every state change is committed as it
-happens, so a crash loses nothing already done. Re-opening the same file
-appends to it.
+Each write is one committed transaction: a frame with its corrections, an event,
+a run; so a crash loses nothing already done, and never leaves a frame without
+its corrections. Re-opening the same file appends to it; logs written before the
+records were typed read the same (their columns are the records' fields).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sqlite3
 import time
+from collections.abc import Iterable
 from pathlib import Path
+
+from donutguide.guide.records import (
+    TABLES,
+    CorrectionRecord,
+    EventRecord,
+    FrameRecord,
+    RunRecord,
+    create_table,
+    values,
+)
 
 __all__ = ["Store"]
 
-_SCHEMA = """
-CREATE TABLE IF NOT EXISTS runs (
-    id INTEGER PRIMARY KEY, started REAL NOT NULL, settings TEXT NOT NULL
-);
-CREATE TABLE IF NOT EXISTS frames (
-    id INTEGER PRIMARY KEY, run INTEGER NOT NULL REFERENCES runs(id),
-    file TEXT, t_start REAL, exposure REAL, x REAL, y REAL, ok INTEGER NOT NULL,
-    reason TEXT, sigma_x REAL, sigma_y REAL, flux_ratio REAL, similarity REAL,
-    state TEXT, reference TEXT
-);
-CREATE TABLE IF NOT EXISTS corrections (
-    id INTEGER PRIMARY KEY, frame INTEGER NOT NULL REFERENCES frames(id), axis TEXT NOT NULL,
-    mode TEXT, requested_ms REAL, sent_ms REAL, applied_ms REAL, direction TEXT,
-    clamped INTEGER, note TEXT
-);
-CREATE TABLE IF NOT EXISTS events (
-    id INTEGER PRIMARY KEY, run INTEGER NOT NULL REFERENCES runs(id), t REAL, wall REAL,
-    state TEXT, message TEXT
-);
-"""
-
 
 class Store:
-    """One SQLite log file; each method call is one committed transaction."""
+    """One SQLite log file; each write is one committed transaction.
+
+    Written from one thread (the guide loop's); frame rows are numbered by the
+    store (`reserve_frame`) so that an event can name its row before it is written.
+    """
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
@@ -45,43 +41,54 @@ class Store:
         self.connection = sqlite3.connect(self.path)
         self.connection.execute("PRAGMA journal_mode=WAL")
         self.connection.execute("PRAGMA synchronous=NORMAL")
-        self.connection.executescript(_SCHEMA)
-        self.connection.commit()
+        with self.connection:
+            for table in TABLES:
+                self.connection.execute(create_table(table))
         self.run: int | None = None
+        self._last_frame: int | None = None
 
-    def start_run(self, settings: dict) -> int:
-        with self.connection:
-            cursor = self.connection.execute(
-                "INSERT INTO runs (started, settings) VALUES (?, ?)",
-                (time.time(), json.dumps(settings, default=str)),
-            )
-        self.run = int(cursor.lastrowid)
-        return self.run
-
-    def frame(self, **values) -> int:
-        values.setdefault("run", self.run)
-        names = ", ".join(values)
-        marks = ", ".join("?" for _ in values)
-        with self.connection:
-            cursor = self.connection.execute(
-                f"INSERT INTO frames ({names}) VALUES ({marks})", tuple(values.values())
-            )
+    def _insert(self, table: str, record, row: int | None = None) -> int:
+        names, given = values(record)
+        if row is not None:
+            names, given = f"id, {names}", (row, *given)
+        marks = ", ".join("?" for _ in given)
+        cursor = self.connection.execute(f"INSERT INTO {table} ({names}) VALUES ({marks})", given)
         return int(cursor.lastrowid)
 
-    def correction(self, **values) -> None:
-        names = ", ".join(values)
-        marks = ", ".join("?" for _ in values)
+    def start_run(self, settings: dict) -> int:
+        """Begin a run with these settings (kept as JSON); return its number."""
+        record = RunRecord(time.time(), json.dumps(settings, default=str))
         with self.connection:
-            self.connection.execute(
-                f"INSERT INTO corrections ({names}) VALUES ({marks})", tuple(values.values())
-            )
+            self.run = self._insert("runs", record)
+        return self.run
 
-    def event(self, t: float, state: str, message: str) -> None:
+    def reserve_frame(self) -> int:
+        """The row number the next frame will be written at."""
+        if self._last_frame is None:
+            last = self.connection.execute("SELECT MAX(id) FROM frames").fetchone()[0]
+            self._last_frame = int(last or 0)
+        self._last_frame += 1
+        return self._last_frame
+
+    def write_frame(
+        self,
+        frame: FrameRecord,
+        corrections: Iterable[CorrectionRecord] = (),
+        row: int | None = None,
+    ) -> int:
+        """Write a frame and its corrections (their ``frame`` set to its row) at once."""
         with self.connection:
-            self.connection.execute(
-                "INSERT INTO events (run, t, wall, state, message) VALUES (?, ?, ?, ?, ?)",
-                (self.run, t, time.time(), state, message),
-            )
+            row = self._insert("frames", frame, row)
+            for correction in corrections:
+                self._insert("corrections", dataclasses.replace(correction, frame=row))
+        if self._last_frame is not None:
+            self._last_frame = max(self._last_frame, row)
+        return row
+
+    def write_event(self, event: EventRecord) -> None:
+        """Write one event of the night."""
+        with self.connection:
+            self._insert("events", event)
 
     def has_file(self, file: str) -> bool:
         """Whether a frame from ``file`` was logged in any run of this log."""

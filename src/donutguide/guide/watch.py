@@ -71,7 +71,8 @@ class _Night:
     def idle(self) -> None:
         """While no file comes: pass on the driver's warnings, say when the folder goes
         or comes back, and once when no file has come for ``quiet`` s (0: several
-        cadences, a minute at least)."""
+        cadences, a minute at least); run what other threads asked of the guider."""
+        self.guider.serve()
         self.guider.relay()
         there = os.path.isdir(self.folder)
         if there != self.folder_there:

@@ -291,15 +291,20 @@ class ProjectionReference:
             best_similarity = min(best_similarity, self.options.min_similarity - 1e-3)
         return (*best, best_similarity)
 
-    def _stars_in_place(self, frame: Projections, along_x: AxisMatch, along_y: AxisMatch) -> str:
-        """Why the shift fails the pixel-level check (`donutguide.measure.stars`), or ''."""
+    @property
+    def peaks(self) -> BrightPeaks:
+        """The reference's brightest star-like peaks, brightest first (found once)."""
         if self._peaks is None:
             reference = self._reduced.projections
             rows, cols, _ = reference.corrections
             self._peaks = BrightPeaks.of(reference.pixels, reference.sky, (rows, cols))
+        return self._peaks
+
+    def _stars_in_place(self, frame: Projections, along_x: AxisMatch, along_y: AxisMatch) -> str:
+        """Why the shift fails the pixel-level check (`donutguide.measure.stars`), or ''."""
         ratio = 0.5 * (along_x.amplitude + along_y.amplitude)
         share, asked = found_fraction(
-            self._peaks,
+            self.peaks,
             frame.pixels,
             frame.sky,
             (along_x.shift, along_y.shift),

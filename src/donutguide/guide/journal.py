@@ -1,0 +1,91 @@
+"""The guide log as the first subscriber of the guider's events.
+
+`Journal` turns each event into the log's records: a measured or refused frame
+into its frame row with its corrections (one transaction), a new reference taken
+from a frame into that frame's row, and every event with a message into a row of
+the events table.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from donutguide.guide.events import (
+    Correction,
+    Event,
+    FrameMeasured,
+    FrameRefused,
+    ReferenceChanged,
+)
+from donutguide.guide.records import CorrectionRecord, EventRecord, FrameRecord
+from donutguide.guide.store import Store
+from donutguide.measure.shift import Shift
+
+__all__ = ["Journal", "correction_record"]
+
+
+def correction_record(correction: Correction) -> CorrectionRecord:
+    """The log's row of one axis's correction (its frame's row is set when written)."""
+    return CorrectionRecord(
+        frame=0,
+        axis=correction.axis,
+        mode=correction.mode,
+        requested_ms=correction.requested_ms,
+        sent_ms=correction.sent_ms,
+        applied_ms=correction.applied_ms,
+        direction=correction.direction,
+        clamped=int(correction.clamped),
+        note=correction.note,
+    )
+
+
+def _measured(shift: Shift | None) -> dict:
+    """The frame row's columns of a measurement (none without one)."""
+    if shift is None:
+        return {}
+    numbers = shift.as_dict()
+    names = ("x", "y", "sigma_x", "sigma_y", "flux_ratio", "similarity")
+    return {name: numbers[name] for name in names}
+
+
+class Journal:
+    """Writes the guider's events into a `Store`; ``state()`` is the guider's state now."""
+
+    def __init__(self, store: Store, state: Callable[[], str]):
+        self.store, self.state = store, state
+
+    def __call__(self, event: Event) -> None:
+        if isinstance(event, FrameMeasured):
+            self._frame(event, 1, event.exposure, event.shift, event.corrections)
+        elif isinstance(event, FrameRefused):
+            self._frame(event, 0, event.exposure, event.shift, ())
+        message = getattr(event, "message", "")
+        if message:
+            record = EventRecord(self.store.run, event.when, event.wall, self.state(), message)
+            self.store.write_event(record)
+        if isinstance(event, ReferenceChanged) and event.row:
+            record = FrameRecord(
+                run=self.store.run,
+                file=event.file,
+                t_start=event.t,
+                ok=1,
+                reason="reference",
+                state=event.state,
+                reference=event.file,
+            )
+            self.store.write_frame(record, row=event.row)
+
+    def _frame(self, event, ok: int, exposure, shift, corrections) -> None:
+        record = FrameRecord(
+            run=self.store.run,
+            file=event.file,
+            t_start=event.t_start,
+            exposure=exposure,
+            ok=ok,
+            reason=event.reason,
+            state=event.state,
+            reference=event.reference or None,
+            **_measured(shift),
+        )
+        rows = [correction_record(c) for c in corrections]
+        self.store.write_frame(record, rows, row=event.row)

@@ -1,0 +1,120 @@
+"""The guide log's rows as typed records; the SQLite schema is derived from them.
+
+One frozen dataclass per table: a field is a column (``int`` and ``bool`` as
+INTEGER, ``float`` as REAL, ``str`` as TEXT), ``None`` allowed where the type says
+so. A misspelt column is an error where the record is built, not an SQL error.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+from dataclasses import dataclass
+
+__all__ = [
+    "TABLES",
+    "CorrectionRecord",
+    "EventRecord",
+    "FrameRecord",
+    "RunRecord",
+    "create_table",
+    "values",
+]
+
+_SQL_TYPES = {int: "INTEGER", bool: "INTEGER", float: "REAL", str: "TEXT"}
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    """One run of the guider: when it started, and its settings (JSON)."""
+
+    started: float
+    settings: str
+
+
+@dataclass(frozen=True, kw_only=True)
+class FrameRecord:
+    """One frame: its measurement (``x``, ``y`` None when there was none), whether it
+    was trusted (``ok``), and why not (``reason``). Keyword-only: the columns keep
+    the order of the first logs."""
+
+    run: int
+    file: str | None = None
+    t_start: float | None = None
+    exposure: float | None = None
+    x: float | None = None
+    y: float | None = None
+    ok: int
+    reason: str | None = None
+    sigma_x: float | None = None
+    sigma_y: float | None = None
+    flux_ratio: float | None = None
+    similarity: float | None = None
+    state: str | None = None
+    reference: str | None = None
+
+
+@dataclass(frozen=True)
+class CorrectionRecord:
+    """One axis's correction for a frame (see `donutguide.guide.events.Correction`)."""
+
+    frame: int
+    axis: str
+    mode: str | None = None
+    requested_ms: float | None = None
+    sent_ms: float | None = None
+    applied_ms: float | None = None
+    direction: str | None = None
+    clamped: int | None = None
+    note: str | None = None
+
+
+@dataclass(frozen=True)
+class EventRecord:
+    """Something said during the night, at the night's time ``t`` (and ``wall``)."""
+
+    run: int
+    t: float | None = None
+    wall: float | None = None
+    state: str | None = None
+    message: str | None = None
+
+
+_REFERENCES = {
+    ("frames", "run"): "runs",
+    ("events", "run"): "runs",
+    ("corrections", "frame"): "frames",
+}
+TABLES: dict[str, type] = {
+    "runs": RunRecord,
+    "frames": FrameRecord,
+    "corrections": CorrectionRecord,
+    "events": EventRecord,
+}
+"""Table name -> its record type, in the order they are created."""
+
+
+def _column(table: str, field: dataclasses.Field, hints: dict) -> str:
+    hint = hints[field.name]
+    optional = type(None) in typing.get_args(hint)
+    kind = next(t for t in (*typing.get_args(hint), hint) if t in _SQL_TYPES)
+    text = f"{field.name} {_SQL_TYPES[kind]}"
+    if not optional:
+        text += " NOT NULL"
+    if (table, field.name) in _REFERENCES:
+        text += f" REFERENCES {_REFERENCES[table, field.name]}(id)"
+    return text
+
+
+def create_table(table: str) -> str:
+    """The ``CREATE TABLE IF NOT EXISTS`` statement of ``table`` from its record type."""
+    record = TABLES[table]
+    hints = typing.get_type_hints(record)
+    columns = [_column(table, field, hints) for field in dataclasses.fields(record)]
+    return f"CREATE TABLE IF NOT EXISTS {table} (id INTEGER PRIMARY KEY, {', '.join(columns)})"
+
+
+def values(record) -> tuple[str, tuple]:
+    """The column names (``"a, b"``) and the values of ``record``, for an INSERT."""
+    names = ", ".join(field.name for field in dataclasses.fields(record))
+    return names, dataclasses.astuple(record)

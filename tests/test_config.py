@@ -28,6 +28,7 @@ from donutguide.guide.calibration import Calibration
 from donutguide.guide.control import ControlSettings
 from donutguide.measure.options import MeasureOptions
 from donutguide.reference import Reference
+from donutguide.settings import DEFAULT_CADENCE, GuideSettings
 from tests.helpers import rendered_pair, run_cli
 
 if sys.version_info >= (3, 11):
@@ -448,3 +449,16 @@ def test_the_configuration_and_the_guider_do_not_import_each_other(imported, abs
     check = f"import {imported}, sys; assert {absent!r} not in sys.modules, {absent!r}"
     result = subprocess.run([sys.executable, "-c", check], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
+
+
+def test_the_guide_settings_are_made_once_from_the_configuration():
+    config = _load("[control]\ndeadband_ms = 20\n[measure]\nmax_shift = 30\nborder = 4\n")
+    settings = config.guide_settings()
+    assert settings.control == config.control and settings.control.deadband_ms == 20
+    assert settings.max_shift == 30.0 and "max_shift" not in settings.measure
+    assert settings.reference_options()["max_shift"] == 30.0
+    assert settings.measure["border"] == 4
+    assert settings.cadence == DEFAULT_CADENCE  # not given: until the frames tell
+    assert _load("[run]\ncadence = 40\n").guide_settings().cadence == 40.0
+    with pytest.raises(ValueError, match="max_shift"):
+        GuideSettings(measure={"max_shift": 3.0})

@@ -15,12 +15,12 @@ from pathlib import Path
 import numpy as np
 
 from donutguide.guide.calibration import Calibration
-from donutguide.guide.control import ControlSettings
 from donutguide.guide.loop import Guider
 from donutguide.guide.references import ReferenceLibrary
 from donutguide.guide.store import Store
 from donutguide.mounts.simulated import MountModel, SimulatedMount
 from donutguide.reference import Reference
+from donutguide.settings import ControlSettings, GuideSettings
 from donutguide.sources.simulated import SimulatedCamera, Sky
 
 __all__ = ["NIGHTS", "Night", "NightResult", "simulate_night"]
@@ -151,9 +151,8 @@ def _guided(night: Night, frames: int, folder: Path, control: ControlSettings, p
     references = folder / "references"
     shutil.rmtree(references, ignore_errors=True)  # a simulated night starts afresh
     library = ReferenceLibrary(references)
-    guider = Guider(
-        mount, calibration, store, library, control, cadence=night.exposure + night.readout
-    )
+    settings = GuideSettings(control=control, cadence=night.exposure + night.readout)
+    guider = Guider(mount, calibration, store, library, settings)
     times, xy, true, rejected, truth0 = [], [], [], 0, None
     for _ in range(frames):
         frame, truth = camera.expose()

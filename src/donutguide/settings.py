@@ -4,9 +4,20 @@ file, used by `donutguide.guide`; this module depends on neither.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
 
-__all__ = ["DEC_GUIDING", "ControlSettings"]
+__all__ = [
+    "DEC_GUIDING",
+    "DEFAULT_CADENCE",
+    "DEFAULT_MAX_SHIFT",
+    "ControlSettings",
+    "GuideSettings",
+]
+
+DEFAULT_CADENCE = 60.0  # s between exposure starts until the frames tell (a typical exposure)
+DEFAULT_MAX_SHIFT = 50.0  # px of star motion searched for: guiding never needs more
 
 DEC_GUIDING = ("both", "north", "south", "off")
 
@@ -55,3 +66,41 @@ class ControlSettings:
         if self.dec_guiding not in DEC_GUIDING:
             msg = f"dec_guiding must be one of {', '.join(DEC_GUIDING)}, not {self.dec_guiding!r}"
             raise ValueError(msg)
+
+
+@dataclass(frozen=True)
+class GuideSettings:
+    """Everything the guide loop is set with, made once (by the configuration or a
+    caller) and handed to `donutguide.guide.Guider` whole.
+
+    Parameters
+    ----------
+    control : ControlSettings
+        Gains and limits.
+    cadence : float
+        Seconds from one exposure start to the next until the frames tell.
+    max_shift : float
+        Largest star motion searched for, px.
+    measure : mapping
+        Options of `donutguide.Reference` other than ``max_shift`` (the pixels to use:
+        ``region``, ``mask``, ``border``; and `donutguide.MeasureOptions` fields).
+    """
+
+    control: ControlSettings = field(default_factory=ControlSettings)
+    cadence: float = DEFAULT_CADENCE
+    max_shift: float = DEFAULT_MAX_SHIFT
+    measure: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if "max_shift" in self.measure:
+            msg = "give max_shift as GuideSettings.max_shift, not among the measure options"
+            raise ValueError(msg)
+        for name in ("cadence", "max_shift"):
+            value = getattr(self, name)
+            if not value > 0:
+                msg = f"{name} must be a positive number, got {value!r}"
+                raise ValueError(msg)
+
+    def reference_options(self) -> dict[str, Any]:
+        """Keyword arguments of `donutguide.Reference` for the guider's references."""
+        return {**self.measure, "max_shift": self.max_shift}

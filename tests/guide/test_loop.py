@@ -10,11 +10,12 @@ import time
 import numpy as np
 from astropy.io import fits
 
-from donutguide.guide import Calibration, ControlSettings, Guider, GuiderState, Store
+from donutguide.guide import Calibration, Guider, GuiderState, Store
 from donutguide.guide.references import ReferenceLibrary
 from donutguide.guide.watch import guide_folder
 from donutguide.mounts import MountModel, SimulatedMount
 from donutguide.mounts.base import Direction
+from donutguide.settings import GuideSettings
 from donutguide.sources import SimulatedCamera, Sky
 from donutguide.sources.facts import describe_key, frame_facts
 from donutguide.sources.folder import FolderSource
@@ -33,8 +34,7 @@ def _rig(folder, sky=None, model=None, seed=2):
         calibration,
         Store(folder / "guide.sqlite"),
         ReferenceLibrary(folder / "references"),
-        ControlSettings(),
-        cadence=12.0,
+        GuideSettings(cadence=12.0),
     )
     return mount, camera, guider
 

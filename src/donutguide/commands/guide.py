@@ -103,12 +103,7 @@ def guide(config: ConfigPath, watch: Watch = None) -> None:
         _calibration(settings, mount),
         store,
         ReferenceLibrary(settings.run.folder / "references"),
-        settings.control,
-        max_shift=settings.measure.max_shift,
-        cadence=settings.run.cadence or 60.0,
-        measure_options={
-            k: v for k, v in settings.measure.reference_kwargs().items() if k != "max_shift"
-        },
+        settings.guide_settings(),
     )
 
     for message in told:  # said before the guider listened to the mount

@@ -21,7 +21,7 @@ from donutguide.config.tables import (
     MountConfig,
     RunConfig,
 )
-from donutguide.settings import ControlSettings
+from donutguide.settings import DEFAULT_CADENCE, ControlSettings, GuideSettings
 
 __all__ = ["Config"]
 
@@ -65,3 +65,13 @@ class Config:
         keywords = KeywordConfig(**given["keywords"])
         control = ControlSettings(**given["control"])
         return cls(mount, camera, keywords, control, measure, RunConfig(**run), source)
+
+    def guide_settings(self) -> GuideSettings:
+        """The guide loop's settings: ``[control]``, the cadence (``run.cadence``, else
+        the default until the frames tell) and what ``[measure]`` says."""
+        return GuideSettings(
+            control=self.control,
+            cadence=self.run.cadence or DEFAULT_CADENCE,
+            max_shift=self.measure.max_shift,
+            measure=self.measure.reference_kwargs(max_shift=False),
+        )

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from donutguide.measure.options import MeasureOptions
+from donutguide.settings import DEFAULT_MAX_SHIFT
 from donutguide.sources.headers import HeaderKeywords
 
 KeywordConfig = HeaderKeywords  # ``[keywords]``
@@ -67,18 +68,22 @@ class MeasureConfig:
     mask: Path | None = None
     region: str | None = None
     border: int = 0
-    max_shift: float = 50.0
-    options: MeasureOptions = field(default_factory=lambda: MeasureOptions(max_shift=50.0))
+    max_shift: float = DEFAULT_MAX_SHIFT
+    options: MeasureOptions = field(
+        default_factory=lambda: MeasureOptions(max_shift=DEFAULT_MAX_SHIFT)
+    )
 
     def option_kwargs(self) -> dict[str, Any]:
         """The `MeasureOptions` other than ``max_shift``, e.g. for ``Guider(measure_options=)``."""
         fields = dataclasses.fields(MeasureOptions)
         return {f.name: getattr(self.options, f.name) for f in fields if f.name != "max_shift"}
 
-    def reference_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments of `donutguide.Reference`: the pixels to use and every option."""
+    def reference_kwargs(self, *, max_shift: bool = True) -> dict[str, Any]:
+        """Keyword arguments of `donutguide.Reference`: the pixels to use and every option
+        (``max_shift`` among them unless ``max_shift`` is False)."""
         pixels = {"region": self.region, "mask": self.mask, "border": self.border}
-        return {**pixels, **self.option_kwargs(), "max_shift": self.max_shift}
+        options = {**pixels, **self.option_kwargs()}
+        return {**options, "max_shift": self.max_shift} if max_shift else options
 
 
 @dataclass(frozen=True)

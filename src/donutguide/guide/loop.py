@@ -22,7 +22,7 @@ import numpy as np
 from donutguide.errors import InputError
 from donutguide.frames import Frame
 from donutguide.guide.calibration import Calibration
-from donutguide.guide.control import AxisDecision, Controller, ControlSettings
+from donutguide.guide.control import AxisDecision, Controller
 from donutguide.guide.events import (
     Alert,
     Correction,
@@ -43,6 +43,7 @@ from donutguide.guide.store import Store
 from donutguide.measure.shift import Shift
 from donutguide.mounts.base import Direction, Mount, MountError, MountNotice, Pulse
 from donutguide.reference import Reference
+from donutguide.settings import GuideSettings
 from donutguide.sources.facts import describe_key, frame_facts
 
 __all__ = ["Guider", "GuiderState", "Step"]
@@ -81,14 +82,9 @@ class Guider:
         The run's log.
     library : ReferenceLibrary
         Where references are kept between runs.
-    control : ControlSettings
-    max_shift : float
-        Largest star motion searched for (px); guiding needs no more.
-    cadence : float
-        Seconds from one exposure start to the next (for prediction), if the
-        frames do not tell.
-    measure_options : dict or None
-        Options of `donutguide.Reference` other than ``max_shift``.
+    settings : GuideSettings
+        Control, cadence, largest shift searched for and the measure options, made
+        once (`donutguide.config.Config.guide_settings`, or by the caller).
 
     Notes
     -----
@@ -111,21 +107,19 @@ class Guider:
         calibration: Calibration,
         store: Store,
         library: ReferenceLibrary,
-        control: ControlSettings | None = None,
-        *,
-        max_shift: float = 50.0,
-        cadence: float = 25.0,
-        measure_options: dict | None = None,
+        settings: GuideSettings | None = None,
     ):
-        control = control or ControlSettings()
+        settings = settings or GuideSettings()
+        if not isinstance(settings, GuideSettings):
+            msg = f"settings must be a GuideSettings, got {type(settings).__name__}"
+            raise TypeError(msg)
+        self.settings = settings
         self.mount = mount
         self.base_calibration = calibration
         self.store = store
         self.library = library
-        self.controller = Controller(control)
-        self.max_shift = max_shift
-        self.cadence = cadence
-        self.measure_options = measure_options or {}
+        self.controller = Controller(settings.control)
+        self.cadence = settings.cadence  # learned from the frames as they come
         self.state = GuiderState.WAITING
         self._resume_to = GuiderState.WAITING
         self.reference: Reference | None = None
@@ -139,9 +133,9 @@ class Guider:
         self.events = EventBus()
         self.store.start_run(
             {
-                "control": dataclasses.asdict(control),
+                "control": dataclasses.asdict(settings.control),
                 "calibration": calibration.as_dict(),
-                "max_shift": max_shift,
+                "max_shift": settings.max_shift,
             }
         )
         self.events.subscribe(Journal(store, lambda: self.state.value))
@@ -261,7 +255,7 @@ class Guider:
         stored = self.library.load(key)
         source = "library" if stored is not None else "this frame"
         image = stored if stored is not None else frame.data
-        candidate = Reference(image, max_shift=self.max_shift, **self.measure_options)
+        candidate = Reference(image, **self.settings.reference_options())
         if stored is None and candidate.signal_to_noise < _MIN_REFERENCE_SNR:
             message = (
                 f"{frame.name} has too little starlight to be a reference "

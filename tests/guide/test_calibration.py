@@ -91,7 +91,7 @@ def test_pulses_undo_the_shift_they_are_computed_for():
         plate_scale=0.8, angle=33.0, guide_rates=(0.5, 0.3), declination=20.0, parity=-1
     )
     shift = np.array([1.7, -0.4])
-    pulses = calibration.pulses(shift)
+    pulses = -calibration.to_mount(shift)
     assert np.allclose(calibration.matrix @ pulses, -shift)
     assert math.isclose(calibration.camera_angle(), 33.0, abs_tol=1e-9)
     assert calibration.parity() == -1

@@ -85,10 +85,6 @@ class Calibration:
         matrix *= self.binning / binning
         return Calibration(matrix, declination, pier_side, binning)
 
-    def pulses(self, shift: tuple[float, float]) -> np.ndarray:
-        """Pulse durations (ra_ms, dec_ms) that move the stars by ``-shift`` (undo it)."""
-        return -np.linalg.solve(self.matrix, np.asarray(shift, dtype=float))
-
     def to_mount(self, shift) -> np.ndarray:
         """A pixel shift expressed in mount milliseconds (the pulses that would cause it)."""
         return np.linalg.solve(self.matrix, np.asarray(shift, dtype=float))
@@ -125,6 +121,9 @@ class Calibration:
             data["pier_side"],
             data.get("binning", 1),
         )
+
+
+_RATE_TOLERANCE = 0.2  # the measured RA/Dec speed ratio may differ this much from the rates
 
 
 def _walk(step, direction: Direction, duration_ms: float, steps: int) -> np.ndarray:
@@ -166,35 +165,49 @@ def calibrate(
         When a direction does not move the stars, or the checks fail.
     """
     _walk(step, Direction.NORTH, duration_ms, backlash_steps)
-    vectors = []
-    for forward, back in ((Direction.WEST, Direction.EAST), (Direction.NORTH, Direction.SOUTH)):
-        out = _walk(step, forward, duration_ms, steps)
-        returned = _walk(step, back, duration_ms, steps)
-        times = np.arange(1, steps + 1) * duration_ms
-        slope = np.array([np.polyfit(times, out[:, k] - out[0, k] + 0.0, 1)[0] for k in (0, 1)])
-        back_slope = np.array([np.polyfit(times, returned[:, k], 1)[0] for k in (0, 1)])
-        speed = np.linalg.norm(slope)
-        if speed * duration_ms * steps < 1.0:
-            msg = (
-                f"{forward.name.lower()} pulses moved the stars by only "
-                f"{speed * duration_ms * steps:.2f} px in {steps} x {duration_ms:g} ms: "
-                "check the mount connection and the guide rate, or pulse longer"
-            )
-            raise CalibrationError(msg)
-        vectors.append(0.5 * (slope - back_slope))
+    vectors = [
+        _axis_motion(step, forward, back, duration_ms, steps)
+        for forward, back in ((Direction.WEST, Direction.EAST), (Direction.NORTH, Direction.SOUTH))
+    ]
     calibration = Calibration(np.column_stack(vectors), declination, pier_side)
+    _check(calibration, expected_rates, min_orthogonality)
+    return calibration
+
+
+def _axis_motion(step, forward: Direction, back: Direction, duration_ms: float, steps: int):
+    """Star motion (px per ms) for pulses ``forward``: the mean of out and back."""
+    out = _walk(step, forward, duration_ms, steps)
+    returned = _walk(step, back, duration_ms, steps)
+    times = np.arange(1, steps + 1) * duration_ms
+    slope = np.array([np.polyfit(times, out[:, k] - out[0, k] + 0.0, 1)[0] for k in (0, 1)])
+    back_slope = np.array([np.polyfit(times, returned[:, k], 1)[0] for k in (0, 1)])
+    speed = np.linalg.norm(slope)
+    if speed * duration_ms * steps < 1.0:
+        msg = (
+            f"{forward.name.lower()} pulses moved the stars by only "
+            f"{speed * duration_ms * steps:.2f} px in {steps} x {duration_ms:g} ms: "
+            "check the mount connection and the guide rate, or pulse longer"
+        )
+        raise CalibrationError(msg)
+    return 0.5 * (slope - back_slope)
+
+
+def _check(calibration: Calibration, expected_rates, min_orthogonality: float) -> None:
+    """Raise `CalibrationError` when the axes are not square or the speeds disagree
+    with the guide rates (by more than 20 %)."""
     off = abs(calibration.angle_between_axes() - 90.0)
     if off > min_orthogonality:
         msg = f"the RA and Dec directions are {90 - off:.0f}° or {90 + off:.0f}° apart, not 90°"
         raise CalibrationError(msg)
-    if expected_rates is not None:
-        measured = np.linalg.norm(vectors[0]) / np.linalg.norm(vectors[1])
-        cos_dec = math.cos(math.radians(declination))
-        expected = expected_rates[0] * cos_dec / expected_rates[1]
-        if abs(measured / expected - 1.0) > 0.2:
-            msg = (
-                f"the RA/Dec speed ratio is {measured:.2f} but the guide rates and declination "
-                f"say {expected:.2f}: a rate or the declination is wrong"
-            )
-            raise CalibrationError(msg)
-    return calibration
+    if expected_rates is None:
+        return
+    ra, dec = calibration.matrix[:, 0], calibration.matrix[:, 1]
+    measured = np.linalg.norm(ra) / np.linalg.norm(dec)
+    cos_dec = math.cos(math.radians(calibration.declination))
+    expected = expected_rates[0] * cos_dec / expected_rates[1]
+    if abs(measured / expected - 1.0) > _RATE_TOLERANCE:
+        msg = (
+            f"the RA/Dec speed ratio is {measured:.2f} but the guide rates and declination "
+            f"say {expected:.2f}: a rate or the declination is wrong"
+        )
+        raise CalibrationError(msg)

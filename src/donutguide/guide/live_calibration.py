@@ -24,6 +24,8 @@ from donutguide.sources.folder import Arrival, FolderSource
 
 __all__ = ["calibrate_from_folder", "suggested_pulse_ms"]
 
+_PULSE_GRACE = 30.0  # s a pulse may outlast its length before waiting for it stops
+
 
 class _Frames:
     """The folder's new frames, fetched in the background, taken one at a time."""
@@ -73,6 +75,29 @@ def suggested_pulse_ms(
     return float(np.clip(round(walk_px / (pulses * px_per_ms), -1), 50.0, 5000.0))
 
 
+def _stepper(mount: Mount, frames: _Frames, reference: Reference, settle: float, report):
+    """The calibration's step: pulse, wait for the next frame, return where the stars are."""
+
+    def step(direction: Direction, milliseconds: float) -> tuple[float, float]:
+        pulse = mount.pulse_guide(direction, milliseconds)
+        if pulse.applied_ms <= 0:
+            raise CalibrationError(
+                f"the mount did not apply a {direction.name} pulse: {pulse.note}"
+            )
+        mount.wait_pulses(milliseconds / 1000.0 + _PULSE_GRACE)
+        arrival = frames.next(after=time.time() + settle)
+        shift = reference.measure(arrival.frame)
+        if not shift.ok:
+            raise CalibrationError(f"{arrival.path.name} could not be measured: {shift.reason}")
+        report(
+            f"{direction.name.lower():5s} {milliseconds:.0f} ms -> "
+            f"x {shift.x:+8.2f}  y {shift.y:+8.2f} px  ({arrival.path.name})"
+        )
+        return shift.x, shift.y
+
+    return step
+
+
 def calibrate_from_folder(
     mount: Mount,
     source: FolderSource,
@@ -120,26 +145,8 @@ def calibrate_from_folder(
         first = frames.next()
         reference = Reference(first.frame, **(measure_options or {}))
         report(f"reference frame {first.path.name}")
-
-        def step(direction: Direction, milliseconds: float) -> tuple[float, float]:
-            pulse = mount.pulse_guide(direction, milliseconds)
-            if pulse.applied_ms <= 0:
-                raise CalibrationError(
-                    f"the mount did not apply a {direction.name} pulse: {pulse.note}"
-                )
-            mount.wait_pulses(milliseconds / 1000.0 + 30.0)
-            arrival = frames.next(after=time.time() + settle)
-            shift = reference.measure(arrival.frame)
-            if not shift.ok:
-                raise CalibrationError(f"{arrival.path.name} could not be measured: {shift.reason}")
-            report(
-                f"{direction.name.lower():5s} {milliseconds:.0f} ms -> "
-                f"x {shift.x:+8.2f}  y {shift.y:+8.2f} px  ({arrival.path.name})"
-            )
-            return shift.x, shift.y
-
         measured = calibrate(
-            step,
+            _stepper(mount, frames, reference, settle, report),
             duration_ms=duration_ms,
             steps=steps,
             backlash_steps=backlash_steps,
@@ -147,7 +154,6 @@ def calibrate_from_folder(
             declination=mount.declination(),
             pier_side=mount.pier_side(),
         )
-        binning = int((first.frame.header or {}).get(binning_keyword) or 1)
-        return replace(measured, binning=binning)
+        return replace(measured, binning=int((first.frame.header or {}).get(binning_keyword) or 1))
     finally:
         frames.close()

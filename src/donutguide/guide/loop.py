@@ -17,15 +17,13 @@ import dataclasses
 import enum
 from collections.abc import Callable
 
-import numpy as np
-
 from donutguide.errors import InputError
 from donutguide.frames import Frame
 from donutguide.guide.calibration import Calibration
 from donutguide.guide.control import AxisDecision, Controller
+from donutguide.guide.correct import correct, px_per_ms
 from donutguide.guide.events import (
     Alert,
-    Correction,
     Event,
     EventBus,
     FrameMeasured,
@@ -41,7 +39,7 @@ from donutguide.guide.references import ReferenceLibrary
 from donutguide.guide.requests import Requests
 from donutguide.guide.store import Store
 from donutguide.measure.shift import Shift
-from donutguide.mounts.base import Direction, Mount, MountError, MountNotice, Pulse
+from donutguide.mounts.base import Mount, MountError, MountNotice, Pulse
 from donutguide.reference import Reference
 from donutguide.settings import GuideSettings
 from donutguide.sources.facts import describe_key, frame_facts
@@ -50,7 +48,6 @@ __all__ = ["Guider", "GuiderState", "Step"]
 
 _MIN_REFERENCE_SNR = 1.0  # a first frame fainter than this waits for a better one
 _REFERENCE_STARS = 10  # brightest stars of a reference told with it
-_AXES = ("ra", "dec")
 
 
 class GuiderState(enum.Enum):
@@ -335,10 +332,6 @@ class Guider:
             )
         return self.base_calibration.for_pointing(declination, side, int(key["binning"]))
 
-    def _along_axes(self) -> np.ndarray:
-        """Pixels of star motion per ms of pulse along RA and Dec (the matrix's columns)."""
-        return np.hypot(self.calibration.matrix[0], self.calibration.matrix[1])
-
     def _guide(self, frame: Frame, t_start: float, exposure: float = 0.0, hold: str = "") -> Step:
         shift = self.reference.measure(frame)
         state, number = self.state, self._number()
@@ -362,8 +355,11 @@ class Guider:
         decisions, pulses, corrections = (), (), ()
         if not held:
             self._after_reconnection(t_start)
-            decisions, pulses, corrections = self._correct(shift, t_start, exposure)
-        back = -self.calibration.to_mount((shift.x, shift.y)) * self._along_axes()
+            timing = (t_start, exposure, self.cadence)
+            decisions, pulses, corrections = correct(
+                self.controller, self.calibration, self.mount, shift, timing
+            )
+        back = -self.calibration.to_mount((shift.x, shift.y)) * px_per_ms(self.calibration)
         self._publish(
             FrameMeasured(
                 number,
@@ -392,38 +388,3 @@ class Guider:
             self.controller.settings.pull_in_frames
         ):
             self._enter(GuiderState.GUIDING, t, "pull-in done: guiding")
-
-    def _correct(self, shift: Shift, t_start: float, exposure: float):
-        """Decide and send the pulses for a trusted shift; what each axis did."""
-        errors = self.calibration.to_mount((shift.x, shift.y))
-        next_start = t_start + self.cadence
-        decisions = self.controller.decide(
-            errors, t_start + 0.5 * exposure, next_start, next_start + exposure
-        )
-        scale = self._along_axes()
-        pulses, corrections = [], []
-        for axis, (name, decision) in enumerate(zip(_AXES, decisions, strict=True)):
-            pulse = None
-            if decision.requested_ms != 0.0:
-                direction = Direction.of(name, decision.requested_ms)
-                pulse = self.mount.pulse_guide(direction, abs(decision.requested_ms))
-                self.controller.axes[axis].applied(direction.sign * pulse.applied_ms)
-            pulses.append(pulse)
-            corrections.append(_correction(name, decision, pulse, float(scale[axis])))
-        return tuple(decisions), tuple(pulses), tuple(corrections)
-
-
-def _correction(axis: str, decision: AxisDecision, pulse: Pulse | None, px_per_ms: float):
-    """What one axis decided and what the mount did with it."""
-    notes = (decision.note, pulse.note if pulse else "")
-    return Correction(
-        axis=axis,
-        mode=decision.mode,
-        requested_ms=decision.requested_ms,
-        sent_ms=abs(decision.requested_ms) if pulse is not None and pulse.sent else 0.0,
-        applied_ms=pulse.applied_ms if pulse else 0.0,
-        direction=pulse.direction.value if pulse else "",
-        clamped=bool(decision.clamped),
-        note="; ".join(n for n in notes if n),
-        guide_px=decision.requested_ms * px_per_ms,
-    )

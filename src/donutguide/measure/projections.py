@@ -133,6 +133,24 @@ def _excluded_excess(image, excluded, sky: Sky, defects: Defects):
     return (rows, cols, excess), defects
 
 
+def _corrections(image, candidates, sky, options: MeasureOptions, excluded):
+    """The pixels to take out of the sums (defects found, masked pixels) as (rows, cols,
+    excess above the sky), and the defects found (none when repair is off)."""
+    defects = Defects.none()
+    if options.repair_defects:
+        defects = find_defects(
+            image, candidates, sky=sky, sharpness=options.defect_sharpness, screened=True
+        )
+    corrections = (defects.rows, defects.cols, defects.excess)
+    if excluded is not None and excluded[0].size:
+        masked, defects = _excluded_excess(image, excluded, sky, defects)
+        corrections = tuple(
+            np.concatenate(pair)
+            for pair in zip(masked, (defects.rows, defects.cols, defects.excess), strict=True)
+        )
+    return corrections, defects
+
+
 def project(
     image: np.ndarray,
     options: MeasureOptions,
@@ -163,18 +181,7 @@ def project(
         threshold=threshold,
         screen=screen,
     )
-    defects = Defects.none()
-    if threshold is not None:
-        defects = find_defects(
-            image, sums.candidates, sky=sky, sharpness=options.defect_sharpness, screened=True
-        )
-    corrections = (defects.rows, defects.cols, defects.excess)
-    if excluded is not None and excluded[0].size:
-        masked, defects = _excluded_excess(image, excluded, sky, defects)
-        corrections = tuple(
-            np.concatenate(pair)
-            for pair in zip(masked, (defects.rows, defects.cols, defects.excess), strict=True)
-        )
+    corrections, defects = _corrections(image, sums.candidates, sky, options, excluded)
     _remove(sums, *corrections)
     strips_x = sums.strips - sky.strip_sums(0, sums.strip_height, sums.strips.shape[0])
     strips_y = sums.blocks.T - sky.strip_sums(1, sums.block_width, sums.blocks.shape[1])

@@ -1,0 +1,66 @@
+"""From one trusted shift to pulses: the controller decides, the mount acts, and
+each axis's `Correction` says what was asked and what was done."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from donutguide.guide.calibration import Calibration
+from donutguide.guide.control import AxisDecision, Controller
+from donutguide.guide.events import Correction
+from donutguide.measure.shift import Shift
+from donutguide.mounts.base import Direction, Mount, Pulse
+
+__all__ = ["correct", "px_per_ms"]
+
+_AXES = ("ra", "dec")
+
+
+def px_per_ms(calibration: Calibration) -> np.ndarray:
+    """Pixels of star motion per ms of pulse along RA and along Dec."""
+    return np.hypot(calibration.matrix[0], calibration.matrix[1])
+
+
+def correct(
+    controller: Controller,
+    calibration: Calibration,
+    mount: Mount,
+    shift: Shift,
+    timing: tuple[float, float, float],
+) -> tuple[tuple[AxisDecision, ...], tuple[Pulse | None, ...], tuple[Correction, ...]]:
+    """Decide and send the pulses for ``shift``; ``timing`` is the frame's start, its
+    exposure and the cadence (s). Returns the decisions, the pulses (None where none
+    was needed) and what each axis did."""
+    t_start, exposure, cadence = timing
+    errors = calibration.to_mount((shift.x, shift.y))
+    next_start = t_start + cadence
+    decisions = controller.decide(
+        errors, t_start + 0.5 * exposure, next_start, next_start + exposure
+    )
+    scale = px_per_ms(calibration)
+    pulses, corrections = [], []
+    for axis, (name, decision) in enumerate(zip(_AXES, decisions, strict=True)):
+        pulse = None
+        if decision.requested_ms != 0.0:
+            direction = Direction.of(name, decision.requested_ms)
+            pulse = mount.pulse_guide(direction, abs(decision.requested_ms))
+            controller.axes[axis].applied(direction.sign * pulse.applied_ms)
+        pulses.append(pulse)
+        corrections.append(_correction(name, decision, pulse, float(scale[axis])))
+    return tuple(decisions), tuple(pulses), tuple(corrections)
+
+
+def _correction(axis: str, decision: AxisDecision, pulse: Pulse | None, scale: float):
+    """What one axis decided and what the mount did with it (``scale``: px per ms)."""
+    notes = (decision.note, pulse.note if pulse else "")
+    return Correction(
+        axis=axis,
+        mode=decision.mode,
+        requested_ms=decision.requested_ms,
+        sent_ms=abs(decision.requested_ms) if pulse is not None and pulse.sent else 0.0,
+        applied_ms=pulse.applied_ms if pulse else 0.0,
+        direction=pulse.direction.value if pulse else "",
+        clamped=bool(decision.clamped),
+        note="; ".join(n for n in notes if n),
+        guide_px=decision.requested_ms * scale,
+    )

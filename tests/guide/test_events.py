@@ -7,16 +7,7 @@ import threading
 import numpy as np
 import pytest
 
-from donutguide.guide.events import (
-    PREVIEW_SIZE,
-    Alert,
-    FrameMeasured,
-    FrameRefused,
-    MountBack,
-    MountLost,
-    ReferenceChanged,
-    StateChanged,
-)
+from donutguide.guide import events as told
 from donutguide.guide.watch import guide_folder
 from donutguide.mounts import ReconnectingMount, SimulatedMount
 from donutguide.mounts.base import Direction, MountError
@@ -35,13 +26,13 @@ def test_a_night_is_told_as_typed_events_that_match_the_log(tmp_path):
     _, camera, guider = _rig(tmp_path)
     events = _heard(guider)
     _run(camera, guider, 8)
-    (reference,) = [e for e in events if isinstance(e, ReferenceChanged)]
+    (reference,) = [e for e in events if isinstance(e, told.ReferenceChanged)]
     assert reference.source == "this frame" and reference.shape == camera.shape
     assert reference.lock == ((camera.shape[1] - 1) / 2, (camera.shape[0] - 1) / 2)
     true = np.column_stack([camera.stars.x, camera.stars.y])
     for x, y in reference.stars[:5]:  # the brightest stars found are real stars
         assert np.min(np.hypot(true[:, 0] - x, true[:, 1] - y)) < 3.0
-    measured = [e for e in events if isinstance(e, FrameMeasured)]
+    measured = [e for e in events if isinstance(e, told.FrameMeasured)]
     assert len(measured) == 7 and [e.number for e in measured] == list(range(1, 8))
     rows = {row["id"]: row for row in guider.store.rows("frames")}
     corrections = guider.store.rows("corrections")
@@ -54,9 +45,9 @@ def test_a_night_is_told_as_typed_events_that_match_the_log(tmp_path):
         assert np.hypot(event.ra_px, event.dec_px) == pytest.approx(
             np.hypot(event.shift.x, event.shift.y), rel=1e-9
         )
-        assert event.preview.dtype == np.uint8 and max(event.preview.shape) <= PREVIEW_SIZE
+        assert event.preview.dtype == np.uint8 and max(event.preview.shape) <= told.PREVIEW_SIZE
         assert event.preview.max() == 255
-    states = [(e.previous, e.state) for e in events if isinstance(e, StateChanged)]
+    states = [(e.previous, e.state) for e in events if isinstance(e, told.StateChanged)]
     assert states == [("waiting", "pull-in"), ("pull-in", "guiding")]
 
 
@@ -64,7 +55,7 @@ def test_a_full_correction_stands_for_the_motion_it_undoes(tmp_path):
     _, camera, guider = _rig(tmp_path)
     events = _heard(guider)
     _run(camera, guider, 3)  # the pull-in corrects the whole error at once
-    first = next(e for e in events if isinstance(e, FrameMeasured) and e.corrections)
+    first = next(e for e in events if isinstance(e, told.FrameMeasured) and e.corrections)
     ra, dec = first.corrections
     for correction, motion in ((ra, first.ra_px), (dec, first.dec_px)):
         if correction.requested_ms:
@@ -79,7 +70,7 @@ def test_refused_frames_are_told_and_each_has_a_row(tmp_path):
     broken = type(frame)(data=np.full(frame.data.shape, np.nan), header=frame.header, path="bad")
     guider.step(broken, truth["start"], camera.exposure)
     guider.unreadable(truth["start"] + 1, "torn.fits", "not a FITS file")
-    refused = [e for e in events if isinstance(e, FrameRefused)]
+    refused = [e for e in events if isinstance(e, told.FrameRefused)]
     assert [e.file for e in refused][-2:] == ["bad", "torn.fits"]
     clouded = [e for e in refused if e.shift is not None]
     assert clouded and all(not e.shift.ok and e.reason == e.shift.reason for e in clouded)
@@ -130,8 +121,8 @@ def test_the_mount_lost_and_back_are_told_and_logged(tmp_path):
     opener.mount.down = False
     clock[0] = 3.0
     mount.check()
-    told = [e for e in events if isinstance(e, (MountLost, MountBack))]
-    assert [type(e) for e in told] == [MountLost, MountBack]
+    told = [e for e in events if isinstance(e, (told.MountLost, told.MountBack))]
+    assert [type(e) for e in told] == [told.MountLost, told.MountBack]
     assert told[1].away == pytest.approx(3.0)
     messages = [row["message"] for row in guider.store.rows("events")]
     assert told[0].message in messages and told[1].message in messages
@@ -154,7 +145,7 @@ def test_the_drivers_words_are_an_alert(tmp_path):
     events = _heard(guider)
     guider.relay()
     guider.relay()
-    alerts = [e for e in events if isinstance(e, Alert)]
+    alerts = [e for e in events if isinstance(e, told.Alert)]
     assert [(a.source, a.level) for a in alerts] == [("mount", "warning")]
     assert "guide rate changed" in alerts[0].message
 

@@ -8,6 +8,7 @@ the events table.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 
 from donutguide.guide.events import (
@@ -26,17 +27,11 @@ __all__ = ["Journal", "correction_record"]
 
 def correction_record(correction: Correction) -> CorrectionRecord:
     """The log's row of one axis's correction (its frame's row is set when written)."""
-    return CorrectionRecord(
-        frame=0,
-        axis=correction.axis,
-        mode=correction.mode,
-        requested_ms=correction.requested_ms,
-        sent_ms=correction.sent_ms,
-        applied_ms=correction.applied_ms,
-        direction=correction.direction,
-        clamped=int(correction.clamped),
-        note=correction.note,
-    )
+    given = dataclasses.asdict(correction)
+    columns = {
+        f.name: given[f.name] for f in dataclasses.fields(CorrectionRecord) if f.name in given
+    }
+    return CorrectionRecord(**{**columns, "frame": 0, "clamped": int(correction.clamped)})
 
 
 def _measured(shift: Shift | None) -> dict:

@@ -11,9 +11,10 @@ import numpy as np
 from astropy.io import fits
 from astropy.table import Table
 
-from donutguide.align.run import Row, shift_image
+from donutguide.align.run import Row
 from donutguide.errors import InputError
 from donutguide.io import read_frame
+from donutguide.measure import shift_image
 
 __all__ = ["write_aligned", "write_plot", "write_table"]
 

@@ -12,10 +12,10 @@ import numpy as np
 from donutguide.align.series import Group, Member
 from donutguide.errors import InputError
 from donutguide.io import read_frame
-from donutguide.measure.subpixel import fourier_shift
+from donutguide.measure import shift_image
 from donutguide.reference import Reference
 
-__all__ = ["Row", "align_group", "shift_image", "stacked_reference"]
+__all__ = ["Row", "align_group", "stacked_reference"]
 
 _worker: dict = {}  # per worker process: the group's Reference, built once
 
@@ -37,13 +37,6 @@ class Row:
     sigma_y: float = math.nan
     flux_ratio: float = math.nan
     similarity: float = math.nan
-
-
-def shift_image(image: np.ndarray, dx: float, dy: float) -> np.ndarray:
-    """Move ``image`` by (dx, dy) pixels (band-limited; what comes in is the median level)."""
-    image = np.asarray(image, dtype=float)
-    level = float(np.median(image))
-    return fourier_shift(fourier_shift(image - level, dx, axis=1), dy, axis=0) + level
 
 
 def stacked_reference(members: list[Member], count: int, options: dict) -> np.ndarray:

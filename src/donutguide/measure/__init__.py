@@ -7,6 +7,16 @@ without wrap-around, and the peaks refined to sub-pixel.
 
 from donutguide.measure.engine import ProjectionReference
 from donutguide.measure.options import ESTIMATORS, MeasureOptions
+from donutguide.measure.profiles import profile_shift, shift_image
 from donutguide.measure.shift import Shift
+from donutguide.measure.subpixel import parabola_peak
 
-__all__ = ["ESTIMATORS", "MeasureOptions", "ProjectionReference", "Shift"]
+__all__ = [
+    "ESTIMATORS",
+    "MeasureOptions",
+    "ProjectionReference",
+    "Shift",
+    "parabola_peak",
+    "profile_shift",
+    "shift_image",
+]

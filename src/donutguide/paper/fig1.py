@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from donutguide.measure.correlate import AxisReference
+from donutguide.measure import profile_shift
 from donutguide.paper.plots import figure
 from donutguide.paper.report import Section
 
@@ -29,10 +29,7 @@ def run(out: Path, quick: bool) -> Section:
         reference = _profile()
         frame = _profile(centre=20.0 + shift) * rng.uniform(0.5, 2.0)
         frame = frame * (1.0 + 0.1 * rng.standard_normal(frame.size))  # +-20 % at 2 sigma
-        axis = AxisReference(reference, 1e-3, 15, "fourier", None, edge=0)
-        found = axis.correlate(frame, 1e-3)
-        integer = int(found.candidates[0])
-        sub = axis.refine(found, integer, 1e-3).shift
+        integer, sub = profile_shift(reference, frame, max_shift=15)
         wrong_integer += integer != shift
         wrong_subpixel += abs(sub - shift) >= 0.5
         errors.append(sub - shift)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from donutguide.measure.subpixel import parabola_peak
+from donutguide.measure import parabola_peak
 from donutguide.paper import ccd, original
 from donutguide.paper.plots import figure
 from donutguide.paper.report import Section

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from donutguide.align.run import shift_image
 from donutguide.io import read_frame
+from donutguide.measure import shift_image
 from donutguide.paper import original
 from donutguide.paper.frames import means
 from donutguide.paper.plots import figure

@@ -121,11 +121,11 @@ def test_the_mount_lost_and_back_are_told_and_logged(tmp_path):
     opener.mount.down = False
     clock[0] = 3.0
     mount.check()
-    told = [e for e in events if isinstance(e, (told.MountLost, told.MountBack))]
-    assert [type(e) for e in told] == [told.MountLost, told.MountBack]
-    assert told[1].away == pytest.approx(3.0)
+    news = [e for e in events if isinstance(e, (told.MountLost, told.MountBack))]
+    assert [type(e) for e in news] == [told.MountLost, told.MountBack]
+    assert news[1].away == pytest.approx(3.0)
     messages = [row["message"] for row in guider.store.rows("events")]
-    assert told[0].message in messages and told[1].message in messages
+    assert news[0].message in messages and news[1].message in messages
 
 
 class _Talking(SimulatedMount):

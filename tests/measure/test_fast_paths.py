@@ -13,12 +13,27 @@ from donutguide.measure.correlate import _frequencies
 from donutguide.measure.defects import find_defects, screen_candidates
 from donutguide.measure.robust import median, robust_spread, row_medians
 from donutguide.measure.sky import _least_squares, _samples, fit_sky
-from donutguide.measure.subpixel import FourierSeries, series_derivatives
+from donutguide.measure.subpixel import FourierSeries
 from donutguide.measure.sums import pixel_sums
 from donutguide.measure.verify import strip_agreement
 from donutguide.sim import Detector, Gaussian, random_stars, render
 
 DTYPES = [np.uint16, np.int16, np.uint8, np.int32, np.float32, np.float64]
+
+
+def series_derivatives(
+    spectrum: np.ndarray, omega: np.ndarray, weight: np.ndarray, lag: float
+) -> tuple[float, float, float]:
+    """Value, first and second derivative of a real Fourier series at ``lag``.
+
+    The series is ``c(s) = sum(weight * Re(spectrum * exp(1j * omega * s)))``:
+    the inverse real FFT of ``spectrum`` up to a constant factor.
+    """
+    phase = spectrum * np.exp(1j * omega * lag)
+    value = float(np.dot(weight, phase.real))
+    slope = -float(np.dot(weight * omega, phase.imag))
+    curvature = -float(np.dot(weight * omega**2, phase.real))
+    return value, slope, curvature
 
 
 def _pixels(dtype, shape, seed: int) -> np.ndarray:

@@ -46,14 +46,15 @@ class AxisMatch:
     reason: str = ""
 
 
-def taper(length: int, most: int = 128) -> np.ndarray:
+def taper(length: int, most: int) -> np.ndarray:
     """Weights that are 1 inside and fall as a half cosine over the outer quarters.
 
     A star that crosses the end of a projection between reference and frame
     is cut differently in each; fading the ends keeps it from pulling the
-    peak. Measured on rendered fields, ramps of a quarter of the length (at
-    most 128 px) hold the noise-free error to < 0.005 px with stars crossing
-    the edges, for a loss of ~4 % in precision.
+    peak. The ramps are a quarter of the length, at most ``most`` px. Measured on
+    rendered fields, ramps of a quarter of the length (at most 128 px) hold the
+    noise-free error to < 0.005 px with stars crossing the edges, for a loss of ~4 %
+    in precision.
     """
     width = min(most, length // 4)
     window = np.ones(length)

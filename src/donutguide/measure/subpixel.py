@@ -18,7 +18,6 @@ __all__ = [
     "fourier_shift",
     "gaussian_peak",
     "parabola_peak",
-    "series_derivatives",
 ]
 
 _NEWTON_STEPS = 12
@@ -41,27 +40,12 @@ def gaussian_peak(left: float, centre: float, right: float) -> float:
     return parabola_peak(np.log(left), np.log(centre), np.log(right))
 
 
-def series_derivatives(
-    spectrum: np.ndarray, omega: np.ndarray, weight: np.ndarray, lag: float
-) -> tuple[float, float, float]:
-    """Value, first and second derivative of a real Fourier series at ``lag``.
-
-    The series is ``c(s) = sum(weight * Re(spectrum * exp(1j * omega * s)))``:
-    the inverse real FFT of ``spectrum`` up to a constant factor.
-    """
-    phase = spectrum * np.exp(1j * omega * lag)
-    value = float(np.dot(weight, phase.real))
-    slope = -float(np.dot(weight * omega, phase.imag))
-    curvature = -float(np.dot(weight * omega**2, phase.real))
-    return value, slope, curvature
-
-
 class FourierSeries:
     """A real Fourier series, ready to be evaluated with its derivatives at any lag.
 
     The series is ``c(s) = sum(weight * Re(spectrum * exp(1j * omega * s)))``
-    with ``omega[k] = k * omega[1]`` (the frequencies of a real FFT), as in
-    `series_derivatives`, which gives the same numbers for several times the work.
+    with ``omega[k] = k * omega[1]`` (the frequencies of a real FFT); `at` gives its
+    value and derivatives by recurrence, without an exponential per term.
     """
 
     def __init__(self, spectrum: np.ndarray, omega: np.ndarray, weight: np.ndarray):

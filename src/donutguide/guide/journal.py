@@ -12,17 +12,23 @@ import dataclasses
 from collections.abc import Callable
 
 from donutguide.guide.events import (
+    Alert,
     Correction,
     Event,
     FrameMeasured,
     FrameRefused,
+    MountBack,
+    MountLost,
     ReferenceChanged,
+    StateChanged,
 )
 from donutguide.guide.records import CorrectionRecord, EventRecord, FrameRecord
 from donutguide.guide.store import Store
 from donutguide.measure.shift import Shift
 
 __all__ = ["Journal", "correction_record"]
+
+_SAID = (Alert, FrameRefused, MountBack, MountLost, ReferenceChanged, StateChanged)  # a message
 
 
 def correction_record(correction: Correction) -> CorrectionRecord:
@@ -54,7 +60,7 @@ class Journal:
             self._frame(event, 1, event.exposure, event.shift, event.corrections)
         elif isinstance(event, FrameRefused):
             self._frame(event, 0, event.exposure, event.shift, ())
-        message = getattr(event, "message", "")
+        message = event.message if isinstance(event, _SAID) else ""
         if message:
             record = EventRecord(self.store.run, event.when, event.wall, self.state(), message)
             self.store.write_event(record)

@@ -19,37 +19,15 @@ from collections.abc import Callable
 
 import numpy as np
 
-from donutguide.config import KeywordConfig
-from donutguide.frames import Frame
 from donutguide.guide.loop import Guider, Step
 from donutguide.sources.folder import Arrival, FolderSource
-from donutguide.sources.headers import declination
 
-__all__ = ["exposure_start", "guide_folder", "normalise"]
+__all__ = ["exposure_start", "guide_folder"]
 
 _CLOCK_TOLERANCE = 60.0  # s: a header time further than this from the file's is not believed
 _CADENCE_FRAMES = 5
 _QUIET_CADENCES = 5  # no file for this many cadences (and at least _QUIET_LEAST s) is said
 _QUIET_LEAST = 60.0
-
-
-def normalise(frame: Frame, keywords) -> Frame:
-    """The frame with a header under the names the guider knows (``DEC`` in degrees).
-
-    ``keywords`` names the header keywords the camera software writes (a
-    `donutguide.config.KeywordConfig`).
-    """
-    header = frame.header if frame.header is not None else {}
-    names = {
-        "OBJECT": keywords.field,
-        "FILTER": keywords.filter,
-        "XBINNING": keywords.binning,
-        "PIERSIDE": keywords.pier_side,
-        "EXPTIME": keywords.exposure,
-    }
-    values = {ours: header.get(theirs) for ours, theirs in names.items()}
-    values["DEC"] = declination(header, keywords.declination)
-    return Frame(frame.data, {k: v for k, v in values.items() if v is not None}, frame.path)
 
 
 def _file_start(arrival: Arrival) -> float:
@@ -93,7 +71,8 @@ class _Night:
     def idle(self) -> None:
         """While no file comes: pass on the driver's warnings, say when the folder goes
         or comes back, and once when no file has come for ``quiet`` s (0: several
-        cadences, a minute at least)."""
+        cadences, a minute at least); run what other threads asked of the guider."""
+        self.guider.serve()
         self.guider.relay()
         there = os.path.isdir(self.folder)
         if there != self.folder_there:
@@ -165,7 +144,7 @@ class _Night:
         if not applied:
             return
         mount = self.guider.mount
-        if hasattr(mount, "wait_pulses") and not mount.wait_pulses(max(applied) / 1000 + 10.0):
+        if not mount.wait_pulses(max(applied) / 1000 + 10.0):
             self.guider.note(time.time(), "the mount still reports a pulse running")
         self.quiet_since = time.time() + self.settle
 
@@ -174,7 +153,6 @@ def guide_folder(
     guider: Guider,
     source: FolderSource,
     *,
-    keywords=None,
     settle: float = 1.0,
     stop: threading.Event | None = None,
     report: Callable[[Arrival, Step | None], None] | None = None,
@@ -187,8 +165,6 @@ def guide_folder(
     ----------
     guider : Guider
     source : FolderSource
-    keywords : KeywordConfig or None
-        The header keywords of the camera software (default: the usual ones).
     settle : float
         Seconds after a pulse ends before a new exposure counts.
     stop : threading.Event or None
@@ -201,7 +177,6 @@ def guide_folder(
         Seconds without a new file before that is said; 0: five cadences, at least 60 s.
     """
     report = report or (lambda arrival, step: None)
-    keywords = keywords or KeywordConfig()
     night = _Night(guider, settle, source.folder, tell or (lambda message: None), quiet)
     for arrival in source.arrivals(stop, idle=night.idle):
         night.heard_from()
@@ -213,8 +188,6 @@ def guide_folder(
         hold = night.hold(arrival, start)
         if not arrival.late:
             night.learn_cadence(start)
-        step = guider.step(
-            normalise(arrival.frame, keywords), start, arrival.exposure or 0.0, hold=hold
-        )
+        step = guider.step(arrival.frame, start, arrival.exposure or 0.0, hold=hold)
         night.after(step)
         report(arrival, step)

@@ -1,6 +1,7 @@
 """The tables of ``observatory.toml`` other than ``[control]``, as frozen dataclasses.
 
-``[control]`` is `donutguide.guide.control.ControlSettings` itself; `Config` (in
+``[control]`` is `donutguide.settings.ControlSettings` itself and ``[keywords]`` is
+`donutguide.sources.headers.HeaderKeywords` (named `KeywordConfig` here); `Config` (in
 `donutguide.config.model`) holds all six tables.
 """
 
@@ -12,6 +13,10 @@ from pathlib import Path
 from typing import Any
 
 from donutguide.measure.options import MeasureOptions
+from donutguide.settings import DEFAULT_MAX_SHIFT
+from donutguide.sources.headers import HeaderKeywords
+
+KeywordConfig = HeaderKeywords  # ``[keywords]``
 
 __all__ = [
     "BACKENDS",
@@ -57,38 +62,28 @@ class CameraConfig:
 
 
 @dataclass(frozen=True)
-class KeywordConfig:
-    """``[keywords]``: the FITS header keywords the camera software writes."""
-
-    exposure: str = "EXPTIME"
-    filter: str = "FILTER"
-    field: str = "OBJECT"
-    binning: str = "XBINNING"
-    pier_side: str = "PIERSIDE"
-    date: str = "DATE-OBS"
-    image_type: str = "IMAGETYP"
-    declination: str = "OBJCTDEC"
-
-
-@dataclass(frozen=True)
 class MeasureConfig:
     """``[measure]``: which pixels to use, and the `MeasureOptions` (``options``)."""
 
     mask: Path | None = None
     region: str | None = None
     border: int = 0
-    max_shift: float = 50.0
-    options: MeasureOptions = field(default_factory=lambda: MeasureOptions(max_shift=50.0))
+    max_shift: float = DEFAULT_MAX_SHIFT
+    options: MeasureOptions = field(
+        default_factory=lambda: MeasureOptions(max_shift=DEFAULT_MAX_SHIFT)
+    )
 
     def option_kwargs(self) -> dict[str, Any]:
         """The `MeasureOptions` other than ``max_shift``, e.g. for ``Guider(measure_options=)``."""
         fields = dataclasses.fields(MeasureOptions)
         return {f.name: getattr(self.options, f.name) for f in fields if f.name != "max_shift"}
 
-    def reference_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments of `donutguide.Reference`: the pixels to use and every option."""
+    def reference_kwargs(self, *, max_shift: bool = True) -> dict[str, Any]:
+        """Keyword arguments of `donutguide.Reference`: the pixels to use and every option
+        (``max_shift`` among them unless ``max_shift`` is False)."""
         pixels = {"region": self.region, "mask": self.mask, "border": self.border}
-        return {**pixels, **self.option_kwargs(), "max_shift": self.max_shift}
+        options = {**pixels, **self.option_kwargs()}
+        return {**options, "max_shift": self.max_shift} if max_shift else options
 
 
 @dataclass(frozen=True)

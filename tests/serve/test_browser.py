@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from donutguide.guide.events import EventBus, StateChanged
+from donutguide.guide.events import PREVIEW_SIZE, EventBus, StateChanged
 from donutguide.serve.monitor import Monitor
 from tests.browser import chromium, text_becomes
+from tests.guide.test_loop import _rig, _run
 from tests.serve.night import frame_events, reference_event, refused_event, shifts
 
 
@@ -97,3 +98,31 @@ def test_the_page_follows_the_guider_frame_by_frame(night, tmp_path):
     assert pixels.shape[0] > 500 and pixels.shape[1] > 1000
     assert pixels.std() > 10  # not blank
     assert len(np.unique(pixels.reshape(-1, 3), axis=0)) > 100
+
+
+def test_the_page_follows_a_real_guider_through_a_pause(tmp_path):
+    """A Guider on a simulated mount and camera, its events served as they come."""
+    _, camera, guider = _rig(tmp_path)
+    with Monitor(guider.events, port=0, plate_scale=1.0) as monitor, chromium() as driver:
+        _run(camera, guider, 4)  # the reference, the pull-in, guiding
+        driver.get(monitor.url)
+        text_becomes(driver, "state", "Guiding")
+        text_becomes(driver, "frames", "3")
+        _run(camera, guider, 3)
+        text_becomes(driver, "frames", "6")
+        guider.request(lambda g: g.pause())
+        _run(camera, guider, 1)  # the loop carries out the request at its next frame
+        text_becomes(driver, "state", "Paused")
+        text_becomes(driver, "frames", "7")
+        graph = driver.find_element("id", "graph")
+        assert int(graph.get_attribute("data-points")) == 2 * 7
+        assert driver.execute_script(_INKED, "graph") > 50
+        width = driver.execute_script(
+            "return arguments[0].naturalWidth", driver.find_element("id", "frame")
+        )
+        assert width == min(camera.shape[1], PREVIEW_SIZE)
+        circles = driver.find_elements("css selector", "#overlay circle")
+        assert len(circles) >= 2  # the reference's bright stars, and the guide star
+        shot = np.asarray(Image.open(io.BytesIO(driver.get_screenshot_as_png())).convert("RGB"))
+        assert [e for e in driver.get_log("browser") if e["level"] == "SEVERE"] == []
+    assert shot.std() > 10 and len(np.unique(shot.reshape(-1, 3), axis=0)) > 100

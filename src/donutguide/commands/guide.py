@@ -8,6 +8,7 @@ import time
 
 from donutguide.commands.common import fail
 from donutguide.commands.files import guide_calibration
+from donutguide.commands.monitor import MonitorHost, MonitorPort, serving_monitor
 from donutguide.commands.observatory import (
     ConfigPath,
     Watch,
@@ -85,12 +86,18 @@ def _store(config: Config) -> Store:
         ) from None
 
 
-def guide(config: ConfigPath, watch: Watch = None) -> None:
+def guide(
+    config: ConfigPath,
+    watch: Watch = None,
+    monitor_port: MonitorPort = None,
+    host: MonitorHost = None,
+) -> None:
     """Guide the mount from the science frames saved into the watched folder.
 
     Every frame is measured against the field's reference (the first frame,
     or the one kept from an earlier night); trusted shifts become pulses sent
     through the configured mount. Everything goes into RUN_FOLDER/guide.sqlite.
+    The night's web page is served on http://127.0.0.1:8400/ (--monitor-port).
     Stop with Ctrl-C.
     """
     settings = open_config(config)
@@ -106,22 +113,23 @@ def guide(config: ConfigPath, watch: Watch = None) -> None:
         settings.guide_settings(),
     )
 
-    for message in told:  # said before the guider listened to the mount
-        guider.note(time.time(), message)
-        say(message)
-    mount.on_event = lambda message: None  # the guider hears the mount from now on
-    guider.events.subscribe(_console)
-    say(f"watching {source.folder} — log {store.path}; Ctrl-C to stop")
     try:
-        guide_folder(
-            guider,
-            source,
-            settle=settings.mount.settle,
-            stop=stop_on_signals(),
-            report=lambda arrival, step: say(_line(arrival, step)),
-            tell=say,
-            quiet=settings.run.quiet,
-        )
+        with serving_monitor(guider.events, settings, monitor_port, host):
+            for message in told:  # said before the guider listened to the mount
+                guider.note(time.time(), message)
+                say(message)
+            mount.on_event = lambda message: None  # the guider hears the mount from now on
+            guider.events.subscribe(_console)
+            say(f"watching {source.folder} — log {store.path}; Ctrl-C to stop")
+            guide_folder(
+                guider,
+                source,
+                settle=settings.mount.settle,
+                stop=stop_on_signals(),
+                report=lambda arrival, step: say(_line(arrival, step)),
+                tell=say,
+                quiet=settings.run.quiet,
+            )
     finally:
         summary = store.summary()
         mount.close()

@@ -16,11 +16,18 @@ from donutguide.errors import InputError
 from donutguide.guide.events import Alert, EventBus
 from donutguide.serve.monitor import Monitor, MonitorServer, replay
 
-__all__ = ["Host", "MonitorPort", "monitor", "serving_monitor"]
+__all__ = ["Host", "MonitorHost", "MonitorPort", "monitor", "serving_monitor"]
 
 Host = Annotated[
     str,
     typer.Option(help="Address to listen on: 127.0.0.1 is this machine only; 0.0.0.0 the LAN."),
+]
+MonitorHost = Annotated[
+    str | None,
+    typer.Option(
+        "--host",
+        help="Address the web monitor listens on (default: run.monitor_host, 127.0.0.1).",
+    ),
 ]
 MonitorPort = Annotated[
     int | None,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import ipaddress
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Annotated
@@ -40,6 +41,13 @@ MonitorPort = Annotated[
 ]
 
 
+def _loopback(host: str) -> bool:
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return host == "localhost"
+
+
 @contextlib.contextmanager
 def serving_monitor(
     bus: EventBus, config: Config, port: int | None = None, host: str | None = None
@@ -48,11 +56,12 @@ def serving_monitor(
 
     ``port`` and ``host`` (the command's options) override the configuration's
     ``run.monitor_port`` and ``run.monitor_host``. A port that cannot be listened
-    on (another guider has it) is said, on the console and in the log (an
-    `Alert` on ``bus``), and the night is guided without the page: as PHD2 does
-    when its event server cannot start, the guiding matters more than its view.
+    on ends the command when ``port`` asked for it; otherwise (the configuration's
+    or the default port, another guider has it) it is warned of, on the console
+    and in the log (an `Alert` on ``bus``), and the night is guided without the
+    page: the guiding matters more than its view.
     """
-    port = config.run.monitor_port if port is None else port
+    asked, port = port is not None, config.run.monitor_port if port is None else port
     host = host or config.run.monitor_host
     if port == 0:
         yield None
@@ -67,13 +76,20 @@ def serving_monitor(
         )
     except OSError as error:
         message = (
-            f"the monitor cannot listen on {host}:{port}: {error.strerror or error}; guiding "
-            "without it (another port: --monitor-port or run.monitor_port)"
+            f"the monitor cannot listen on {host}:{port}: {error.strerror or error} (is "
+            "another guider running? choose another --monitor-port, or 0 for none)"
         )
-        say(message)
-        bus.publish(Alert(message, level="warning"))
+        if asked:
+            raise fail(message) from None
+        say(f"warning: {message}; guiding on without it")
+        bus.publish(Alert(f"{message}; guiding on without it", level="warning"))
         yield None
         return
+    if not _loopback(host):
+        say(
+            f"warning: the web monitor listens on {live.url}, reachable from other computers "
+            "(it shows the night and moves nothing)"
+        )
     with live:
         say(f"monitor: {live.url}")
         yield live

@@ -4,7 +4,7 @@ The public face: a `Reference` built once per field, `measure_shift` for a
 single pair, the `Shift` they return, and the errors.
 """
 
-from donutguide.errors import DonutguideError, DonutguideWarning, InputError
+from donutguide.errors import DonutguideError, DonutguideWarning, InputError, MissingFileError
 from donutguide.measure import MeasureOptions, Shift
 from donutguide.reference import Reference, measure_shift
 
@@ -15,6 +15,7 @@ __all__ = [
     "DonutguideWarning",
     "InputError",
     "MeasureOptions",
+    "MissingFileError",
     "Reference",
     "Shift",
     "__version__",

@@ -1,6 +1,8 @@
 """Exceptions and warnings raised by donutguide."""
 
-__all__ = ["DonutguideError", "DonutguideWarning", "InputError"]
+import errno
+
+__all__ = ["DonutguideError", "DonutguideWarning", "InputError", "MissingFileError"]
 
 
 class DonutguideError(Exception):
@@ -12,6 +14,21 @@ class InputError(DonutguideError, ValueError):
 
     The message always says what was received and what was expected.
     """
+
+
+class MissingFileError(InputError, FileNotFoundError):
+    """A file that was asked for does not exist.
+
+    Both an `InputError` and a `FileNotFoundError` (an ``OSError``), so that code
+    catching either, as scripts written for the original ``donuts`` do, sees it.
+    """
+
+    def __init__(self, message: str, filename: str | None = None):
+        super().__init__(message)
+        self.errno, self.strerror, self.filename = errno.ENOENT, message, filename
+
+    def __str__(self) -> str:
+        return self.strerror
 
 
 class DonutguideWarning(UserWarning):

@@ -9,7 +9,7 @@ import numpy as np
 from astropy.io import fits
 from astropy.utils.exceptions import AstropyWarning
 
-from donutguide.errors import InputError
+from donutguide.errors import InputError, MissingFileError
 from donutguide.frames import Frame
 from donutguide.io.raw import read_plain_primary
 
@@ -75,13 +75,15 @@ def read_frame(path: str | os.PathLike, hdu: int | str | None = None) -> Frame:
 
     Raises
     ------
+    MissingFileError
+        When the file is missing (an `InputError` and a `FileNotFoundError`).
     InputError
-        When the file is missing, unreadable, truncated, or holds no 2-D image.
+        When the file is unreadable, truncated, or holds no 2-D image.
     """
     path = os.fspath(path)
     if not os.path.isfile(path):
         msg = f"no such file: {path!r} (expected a FITS image)"
-        raise InputError(msg)
+        raise MissingFileError(msg, path)
     if hdu in (None, 0):
         try:
             plain = read_plain_primary(path)

@@ -10,12 +10,16 @@ from pathlib import Path
 import numpy as np
 from astropy.io import fits
 from astropy.table import Table
+from scipy.ndimage import affine_transform
 
+from donutguide import __version__
 from donutguide.align.run import Row, shift_image
+from donutguide.align.wcs import Similarity, move_wcs
 from donutguide.errors import InputError
+from donutguide.frames import Frame
 from donutguide.io import read_frame
 
-__all__ = ["write_aligned", "write_plot", "write_table"]
+__all__ = ["aligned_hdu", "aligned_pixels", "write_aligned", "write_plot", "write_table"]
 
 
 def write_table(rows: list[Row], path: Path) -> None:
@@ -70,27 +74,89 @@ def write_plot(rows: list[Row], path: Path) -> None:
     plt.close(figure)
 
 
+def _covered(shape: tuple[int, int], similarity: Similarity) -> np.ndarray:
+    """True where an output pixel lies inside the input frame."""
+    height, width = shape
+    rows, columns = np.mgrid[0:height, 0:width]
+    points = np.vstack([columns.ravel(), rows.ravel()]).astype(float)
+    fx, fy = similarity.matrix @ points + similarity.offset[:, None]
+    edge = 1e-6  # a whole-pixel shift lands exactly on the last column
+    inside = (fx >= -edge) & (fx <= width - 1 + edge) & (fy >= -edge) & (fy <= height - 1 + edge)
+    return inside.reshape(shape)
+
+
+def aligned_pixels(data: np.ndarray, similarity: Similarity) -> np.ndarray:
+    """``data`` resampled onto the reference's grid; NaN where the frame has no sky.
+
+    A plain shift is band-limited (Fourier) interpolation; a turn or a change of
+    scale is a cubic spline.
+    """
+    data = np.asarray(data, dtype=float)
+    if similarity.is_shift:
+        moved = shift_image(data, -similarity.x, -similarity.y)
+    else:
+        swap = np.array([[0, 1], [1, 0]])
+        moved = affine_transform(
+            data,
+            swap @ similarity.matrix @ swap,
+            offset=similarity.offset[::-1],
+            order=3,
+            mode="nearest",
+        )
+    moved[~_covered(data.shape, similarity)] = np.nan
+    return moved
+
+
+def aligned_hdu(frame: Frame, similarity: Similarity) -> fits.PrimaryHDU:
+    """The frame moved onto its reference, float32, its WCS moved with it.
+
+    Integer pixels are scaled by the header's BSCALE and BZERO first; checksums
+    of the input are removed (they are recomputed when written with
+    ``checksum=True``); a HISTORY line says what was done.
+    """
+    header = fits.Header(frame.header) if frame.header is not None else fits.Header()
+    data = frame.data
+    if data.dtype.kind in "iu":
+        data = data * float(header.get("BSCALE", 1.0)) + float(header.get("BZERO", 0.0))
+    moved = aligned_pixels(data, similarity).astype(np.float32)
+    for keyword in ("BSCALE", "BZERO", "BLANK", "CHECKSUM", "DATASUM", "ZHECKSUM", "ZDATASUM"):
+        header.remove(keyword, ignore_missing=True)
+    header = move_wcs(header, similarity)
+    header["DG_SHX"] = (-similarity.x, "x shift applied to align (px)")
+    header["DG_SHY"] = (-similarity.y, "y shift applied to align (px)")
+    header["DG_ROT"] = (-similarity.rotation, "rotation applied to align (deg)")
+    header["DG_SCL"] = (1.0 / similarity.scale, "scale applied to align")
+    header["DG_METH"] = (
+        "fourier" if similarity.is_shift else "spline3",
+        "fourier: band-limited shift, zero-padded",
+    )
+    for line in (
+        f"donutguide {__version__}: aligned onto its reference",
+        f"undone: star motion ({similarity.x:+.4f}, {similarity.y:+.4f}) px",
+        f"undone: rotation {similarity.rotation:+.5f} deg, scale {similarity.scale:.7f}",
+        "WCS moved with the pixels; pixels outside the frame set to NaN",
+    ):
+        header.add_history(line)
+    return fits.PrimaryHDU(moved, header=header)
+
+
 def write_aligned(rows: list[Row], folder: Path) -> int:
-    """Each trusted frame moved onto its reference, as float32 FITS with the shift noted."""
+    """Write each trusted frame moved onto its reference; return how many were written."""
     folder.mkdir(parents=True, exist_ok=True)
     written = 0
     for row in rows:
         if not row.ok:
             continue
         frame = read_frame(row.file)
-        header = fits.Header(frame.header) if frame.header is not None else fits.Header()
-        scale = header.get("BSCALE", 1.0)
-        zero = header.get("BZERO", 0.0)
-        data = (
-            frame.data * float(scale) + float(zero) if frame.data.dtype.kind in "iu" else frame.data
+        height, width = frame.data.shape
+        similarity = Similarity(
+            row.x,
+            row.y,
+            rotation=getattr(row, "rotation", 0.0),  # when the engine measures them
+            scale=getattr(row, "scale", 1.0),
+            centre=((width - 1) / 2, (height - 1) / 2),
         )
-        moved = shift_image(data, -row.x, -row.y).astype(np.float32)
-        for keyword in ("BSCALE", "BZERO", "BLANK"):
-            header.remove(keyword, ignore_missing=True)
-        header["DG_SHX"] = (-row.x, "x shift applied to align (px)")
-        header["DG_SHY"] = (-row.y, "y shift applied to align (px)")
-        header["DG_METH"] = ("fourier", "donutguide band-limited shift, zero-padded")
         name = Path(row.file).name.split(".")[0] + "-aligned.fits"
-        fits.PrimaryHDU(moved, header=header).writeto(folder / name, overwrite=True)
+        aligned_hdu(frame, similarity).writeto(folder / name, overwrite=True, checksum=True)
         written += 1
     return written

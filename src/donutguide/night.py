@@ -152,7 +152,13 @@ def _guided(night: Night, frames: int, folder: Path, control: ControlSettings, p
     shutil.rmtree(references, ignore_errors=True)  # a simulated night starts afresh
     library = ReferenceLibrary(references)
     guider = Guider(
-        mount, calibration, store, library, control, cadence=night.exposure + night.readout
+        mount,
+        calibration,
+        store,
+        library,
+        control,
+        cadence=night.exposure + night.readout,
+        optics={"plate_scale": night.plate_scale, "camera": "simulated camera"},
     )
     times, xy, true, rejected, truth0 = [], [], [], 0, None
     for _ in range(frames):

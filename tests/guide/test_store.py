@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import sqlite3
 
+import pytest
+
+from donutguide import InputError
 from donutguide.guide.phd2 import export_phd2
 from donutguide.guide.store import Store
 
@@ -38,7 +41,8 @@ def test_rows_are_committed_at_once_and_survive_reopening(tmp_path):
 
 def test_phd2_export_has_the_header_and_one_line_per_frame(tmp_path):
     store = Store(tmp_path / "guide.sqlite")
-    store.start_run({"calibration": {"matrix": [[0.005, 0.0], [0.0, 0.005]]}})
+    calibration = {"matrix": [[0.005, 0.0], [0.0, 0.005]], "declination": 10.0, "pier_side": "west"}
+    store.start_run({"calibration": calibration, "optics": {"plate_scale": 1.5}})
     for k in range(3):
         frame = store.frame(file=f"f{k}", t_start=25.0 * k, x=0.1 * k, y=0.0, ok=1, reason="")
         store.correction(
@@ -58,5 +62,18 @@ def test_phd2_export_has_the_header_and_one_line_per_frame(tmp_path):
     assert text[0].startswith("PHD2 version")
     assert any(line.startswith("Guiding Begins at") for line in text)
     header = next(i for i, line in enumerate(text) if line.startswith("Frame,Time,mount"))
-    assert text[header + 3].split(",")[0] == "3"
-    assert text[header + 3].split(",")[9] == "40"
+    rows = [line.split(",") for line in text[header + 1 :] if line[:1].isdigit()]
+    assert [row[0] for row in rows] == ["1", "2", "3"]
+    assert rows[2][9:11] == ["40", "E"]  # 40 ms East: a negative RA guide distance
+    assert float(rows[2][7]) == pytest.approx(-40 * 0.005)
+
+
+def test_phd2_export_needs_the_plate_scale_when_the_run_has_none(tmp_path):
+    store = Store(tmp_path / "guide.sqlite")
+    calibration = {"matrix": [[0.005, 0.0], [0.0, 0.005]], "declination": 0.0, "pier_side": "west"}
+    store.start_run({"calibration": calibration})
+    store.frame(file="f", t_start=1.7e9, x=0.1, y=0.0, ok=1, reason="")
+    with pytest.raises(InputError, match="plate scale"):
+        export_phd2(store, tmp_path / "phd2.txt")
+    assert export_phd2(store, tmp_path / "phd2.txt", plate_scale=1.2) == 1
+    assert "Pixel scale = 1.20 arc-sec/px" in (tmp_path / "phd2.txt").read_text()

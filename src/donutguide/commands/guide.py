@@ -99,6 +99,7 @@ def guide(config: ConfigPath, watch: Watch = None) -> None:
         measure_options={
             k: v for k, v in settings.measure.reference_kwargs().items() if k != "max_shift"
         },
+        optics={"plate_scale": settings.camera.plate_scale, "mount": settings.mount.backend},
     )
 
     def event(message: str) -> None:

@@ -63,6 +63,9 @@ class Guider:
     cadence : float
         Seconds from one exposure start to the next (for prediction), if the
         frames do not tell.
+    optics : dict or None
+        What the run's log records of the optics: ``plate_scale`` (arcsec/px),
+        ``focal_length`` (mm), ``camera``, ``mount`` (names), for PHD2's log.
     """
 
     def __init__(
@@ -76,6 +79,7 @@ class Guider:
         max_shift: float = 50.0,
         cadence: float = 25.0,
         measure_options: dict | None = None,
+        optics: dict | None = None,
     ):
         self.mount = mount
         self.base_calibration = calibration
@@ -98,6 +102,7 @@ class Guider:
                 "control": (control or ControlSettings()).__dict__,
                 "calibration": calibration.as_dict(),
                 "max_shift": max_shift,
+                "optics": optics or {},
             }
         )
 
@@ -134,6 +139,7 @@ class Guider:
         if stored is None:
             self.library.save(key, frame.data)
         self.reference, self.key, self.calibration = candidate, key, calibration
+        self.store.pointing(t, calibration.as_dict())
         self.controller.reset()
         self.state = GuiderState.PULL_IN
         self.reference_name = frame.name if stored is None else f"library ({frame.name})"
@@ -183,6 +189,7 @@ class Guider:
         self._connections = connections
         if self.key is not None:
             self.calibration = self._calibration_for(self.key, t)
+            self.store.pointing(t, self.calibration.as_dict())
         self.controller.reset()
         if self.state is GuiderState.GUIDING:
             self.state = GuiderState.PULL_IN

@@ -1,78 +1,168 @@
-"""Export of the guide log in PHD2's guide-log text format, for its log viewers."""
+"""The SQLite guide log exported as PHD2's guide log (see `phd2_log`).
+
+One section per guiding period: a run of the guider, cut where it moved to a
+new field or pointing (a new calibration, as a PHD2 user stops, slews and
+starts again). Trusted frames are rows with their pulses, refused and
+unreadable frames are ``DROP`` rows, the run's events are ``INFO:`` lines.
+"""
 
 from __future__ import annotations
 
-import datetime as dt
 import json
+import statistics
+import time
 from pathlib import Path
 
-import numpy as np
-
+from donutguide.errors import InputError
+from donutguide.guide.calibration import Calibration
+from donutguide.guide.phd2_log import (
+    STAR_ERROR,
+    STAR_LOWSNR,
+    GuideLogWriter,
+    Section,
+    StepRow,
+    axes_of,
+)
 from donutguide.guide.store import Store
 
-__all__ = ["export_phd2"]
+__all__ = ["DEC_MODES", "export_phd2", "section_of"]
 
-_COLUMNS = (
-    "Frame,Time,mount,dx,dy,RARawDistance,DECRawDistance,RAGuideDistance,DECGuideDistance,"
-    "RADuration,RADirection,DECDuration,DECDirection,XStep,YStep,StarMass,SNR,ErrorCode"
-)
+DEC_MODES = {"both": "Auto", "north": "North", "south": "South", "off": "Off"}
+_SIMULATED = 1e8  # frame times below this count from the start of a simulated night
 
 
-def _stamp(seconds: float) -> str:
-    return dt.datetime.fromtimestamp(seconds, tz=dt.timezone.utc).strftime("%Y-%m-%d %H:%M:%S")
+def section_of(
+    started: float, calibration: Calibration, settings: dict, exposure: float, **given
+) -> Section:
+    """The header of a guiding period from the run's settings and the calibration in use."""
+    optics = {**settings.get("optics", {}), **{k: v for k, v in given.items() if v is not None}}
+    if optics.get("plate_scale") is None:
+        msg = "the run does not record its plate scale: give it (--plate-scale, arcsec per pixel)"
+        raise InputError(msg)
+    control = settings.get("control", {})
+    longest = float(control.get("max_pulse_ms", 0.0))
+    return Section(
+        started=started,
+        axes=axes_of(calibration),
+        plate_scale=float(optics["plate_scale"]),
+        focal_length=float(optics.get("focal_length") or 0.0),
+        exposure_ms=exposure * 1000.0,
+        declination=calibration.declination,
+        pier_side=calibration.pier_side,
+        binning=calibration.binning,
+        mount=str(optics.get("mount") or "donutguide"),
+        camera=str(optics.get("camera") or "science camera"),
+        min_move_ms=float(control.get("deadband_ms", 0.0)),
+        max_ms=(longest, longest),
+        dec_mode=DEC_MODES.get(control.get("dec_guiding", "both"), "Auto"),
+    )
 
 
-def export_phd2(store: Store, path: str | Path, plate_scale: float = 1.0) -> int:
-    """Write every run of ``store`` as a PHD2 guide log; return the frames written."""
-    lines = [
-        f"PHD2 version 2.6.13 (donutguide export), Log version 2.5. Log enabled at "
-        f"{_stamp(dt.datetime.now(tz=dt.timezone.utc).timestamp())}",
-        "",
+def _periods(store: Store, run: int, base: Calibration, frames: list) -> list[tuple]:
+    """(calibration, frames) for each stretch of the run with one calibration."""
+    changes = [
+        (row["t"], Calibration.from_dict(json.loads(row["calibration"])))
+        for row in store.rows("pointings", run)
     ]
-    written = 0
-    corrections = {}
+    periods: list[tuple] = []
+    for frame in frames:
+        when = frame["t_start"]
+        current = base
+        for t, calibration in changes:
+            if t is not None and when is not None and t <= when:
+                current = calibration
+        if not periods or periods[-1][0] is not current:
+            periods.append((current, []))
+        periods[-1][1].append(frame)
+    return periods
+
+
+def _step(number: int, at: float, frame, pulses: dict, axes) -> StepRow:
+    ra_raw, dec_raw = axes.raw(frame["x"], frame["y"])
+    columns = {}
+    for axis in ("ra", "dec"):
+        pulse = pulses.get(axis)
+        sent = float(pulse["sent_ms"] or 0.0) if pulse is not None else 0.0
+        direction = pulse["direction"] if pulse is not None and sent > 0 else ""
+        columns[f"{axis}_ms"] = sent
+        columns[f"{axis}_direction"] = direction
+        columns[f"{axis}_guide"] = axes.guide(axis, sent, direction)
+    return StepRow(number, at, frame["x"], frame["y"], ra_raw, dec_raw, **columns)
+
+
+def _write_period(writer, section, frames, events, pulses, epoch) -> int:
+    """One section: its rows in time order, the events among them as INFO lines."""
+    writer.begin(section)
+    pending = list(events)
+    number = 0
+    for frame in frames:
+        when = frame["t_start"] + epoch
+        while pending and pending[0][0] <= when:
+            writer.info(pending.pop(0)[1])
+        if frame["reason"] == "reference" and frame["x"] is None:
+            continue  # the reference frame itself: nothing measured
+        number += 1
+        at = when - section.started
+        if frame["x"] is None:
+            writer.drop(number, at, frame["reason"] or "frame not measured", STAR_ERROR)
+        elif not frame["ok"]:
+            writer.drop(number, at, frame["reason"] or "shift not trusted", STAR_LOWSNR)
+        else:
+            writer.step(_step(number, at, frame, pulses.get(frame["id"], {}), section.axes))
+    for _, text in pending:
+        writer.info(text)
+    last = frames[-1]
+    writer.end(last["t_start"] + epoch + (last["exposure"] or 0.0))
+    return number
+
+
+def export_phd2(
+    store: Store,
+    path: str | Path,
+    *,
+    plate_scale: float | None = None,
+    focal_length: float | None = None,
+) -> int:
+    """Write every run of ``store`` as a PHD2 guide log; return the frame rows written.
+
+    ``plate_scale`` (arcsec/px) and ``focal_length`` (mm) replace what the run
+    recorded; the plate scale is needed when the run did not record it.
+    """
+    pulses: dict = {}
     for row in store.rows("corrections"):
-        corrections.setdefault(row["frame"], {})[row["axis"]] = row
-    for run in store.rows("runs"):
-        settings = json.loads(run["settings"])
-        lines += [
-            f"Guiding Begins at {_stamp(run['started'])}",
-            f"Pixel scale = {plate_scale:.2f} arc-sec/px, Binning = 1",
-            f"Mount = donutguide, calibration = {settings.get('calibration', {}).get('matrix')}",
-            _COLUMNS,
-        ]
-        matrix = np.array(settings.get("calibration", {}).get("matrix", np.eye(2)), dtype=float)
-        lengths = np.linalg.norm(matrix, axis=0)  # px per ms along RA and Dec
-        first = None
-        for number, frame in enumerate(store.rows("frames", run["id"]), start=1):
-            if frame["x"] is None:
+        pulses.setdefault(row["frame"], {})[row["axis"]] = row
+    runs = store.rows("runs")
+    written, closed = 0, time.time()
+    with open(path, "w", encoding="utf-8") as stream:
+        writer = GuideLogWriter(stream)
+        writer.open(runs[0]["started"] if runs else closed)
+        for run in runs:
+            frames = [f for f in store.rows("frames", run["id"]) if f["t_start"] is not None]
+            if not frames:
                 continue
-            first = frame["t_start"] if first is None else first
-            pulses = corrections.get(frame["id"], {})
-            raw = np.linalg.solve(matrix, [frame["x"], frame["y"]]) * lengths
-            fields = [
-                str(number),
-                f"{frame['t_start'] - first:.3f}",
-                '"Mount"',
-                f"{frame['x']:.3f}",
-                f"{frame['y']:.3f}",
-                f"{raw[0]:.3f}",
-                f"{raw[1]:.3f}",
+            settings = json.loads(run["settings"])
+            base = Calibration.from_dict(settings["calibration"])
+            epoch = run["started"] if frames[0]["t_start"] < _SIMULATED else 0.0
+            events = [
+                (e["t"] + (epoch if e["t"] < _SIMULATED else 0.0), e["message"])
+                for e in store.rows("events", run["id"])
+                if e["t"] is not None
             ]
-            for k, axis in enumerate(("ra", "dec")):
-                pulse = pulses.get(axis)
-                guide = pulse["requested_ms"] * lengths[k] if pulse else 0.0
-                fields.append(f"{guide:.3f}")
-            for axis in ("ra", "dec"):
-                pulse = pulses.get(axis)
-                fields += [
-                    f"{pulse['applied_ms']:.0f}" if pulse else "0",
-                    pulse["direction"] if pulse else "",
-                ]
-            error = "0" if frame["ok"] else f'1,"{frame["reason"]}"'
-            fields += ["", "", "0", "0", error]
-            lines.append(",".join(fields))
-            written += 1
-        lines += [f"Guiding Ends at {_stamp(run['started'])}", ""]
-    Path(path).write_text("\n".join(lines) + "\n")
+            periods = _periods(store, run["id"], base, frames)
+            starts = [stretch[0]["t_start"] + epoch for _, stretch in periods]
+            for k, (calibration, stretch) in enumerate(periods):
+                following = starts[k + 1] if k + 1 < len(starts) else float("inf")
+                exposures = [f["exposure"] for f in stretch if f["exposure"]]
+                section = section_of(
+                    starts[k],
+                    calibration,
+                    settings,
+                    statistics.median(exposures) if exposures else 0.0,
+                    plate_scale=plate_scale,
+                    focal_length=focal_length,
+                )
+                mine = [e for e in events if (k == 0 or starts[k] <= e[0]) and e[0] < following]
+                written += _write_period(writer, section, stretch, mine, pulses, epoch)
+                closed = stretch[-1]["t_start"] + epoch + (stretch[-1]["exposure"] or 0.0)
+        writer.close(closed)
     return written

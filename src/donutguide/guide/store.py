@@ -29,6 +29,10 @@ CREATE TABLE IF NOT EXISTS corrections (
     mode TEXT, requested_ms REAL, sent_ms REAL, applied_ms REAL, direction TEXT,
     clamped INTEGER, note TEXT
 );
+CREATE TABLE IF NOT EXISTS pointings (
+    id INTEGER PRIMARY KEY, run INTEGER NOT NULL REFERENCES runs(id), t REAL,
+    calibration TEXT NOT NULL
+);
 CREATE TABLE IF NOT EXISTS events (
     id INTEGER PRIMARY KEY, run INTEGER NOT NULL REFERENCES runs(id), t REAL, wall REAL,
     state TEXT, message TEXT
@@ -74,6 +78,14 @@ class Store:
         with self.connection:
             self.connection.execute(
                 f"INSERT INTO corrections ({names}) VALUES ({marks})", tuple(values.values())
+            )
+
+    def pointing(self, t: float, calibration: dict) -> None:
+        """The calibration in use from ``t`` on (a new field, declination or pier side)."""
+        with self.connection:
+            self.connection.execute(
+                "INSERT INTO pointings (run, t, calibration) VALUES (?, ?, ?)",
+                (self.run, t, json.dumps(calibration)),
             )
 
     def event(self, t: float, state: str, message: str) -> None:

@@ -1,0 +1,169 @@
+"""PHD2's guide log written live, as a subscriber of the guider's event stream.
+
+`LivePHD2Log` opens ``PHD2_GuideLog_YYYY-MM-DD_HHMMSS.txt`` in the run folder
+and turns each event into the same records `phd2.export_phd2` writes from the
+SQLite log: a section per field (begun when its first frame arrives, so that
+the header states the exposure), a row per frame, ``INFO:`` lines for dithers,
+settling, reference changes, pauses and the mount's comings and goings. Times
+are those at which the guider published each event, as PHD2 stamps its rows.
+
+It runs on the loop's thread (`EventBus.subscribe`): each record is one short
+write. A failing disk stops this log with one warning, never the guider (the
+SQLite log stays the record of the night).
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+
+from donutguide.errors import DonutguideWarning, InputError
+from donutguide.guide import events as ev
+from donutguide.guide.calibration import Calibration
+from donutguide.guide.phd2 import section_of
+from donutguide.guide.phd2_log import (
+    STAR_ERROR,
+    STAR_LOWSNR,
+    GuideLogWriter,
+    Section,
+    StepRow,
+    file_name,
+)
+
+__all__ = ["LivePHD2Log"]
+
+
+class LivePHD2Log:
+    """A PHD2 guide log in ``folder``, fed by the guider's events.
+
+    Parameters
+    ----------
+    folder : path
+        The run folder; the file is named as PHD2 names its logs.
+    settings : dict
+        The run's settings as logged (``control``, ``optics``).
+    calibration : callable
+        Returns the calibration the guider uses now (read when a field begins).
+
+    Raises
+    ------
+    InputError
+        When the settings do not give the plate scale (PHD2's header needs it).
+    """
+
+    def __init__(self, folder: str | Path, settings: dict, calibration: Callable[[], Calibration]):
+        if settings.get("optics", {}).get("plate_scale") is None:
+            msg = (
+                "a PHD2 guide log needs the plate scale (camera.plate_scale, arcsec per "
+                f"pixel); the run's optics are {settings.get('optics', {})}"
+            )
+            raise InputError(msg)
+        opened = time.time()
+        self.path = Path(folder) / file_name(opened)
+        self.settings, self.calibration = settings, calibration
+        self._stream = open(self.path, "a", encoding="utf-8")
+        self.writer = GuideLogWriter(self._stream)
+        self.writer.open(opened)
+        self._field: str | None = None
+        self._pending: tuple[ev.ReferenceChanged, Calibration] | None = None
+        self._lock = (0.0, 0.0)  # the lock position's offset from the reference's (dither)
+        self._number = 0
+        self._failed = False
+
+    def __call__(self, event: ev.Event) -> None:
+        """Write what ``event`` means in the log (never raises for a failing disk)."""
+        if self._failed:
+            return
+        try:
+            self._record(event)
+        except Exception as error:  # this log must never disturb the guiding
+            self._failed = True
+            message = f"the PHD2 guide log {self.path} stopped: {type(error).__name__}: {error}"
+            warnings.warn(message, DonutguideWarning, stacklevel=2)
+
+    def _record(self, event: ev.Event) -> None:
+        if isinstance(event, ev.ReferenceChanged):
+            self._reference(event)
+        elif isinstance(event, (ev.FrameMeasured, ev.FrameRefused)):
+            self._frame(event)
+        elif self.writer.section is not None:
+            text = _info(event, self._lock)
+            if isinstance(event, ev.Dithered):
+                self._lock = (event.dx, event.dy)
+            if text:
+                self.writer.info(text)
+
+    def _reference(self, event: ev.ReferenceChanged) -> None:
+        if event.field == self._field and self.writer.section is not None:
+            self.writer.info(f"new reference from {event.source} ({event.file})")
+            return
+        self.writer.end(event.wall)
+        self._field, self._lock, self._number = event.field, (0.0, 0.0), 0
+        self._pending = (event, self.calibration())
+
+    def _begin(self, exposure: float) -> Section | None:
+        if self._pending is not None:
+            reference, calibration = self._pending
+            self._pending = None
+            section = section_of(reference.wall, calibration, self.settings, exposure)
+            lock = tuple(float(v) for v in reference.lock)
+            self.writer.begin(replace(section, lock=lock))
+            self.writer.info(f"new reference from {reference.source} for {reference.field}")
+        return self.writer.section
+
+    def _frame(self, event: ev.FrameMeasured | ev.FrameRefused) -> None:
+        section = self._begin(getattr(event, "exposure", 0.0))
+        if section is None:
+            return  # no field yet: nothing is guided
+        self._number += 1
+        at = event.wall - section.started
+        if isinstance(event, ev.FrameRefused):
+            error = STAR_LOWSNR if event.shift is not None else STAR_ERROR
+            self.writer.drop(self._number, at, event.reason, error)
+            return
+        dx, dy = event.shift.x - self._lock[0], event.shift.y - self._lock[1]
+        ra_raw, dec_raw = section.axes.raw(dx, dy)
+        columns = {}
+        for pulse in event.corrections:
+            sent = pulse.sent_ms if pulse.direction else 0.0
+            columns[f"{pulse.axis}_ms"] = sent
+            columns[f"{pulse.axis}_direction"] = pulse.direction if sent > 0 else ""
+            columns[f"{pulse.axis}_guide"] = section.axes.guide(pulse.axis, sent, pulse.direction)
+        self.writer.step(StepRow(self._number, at, dx, dy, ra_raw, dec_raw, **columns))
+
+    def close(self) -> None:
+        """End the open section, write ``Log closed at`` and close the file."""
+        if not self._failed:
+            try:
+                self.writer.close(time.time())
+            except OSError:
+                pass
+        self._stream.close()
+
+
+def _info(event: ev.Event, lock: tuple[float, float]) -> str:
+    """PHD2's INFO text for an event ('' for those it does not log)."""
+    if isinstance(event, ev.Dithered):
+        return (
+            f"DITHER by {event.dx - lock[0]:.3f}, {event.dy - lock[1]:.3f}, "
+            f"new lock pos = {event.dx:.3f}, {event.dy:.3f}"
+        )
+    if isinstance(event, ev.SettleBegin):
+        return "SETTLING STATE CHANGE, Settling started"
+    if isinstance(event, ev.SettleDone):
+        done = "Settling complete" if event.status == 0 else f"Settling failed: {event.error}"
+        return f"SETTLING STATE CHANGE, {done}"
+    if isinstance(event, ev.MountLost):
+        return f"MOUNT LOST: {event.message}"
+    if isinstance(event, ev.MountBack):
+        return f"MOUNT BACK after {event.away:.0f} s: {event.message}"
+    if isinstance(event, ev.StateChanged):
+        return f"state {event.previous} -> {event.state}" + (
+            f": {event.message}" if event.message else ""
+        )
+    if isinstance(event, ev.Alert):
+        return f"{event.level.upper()}: {event.message}"
+    return ""

@@ -1,0 +1,125 @@
+"""The PHD2 guide log written live from the guider's event stream, read as the viewer reads it."""
+
+from __future__ import annotations
+
+import math
+import re
+
+import pytest
+
+from donutguide import DonutguideWarning, InputError
+from donutguide.guide import events as ev
+from donutguide.guide.calibration import Calibration
+from donutguide.guide.control import ControlSettings
+from donutguide.guide.phd2_live import LivePHD2Log
+from donutguide.measure.shift import Shift
+from tests.guide.phd2_viewer import read_log
+
+CALIBRATION = Calibration.from_optics(
+    plate_scale=1.5, angle=20.0, guide_rates=(0.5, 0.5), declination=40.0, pier_side="east"
+)
+SETTINGS = {
+    "control": ControlSettings().__dict__,
+    "optics": {"plate_scale": 1.5, "focal_length": 800.0, "mount": "INDI Telescope Simulator"},
+}
+T0 = 1.7e9
+
+
+def _measured(number: int, x: float, y: float, wall: float, lock=(0.0, 0.0)) -> ev.FrameMeasured:
+    """A trusted frame whose pulses undo the error from the lock exactly."""
+    west, north = CALIBRATION.pulses((x - lock[0], y - lock[1]))
+    corrections = (
+        ev.Correction("ra", "pid", west, abs(west), abs(west), "W" if west > 0 else "E"),
+        ev.Correction("dec", "pid", north, abs(north), abs(north), "N" if north > 0 else "S"),
+    )
+    return ev.FrameMeasured(
+        number, number, f"f{number}.fits", wall, 10.0, "guiding", Shift(x, y),
+        corrections=corrections, wall=wall,
+    )  # fmt: skip
+
+
+def _night(bus: ev.EventBus) -> None:
+    publish = bus.publish
+    publish(
+        ev.ReferenceChanged("f0.fits", "this frame", "M13", (100, 100), lock=(49.5, 49.5), wall=T0)
+    )
+    motions = [(0.4 * math.cos(k), 0.3 * math.sin(2 * k) - 0.2) for k in range(1, 9)]
+    for k, (x, y) in enumerate(motions, start=1):
+        publish(_measured(k, x, y, T0 + 12.0 * k))
+    publish(ev.FrameRefused(9, 9, "f9.fits", T0, "guiding", "x: no clear peak, significance 1.0",
+                            Shift(math.nan, math.nan, ok=False), wall=T0 + 108.0))  # fmt: skip
+    publish(ev.Dithered(2.0, -1.0, wall=T0 + 110.0))
+    publish(ev.SettleBegin(1.5, 10.0, 60.0, wall=T0 + 110.0))
+    publish(_measured(10, 2.9, -0.4, T0 + 120.0, lock=(2.0, -1.0)))
+    publish(ev.SettleDone(0, wall=T0 + 121.0))
+    publish(ev.MountLost("no answer from the mount", wall=T0 + 125.0))
+    publish(ev.MountBack("the mount answers", away=4.0, wall=T0 + 129.0))
+    publish(_measured(11, 2.1, -0.9, T0 + 132.0, lock=(2.0, -1.0)))
+    publish(ev.ReferenceChanged("g0.fits", "this frame", "M92", (100, 100), wall=T0 + 600.0))
+    publish(_measured(1, 0.05, -0.02, T0 + 612.0))
+
+
+@pytest.fixture()
+def live(tmp_path):
+    bus = ev.EventBus()
+    log = LivePHD2Log(tmp_path, SETTINGS, lambda: CALIBRATION)
+    bus.subscribe(log)
+    _night(bus)
+    log.close()
+    return log
+
+
+def test_the_live_log_is_named_and_sectioned_as_phd2s(live, tmp_path):
+    assert re.fullmatch(r"PHD2_GuideLog_\d{4}-\d\d-\d\d_\d{6}\.txt", live.path.name)
+    assert live.path.parent == tmp_path
+    text = live.path.read_text()
+    log = read_log(text)
+    assert [len(s.entries) for s in log.sessions] == [11, 1]  # one section per field
+    assert text.splitlines()[-1].startswith("Log closed at ")
+    first = log.sessions[0]
+    assert first.duration == pytest.approx(132.0)
+    assert first.pixel_scale == 1.5 and math.degrees(first.declination) == pytest.approx(40.0)
+    header = "\n".join(first.header)
+    assert "Focal length = 800 mm" in header and "Exposure = 10000 ms" in header
+    assert "Lock position = 49.500, 49.500" in header and "Pier side = East" in header
+    assert "Mount = INDI Telescope Simulator, connected, guiding enabled, " in header
+
+
+def test_live_rows_carry_phd2s_signs_drops_and_infos(live):
+    session = read_log(live.path.read_text()).sessions[0]
+    included = [e for e in session.entries if e.included]
+    assert len(included) == 10
+    dropped = [e for e in session.entries if not e.included]
+    assert len(dropped) == 1 and dropped[0].err == 2
+    assert dropped[0].info == "x: no clear peak; significance 1.0"
+    # after the dither the error is measured from the new lock position
+    assert (included[-2].dx, included[-2].dy) == pytest.approx((0.9, 0.6), abs=1e-3)
+    for e in included:  # each pulse undoes its error: same sign, West/South positive
+        assert e.radur and e.decdur
+        assert (e.radur < 0) == (e.raguide > 0) == (e.raraw > 0)
+        assert (e.decdur < 0) == (e.decguide > 0) == (e.decraw > 0)
+        assert e.raguide == pytest.approx(e.raraw, abs=2e-3)
+        # |guide distance| = duration x rate, to the whole millisecond PHD2 writes
+        ra_rate, dec_rate = session.x_rate / 1000, session.y_rate / 1000
+        assert abs(abs(e.raguide) - abs(e.radur) * ra_rate) <= 0.5 * ra_rate + 1e-3
+        assert abs(abs(e.decguide) - abs(e.decdur) * dec_rate) <= 0.5 * dec_rate + 1e-3
+    infos = "\n".join(session.infos)
+    for text in ("new reference from this frame for M13", "DITHER by 2.000, -1.000",
+                 "Settling started", "Settling complete", "MOUNT LOST: no answer",
+                 "MOUNT BACK after 4 s"):  # fmt: skip
+        assert text in infos, text
+
+
+def test_a_failing_disk_stops_the_log_not_the_guider(tmp_path):
+    bus = ev.EventBus()
+    log = LivePHD2Log(tmp_path, SETTINGS, lambda: CALIBRATION)
+    bus.subscribe(log)
+    log._stream.close()  # the disk went away
+    with pytest.warns(DonutguideWarning, match="PHD2 guide log"):
+        _night(bus)
+    log.close()
+
+
+def test_the_live_log_needs_the_plate_scale(tmp_path):
+    with pytest.raises(InputError, match="plate scale"):
+        LivePHD2Log(tmp_path, {"optics": {}}, lambda: CALIBRATION)

@@ -99,7 +99,7 @@ class Donuts:
         ntiles=32,
         calculation_area_override=None,
         image_pixel_mask=None,
-        image_class=None,
+        image_class=Image,
     ):
         if scan_direction not in ("x", "y"):
             msg = f"scan_direction must be 'x' or 'y', got {scan_direction!r}"
@@ -134,8 +134,8 @@ class Donuts:
     def _construct(self, image) -> Frame:
         """Read ``image`` and pass it through ``image_class`` and its hooks, if given."""
         frame = as_frame(image, self.image_ext)
-        if self.image_class is None:
-            return frame
+        if self.image_class is Image:
+            return frame  # the base class changes nothing
         data = frame.data
         if self.image_pixel_mask is not None and not isinstance(self.image_pixel_mask, str):
             data = np.ma.array(data, mask=self.image_pixel_mask, fill_value=0)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import sqlite3
 
 import pytest
@@ -77,3 +78,29 @@ def test_phd2_export_needs_the_plate_scale_when_the_run_has_none(tmp_path):
         export_phd2(store, tmp_path / "phd2.txt")
     assert export_phd2(store, tmp_path / "phd2.txt", plate_scale=1.2) == 1
     assert "Pixel scale = 1.20 arc-sec/px" in (tmp_path / "phd2.txt").read_text()
+
+
+def test_phd2_export_has_one_section_per_reference_with_its_calibration(tmp_path):
+    store = Store(tmp_path / "guide.sqlite")
+    base = {"matrix": [[0.005, 0.0], [0.0, 0.005]], "declination": 0.0, "pier_side": "west"}
+    store.start_run({"calibration": base, "optics": {"plate_scale": 1.5}})
+    t0 = 1.7e9
+    for field, dec, t in (("a.fits", 20.0, t0), ("b.fits", -35.0, t0 + 600)):
+        moved = {**base, "matrix": [[0.004, 0.0], [0.0, 0.005]], "declination": dec}
+        store.pointing(t, moved)
+        store.frame(file=field, t_start=t, ok=1, reason="reference", reference=field)
+        for k in range(1, 4):
+            store.frame(
+                file=f"{k}", t_start=t + 30 * k, x=0.1, y=0.0, ok=1, reason="", reference=field
+            )
+    store.pointing(t0 + 700, {**moved, "matrix": [[0.004, 0.0], [0.0, 0.005]]})  # reconnected
+    store.frame(file="4", t_start=t0 + 720, x=0.1, y=0.0, ok=1, reason="", reference="b.fits")
+    store.event(t0 + 700, "pull-in", "mount connected: the control starts afresh")
+    export_phd2(store, tmp_path / "phd2.txt")
+    text = (tmp_path / "phd2.txt").read_text()
+    assert text.count("Guiding Begins at ") == text.count("Guiding Ends at ") == 2
+    assert "Dec = 20.0 deg" in text and "Dec = -35.0 deg" in text
+    second = text.split("Guiding Begins at ")[2]
+    rows = [line for line in second.splitlines() if re.match(r"\d+,", line)]
+    assert [row.split(",")[0] for row in rows] == ["1", "2", "3", "4"]
+    assert "INFO: mount connected" in second

@@ -1,9 +1,10 @@
 """The SQLite guide log exported as PHD2's guide log (see `phd2_log`).
 
-One section per guiding period: a run of the guider, cut where it moved to a
-new field or pointing (a new calibration, as a PHD2 user stops, slews and
-starts again). Trusted frames are rows with their pulses, refused and
-unreadable frames are ``DROP`` rows, the run's events are ``INFO:`` lines.
+One section per guiding period: a run of the guider, cut where it took a new
+reference (a new field or pointing, as a PHD2 user stops, slews and starts
+again), with the calibration it guided that field with. Trusted frames are
+rows with their pulses, refused and unreadable frames are ``DROP`` rows, the
+run's events are ``INFO:`` lines.
 """
 
 from __future__ import annotations
@@ -59,20 +60,24 @@ def section_of(
 
 
 def _periods(store: Store, run: int, base: Calibration, frames: list) -> list[tuple]:
-    """(calibration, frames) for each stretch of the run with one calibration."""
+    """(calibration, frames) for each stretch of the run guided on one reference.
+
+    The guider takes a new reference only for a new field, filter, binning, size
+    or pier side: where a PHD2 user stops, slews and starts guiding again.
+    """
     changes = [
         (row["t"], Calibration.from_dict(json.loads(row["calibration"])))
         for row in store.rows("pointings", run)
+        if row["t"] is not None
     ]
     periods: list[tuple] = []
+    reference = None
     for frame in frames:
-        when = frame["t_start"]
-        current = base
-        for t, calibration in changes:
-            if t is not None and when is not None and t <= when:
-                current = calibration
-        if not periods or periods[-1][0] is not current:
-            periods.append((current, []))
+        new = frame["reference"] is not None and frame["reference"] != reference
+        if new or not periods:
+            reference = frame["reference"] or reference
+            before = [c for t, c in changes if t <= frame["t_start"]]
+            periods.append((before[-1] if before else base, []))
         periods[-1][1].append(frame)
     return periods
 

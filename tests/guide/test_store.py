@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 import sqlite3
+import time
 
 import pytest
 
@@ -104,3 +105,22 @@ def test_phd2_export_has_one_section_per_reference_with_its_calibration(tmp_path
     rows = [line for line in second.splitlines() if re.match(r"\d+,", line)]
     assert [row.split(",")[0] for row in rows] == ["1", "2", "3", "4"]
     assert "INFO: mount connected" in second
+
+
+def test_phd2_export_stamps_local_time_as_phd2_does(tmp_path, monkeypatch):
+    store = Store(tmp_path / "guide.sqlite")
+    base = {"matrix": [[0.005, 0.0], [0.0, 0.005]], "declination": 0.0, "pier_side": "west"}
+    store.start_run({"calibration": base, "optics": {"plate_scale": 1.5}})
+    t0 = 1_700_000_000.0  # 2023-11-14 22:13:20 UTC
+    store.frame(file="r", t_start=t0, ok=1, reason="reference", reference="r")
+    store.frame(file="f", t_start=t0 + 30, exposure=30.0, x=0.1, y=0.0, ok=1, reason="")
+    monkeypatch.setenv("TZ", "America/Santiago")  # UTC-3 on that day
+    time.tzset()
+    try:
+        export_phd2(store, tmp_path / "phd2.txt")
+    finally:
+        monkeypatch.undo()
+        time.tzset()
+    text = (tmp_path / "phd2.txt").read_text()
+    assert "Guiding Begins at 2023-11-14 19:13:20" in text
+    assert "Guiding Ends at 2023-11-14 19:14:20" in text  # the end of the last exposure

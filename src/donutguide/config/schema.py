@@ -194,6 +194,9 @@ def _run() -> dict[str, Key]:
         "quiet": number(NONNEGATIVE).about(
             "s without a new file before the log says so (0 = five cadences, >= 60 s)", 0.0
         ),
+        "phd2_log": boolean().about(
+            "also write PHD2's guide log (PHD2_GuideLog_*.txt) in the run folder", True
+        ),
     }
 
 

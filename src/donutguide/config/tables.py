@@ -101,3 +101,4 @@ class RunConfig:
     give_up: float = 10.0
     file_settle: float = 0.5
     quiet: float = 0.0
+    phd2_log: bool = True

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 import warnings
@@ -152,3 +153,28 @@ def test_stale_checksums_are_replaced(data, tmp_path):
     moved, header = _open_checked(tmp_path / "out" / "frame-aligned.fits")
     assert header["DATASUM"] != fits.getheader(source)["DATASUM"]
     assert np.isnan(moved[:, -1]).all() and np.isnan(moved[:3]).all()
+
+
+def _polynomial(header: fits.Header, prefix: str, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Sum of ``prefix``i_j · u^i · v^j over the header's coefficients."""
+    total = np.zeros_like(u)
+    for key, value in header.items():
+        match = re.fullmatch(rf"{prefix}_(\d+)_(\d+)", key)
+        if match:
+            total += value * u ** int(match[1]) * v ** int(match[2])
+    return total
+
+
+def test_the_inverse_sip_polynomials_turn_with_the_pixels():
+    header = _sip_header((300, 320))
+    header["AP_ORDER"] = header["BP_ORDER"] = 2
+    header.update({"AP_1_0": 1e-4, "AP_2_0": -2e-5, "AP_0_2": 5e-6})
+    header.update({"BP_0_1": -3e-4, "BP_1_1": 1e-5})
+    similarity = Similarity(1.0, 2.0, rotation=0.8, scale=1.003, centre=(159.5, 149.5))
+    moved = aligned_hdu(Frame(np.zeros((300, 320)), header), similarity).header
+    matrix = similarity.matrix
+    v = np.random.default_rng(1).uniform(-150, 150, size=(2, 50))
+    u = matrix @ v  # the old intermediate pixel offsets of the same sky points
+    old = u + np.vstack([_polynomial(header, p, *u) for p in ("AP", "BP")])
+    new = v + np.vstack([_polynomial(moved, p, *v) for p in ("AP", "BP")])
+    assert np.abs(np.linalg.solve(matrix, old) - new).max() < 1e-9

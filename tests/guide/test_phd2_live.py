@@ -27,27 +27,26 @@ T0 = 1.7e9
 
 def _measured(number: int, x: float, y: float, wall: float, lock=(0.0, 0.0)) -> ev.FrameMeasured:
     """A trusted frame whose pulses undo the error from the lock exactly."""
-    west, north = CALIBRATION.pulses((x - lock[0], y - lock[1]))
+    west, north = -CALIBRATION.to_mount((x - lock[0], y - lock[1]))
     corrections = (
         ev.Correction("ra", "pid", west, abs(west), abs(west), "W" if west > 0 else "E"),
         ev.Correction("dec", "pid", north, abs(north), abs(north), "N" if north > 0 else "S"),
     )
     return ev.FrameMeasured(
         number, number, f"f{number}.fits", wall, 10.0, "guiding", Shift(x, y),
-        corrections=corrections, wall=wall,
+        corrections=corrections, t=wall,
     )  # fmt: skip
 
 
 def _night(bus: ev.EventBus) -> None:
     publish = bus.publish
-    publish(
-        ev.ReferenceChanged("f0.fits", "this frame", "M13", (100, 100), lock=(49.5, 49.5), wall=T0)
-    )
+    publish(ev.ReferenceChanged("f0.fits", "this frame", "M13", (100, 100), lock=(49.5, 49.5),
+                                calibration=CALIBRATION.as_dict(), t=T0))  # fmt: skip
     motions = [(0.4 * math.cos(k), 0.3 * math.sin(2 * k) - 0.2) for k in range(1, 9)]
     for k, (x, y) in enumerate(motions, start=1):
         publish(_measured(k, x, y, T0 + 12.0 * k))
     publish(ev.FrameRefused(9, 9, "f9.fits", T0, "guiding", "x: no clear peak, significance 1.0",
-                            Shift(math.nan, math.nan, ok=False), wall=T0 + 108.0))  # fmt: skip
+                            Shift(math.nan, math.nan, ok=False), t=T0 + 108.0))  # fmt: skip
     publish(ev.Dithered(2.0, -1.0, wall=T0 + 110.0))
     publish(ev.SettleBegin(1.5, 10.0, 60.0, wall=T0 + 110.0))
     publish(_measured(10, 2.9, -0.4, T0 + 120.0, lock=(2.0, -1.0)))
@@ -55,14 +54,15 @@ def _night(bus: ev.EventBus) -> None:
     publish(ev.MountLost("no answer from the mount", wall=T0 + 125.0))
     publish(ev.MountBack("the mount answers", away=4.0, wall=T0 + 129.0))
     publish(_measured(11, 2.1, -0.9, T0 + 132.0, lock=(2.0, -1.0)))
-    publish(ev.ReferenceChanged("g0.fits", "this frame", "M92", (100, 100), wall=T0 + 600.0))
+    publish(ev.ReferenceChanged("g0.fits", "this frame", "M92", (100, 100),
+                                calibration=CALIBRATION.as_dict(), t=T0 + 600.0))  # fmt: skip
     publish(_measured(1, 0.05, -0.02, T0 + 612.0))
 
 
 @pytest.fixture()
 def live(tmp_path):
     bus = ev.EventBus()
-    log = LivePHD2Log(tmp_path, SETTINGS, lambda: CALIBRATION)
+    log = LivePHD2Log(tmp_path, SETTINGS)
     bus.subscribe(log)
     _night(bus)
     log.close()
@@ -112,7 +112,7 @@ def test_live_rows_carry_phd2s_signs_drops_and_infos(live):
 
 def test_a_failing_disk_stops_the_log_not_the_guider(tmp_path):
     bus = ev.EventBus()
-    log = LivePHD2Log(tmp_path, SETTINGS, lambda: CALIBRATION)
+    log = LivePHD2Log(tmp_path, SETTINGS)
     bus.subscribe(log)
     log._stream.close()  # the disk went away
     with pytest.warns(DonutguideWarning, match="PHD2 guide log"):
@@ -122,4 +122,4 @@ def test_a_failing_disk_stops_the_log_not_the_guider(tmp_path):
 
 def test_the_live_log_needs_the_plate_scale(tmp_path):
     with pytest.raises(InputError, match="plate scale"):
-        LivePHD2Log(tmp_path, {"optics": {}}, lambda: CALIBRATION)
+        LivePHD2Log(tmp_path, {"optics": {}})

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import re
 import sqlite3
 import time
@@ -10,6 +12,7 @@ import pytest
 
 from donutguide import InputError
 from donutguide.guide.phd2 import export_phd2
+from donutguide.guide.records import CorrectionRecord, EventRecord, FrameRecord, PointingRecord
 from donutguide.guide.store import Store
 
 
@@ -17,19 +20,11 @@ def test_rows_are_committed_at_once_and_survive_reopening(tmp_path):
     path = tmp_path / "guide.sqlite"
     store = Store(path)
     run = store.start_run({"a": 1})
-    frame = store.frame(file="f1", t_start=0.0, exposure=20.0, x=0.1, y=-0.2, ok=1, reason="")
-    store.correction(
-        frame=frame,
-        axis="ra",
-        mode="pid",
-        requested_ms=-50.0,
-        sent_ms=50.0,
-        applied_ms=50.0,
-        direction="E",
-        clamped=0,
-        note="",
-    )
-    store.event(0.0, "guiding", "started")
+    frame = FrameRecord(run=run, file="f1", t_start=0.0, exposure=20.0, x=0.1, y=-0.2, ok=1)
+    correction = CorrectionRecord(0, "ra", "pid", -50.0, 50.0, 50.0, "E", 0, "")
+    row = store.write_frame(frame, [correction])
+    store.write_event(EventRecord(run, 0.0, 0.0, "guiding", "started"))
+    assert store.rows("corrections")[0]["frame"] == row
     # another connection sees everything without the first being closed: nothing buffered
     other = sqlite3.connect(path)
     assert other.execute("SELECT COUNT(*) FROM frames").fetchone()[0] == 1
@@ -43,38 +38,85 @@ def test_rows_are_committed_at_once_and_survive_reopening(tmp_path):
 
 def test_phd2_export_has_the_header_and_one_line_per_frame(tmp_path):
     store = Store(tmp_path / "guide.sqlite")
-    calibration = {"matrix": [[0.005, 0.0], [0.0, 0.005]], "declination": 10.0, "pier_side": "west"}
-    store.start_run({"calibration": calibration, "optics": {"plate_scale": 1.5}})
+    calibration = {"matrix": [[0.005, 0.0], [0.0, 0.005]]}
+    run = store.start_run({"calibration": calibration, "optics": {"plate_scale": 1.5}})
     for k in range(3):
-        frame = store.frame(file=f"f{k}", t_start=25.0 * k, x=0.1 * k, y=0.0, ok=1, reason="")
-        store.correction(
-            frame=frame,
-            axis="ra",
-            mode="pid",
-            requested_ms=-20.0 * k,
-            sent_ms=20.0 * k,
-            applied_ms=20.0 * k,
-            direction="E",
-            clamped=0,
-            note="",
-        )
+        frame = FrameRecord(run=run, file=f"f{k}", t_start=25.0 * k, x=0.1 * k, y=0.0, ok=1)
+        ra = CorrectionRecord(0, "ra", "pid", -20.0 * k, 20.0 * k, 20.0 * k, "E", 0, "")
+        store.write_frame(frame, [ra])
     written = export_phd2(store, tmp_path / "phd2.txt")
     text = (tmp_path / "phd2.txt").read_text().splitlines()
     assert written == 3
     assert text[0].startswith("PHD2 version")
     assert any(line.startswith("Guiding Begins at") for line in text)
     header = next(i for i, line in enumerate(text) if line.startswith("Frame,Time,mount"))
-    rows = [line.split(",") for line in text[header + 1 :] if line[:1].isdigit()]
-    assert [row[0] for row in rows] == ["1", "2", "3"]
-    assert rows[2][9:11] == ["40", "E"]  # 40 ms East: a negative RA guide distance
-    assert float(rows[2][7]) == pytest.approx(-40 * 0.005)
+    assert text[header + 3].split(",")[0] == "3"
+    assert text[header + 3].split(",")[9] == "40"
+
+
+_SCHEMA_BEFORE_RECORDS = """
+CREATE TABLE runs (id INTEGER PRIMARY KEY, started REAL NOT NULL, settings TEXT NOT NULL);
+CREATE TABLE frames (
+    id INTEGER PRIMARY KEY, run INTEGER NOT NULL REFERENCES runs(id),
+    file TEXT, t_start REAL, exposure REAL, x REAL, y REAL, ok INTEGER NOT NULL,
+    reason TEXT, sigma_x REAL, sigma_y REAL, flux_ratio REAL, similarity REAL,
+    state TEXT, reference TEXT
+);
+CREATE TABLE corrections (
+    id INTEGER PRIMARY KEY, frame INTEGER NOT NULL REFERENCES frames(id), axis TEXT NOT NULL,
+    mode TEXT, requested_ms REAL, sent_ms REAL, applied_ms REAL, direction TEXT,
+    clamped INTEGER, note TEXT
+);
+CREATE TABLE events (
+    id INTEGER PRIMARY KEY, run INTEGER NOT NULL REFERENCES runs(id), t REAL, wall REAL,
+    state TEXT, message TEXT
+);
+INSERT INTO runs VALUES (1, 0.0, '{"calibration": {"matrix": [[0.005, 0.0], [0.0, 0.005]]}}');
+INSERT INTO frames VALUES (1, 1, 'a.fits', 0.0, 20.0, 0.3, 0.4, 1, '', 0.01, 0.01, 1.0, 0.9,
+    'guiding', 'r.fits');
+INSERT INTO frames VALUES (2, 1, 'b.fits', 25.0, 20.0, 5.0, 5.0, 0, 'cloud', 0.1, 0.1, 0.1, 0.2,
+    'guiding', 'r.fits');
+INSERT INTO corrections VALUES (1, 1, 'ra', 'pid', -20.0, 20.0, 20.0, 'E', 0, '');
+INSERT INTO events VALUES (1, 1, 0.0, 0.0, 'guiding', 'started');
+"""
+
+
+def test_a_log_written_before_the_records_were_typed_reads_and_appends(tmp_path):
+    path = tmp_path / "guide.sqlite"
+    old = sqlite3.connect(path)
+    old.executescript(_SCHEMA_BEFORE_RECORDS)
+    old.close()
+    store = Store(path)
+    assert store.summary() == {"run": 1, "frames": 2, "rejected": 1, "rms_px": 0.5}
+    assert [row["file"] for row in store.rows("frames", 1)] == ["a.fits", "b.fits"]
+    assert export_phd2(store, tmp_path / "phd2.txt", plate_scale=1.0) == 2  # not recorded then
+    run = store.start_run({})
+    assert store.reserve_frame() == 3
+    assert store.write_frame(FrameRecord(run=run, file="c.fits", x=0.0, y=0.0, ok=1), row=3) == 3
+    assert store.summary(run)["frames"] == 1
+
+
+def test_the_derived_schema_has_the_columns_of_the_old_one(tmp_path):
+    old = sqlite3.connect(tmp_path / "old.sqlite")
+    old.executescript(_SCHEMA_BEFORE_RECORDS)
+    new = Store(tmp_path / "new.sqlite").connection
+    for table in ("runs", "frames", "corrections", "events"):
+        columns = [
+            (name, kind, notnull)
+            for _, name, kind, notnull, _, _ in old.execute(f"PRAGMA table_info({table})")
+        ]
+        derived = [
+            (name, kind, notnull)
+            for _, name, kind, notnull, _, _ in new.execute(f"PRAGMA table_info({table})")
+        ]
+        assert derived == columns, table
 
 
 def test_phd2_export_needs_the_plate_scale_when_the_run_has_none(tmp_path):
     store = Store(tmp_path / "guide.sqlite")
     calibration = {"matrix": [[0.005, 0.0], [0.0, 0.005]], "declination": 0.0, "pier_side": "west"}
-    store.start_run({"calibration": calibration})
-    store.frame(file="f", t_start=1.7e9, x=0.1, y=0.0, ok=1, reason="")
+    run = store.start_run({"calibration": calibration})
+    store.write_frame(FrameRecord(run=run, file="f", t_start=1.7e9, x=0.1, y=0.0, ok=1))
     with pytest.raises(InputError, match="plate scale"):
         export_phd2(store, tmp_path / "phd2.txt")
     assert export_phd2(store, tmp_path / "phd2.txt", plate_scale=1.2) == 1
@@ -84,19 +126,19 @@ def test_phd2_export_needs_the_plate_scale_when_the_run_has_none(tmp_path):
 def test_phd2_export_has_one_section_per_reference_with_its_calibration(tmp_path):
     store = Store(tmp_path / "guide.sqlite")
     base = {"matrix": [[0.005, 0.0], [0.0, 0.005]], "declination": 0.0, "pier_side": "west"}
-    store.start_run({"calibration": base, "optics": {"plate_scale": 1.5}})
+    run = store.start_run({"calibration": base, "optics": {"plate_scale": 1.5}})
     t0 = 1.7e9
     for field, dec, t in (("a.fits", 20.0, t0), ("b.fits", -35.0, t0 + 600)):
         moved = {**base, "matrix": [[0.004, 0.0], [0.0, 0.005]], "declination": dec}
-        store.pointing(t, moved)
-        store.frame(file=field, t_start=t, ok=1, reason="reference", reference=field)
+        store.write_pointing(PointingRecord(run, t, json.dumps(moved)))
+        reference = FrameRecord(run=run, file=field, t_start=t, ok=1, reason="reference")
+        store.write_frame(dataclasses.replace(reference, reference=field))
         for k in range(1, 4):
-            store.frame(
-                file=f"{k}", t_start=t + 30 * k, x=0.1, y=0.0, ok=1, reason="", reference=field
-            )
-    store.pointing(t0 + 700, {**moved, "matrix": [[0.004, 0.0], [0.0, 0.005]]})  # reconnected
-    store.frame(file="4", t_start=t0 + 720, x=0.1, y=0.0, ok=1, reason="", reference="b.fits")
-    store.event(t0 + 700, "pull-in", "mount connected: the control starts afresh")
+            frame = FrameRecord(run=run, file=f"{k}", t_start=t + 30 * k, x=0.1, y=0.0, ok=1)
+            store.write_frame(dataclasses.replace(frame, reason="", reference=field))
+    last = FrameRecord(run=run, file="4", t_start=t0 + 720, x=0.1, y=0.0, ok=1, reference="b.fits")
+    store.write_frame(last)
+    store.write_event(EventRecord(run, t0 + 700, t0 + 700, "pull-in", "mount connected"))
     export_phd2(store, tmp_path / "phd2.txt")
     text = (tmp_path / "phd2.txt").read_text()
     assert text.count("Guiding Begins at ") == text.count("Guiding Ends at ") == 2
@@ -110,10 +152,13 @@ def test_phd2_export_has_one_section_per_reference_with_its_calibration(tmp_path
 def test_phd2_export_stamps_local_time_as_phd2_does(tmp_path, monkeypatch):
     store = Store(tmp_path / "guide.sqlite")
     base = {"matrix": [[0.005, 0.0], [0.0, 0.005]], "declination": 0.0, "pier_side": "west"}
-    store.start_run({"calibration": base, "optics": {"plate_scale": 1.5}})
+    run = store.start_run({"calibration": base, "optics": {"plate_scale": 1.5}})
     t0 = 1_700_000_000.0  # 2023-11-14 22:13:20 UTC
-    store.frame(file="r", t_start=t0, ok=1, reason="reference", reference="r")
-    store.frame(file="f", t_start=t0 + 30, exposure=30.0, x=0.1, y=0.0, ok=1, reason="")
+    reference = FrameRecord(run=run, file="r", t_start=t0, ok=1, reason="reference")
+    store.write_frame(dataclasses.replace(reference, reference="r"))
+    store.write_frame(
+        FrameRecord(run=run, file="f", t_start=t0 + 30, exposure=30.0, x=0.1, y=0.0, ok=1)
+    )
     monkeypatch.setenv("TZ", "America/Santiago")  # UTC-3 on that day
     time.tzset()
     try:

@@ -13,11 +13,12 @@ from astropy.table import Table
 from scipy.ndimage import affine_transform
 
 from donutguide import __version__
-from donutguide.align.run import Row, shift_image
+from donutguide.align.run import Row
 from donutguide.align.wcs import Similarity, move_wcs
 from donutguide.errors import InputError
 from donutguide.frames import Frame
 from donutguide.io import read_frame
+from donutguide.measure import shift_image
 
 __all__ = ["aligned_hdu", "aligned_pixels", "write_aligned", "write_plot", "write_table"]
 

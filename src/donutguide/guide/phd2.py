@@ -59,6 +59,11 @@ def section_of(
     )
 
 
+def _calibration(data: dict) -> Calibration:
+    """A logged calibration (logs of old runs say neither declination nor pier side)."""
+    return Calibration.from_dict({"declination": 0.0, "pier_side": "unknown", **data})
+
+
 def _periods(store: Store, run: int, base: Calibration, frames: list) -> list[tuple]:
     """(calibration, frames) for each stretch of the run guided on one reference.
 
@@ -66,7 +71,7 @@ def _periods(store: Store, run: int, base: Calibration, frames: list) -> list[tu
     or pier side: where a PHD2 user stops, slews and starts guiding again.
     """
     changes = [
-        (row["t"], Calibration.from_dict(json.loads(row["calibration"])))
+        (row["t"], _calibration(json.loads(row["calibration"])))
         for row in store.rows("pointings", run)
         if row["t"] is not None
     ]
@@ -146,7 +151,7 @@ def export_phd2(
             if not frames:
                 continue
             settings = json.loads(run["settings"])
-            base = Calibration.from_dict(settings["calibration"])
+            base = _calibration(settings["calibration"])
             epoch = run["started"] if frames[0]["t_start"] < _SIMULATED else 0.0
             events = [
                 (e["t"] + (epoch if e["t"] < _SIMULATED else 0.0), e["message"])

@@ -5,7 +5,8 @@ and turns each event into the same records `phd2.export_phd2` writes from the
 SQLite log: a section per field (begun when its first frame arrives, so that
 the header states the exposure), a row per frame, ``INFO:`` lines for dithers,
 settling, reference changes, pauses and the mount's comings and goings. Times
-are those at which the guider published each event, as PHD2 stamps its rows.
+are the night's times of the events (a frame's: its exposure start), as in the
+export.
 
 It runs on the loop's thread (`EventBus.subscribe`): each record is one short
 write. A failing disk stops this log with one warning, never the guider (the
@@ -16,7 +17,6 @@ from __future__ import annotations
 
 import time
 import warnings
-from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
@@ -45,8 +45,6 @@ class LivePHD2Log:
         The run folder; the file is named as PHD2 names its logs.
     settings : dict
         The run's settings as logged (``control``, ``optics``).
-    calibration : callable
-        Returns the calibration the guider uses now (read when a field begins).
 
     Raises
     ------
@@ -54,7 +52,7 @@ class LivePHD2Log:
         When the settings do not give the plate scale (PHD2's header needs it).
     """
 
-    def __init__(self, folder: str | Path, settings: dict, calibration: Callable[[], Calibration]):
+    def __init__(self, folder: str | Path, settings: dict):
         if settings.get("optics", {}).get("plate_scale") is None:
             msg = (
                 "a PHD2 guide log needs the plate scale (camera.plate_scale, arcsec per "
@@ -63,7 +61,7 @@ class LivePHD2Log:
             raise InputError(msg)
         opened = time.time()
         self.path = Path(folder) / file_name(opened)
-        self.settings, self.calibration = settings, calibration
+        self.settings = settings
         self._stream = open(self.path, "a", encoding="utf-8")
         self.writer = GuideLogWriter(self._stream)
         self.writer.open(opened)
@@ -100,15 +98,15 @@ class LivePHD2Log:
         if event.field == self._field and self.writer.section is not None:
             self.writer.info(f"new reference from {event.source} ({event.file})")
             return
-        self.writer.end(event.wall)
+        self.writer.end(event.when)
         self._field, self._lock, self._number = event.field, (0.0, 0.0), 0
-        self._pending = (event, self.calibration())
+        self._pending = (event, Calibration.from_dict(event.calibration))
 
     def _begin(self, exposure: float) -> Section | None:
         if self._pending is not None:
             reference, calibration = self._pending
             self._pending = None
-            section = section_of(reference.wall, calibration, self.settings, exposure)
+            section = section_of(reference.when, calibration, self.settings, exposure)
             lock = tuple(float(v) for v in reference.lock)
             self.writer.begin(replace(section, lock=lock))
             self.writer.info(f"new reference from {reference.source} for {reference.field}")
@@ -119,7 +117,7 @@ class LivePHD2Log:
         if section is None:
             return  # no field yet: nothing is guided
         self._number += 1
-        at = event.wall - section.started
+        at = event.when - section.started
         if isinstance(event, ev.FrameRefused):
             error = STAR_LOWSNR if event.shift is not None else STAR_ERROR
             self.writer.drop(self._number, at, event.reason, error)

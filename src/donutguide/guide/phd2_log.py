@@ -91,7 +91,7 @@ class Axes:
 
     def raw(self, dx: float, dy: float) -> tuple[float, float]:
         """The star's error (dx, dy px, from the lock) as PHD2's (RA, Dec) raw distances."""
-        west_ms, north_ms = self.calibration.pulses((dx, dy))
+        west_ms, north_ms = -self.calibration.to_mount((dx, dy))  # the pulses that undo it
         return west_ms * self.x_rate / 1000.0, -north_ms * self.y_rate / 1000.0
 
     def guide(self, axis: str, ms: float, direction: str) -> float:

@@ -10,6 +10,7 @@ import pytest
 from astropy.io import fits
 
 from donutguide.mounts.indi import IndiMount
+from tests.guide.phd2_viewer import read_log
 from tests.guide.test_real_servers import DEC, RA, Guiding
 from tests.helpers import rendered_pair, run_cli
 from tests.indi_server import point_west_of_meridian, running_indi
@@ -113,6 +114,14 @@ def test_half_written_and_corrupt_files_and_a_restart(tmp_path, observatory):
         assert dry, "the dry run logs what it would have sent"
     else:
         assert guiding.rows("SELECT applied_ms FROM corrections WHERE applied_ms > 0")
+    # PHD2's guide log was written alongside, as the frames came
+    logs = sorted((tmp_path / "run").glob("PHD2_GuideLog_*.txt"))
+    assert len(logs) == 1, guiding.output()
+    text = logs[0].read_text()
+    session = read_log(text).sessions[0]
+    assert any(e.included and abs(e.dx - 1.5) < 0.05 for e in session.entries)
+    assert any(not e.included and e.err == 6 for e in session.entries)  # the corrupt file
+    assert text.splitlines()[-1].startswith("Log closed at ")
     # started again: files already in the log are not measured again
     again = Guiding(config)
     try:

@@ -2,10 +2,17 @@
 
 from __future__ import annotations
 
+import dataclasses
+import json
+import re
 import sqlite3
+import time
 
+import pytest
+
+from donutguide import InputError
 from donutguide.guide.phd2 import export_phd2
-from donutguide.guide.records import CorrectionRecord, EventRecord, FrameRecord
+from donutguide.guide.records import CorrectionRecord, EventRecord, FrameRecord, PointingRecord
 from donutguide.guide.store import Store
 
 
@@ -31,7 +38,8 @@ def test_rows_are_committed_at_once_and_survive_reopening(tmp_path):
 
 def test_phd2_export_has_the_header_and_one_line_per_frame(tmp_path):
     store = Store(tmp_path / "guide.sqlite")
-    run = store.start_run({"calibration": {"matrix": [[0.005, 0.0], [0.0, 0.005]]}})
+    calibration = {"matrix": [[0.005, 0.0], [0.0, 0.005]]}
+    run = store.start_run({"calibration": calibration, "optics": {"plate_scale": 1.5}})
     for k in range(3):
         frame = FrameRecord(run=run, file=f"f{k}", t_start=25.0 * k, x=0.1 * k, y=0.0, ok=1)
         ra = CorrectionRecord(0, "ra", "pid", -20.0 * k, 20.0 * k, 20.0 * k, "E", 0, "")
@@ -81,7 +89,7 @@ def test_a_log_written_before_the_records_were_typed_reads_and_appends(tmp_path)
     store = Store(path)
     assert store.summary() == {"run": 1, "frames": 2, "rejected": 1, "rms_px": 0.5}
     assert [row["file"] for row in store.rows("frames", 1)] == ["a.fits", "b.fits"]
-    assert export_phd2(store, tmp_path / "phd2.txt") == 2
+    assert export_phd2(store, tmp_path / "phd2.txt", plate_scale=1.0) == 2  # not recorded then
     run = store.start_run({})
     assert store.reserve_frame() == 3
     assert store.write_frame(FrameRecord(run=run, file="c.fits", x=0.0, y=0.0, ok=1), row=3) == 3
@@ -102,3 +110,62 @@ def test_the_derived_schema_has_the_columns_of_the_old_one(tmp_path):
             for _, name, kind, notnull, _, _ in new.execute(f"PRAGMA table_info({table})")
         ]
         assert derived == columns, table
+
+
+def test_phd2_export_needs_the_plate_scale_when_the_run_has_none(tmp_path):
+    store = Store(tmp_path / "guide.sqlite")
+    calibration = {"matrix": [[0.005, 0.0], [0.0, 0.005]], "declination": 0.0, "pier_side": "west"}
+    run = store.start_run({"calibration": calibration})
+    store.write_frame(FrameRecord(run=run, file="f", t_start=1.7e9, x=0.1, y=0.0, ok=1))
+    with pytest.raises(InputError, match="plate scale"):
+        export_phd2(store, tmp_path / "phd2.txt")
+    assert export_phd2(store, tmp_path / "phd2.txt", plate_scale=1.2) == 1
+    assert "Pixel scale = 1.20 arc-sec/px" in (tmp_path / "phd2.txt").read_text()
+
+
+def test_phd2_export_has_one_section_per_reference_with_its_calibration(tmp_path):
+    store = Store(tmp_path / "guide.sqlite")
+    base = {"matrix": [[0.005, 0.0], [0.0, 0.005]], "declination": 0.0, "pier_side": "west"}
+    run = store.start_run({"calibration": base, "optics": {"plate_scale": 1.5}})
+    t0 = 1.7e9
+    for field, dec, t in (("a.fits", 20.0, t0), ("b.fits", -35.0, t0 + 600)):
+        moved = {**base, "matrix": [[0.004, 0.0], [0.0, 0.005]], "declination": dec}
+        store.write_pointing(PointingRecord(run, t, json.dumps(moved)))
+        reference = FrameRecord(run=run, file=field, t_start=t, ok=1, reason="reference")
+        store.write_frame(dataclasses.replace(reference, reference=field))
+        for k in range(1, 4):
+            frame = FrameRecord(run=run, file=f"{k}", t_start=t + 30 * k, x=0.1, y=0.0, ok=1)
+            store.write_frame(dataclasses.replace(frame, reason="", reference=field))
+    last = FrameRecord(run=run, file="4", t_start=t0 + 720, x=0.1, y=0.0, ok=1, reference="b.fits")
+    store.write_frame(last)
+    store.write_event(EventRecord(run, t0 + 700, t0 + 700, "pull-in", "mount connected"))
+    export_phd2(store, tmp_path / "phd2.txt")
+    text = (tmp_path / "phd2.txt").read_text()
+    assert text.count("Guiding Begins at ") == text.count("Guiding Ends at ") == 2
+    assert "Dec = 20.0 deg" in text and "Dec = -35.0 deg" in text
+    second = text.split("Guiding Begins at ")[2]
+    rows = [line for line in second.splitlines() if re.match(r"\d+,", line)]
+    assert [row.split(",")[0] for row in rows] == ["1", "2", "3", "4"]
+    assert "INFO: mount connected" in second
+
+
+def test_phd2_export_stamps_local_time_as_phd2_does(tmp_path, monkeypatch):
+    store = Store(tmp_path / "guide.sqlite")
+    base = {"matrix": [[0.005, 0.0], [0.0, 0.005]], "declination": 0.0, "pier_side": "west"}
+    run = store.start_run({"calibration": base, "optics": {"plate_scale": 1.5}})
+    t0 = 1_700_000_000.0  # 2023-11-14 22:13:20 UTC
+    reference = FrameRecord(run=run, file="r", t_start=t0, ok=1, reason="reference")
+    store.write_frame(dataclasses.replace(reference, reference="r"))
+    store.write_frame(
+        FrameRecord(run=run, file="f", t_start=t0 + 30, exposure=30.0, x=0.1, y=0.0, ok=1)
+    )
+    monkeypatch.setenv("TZ", "America/Santiago")  # UTC-3 on that day
+    time.tzset()
+    try:
+        export_phd2(store, tmp_path / "phd2.txt")
+    finally:
+        monkeypatch.undo()
+        time.tzset()
+    text = (tmp_path / "phd2.txt").read_text()
+    assert "Guiding Begins at 2023-11-14 19:13:20" in text
+    assert "Guiding Ends at 2023-11-14 19:14:20" in text  # the end of the last exposure

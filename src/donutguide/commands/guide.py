@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sqlite3
 import time
@@ -18,13 +19,16 @@ from donutguide.commands.observatory import (
     stop_on_signals,
 )
 from donutguide.config import Config, ConfigError
+from donutguide.errors import InputError
 from donutguide.guide.calibration import Calibration
 from donutguide.guide.events import Alert, Event, MountBack, MountLost
 from donutguide.guide.loop import Guider, Step
+from donutguide.guide.phd2_live import LivePHD2Log
 from donutguide.guide.references import ReferenceLibrary
 from donutguide.guide.store import Store
 from donutguide.guide.watch import guide_folder
 from donutguide.mounts.base import MountError
+from donutguide.settings import GuideSettings
 from donutguide.sources.folder import Arrival
 
 __all__ = ["guide"]
@@ -85,6 +89,20 @@ def _store(config: Config) -> Store:
         ) from None
 
 
+def _phd2_log(config: Config, settings: GuideSettings) -> LivePHD2Log | None:
+    """PHD2's guide log in the run folder (``run.phd2_log``), or None (said why)."""
+    if not config.run.phd2_log:
+        return None
+    logged = {"control": dataclasses.asdict(settings.control), "optics": dict(settings.optics)}
+    try:
+        log = LivePHD2Log(config.run.folder, logged)
+    except (InputError, OSError) as error:
+        say(f"no PHD2 guide log: {error}")
+        return None
+    say(f"PHD2 guide log: {log.path}")
+    return log
+
+
 def guide(config: ConfigPath, watch: Watch = None) -> None:
     """Guide the mount from the science frames saved into the watched folder.
 
@@ -98,13 +116,17 @@ def guide(config: ConfigPath, watch: Watch = None) -> None:
     source = folder_source(settings, watch, done=store.has_file)
     told: list[str] = []
     mount = open_mount(settings, told.append)
+    guide_settings = settings.guide_settings()
     guider = Guider(
         mount,
         _calibration(settings, mount),
         store,
         ReferenceLibrary(settings.run.folder / "references"),
-        settings.guide_settings(),
+        guide_settings,
     )
+    phd2_log = _phd2_log(settings, guide_settings)
+    if phd2_log is not None:
+        guider.events.subscribe(phd2_log)
 
     for message in told:  # said before the guider listened to the mount
         guider.note(time.time(), message)
@@ -124,6 +146,8 @@ def guide(config: ConfigPath, watch: Watch = None) -> None:
         )
     finally:
         summary = store.summary()
+        if phd2_log is not None:
+            phd2_log.close()
         mount.close()
         store.close()
     rms = summary["rms_px"]

@@ -74,4 +74,5 @@ class Config:
             cadence=self.run.cadence or DEFAULT_CADENCE,
             max_shift=self.measure.max_shift,
             measure=self.measure.reference_kwargs(max_shift=False),
+            optics={"plate_scale": self.camera.plate_scale, "mount": self.mount.backend},
         )

@@ -200,6 +200,9 @@ def _run() -> dict[str, Key]:
             "TCP port of the web monitor served while guiding (0 = none)", 8400
         ),
         "monitor_host": host().about("the address the web monitor listens on", "127.0.0.1"),
+        "phd2_log": boolean().about(
+            "also write PHD2's guide log (PHD2_GuideLog_*.txt) in the run folder", True
+        ),
     }
 
 

@@ -98,3 +98,4 @@ class RunConfig:
     quiet: float = 0.0
     monitor_port: int = 8400
     monitor_host: str = "127.0.0.1"
+    phd2_log: bool = True

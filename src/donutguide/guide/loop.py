@@ -133,6 +133,7 @@ class Guider:
                 "control": dataclasses.asdict(settings.control),
                 "calibration": calibration.as_dict(),
                 "max_shift": settings.max_shift,
+                "optics": dict(settings.optics),
             }
         )
         self.events.subscribe(Journal(store, lambda: self.state.value))
@@ -280,6 +281,7 @@ class Guider:
                 row=self.store.reserve_frame() if stored is None else 0,
                 state=self.state.value,
                 message=message,
+                calibration=calibration.as_dict(),
                 t=t,
             )
         )

@@ -76,7 +76,7 @@ def test_the_template_loads_to_the_defaults(tmp_path):
 
 def test_the_template_names_every_key_with_a_comment():
     lines = template().splitlines()
-    key = re.compile(r"^(# )?([a-z_]+) = ")
+    key = re.compile(r"^(# )?([a-z][a-z0-9_]*) = ")
     written = [match[2] for match in map(key.match, lines) if match]
     names = {f.name for cls in (ControlSettings, MeasureOptions) for f in dataclasses.fields(cls)}
     tables = {"backend", "address", "calibration", "mask", "watch", "cadence", "give_up"}

@@ -5,10 +5,13 @@ from __future__ import annotations
 import math
 import sqlite3
 import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
 
 from donutguide.commands.common import fail
 from donutguide.commands.observatory import (
-    ConfigPath,
     Watch,
     folder_source,
     open_config,
@@ -16,12 +19,14 @@ from donutguide.commands.observatory import (
     say,
     stop_on_signals,
 )
+from donutguide.commands.phd2 import serve_phd2
+from donutguide.commands.simulate import simulation
 from donutguide.config import Config, ConfigError
 from donutguide.guide.calibration import Calibration
 from donutguide.guide.loop import Guider, Step
 from donutguide.guide.references import ReferenceLibrary
 from donutguide.guide.store import Store
-from donutguide.guide.watch import guide_folder
+from donutguide.guide.watch import exposure_start, guide_folder
 from donutguide.mounts.base import MountError
 from donutguide.sources.folder import Arrival
 
@@ -75,22 +80,73 @@ def _store(config: Config) -> Store:
         ) from None
 
 
-def guide(config: ConfigPath, watch: Watch = None) -> None:
+GuideConfig = Annotated[
+    Path | None,
+    typer.Option("--config", "-c", help="The observatory.toml (see `config init`)."),
+]
+Simulate = Annotated[
+    bool,
+    typer.Option(
+        "--simulate",
+        help="No hardware: a simulated camera saves frames into OUT/frames in real time and "
+        "the simulated mount (drift, periodic error) is guided from them.",
+    ),
+]
+Cadence = Annotated[
+    float, typer.Option(min=0.2, help="With --simulate: seconds from one frame to the next.")
+]
+Out = Annotated[Path, typer.Option(help="With --simulate: the run folder (log, frames).")]
+Phd2Port = Annotated[
+    int | None,
+    typer.Option(
+        min=0,
+        max=65535,
+        help="Port of the PHD2-compatible server (default: run.phd2_port, 4400; 0: none).",
+    ),
+]
+Host = Annotated[
+    str | None,
+    typer.Option(help="Address the PHD2-compatible server listens on (default 127.0.0.1)."),
+]
+
+
+def _parts(config: Path | None, simulate: bool, cadence: float, out: Path, told: list[str]):
+    """The configuration, the mount, its calibration, and the simulated camera or None."""
+    if not simulate:
+        if config is None:
+            raise fail("give --config observatory.toml (or --simulate to try without hardware)")
+        settings = open_config(config)
+        mount = open_mount(settings, told.append)
+        return settings, mount, _calibration(settings, mount), None
+    base = open_config(config) if config is not None else Config(source="--simulate")
+    parts = simulation(base, out, cadence)
+    return parts.config, parts.mount, parts.calibration, parts.camera
+
+
+def guide(
+    config: GuideConfig = None,
+    watch: Watch = None,
+    simulate: Simulate = False,
+    cadence: Cadence = 5.0,
+    out: Out = Path("runs/simulate"),
+    phd2_port: Phd2Port = None,
+    host: Host = None,
+) -> None:
     """Guide the mount from the science frames saved into the watched folder.
 
     Every frame is measured against the field's reference (the first frame,
     or the one kept from an earlier night); trusted shifts become pulses sent
     through the configured mount. Everything goes into RUN_FOLDER/guide.sqlite.
+    Imaging programs (N.I.N.A., Ekos, SGP...) drive it as PHD2 on port 4400.
     Stop with Ctrl-C.
     """
-    settings = open_config(config)
-    store = _store(settings)
-    source = folder_source(settings, watch, done=store.has_file)
     told: list[str] = []
-    mount = open_mount(settings, told.append)
+    settings, mount, calibration, camera = _parts(config, simulate, cadence, out, told)
+    store = _store(settings)
+    source = folder_source(settings, None if simulate else watch, done=store.has_file)
     guider = Guider(
         mount,
-        _calibration(settings, mount),
+        calibration,
         store,
         ReferenceLibrary(settings.run.folder / "references"),
         settings.control,
@@ -108,7 +164,20 @@ def guide(config: ConfigPath, watch: Watch = None) -> None:
     for message in told:
         event(message)
     mount.on_event = event
+    port = settings.run.phd2_port if phd2_port is None else phd2_port
+    name = "simulated mount" if simulate else settings.mount.backend
+    control, server = serve_phd2(settings, guider, port, host or settings.run.phd2_host, say, name)
+
+    def report(arrival: Arrival, step: Step | None) -> None:
+        say(_line(arrival, step))
+        if step is not None:
+            start, exposure = exposure_start(arrival), arrival.exposure or 0.0
+            control.after_frame(arrival.path.name, start, exposure, step)
+
     say(f"watching {source.folder} — log {store.path}; Ctrl-C to stop")
+    if camera is not None:
+        say(f"simulated camera: a frame every {cadence:g} s into {source.folder}")
+        camera.start()
     try:
         guide_folder(
             guider,
@@ -116,11 +185,15 @@ def guide(config: ConfigPath, watch: Watch = None) -> None:
             keywords=settings.keywords,
             settle=settings.mount.settle,
             stop=stop_on_signals(),
-            report=lambda arrival, step: say(_line(arrival, step)),
+            report=report,
             tell=say,
             quiet=settings.run.quiet,
         )
     finally:
+        if server is not None:
+            server.close()
+        if camera is not None:
+            camera.stop()
         summary = store.summary()
         mount.close()
         store.close()

@@ -37,13 +37,17 @@ from donutguide.measure.options import ESTIMATORS, MeasureOptions
 
 __all__ = ["schema"]
 
+_PORT = Bound("0 to 65535", lambda v: 0 <= v <= 65535)
 _BACKEND_NAMES = '"indi", "alpaca" or "none" (dry run: measure and log, send nothing)'
 _CONTROL_BOUNDS = {
     "max_pulse_ms": POSITIVE,
     "outlier_factor": POSITIVE,
     "pe_period": POSITIVE,
     **dict.fromkeys(("proportional", "integral", "derivative"), NONNEGATIVE),
-    **dict.fromkeys(("deadband_ms", "pull_in_frames", "outlier_floor_ms"), NONNEGATIVE),
+    **dict.fromkeys(
+        ("deadband_ms", "pull_in_frames", "outlier_floor_ms", "dither_every"), NONNEGATIVE
+    ),
+    "dither_amount": POSITIVE,
 }
 _CONTROL_WHAT = {
     "proportional": "PID proportional gains (ra, dec)",
@@ -57,6 +61,8 @@ _CONTROL_WHAT = {
     "predictive": "learn and predict the mount's error (drift, periodic error)",
     "pe_period": "s; known periodic-error period (left out: found from the data)",
     "dec_guiding": 'Dec pulses: "both", "north" or "south" only, or "off"',
+    "dither_every": "frames between dithers when no imaging program asks (0 = never)",
+    "dither_amount": "px; the largest dither offset along each mount axis",
 }
 _MEASURE_BOUNDS = dict.fromkeys(
     ("min_significance", "max_sigma", "defect_threshold", "defect_sharpness", "lowpass"),
@@ -193,6 +199,13 @@ def _run() -> dict[str, Key]:
         ),
         "quiet": number(NONNEGATIVE).about(
             "s without a new file before the log says so (0 = five cadences, >= 60 s)", 0.0
+        ),
+        "phd2_port": integer(_PORT).about(
+            "TCP port of the PHD2-compatible server for imaging programs (0 = none)", 4400
+        ),
+        "phd2_host": text().about(
+            "address it listens on (127.0.0.1 = this computer only: it has no password)",
+            "127.0.0.1",
         ),
     }
 

@@ -101,3 +101,5 @@ class RunConfig:
     give_up: float = 10.0
     file_settle: float = 0.5
     quiet: float = 0.0
+    phd2_port: int = 4400
+    phd2_host: str = "127.0.0.1"

@@ -49,6 +49,10 @@ class ControlSettings:
     dec_guiding : str
         ``"both"``, ``"north"`` or ``"south"`` (pulses in that direction only, for a
         mount with Dec backlash guided against its drift), or ``"off"``.
+    dither_every : int
+        Frames between dithers when no imaging program asks for them (0: never).
+    dither_amount : float
+        The largest dither offset along each mount axis, px.
     """
 
     proportional: tuple[float, float] = (0.7, 0.5)
@@ -62,6 +66,8 @@ class ControlSettings:
     predictive: bool = True
     pe_period: float | None = None
     dec_guiding: str = "both"
+    dither_every: int = 0
+    dither_amount: float = 5.0
 
     def __post_init__(self) -> None:
         if self.dec_guiding not in DEC_GUIDING:

@@ -1,7 +1,9 @@
 """The guide loop: a state machine that turns each new frame into pulses.
 
 States: ``waiting`` (no reference yet) -> ``pull-in`` (a few frames after a new
-reference) -> ``guiding``; ``paused`` measures and logs but sends nothing. A frame
+reference) -> ``guiding``; ``paused``, ``looping`` and ``stopped`` (as an imaging
+program asks) measure and log but send nothing. The stars are held at the lock
+position: the reference's, moved by a dither (`lock_offset`). A frame
 of another field, filter, binning, size or pier side switches reference (from the
 library when known). Any error with one
 frame is logged and the loop goes on; nothing is sent on a frame that is not
@@ -11,12 +13,14 @@ trusted.
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass
 
 from donutguide.errors import InputError
 from donutguide.frames import Frame
 from donutguide.guide.calibration import Calibration
 from donutguide.guide.control import AxisDecision, Controller, ControlSettings
+from donutguide.guide.dither import LockOffset
 from donutguide.guide.references import ReferenceLibrary, describe_key, reference_key
 from donutguide.guide.store import Store
 from donutguide.mounts.base import Direction, Mount, MountError, Pulse
@@ -33,6 +37,15 @@ class GuiderState(enum.Enum):
     PULL_IN = "pull-in"
     GUIDING = "guiding"
     PAUSED = "paused"
+    LOOPING = "looping"
+    STOPPED = "stopped"
+
+
+_NO_CORRECTIONS = {
+    GuiderState.PAUSED: "paused: no correction",
+    GuiderState.LOOPING: "looping: measured, not corrected",
+    GuiderState.STOPPED: "stopped: measured, not corrected",
+}
 
 
 @dataclass(frozen=True)
@@ -93,6 +106,9 @@ class Guider:
         self.calibration = calibration
         self._connections = getattr(mount, "connections", None)
         self._header_dec: float | None = None  # the last frame's DEC, when the mount is mute
+        self.lock_offset = LockOffset()
+        self.output_enabled = True  # False: decide, but send no pulse
+        self.hold_until = -math.inf  # frames started before this saw the mount move
         self.store.start_run(
             {
                 "control": (control or ControlSettings()).__dict__,
@@ -135,7 +151,11 @@ class Guider:
             self.library.save(key, frame.data)
         self.reference, self.key, self.calibration = candidate, key, calibration
         self.controller.reset()
-        self.state = GuiderState.PULL_IN
+        self.lock_offset = LockOffset()
+        if self.state is GuiderState.PAUSED:
+            self._resume_to = GuiderState.PULL_IN
+        elif self.state not in _NO_CORRECTIONS:  # looping or stopped stay so
+            self.state = GuiderState.PULL_IN
         self.reference_name = frame.name if stored is None else f"library ({frame.name})"
         message = f"new reference from {source} for {describe_key(key)}"
         self._event(t, message)
@@ -157,6 +177,8 @@ class Guider:
         ``hold``: a reason to measure and log the frame but send nothing (it was
         exposed while the mount moved, or arrived after a later frame).
         """
+        if t_start < self.hold_until and not hold:
+            hold = "exposed while the mount moved to a dither position"
         try:
             self.relay()
             key = reference_key(frame.header, frame.data.shape)
@@ -249,12 +271,14 @@ class Guider:
         )
         if not shift.ok:
             return Step(self.state, shift, message=f"no correction: {shift.reason}")
-        if self.state is GuiderState.PAUSED:
-            return Step(self.state, shift, message="paused: no correction")
+        if self.state in _NO_CORRECTIONS:
+            return Step(self.state, shift, message=_NO_CORRECTIONS[self.state])
         if hold:
             return Step(self.state, shift, message=f"no correction: {hold}")
+        if not self.output_enabled:
+            return Step(self.state, shift, message="no correction: guide output disabled")
         self._after_reconnection(t_start)
-        errors = self.calibration.to_mount((shift.x, shift.y))
+        errors = self.calibration.to_mount(self.lock_offset.error((shift.x, shift.y)))
         next_start = t_start + self.cadence
         decisions = self.controller.decide(
             errors, t_start + 0.5 * exposure, next_start, next_start + exposure

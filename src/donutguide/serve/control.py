@@ -3,8 +3,9 @@
 The server answers its clients through these calls. Reading calls (``state``,
 ``lock_position``...) must answer at once from what the guider last knew;
 acting calls (``guide``, ``dither``, ``set_paused``...) may wait for the guide
-loop's thread to take them, and raise `ControlError` when the guider cannot do
-what was asked (the client gets the message).
+loop's thread to take them, and raise a `DonutguideError` (such as
+`ControlError`) when the guider cannot do what was asked: the client gets its
+message (an `InputError` answers as invalid parameters).
 """
 
 from __future__ import annotations

@@ -18,10 +18,11 @@ import time
 from typing import Any
 
 from donutguide import __version__
+from donutguide.errors import DonutguideError, InputError
 from donutguide.guide.events import EventBus
-from donutguide.serve.control import Control, ControlError
+from donutguide.serve.control import Control
 from donutguide.serve.phd2_events import Phd2Events
-from donutguide.serve.phd2_methods import RpcError, call
+from donutguide.serve.phd2_methods import INVALID_PARAMS, RpcError, call
 
 __all__ = ["MAX_REQUEST", "Phd2Server"]
 
@@ -295,7 +296,9 @@ class Phd2Server:
             return call(self.control, request["method"], request.get("params"))
         except RpcError as error:
             return error
-        except ControlError as error:
+        except InputError as error:
+            return RpcError(INVALID_PARAMS, str(error))
+        except DonutguideError as error:  # the guider cannot do it now: it says why
             return RpcError(_CONTROL_FAILED, str(error))
         except Exception as error:  # a client's request must never take the server down
             failed = f"{request['method']} failed: {type(error).__name__}: {error}"

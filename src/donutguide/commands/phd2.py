@@ -1,0 +1,51 @@
+"""The PHD2-compatible server of ``donutguide guide``: imaging programs drive the guider."""
+
+from __future__ import annotations
+
+import ipaddress
+
+from donutguide.commands.common import fail
+from donutguide.config import Config
+from donutguide.guide.events import EventBus
+from donutguide.guide.loop import Guider
+from donutguide.guide.remote import GuiderControl
+from donutguide.serve.phd2_server import Phd2Server
+
+__all__ = ["serve_phd2"]
+
+
+def _local(host: str) -> bool:
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return host == "localhost"
+
+
+def serve_phd2(
+    settings: Config, guider: Guider, port: int, host: str, say, mount_name: str
+) -> tuple[GuiderControl, Phd2Server | None]:
+    """The guider's remote control, and its server on ``host:port`` (None for port 0)."""
+    control = GuiderControl(
+        guider,
+        EventBus(),
+        pixel_scale=settings.camera.plate_scale,
+        profile=settings.source or "observatory.toml",
+        equipment={"camera": f"FITS files in {settings.run.watch}", "mount": mount_name},
+    )
+    if port == 0:
+        return control, None
+    try:
+        server = Phd2Server(control, control.bus, host=host, port=port, mount=mount_name)
+    except OSError as error:
+        raise fail(
+            f"cannot serve the PHD2 protocol on {host}:{port}: {error} (is PHD2 or another "
+            "guider running? choose another --phd2-port, or 0 for none)"
+        ) from None
+    if not _local(host):
+        say(
+            f"warning: the PHD2-compatible server listens on {host}:{server.port}, reachable "
+            "from other computers; the protocol has no authentication: anyone who can reach "
+            "it can move the mount"
+        )
+    say(f"PHD2-compatible server on {host}:{server.port} (imaging programs: guider 'PHD2')")
+    return control, server.start()

@@ -1,0 +1,353 @@
+"""The guider driven from outside (an imaging program through the PHD2-compatible
+server): guide, loop, stop, pause, dither and settle, and what the guider knows.
+
+Reading calls answer at once from the guider's attributes. Acting calls are
+queued and run on the guide loop's thread after its next frame (`run_pending`),
+the caller waiting for them; so nothing changes under the loop's feet.
+Settling is judged on the frames that follow (`after_frame`); a dither moves
+the lock position from the original one and the mount there at once.
+"""
+
+from __future__ import annotations
+
+import math
+import queue
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from donutguide.errors import DonutguideError
+from donutguide.guide import events as ev
+from donutguide.guide.control import Controller
+from donutguide.guide.dither import LockOffset, dither_move, dither_offset
+from donutguide.guide.loop import Guider, GuiderState, Step
+from donutguide.guide.settle import Settle, SettleTracker
+from donutguide.guide.step_events import StepEvents
+from donutguide.mounts.base import Direction
+
+__all__ = ["GuiderControl", "RemoteError"]
+
+_GUIDING = (GuiderState.PULL_IN, GuiderState.GUIDING)
+_DEC_MODES = {"Auto": "both", "North": "north", "South": "south", "Off": "off"}
+_GAINS = {"Proportional": "proportional", "Integral": "integral", "Derivative": "derivative"}
+_STATES = {
+    "stopped": "Stopped",
+    "looping": "Looping",
+    "waiting": "Looping",
+    "pull-in": "Guiding",
+    "guiding": "Guiding",
+    "paused": "Paused",
+}
+
+
+class RemoteError(DonutguideError):
+    """The guider cannot do what was asked now; the message says why."""
+
+
+class GuiderControl:
+    """What an imaging program may ask of ``guider``; events go to ``bus``.
+
+    Parameters
+    ----------
+    guider : Guider
+    bus : EventBus
+    pixel_scale : float or None
+        Arcsec per px, from the configuration.
+    profile : str
+        The configuration's name (the one profile).
+    equipment : dict
+        Names of the ``camera`` and the ``mount``.
+    seed : int or None
+        Of the dithers' random offsets.
+    wait : float
+        Seconds an action may wait for the loop to take it.
+    """
+
+    def __init__(
+        self,
+        guider: Guider,
+        bus: ev.EventBus,
+        *,
+        pixel_scale: float | None = None,
+        profile: str = "observatory.toml",
+        equipment: dict | None = None,
+        seed: int | None = None,
+        wait: float = 120.0,
+    ):
+        self.guider, self.bus = guider, bus
+        self.events = StepEvents(guider, bus)
+        self._pixel_scale, self._profile = pixel_scale, profile
+        self._equipment = equipment or {"camera": "watched folder", "mount": "mount"}
+        self.rng = np.random.default_rng(seed)
+        self.wait = wait
+        self.tracker: SettleTracker | None = None
+        self.since_dither = 0
+        self.output = True
+        self.shape: tuple[int, int] | None = None
+        self.star: tuple[float, float] | None = None
+        self._pending: queue.Queue = queue.Queue()
+
+    # -- the loop's side -------------------------------------------------------------
+
+    def run_pending(self) -> None:
+        """Run the actions asked for since the last call (on the loop's thread)."""
+        while True:
+            try:
+                action, done = self._pending.get_nowait()
+            except queue.Empty:
+                return
+            try:
+                done["result"] = action()
+            except Exception as error:  # handed to the caller, never raised in the loop
+                done["error"] = error
+            done["event"].set()
+
+    def after_frame(self, file: str, t_start: float, exposure: float, step: Step) -> None:
+        """Publish the frame's events, follow settling and ``dither_every``; then run the
+        actions asked for. Nothing here may stop the night: a failure is logged."""
+        try:
+            self.events.after(file, t_start, exposure, step)
+            self._follow(step)
+        except Exception as error:
+            self.guider.note(time.time(), f"remote control: {type(error).__name__}: {error}")
+        self.run_pending()
+
+    def _follow(self, step: Step) -> None:
+        """Settling and ``dither_every`` after a frame."""
+        shift, guider = step.shift, self.guider
+        if shift is not None and guider.reference is not None:
+            height, width = guider.reference.shape
+            self.shape = (width, height)
+            self.star = ((width - 1) / 2 + shift.x, (height - 1) / 2 + shift.y)
+        trusted = shift is not None and shift.ok and not step.message.startswith("no correction")
+        if self.tracker is not None:
+            error = guider.lock_offset.error((shift.x, shift.y)) if trusted else None
+            distance = None if error is None else math.hypot(*error)
+            self._settling(self.tracker.frame(time.time(), distance))
+        settings = guider.controller.settings
+        if trusted and guider.state in _GUIDING:
+            self.since_dither += 1
+            due = settings.dither_every and self.since_dither >= settings.dither_every
+            if due and self.tracker is None:
+                self._dither(settings.dither_amount, False, Settle())
+
+    def _settling(self, progress) -> None:
+        self.bus.publish(
+            ev.Settling(
+                progress.distance, progress.time, progress.settle_time, progress.star_locked
+            )
+        )
+        if progress.done:
+            self.tracker = None
+            self.bus.publish(
+                ev.SettleDone(
+                    progress.status,
+                    progress.error,
+                    progress.total_frames,
+                    progress.dropped_frames,
+                )
+            )
+
+    def _settle(self, settle: Settle) -> None:
+        if self.tracker is not None:
+            self.bus.publish(ev.SettleDone(1, "superseded by a new request"))
+        self.tracker = SettleTracker(settle, time.time())
+        self.bus.publish(ev.SettleBegin(settle.pixels, settle.time, settle.timeout))
+
+    def _act(self, action: Callable[[], Any]) -> Any:
+        """Run ``action`` on the loop's thread and return its result (or raise)."""
+        done: dict = {"event": threading.Event()}
+        self._pending.put((action, done))
+        if not done["event"].wait(self.wait):
+            msg = f"the guide loop did not take the request within {self.wait:.0f} s (no frames?)"
+            raise RemoteError(msg)
+        if "error" in done:
+            raise done["error"]
+        return done.get("result")
+
+    def _set_state(self, state: GuiderState, message: str) -> None:
+        self.guider.state = state
+        self.guider.note(time.time(), message)
+        self.events.state_changed(message)
+
+    # -- what a client reads ---------------------------------------------------------
+
+    def state(self) -> str:
+        return _STATES.get(self.guider.state.value, "Looping")
+
+    def connected(self) -> bool:
+        return True
+
+    def paused(self) -> bool:
+        return self.guider.state is GuiderState.PAUSED
+
+    def settling(self) -> bool:
+        return self.tracker is not None
+
+    def lock_position(self) -> tuple[float, float] | None:
+        if self.shape is None:
+            return None
+        offset = self.guider.lock_offset
+        return ((self.shape[0] - 1) / 2 + offset.dx, (self.shape[1] - 1) / 2 + offset.dy)
+
+    def star_position(self) -> tuple[float, float] | None:
+        return self.star
+
+    def calibrated(self) -> bool:
+        return True
+
+    def dec_guide_mode(self) -> str:
+        mode = self.guider.controller.settings.dec_guiding
+        return {v: k for k, v in _DEC_MODES.items()}[mode]
+
+    def output_enabled(self) -> bool:
+        return self.output
+
+    def algo_params(self, axis: str) -> dict[str, float]:
+        index = 0 if axis == "ra" else 1
+        settings = self.guider.controller.settings
+        return {name: getattr(settings, field)[index] for name, field in _GAINS.items()}
+
+    def pixel_scale(self) -> float | None:
+        return self._pixel_scale
+
+    def exposure_ms(self) -> int:
+        return round(self.guider.cadence * 1000)
+
+    def frame_size(self) -> tuple[int, int] | None:
+        return self.shape
+
+    def search_region(self) -> int:
+        return round(self.guider.max_shift)
+
+    def profile_name(self) -> str:
+        return self._profile
+
+    def equipment(self) -> dict[str, str]:
+        return dict(self._equipment)
+
+    # -- what a client asks for (run on the loop's thread) ---------------------------
+
+    def set_connected(self, connected: bool) -> None:
+        if not connected:
+            self.stop()
+
+    def guide(self, settle: Settle, recalibrate: bool) -> None:
+        self._act(lambda: self._guide(settle, recalibrate))
+
+    def _guide(self, settle: Settle, recalibrate: bool) -> None:
+        guider = self.guider
+        if recalibrate:
+            guider.note(time.time(), "recalibration asked: the configured calibration is kept")
+        if guider.state is GuiderState.PAUSED:
+            guider.resume(time.time())
+        if guider.state in (GuiderState.STOPPED, GuiderState.LOOPING):
+            guider.controller.reset()
+            ready = guider.reference is not None
+            self._set_state(
+                GuiderState.PULL_IN if ready else GuiderState.WAITING, "guiding asked for"
+            )
+        self.events.state_changed()
+        self._settle(settle)
+
+    def dither(self, amount: float, ra_only: bool, settle: Settle) -> None:
+        self._act(lambda: self._dither(amount, ra_only, settle))
+
+    def _dither(self, amount: float, ra_only: bool, settle: Settle) -> None:
+        guider = self.guider
+        if guider.state not in _GUIDING or guider.reference is None:
+            msg = f"cannot dither while {self.state()}: start guiding first"
+            raise RemoteError(msg)
+        old = guider.lock_offset
+        new = dither_offset(amount, guider.calibration, self.rng, ra_only=ra_only)
+        moves = dither_move(guider.calibration, old, new)
+        longest = 0.0
+        for name, milliseconds in zip(("ra", "dec"), moves, strict=True):
+            if self.output and abs(milliseconds) >= 1.0:
+                direction = Direction.of(name, milliseconds)
+                pulse = guider.mount.pulse_guide(direction, abs(milliseconds))
+                longest = max(longest, pulse.applied_ms)
+        guider.lock_offset = new
+        guider.hold_until = time.time() + longest / 1000.0
+        self.since_dither = 0
+        guider.note(
+            time.time(),
+            f"dither: lock position moved to ({new.dx:+.2f}, {new.dy:+.2f}) px from the "
+            f"original one; mount moved RA {moves[0]:+.0f} ms, Dec {moves[1]:+.0f} ms",
+        )
+        self.bus.publish(ev.Dithered(new.dx, new.dy, ra_only))
+        self._settle(settle)
+
+    def loop(self) -> None:
+        self._act(lambda: self._set_state(GuiderState.LOOPING, "looping: measuring only"))
+
+    def stop(self) -> None:
+        self._act(self._stop)
+
+    def _stop(self) -> None:
+        if self.tracker is not None:
+            self.tracker = None
+            self.bus.publish(ev.SettleDone(1, "guiding was stopped"))
+        self._set_state(GuiderState.STOPPED, "stopped: measuring, not correcting")
+
+    def set_paused(self, paused: bool) -> None:
+        def pause() -> None:
+            if paused and self.guider.state is not GuiderState.STOPPED:
+                self.guider.pause(time.time())
+            elif not paused:
+                self.guider.resume(time.time())
+            self.events.state_changed()
+
+        self._act(pause)
+
+    def set_lock_position(self, x: float, y: float, exact: bool) -> None:
+        def lock() -> None:
+            if self.shape is None:
+                raise RemoteError("no lock position before the first frame")
+            width, height = self.shape
+            self.guider.lock_offset = LockOffset(x - (width - 1) / 2, y - (height - 1) / 2)
+
+        self._act(lock)
+
+    def clear_calibration(self) -> None:
+        self.guider.note(time.time(), "clear calibration asked: the configured one is kept")
+
+    def flip_calibration(self) -> None:
+        def flip() -> None:
+            c = self.guider.calibration
+            other = "east" if c.pier_side == "west" else "west"
+            self.guider.calibration = c.for_pointing(c.declination, other, c.binning)
+
+        self._act(flip)
+
+    def set_dec_guide_mode(self, mode: str) -> None:
+        self._act(lambda: self._change(dec_guiding=_DEC_MODES[mode]))
+
+    def set_output_enabled(self, enabled: bool) -> None:
+        def output() -> None:
+            self.output = enabled
+            self.guider.output_enabled = enabled
+
+        self._act(output)
+
+    def set_algo_param(self, axis: str, name: str, value: float) -> None:
+        if name not in _GAINS:
+            msg = f"no parameter {name!r} (the parameters: {', '.join(_GAINS)})"
+            raise RemoteError(msg)
+        if value < 0:
+            raise RemoteError(f"{name} must be zero or more, got {value}")
+        field = _GAINS[name]
+        gains = list(getattr(self.guider.controller.settings, field))
+        gains[0 if axis == "ra" else 1] = float(value)
+        self._act(lambda: self._change(**{field: tuple(gains)}))
+
+    def _change(self, **settings) -> None:
+        """New control settings, the learned history kept."""
+        controller: Controller = self.guider.controller
+        controller.settings = replace(controller.settings, **settings)
+        for axis in controller.axes:
+            axis.settings = controller.settings

@@ -1,0 +1,39 @@
+"""`donutguide guide --simulate`: the whole folder-guiding path with no hardware."""
+
+from __future__ import annotations
+
+import signal
+
+import numpy as np
+from astropy.io import fits
+
+from tests.guide.simulated import SimulatedGuiding
+
+
+def test_the_simulated_camera_saves_frames_that_are_guided_and_sigterm_stops_cleanly(tmp_path):
+    with SimulatedGuiding(tmp_path, 1.0, "--phd2-port", "0") as guiding:
+        guiding.wait_for(8, timeout=120)
+        assert guiding.stop() == 0
+    output = guiding.output()
+    assert "stopped:" in output and "Traceback" not in output
+    frames = sorted((tmp_path / "run" / "frames").glob("sim-*.fits"))
+    assert len(frames) >= 8
+    with fits.open(frames[0]) as hdul:
+        header = hdul[0].header
+        assert hdul[0].data.shape == (256, 256)
+        assert header["IMAGETYP"] == "LIGHT" and header["EXPTIME"] == 0.8
+        assert header["DATE-OBS"].startswith("20")
+    rows = guiding.rows("SELECT x, y, ok FROM frames WHERE x IS NOT NULL")
+    xy = np.array([(x, y) for x, y, ok in rows if ok])
+    assert len(xy) >= 6
+    assert np.abs(xy).max() < 0.5  # held: the simulated drift is ~0.001 px/s
+    pulses = guiding.rows("SELECT COUNT(*) FROM corrections WHERE sent_ms > 0")
+    assert pulses[0][0] > 0
+
+
+def test_ctrl_c_stops_the_simulation_cleanly(tmp_path):
+    with SimulatedGuiding(tmp_path, 1.0, "--phd2-port", "0") as guiding:
+        guiding.wait_for(3, timeout=120)
+        guiding.process.send_signal(signal.SIGINT)
+        assert guiding.process.wait(timeout=30) == 0
+    assert "stopped:" in guiding.output()

@@ -58,3 +58,10 @@ def test_a_settle_time_of_zero_settles_on_the_first_frame_in_range():
 def test_bad_settle_settings_are_refused_with_what_was_given(fields, words):
     with pytest.raises(InputError, match=words):
         Settle(**fields)
+
+
+def test_with_no_frame_the_timeout_still_ends_settling():
+    tracker = SettleTracker(Settle(pixels=1.0, time=5.0, timeout=30.0), start=0.0)
+    assert tracker.expired(29.0) is None
+    failed = tracker.expired(31.0)
+    assert failed.done and failed.status == 1 and "no frame settled" in failed.error

@@ -9,11 +9,13 @@ import time
 
 import numpy as np
 import pytest
-from phd2client.guider import Guider
 
 from tests.guide.simulated import SimulatedGuiding, free_port
 from tests.serve.phd2_wire import Wire, call_once
 
+Guider = pytest.importorskip(
+    "phd2client.guider", reason="phd2client: pip install --ignore-requires-python phd2client"
+).Guider
 CADENCE = 1.0
 
 

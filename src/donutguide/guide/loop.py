@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from donutguide.errors import InputError
@@ -108,6 +109,7 @@ class Guider:
         self._header_dec: float | None = None  # the last frame's DEC, when the mount is mute
         self.lock_offset = LockOffset()
         self.output_enabled = True  # False: decide, but send no pulse
+        self.idle_hooks: list[Callable[[], None]] = []
         self.hold_until = -math.inf  # frames started before this saw the mount move
         self.store.start_run(
             {
@@ -240,7 +242,10 @@ class Guider:
         return self.base_calibration.for_pointing(declination, side, int(key["binning"]))
 
     def relay(self) -> None:
-        """Pass on what the mount's driver said lately (its warnings and errors)."""
+        """Pass on what the mount's driver said lately (its warnings and errors), and call
+        the ``idle_hooks`` (at every frame and while waiting for one)."""
+        for hook in self.idle_hooks:
+            hook()
         if hasattr(self.mount, "relay"):
             self.mount.relay()
 

@@ -65,6 +65,8 @@ class GuiderControl:
         Of the dithers' random offsets.
     wait : float
         Seconds an action may wait for the loop to take it.
+    clock : callable
+        Now, on the frames' clock (unix s; a simulation's own time in tests).
     """
 
     def __init__(
@@ -77,19 +79,21 @@ class GuiderControl:
         equipment: dict | None = None,
         seed: int | None = None,
         wait: float = 120.0,
+        clock: Callable[[], float] = time.time,
     ):
         self.guider, self.bus = guider, bus
         self.events = StepEvents(guider, bus)
         self._pixel_scale, self._profile = pixel_scale, profile
         self._equipment = equipment or {"camera": "watched folder", "mount": "mount"}
         self.rng = np.random.default_rng(seed)
-        self.wait = wait
+        self.wait, self.clock = wait, clock
         self.tracker: SettleTracker | None = None
         self.since_dither = 0
         self.output = True
         self.shape: tuple[int, int] | None = None
         self.star: tuple[float, float] | None = None
         self._pending: queue.Queue = queue.Queue()
+        guider.idle_hooks.append(self.idle)
 
     # -- the loop's side -------------------------------------------------------------
 
@@ -106,6 +110,15 @@ class GuiderControl:
                 done["error"] = error
             done["event"].set()
 
+    def idle(self) -> None:
+        """While no frame comes: run the actions asked for, and end a settle whose
+        timeout has passed."""
+        if self.tracker is not None:
+            expired = self.tracker.expired(self.clock())
+            if expired is not None:
+                self._settling(expired, report=False)
+        self.run_pending()
+
     def after_frame(self, file: str, t_start: float, exposure: float, step: Step) -> None:
         """Publish the frame's events, follow settling and ``dither_every``; then run the
         actions asked for. Nothing here may stop the night: a failure is logged."""
@@ -113,7 +126,7 @@ class GuiderControl:
             self.events.after(file, t_start, exposure, step)
             self._follow(step)
         except Exception as error:
-            self.guider.note(time.time(), f"remote control: {type(error).__name__}: {error}")
+            self.guider.note(self.clock(), f"remote control: {type(error).__name__}: {error}")
         self.run_pending()
 
     def _follow(self, step: Step) -> None:
@@ -127,7 +140,7 @@ class GuiderControl:
         if self.tracker is not None:
             error = guider.lock_offset.error((shift.x, shift.y)) if trusted else None
             distance = None if error is None else math.hypot(*error)
-            self._settling(self.tracker.frame(time.time(), distance))
+            self._settling(self.tracker.frame(self.clock(), distance))
         settings = guider.controller.settings
         if trusted and guider.state in _GUIDING:
             self.since_dither += 1
@@ -135,12 +148,13 @@ class GuiderControl:
             if due and self.tracker is None:
                 self._dither(settings.dither_amount, False, Settle())
 
-    def _settling(self, progress) -> None:
-        self.bus.publish(
-            ev.Settling(
-                progress.distance, progress.time, progress.settle_time, progress.star_locked
+    def _settling(self, progress, report: bool = True) -> None:
+        if report:
+            self.bus.publish(
+                ev.Settling(
+                    progress.distance, progress.time, progress.settle_time, progress.star_locked
+                )
             )
-        )
         if progress.done:
             self.tracker = None
             self.bus.publish(
@@ -155,7 +169,7 @@ class GuiderControl:
     def _settle(self, settle: Settle) -> None:
         if self.tracker is not None:
             self.bus.publish(ev.SettleDone(1, "superseded by a new request"))
-        self.tracker = SettleTracker(settle, time.time())
+        self.tracker = SettleTracker(settle, self.clock())
         self.bus.publish(ev.SettleBegin(settle.pixels, settle.time, settle.timeout))
 
     def _act(self, action: Callable[[], Any]) -> Any:
@@ -171,7 +185,7 @@ class GuiderControl:
 
     def _set_state(self, state: GuiderState, message: str) -> None:
         self.guider.state = state
-        self.guider.note(time.time(), message)
+        self.guider.note(self.clock(), message)
         self.events.state_changed(message)
 
     # -- what a client reads ---------------------------------------------------------
@@ -242,9 +256,9 @@ class GuiderControl:
     def _guide(self, settle: Settle, recalibrate: bool) -> None:
         guider = self.guider
         if recalibrate:
-            guider.note(time.time(), "recalibration asked: the configured calibration is kept")
+            guider.note(self.clock(), "recalibration asked: the configured calibration is kept")
         if guider.state is GuiderState.PAUSED:
-            guider.resume(time.time())
+            guider.resume(self.clock())
         if guider.state in (GuiderState.STOPPED, GuiderState.LOOPING):
             guider.controller.reset()
             ready = guider.reference is not None
@@ -272,10 +286,10 @@ class GuiderControl:
                 pulse = guider.mount.pulse_guide(direction, abs(milliseconds))
                 longest = max(longest, pulse.applied_ms)
         guider.lock_offset = new
-        guider.hold_until = time.time() + longest / 1000.0
+        guider.hold_until = self.clock() + longest / 1000.0
         self.since_dither = 0
         guider.note(
-            time.time(),
+            self.clock(),
             f"dither: lock position moved to ({new.dx:+.2f}, {new.dy:+.2f}) px from the "
             f"original one; mount moved RA {moves[0]:+.0f} ms, Dec {moves[1]:+.0f} ms",
         )
@@ -297,9 +311,9 @@ class GuiderControl:
     def set_paused(self, paused: bool) -> None:
         def pause() -> None:
             if paused and self.guider.state is not GuiderState.STOPPED:
-                self.guider.pause(time.time())
+                self.guider.pause(self.clock())
             elif not paused:
-                self.guider.resume(time.time())
+                self.guider.resume(self.clock())
             self.events.state_changed()
 
         self._act(pause)
@@ -314,7 +328,7 @@ class GuiderControl:
         self._act(lock)
 
     def clear_calibration(self) -> None:
-        self.guider.note(time.time(), "clear calibration asked: the configured one is kept")
+        self.guider.note(self.clock(), "clear calibration asked: the configured one is kept")
 
     def flip_calibration(self) -> None:
         def flip() -> None:

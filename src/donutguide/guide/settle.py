@@ -69,6 +69,25 @@ class SettleTracker:
         self.frames = 0
         self.dropped = 0
 
+    def expired(self, t: float) -> SettleProgress | None:
+        """The failure when ``timeout`` has passed at ``t`` with no frame to settle on,
+        else None (asked while no frame comes)."""
+        elapsed = t - self.start
+        if elapsed < self.settle.timeout:
+            return None
+        return SettleProgress(
+            math.nan,
+            elapsed,
+            0.0,
+            False,
+            done=True,
+            status=1,
+            error=f"timed out after {elapsed:.0f} s: no frame settled within "
+            f"{self.settle.pixels:g} px for {self.settle.time:g} s",
+            total_frames=self.frames,
+            dropped_frames=self.dropped,
+        )
+
     def frame(self, t: float, distance: float | None) -> SettleProgress:
         """The progress after a frame taken at ``t``; ``distance`` None: not trusted."""
         self.frames += 1

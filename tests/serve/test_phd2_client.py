@@ -119,3 +119,38 @@ def test_a_silent_client_and_bad_requests_leave_guiding_unaffected(guiding):
     finally:
         silent.close()
         wire.close()
+
+
+def test_nina_and_ekos_drive_the_simulated_guider_their_own_ways(guiding):
+    port = guiding.port
+    events = Wire(port).caught_up()  # N.I.N.A. keeps one connection for the events
+    ekos = Wire(port).caught_up()
+    try:
+        nina = "8d3c0f6e-4b1a-4c2e-9f7d-2a5b6c7d8e9f"
+        _until(lambda: call_once(port, "get_app_state", None, nina)["result"] == "Guiding")
+        assert call_once(port, "get_pixel_scale", None, nina)["result"] == 1.0
+        settle = {"pixels": 1.5, "time": 2, "timeout": 60}
+        answer = call_once(port, "guide", {"settle": settle, "recalibrate": False}, nina)
+        assert answer == {"jsonrpc": "2.0", "result": 0, "id": nina}
+        assert events.event("SettleDone", timeout=90)["Status"] == 0
+        answer = call_once(port, "dither", {"amount": 4, "raOnly": True, "settle": settle}, "d1")
+        assert answer["result"] == 0 and answer["id"] == "d1"
+        dithered = events.event("GuidingDithered", timeout=30)
+        assert math.hypot(dithered["dx"], dithered["dy"]) <= 4.0
+        done = events.event("SettleDone", timeout=90)
+        assert (done["Status"], done["DroppedFrames"] <= done["TotalFrames"]) == (0, True)
+        ekos.send({"jsonrpc": "2.0", "method": "get_exposure", "id": 7})
+        assert ekos.answer() == {"jsonrpc": "2.0", "result": 1000, "id": 7}
+        frame = ekos.call("get_camera_frame_size", request_id=8)["result"]
+        assert frame == [256, 256]
+        lock = ekos.call("get_lock_position", request_id=9)["result"]
+        assert math.hypot(lock[0] - 127.5, lock[1] - 127.5) <= 4.0
+        assert ekos.call("set_paused", [True], 10)["result"] == 0
+        assert ekos.event("Paused", timeout=30)["Event"] == "Paused"
+        assert ekos.call("set_paused", [False], 11)["result"] == 0
+        assert ekos.event("Resumed", timeout=30)["Event"] == "Resumed"
+        step = ekos.event("GuideStep", timeout=30)
+        assert {"RADistanceRaw", "DECDistanceRaw", "AvgDist", "StarMass", "SNR"} <= set(step)
+    finally:
+        events.close()
+        ekos.close()

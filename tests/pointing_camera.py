@@ -10,13 +10,12 @@ from __future__ import annotations
 
 import math
 import time
-from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
-from astropy.io import fits
 
 from donutguide.mounts.base import MountError
+from donutguide.sources.folder_camera import save_frame
 from donutguide.sources.simulated import SimulatedCamera, Sky
 
 __all__ = ["PointingCamera"]
@@ -89,16 +88,9 @@ class PointingCamera:
             self.side = side if side in ("east", "west") else "west"
         except MountError:
             pass  # the mount is away: the stars stay where they were
-        started = datetime.now(timezone.utc)
+        started = time.time()
         frame, truth = self.camera.expose()
         self.count += 1
-        header = fits.Header()
-        for key, value in frame.header.items():
-            if key != "DATE-OBS":
-                header[key] = value
-        header["DATE-OBS"] = started.strftime("%Y-%m-%dT%H:%M:%S.%f")[:-3]
         path = self.folder / (name or f"science-{self.count:04d}.fits")
-        partial = path.with_name(path.name + ".part")
-        fits.PrimaryHDU(frame.data, header).writeto(partial)
-        partial.replace(path)
+        save_frame(frame, path, started)
         return path, np.array([truth["x"], truth["y"]])

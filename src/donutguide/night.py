@@ -23,7 +23,7 @@ from donutguide.mounts.simulated import MountModel, SimulatedMount
 from donutguide.reference import Reference
 from donutguide.sources.simulated import SimulatedCamera, Sky
 
-__all__ = ["NIGHTS", "Night", "NightResult", "simulate_night"]
+__all__ = ["NIGHTS", "Night", "NightResult", "rig", "simulate_night"]
 
 
 @dataclass(frozen=True)
@@ -137,9 +137,9 @@ def _unguided(night: Night, frames: int, progress) -> tuple:
     return np.array(times), np.array(xy), np.array(true), rejected
 
 
-def _guided(night: Night, frames: int, folder: Path, control: ControlSettings, progress) -> tuple:
+def rig(night: Night) -> tuple[SimulatedMount, SimulatedCamera, Calibration]:
+    """The night's simulated mount and camera, and the calibration a guider would use."""
     mount = SimulatedMount(night.mount)
-    camera = _camera(night, mount)
     calibration = Calibration.from_optics(
         plate_scale=night.plate_scale,
         angle=night.angle,
@@ -147,6 +147,11 @@ def _guided(night: Night, frames: int, folder: Path, control: ControlSettings, p
         declination=mount.declination(),
         pier_side=mount.pier_side(),
     )
+    return mount, _camera(night, mount), calibration
+
+
+def _guided(night: Night, frames: int, folder: Path, control: ControlSettings, progress) -> tuple:
+    mount, camera, calibration = rig(night)
     store = Store(folder / "guide.sqlite")
     references = folder / "references"
     shutil.rmtree(references, ignore_errors=True)  # a simulated night starts afresh

@@ -15,10 +15,8 @@ from pathlib import Path
 
 from donutguide.config import Config
 from donutguide.guide.calibration import Calibration
-from donutguide.mounts.simulated import SimulatedMount
-from donutguide.night import NIGHTS
+from donutguide.night import NIGHTS, rig
 from donutguide.sources.folder_camera import ClockedMount, FolderCamera
-from donutguide.sources.simulated import SimulatedCamera
 
 __all__ = ["Simulation", "simulation"]
 
@@ -44,23 +42,9 @@ def simulation(config: Config, out: Path, cadence: float) -> Simulation:
     frames = out / "frames"
     shutil.rmtree(out / "references", ignore_errors=True)
     shutil.rmtree(frames, ignore_errors=True)
-    mount = SimulatedMount(night.mount)
+    mount, camera, calibration = rig(night)
+    camera.field_name = f"SIMULATED-{time.strftime('%H%M%S')}"
     clocked = ClockedMount(mount)
-    camera = SimulatedCamera(
-        mount,
-        plate_scale=night.plate_scale,
-        angle=night.angle,
-        sky=night.sky,
-        seed=night.seed,
-        field_name=f"SIMULATED-{time.strftime('%H%M%S')}",
-    )
-    calibration = Calibration.from_optics(
-        plate_scale=night.plate_scale,
-        angle=night.angle,
-        guide_rates=mount.guide_rates(),
-        declination=mount.declination(),
-        pier_side=mount.pier_side(),
-    )
     settings = dataclasses.replace(
         config,
         run=dataclasses.replace(

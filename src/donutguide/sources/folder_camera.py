@@ -17,11 +17,12 @@ from pathlib import Path
 import numpy as np
 from astropy.io import fits
 
+from donutguide.frames import Frame
 from donutguide.mounts.base import Direction, Pulse
 from donutguide.mounts.simulated import SimulatedMount
 from donutguide.sources.simulated import SimulatedCamera
 
-__all__ = ["ClockedMount", "FolderCamera"]
+__all__ = ["ClockedMount", "FolderCamera", "save_frame"]
 
 
 class ClockedMount:
@@ -123,15 +124,21 @@ class FolderCamera:
             self.camera.mount.now = start - self.clocked.start
             frame, _ = self.camera.expose()
         self.written += 1
-        header = fits.Header()
-        for key, value in frame.header.items():
-            if key != "DATE-OBS":
-                header[key] = value
-        stamp = dt.datetime.fromtimestamp(start, tz=dt.timezone.utc)
-        header["DATE-OBS"] = stamp.strftime("%Y-%m-%dT%H:%M:%S.%f")[:-3]
-        header["OBJCTDEC"] = self.camera.mount.declination()
         path = self.folder / f"{self.prefix}-{self.written:05d}.fits"
-        partial = self.folder / f".{path.name}"
-        fits.PrimaryHDU(np.asarray(frame.data), header).writeto(partial, overwrite=True)
-        os.replace(partial, path)
-        return path
+        return save_frame(frame, path, start, OBJCTDEC=self.camera.mount.declination())
+
+
+def save_frame(frame: Frame, path: Path, start: float, **extra) -> Path:
+    """Save ``frame`` as a FITS file at ``path`` as camera programs do: whole at once
+    (written under a hidden name, then renamed), ``DATE-OBS`` the exposure's ``start``
+    (unix s, as UTC), ``extra`` keywords added."""
+    header = fits.Header()
+    for key, value in {**frame.header, **extra}.items():
+        if key != "DATE-OBS":
+            header[key] = value
+    stamp = dt.datetime.fromtimestamp(start, tz=dt.timezone.utc)
+    header["DATE-OBS"] = stamp.strftime("%Y-%m-%dT%H:%M:%S.%f")[:-3]
+    partial = path.with_name(f".{path.name}")
+    fits.PrimaryHDU(np.asarray(frame.data), header).writeto(partial, overwrite=True)
+    os.replace(partial, path)
+    return path

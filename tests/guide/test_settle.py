@@ -65,3 +65,16 @@ def test_with_no_frame_the_timeout_still_ends_settling():
     assert tracker.expired(29.0) is None
     failed = tracker.expired(31.0)
     assert failed.done and failed.status == 1 and "no frame settled" in failed.error
+
+
+def test_a_frame_exposed_while_the_mount_moved_neither_breaks_nor_ends_the_time_in_range():
+    tracker = SettleTracker(Settle(pixels=1.0, time=3.0, timeout=60.0), start=0.0)
+    progress = [
+        tracker.frame(1, 0.5),
+        tracker.frame(2, 3.0, moving=True),  # smeared by a pulse: not judged
+        tracker.frame(3, 0.4, moving=True),
+        tracker.frame(4, 0.6),
+    ]
+    assert [p.settle_time for p in progress] == [0.0, 1.0, 2.0, 3.0]
+    assert [p.done for p in progress] == [False, False, False, True]
+    assert progress[-1].dropped_frames == 0

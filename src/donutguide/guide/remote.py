@@ -136,13 +136,14 @@ class GuiderControl:
             height, width = guider.reference.shape
             self.shape = (width, height)
             self.star = ((width - 1) / 2 + shift.x, (height - 1) / 2 + shift.y)
-        trusted = shift is not None and shift.ok and not step.message.startswith("no correction")
+        trusted = shift is not None and shift.ok
+        held = trusted and step.message.startswith("no correction")  # exposed while moving
         if self.tracker is not None:
             error = guider.lock_offset.error((shift.x, shift.y)) if trusted else None
             distance = None if error is None else math.hypot(*error)
-            self._settling(self.tracker.frame(self.clock(), distance))
+            self._settling(self.tracker.frame(self.clock(), distance, moving=held))
         settings = guider.controller.settings
-        if trusted and guider.state in _GUIDING:
+        if trusted and not held and guider.state in _GUIDING:
             self.since_dither += 1
             due = settings.dither_every and self.since_dither >= settings.dither_every
             if due and self.tracker is None:

@@ -88,13 +88,20 @@ class SettleTracker:
             dropped_frames=self.dropped,
         )
 
-    def frame(self, t: float, distance: float | None) -> SettleProgress:
-        """The progress after a frame taken at ``t``; ``distance`` None: not trusted."""
+    def frame(self, t: float, distance: float | None, moving: bool = False) -> SettleProgress:
+        """The progress after a frame taken at ``t``; ``distance`` None: not trusted.
+
+        ``moving``: the frame was exposed while the mount moved (a pulse or the dither
+        ran): its distance is told, but it neither starts, breaks nor ends the time in
+        range.
+        """
         self.frames += 1
         trusted = distance is not None and math.isfinite(distance)
         if not trusted:
             self.dropped += 1
-        if trusted and distance <= self.settle.pixels:
+        if moving and trusted:
+            pass
+        elif trusted and distance <= self.settle.pixels:
             self.in_range_since = t if self.in_range_since is None else self.in_range_since
         else:
             self.in_range_since = None
@@ -108,7 +115,8 @@ class SettleTracker:
             "total_frames": self.frames,
             "dropped_frames": self.dropped,
         }
-        if self.in_range_since is not None and in_range >= self.settle.time:
+        judged = trusted and not moving
+        if judged and self.in_range_since is not None and in_range >= self.settle.time:
             return SettleProgress(**progress, done=True)
         if elapsed >= self.settle.timeout:
             error = (

@@ -248,3 +248,6 @@ def test_states_become_phd2_events_and_a_refused_frame_is_a_star_lost(wire, bus)
     bus.publish(ev.StateChanged("stopped", "guiding"))
     assert wire.event("GuidingStopped")["Event"] == "GuidingStopped"
     assert wire.event("AppState")["State"] == "Stopped"
+    bus.publish(ev.FrameMeasured(5, 6, "f6.fits", 12.0, 2.0, "stopped", Shift(0.1, 0.2)))
+    bus.publish(ev.Alert("after the frame"))
+    assert wire.message()["Event"] == "Alert"  # a stopped guider tells no frame

@@ -88,8 +88,8 @@ class Phd2Events:
 
     def _measured(self, event: ev.FrameMeasured) -> list[dict]:
         m = self.message
-        if self.state == "Paused":
-            return []  # PHD2 sends no guide steps while paused
+        if self.state in ("Paused", "Stopped"):
+            return []  # PHD2 sends no guide steps while paused, nor frames when stopped
         if self.state not in _GUIDING:
             return [m("LoopingExposures", event.wall, Frame=event.number)]
         dx, dy = event.shift.x - self.offset[0], event.shift.y - self.offset[1]

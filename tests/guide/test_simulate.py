@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import os
 import signal
+import subprocess
+import sys
+import time
 
 import numpy as np
 from astropy.io import fits
@@ -37,3 +41,37 @@ def test_ctrl_c_stops_the_simulation_cleanly(tmp_path):
         guiding.process.send_signal(signal.SIGINT)
         assert guiding.process.wait(timeout=30) == 0
     assert "stopped:" in guiding.output()
+
+
+def test_listening_beyond_this_computer_is_warned_of_once(tmp_path):
+    """Run in a private network namespace (only its own loopback): nothing outside the
+    test can reach the server it opens on every interface."""
+    folder = tmp_path / "run"
+    script = (
+        "ip link set lo up && exec "
+        f"{sys.executable} -m donutguide.cli guide --simulate --cadence 1 --out {folder} "
+        "--host 0.0.0.0 --phd2-port 4400"
+    )
+    log = tmp_path / "guide.out"
+    with open(log, "wb") as out:
+        process = subprocess.Popen(
+            ["unshare", "-n", "--", "sh", "-c", script],
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        )
+    try:
+        deadline = time.monotonic() + 60
+        while "watching" not in log.read_text() and time.monotonic() < deadline:
+            assert process.poll() is None, log.read_text()
+            time.sleep(0.2)
+    finally:
+        process.send_signal(signal.SIGTERM)  # its own PID: unshare and sh exec into it
+        try:
+            process.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+    text = log.read_text()
+    assert text.count("no authentication") == 1
+    assert "0.0.0.0:4400" in text

@@ -117,12 +117,14 @@ class Phd2Events:
 
     @staticmethod
     def _quality(shift) -> dict:
-        """StarMass (the frame's starlight over the reference's), SNR and HFD (unknown: 0)."""
-        significance = min(shift.significance_x, shift.significance_y)
-        finite = {k: v for k, v in (("StarMass", shift.flux_ratio), ("SNR", significance))}
-        return {k: round(v, 3) if math.isfinite(v) else 0.0 for k, v in finite.items()} | {
-            "HFD": 0.0
+        """StarMass (the frame's starlight over the reference's), SNR (the correlation
+        peak's significance) and HFD (not measured: 0)."""
+        values = {
+            "StarMass": shift.flux_ratio,
+            "SNR": min(shift.significance_x, shift.significance_y),
         }
+        quality = {k: round(v, 3) if math.isfinite(v) else 0.0 for k, v in values.items()}
+        return {**quality, "HFD": 0.0}
 
     def _refused(self, event: ev.FrameRefused) -> list[dict]:
         quality = self._quality(event.shift) if event.shift is not None else {}

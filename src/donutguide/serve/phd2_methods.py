@@ -160,6 +160,10 @@ def _done(action: Callable[..., None]) -> Callable[..., int]:
     return answer
 
 
+def _pair(size) -> list[int] | None:
+    return None if size is None else [int(size[0]), int(size[1])]
+
+
 def _xy(point) -> list[float] | None:
     return None if point is None else [round(float(point[0]), 3), round(float(point[1]), 3)]
 
@@ -199,7 +203,7 @@ METHODS: dict[str, tuple[tuple[Param, ...], Callable[..., Any]]] = {
     "get_pixel_scale": ((), lambda c: c.pixel_scale()),
     "get_exposure": ((), lambda c: c.exposure_ms()),
     "get_exposure_durations": ((), lambda c: [c.exposure_ms()]),
-    "get_camera_frame_size": ((), lambda c: c.frame_size() and list(c.frame_size())),
+    "get_camera_frame_size": ((), lambda c: _pair(c.frame_size())),
     "get_search_region": ((), lambda c: c.search_region()),
     "get_profiles": ((), lambda c: [{"id": _PROFILE_ID, "name": c.profile_name()}]),
     "get_profile": ((), lambda c: {"id": _PROFILE_ID, "name": c.profile_name()}),

@@ -203,8 +203,10 @@ class Phd2Server:
                 MsgVersion=1,
             )
         ]
-        for name, point in (("LockPositionSet", c.lock_position()), ("StarSelected", None)):
-            point = c.star_position() if name == "StarSelected" else point
+        for name, point in (
+            ("LockPositionSet", c.lock_position()),
+            ("StarSelected", c.star_position()),
+        ):
             if point is not None:
                 out.append(m(name, now, X=round(point[0], 3), Y=round(point[1], 3)))
         if c.calibrated():

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -12,6 +13,7 @@ import numpy as np
 from astropy.io import fits
 
 from tests.guide.simulated import SimulatedGuiding
+from tests.helpers import run_cli
 
 
 def test_the_simulated_camera_saves_frames_that_are_guided_and_sigterm_stops_cleanly(tmp_path):
@@ -75,3 +77,22 @@ def test_listening_beyond_this_computer_is_warned_of_once(tmp_path):
     text = log.read_text()
     assert text.count("no authentication") == 1
     assert "0.0.0.0:4400" in text
+
+
+def test_a_busy_port_ends_the_command_when_asked_for_and_is_warned_of_otherwise(tmp_path):
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        refused = run_cli("guide", "--simulate", "--out", tmp_path / "a", "--phd2-port", port)
+        assert refused.returncode == 2
+        assert f"cannot serve the PHD2 protocol on 127.0.0.1:{port}" in refused.stderr
+        config = tmp_path / "observatory.toml"
+        config.write_text(
+            f'[mount]\nbackend = "none"\n[camera]\nplate_scale = 1.0\n[run]\nphd2_port = {port}\n',
+            encoding="utf-8",
+        )
+        with SimulatedGuiding(tmp_path / "b", 1.0, "--config", str(config)) as guiding:
+            guiding.wait_for(2, timeout=120)
+            assert "guiding on without it" in guiding.output()
+        assert guiding.process.returncode == 0

@@ -166,7 +166,9 @@ def guide(
     mount.on_event = event
     port = settings.run.phd2_port if phd2_port is None else phd2_port
     name = "simulated mount" if simulate else settings.mount.backend
-    control, server = serve_phd2(settings, guider, port, host or settings.run.phd2_host, say, name)
+    control, server = serve_phd2(
+        settings, guider, port, host or settings.run.phd2_host, say, name, phd2_port is not None
+    )
 
     def report(arrival: Arrival, step: Step | None) -> None:
         say(_line(arrival, step))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ipaddress
+import time
 
 from donutguide.commands.common import fail
 from donutguide.config import Config
@@ -22,9 +23,12 @@ def _local(host: str) -> bool:
 
 
 def serve_phd2(
-    settings: Config, guider: Guider, port: int, host: str, say, mount_name: str
+    settings: Config, guider: Guider, port: int, host: str, say, mount_name: str, asked: bool
 ) -> tuple[GuiderControl, Phd2Server | None]:
-    """The guider's remote control, and its server on ``host:port`` (None for port 0)."""
+    """The guider's remote control, and its server on ``host:port`` (None for port 0).
+
+    A port that cannot be opened ends the command when ``asked`` (given on the
+    command line), and is warned of otherwise (the configuration's or the default)."""
     control = GuiderControl(
         guider,
         EventBus(),
@@ -37,10 +41,18 @@ def serve_phd2(
     try:
         server = Phd2Server(control, control.bus, host=host, port=port, mount=mount_name)
     except OSError as error:
-        raise fail(
+        message = (
             f"cannot serve the PHD2 protocol on {host}:{port}: {error} (is PHD2 or another "
             "guider running? choose another --phd2-port, or 0 for none)"
-        ) from None
+        )
+        if asked:  # the command line asked for it: it cannot be done
+            raise fail(message) from None
+        say(f"warning: {message}; guiding on without it")  # the night is not lost for it
+        guider.note(
+            time.time(),
+            f"{message}; guiding on without it",
+        )
+        return control, None
     if not _local(host):
         say(
             f"warning: the PHD2-compatible server listens on {host}:{server.port}, reachable "

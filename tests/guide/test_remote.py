@@ -10,12 +10,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from donutguide.guide import Calibration, ControlSettings, Guider, GuiderState, Store
+from donutguide.guide import Calibration, Guider, GuiderState, Store
 from donutguide.guide import events as ev
 from donutguide.guide.references import ReferenceLibrary
 from donutguide.guide.remote import GuiderControl, RemoteError
 from donutguide.guide.settle import Settle
 from donutguide.mounts import MountModel, SimulatedMount
+from donutguide.settings import ControlSettings, GuideSettings
 from donutguide.sources import SimulatedCamera
 
 
@@ -35,23 +36,18 @@ class Rig:
             calibration,
             Store(folder / "guide.sqlite"),
             ReferenceLibrary(folder / "references"),
-            control or ControlSettings(),
-            cadence=12.0,
+            GuideSettings(control or ControlSettings(), cadence=12.0),
         )
-        self.bus = ev.EventBus()
         self.events: list[ev.Event] = []
-        self.bus.subscribe(self.events.append)
-        self.control = GuiderControl(
-            self.guider, self.bus, seed=1, wait=30.0, clock=lambda: self.mount.now
-        )
+        self.guider.events.subscribe(self.events.append)
+        self.control = GuiderControl(self.guider, seed=1, wait=30.0, clock=lambda: self.mount.now)
         self.truths: list[dict] = []
 
     def frames(self, count: int) -> None:
         for _ in range(count):
             frame, truth = self.camera.expose()
-            step = self.guider.step(frame, truth["start"], self.camera.exposure)
+            self.guider.step(frame, truth["start"], self.camera.exposure)
             self.truths.append(truth)
-            self.control.after_frame(frame.name, truth["start"], self.camera.exposure, step)
 
     def ask(self, action, *args):
         """Call ``action`` from another thread while the loop takes frames; its result."""
@@ -177,7 +173,7 @@ def test_settling_ends_at_its_timeout_even_when_no_frame_comes(rig):
     rig.ask(rig.control.guide, Settle(pixels=1.0, time=5.0, timeout=30.0), False)
     began = len(rig.of(ev.SettleDone))
     rig.mount.now += 31.0  # the camera stopped: the loop only waits
-    rig.guider.relay()
+    rig.guider.serve()
     done = rig.of(ev.SettleDone)[began:]
     assert [d.status for d in done] == [1] and "no frame" in done[0].error
     assert not rig.control.settling()

@@ -11,6 +11,7 @@ from typing import Annotated
 import typer
 
 from donutguide.commands.common import fail
+from donutguide.commands.files import guide_calibration
 from donutguide.commands.observatory import (
     Watch,
     folder_source,
@@ -23,10 +24,11 @@ from donutguide.commands.phd2 import serve_phd2
 from donutguide.commands.simulate import simulation
 from donutguide.config import Config, ConfigError
 from donutguide.guide.calibration import Calibration
+from donutguide.guide.events import Alert, Event, MountBack, MountLost
 from donutguide.guide.loop import Guider, Step
 from donutguide.guide.references import ReferenceLibrary
 from donutguide.guide.store import Store
-from donutguide.guide.watch import exposure_start, guide_folder
+from donutguide.guide.watch import guide_folder
 from donutguide.mounts.base import MountError
 from donutguide.sources.folder import Arrival
 
@@ -54,6 +56,14 @@ def _line(arrival: Arrival, step: Step | None) -> str:
     return f"{text}  {step.message if not shift.ok or step.message else _pulses(step)}"
 
 
+def _console(event: Event) -> None:
+    """Say what the mount and its driver tell (the frames are said by ``report``)."""
+    if isinstance(event, (MountLost, MountBack)) or (
+        isinstance(event, Alert) and event.source == "mount"
+    ):
+        say(event.message)
+
+
 def _calibration(config: Config, mount) -> Calibration:
     """The calibration as made; the guide rates from the file, the config or the mount."""
     rates = config.mount.guide_rates
@@ -66,7 +76,7 @@ def _calibration(config: Config, mount) -> Calibration:
                 f"{error}; set mount.guide_rates in {config.source}"
             ) from None
     try:
-        return config.guide_calibration(guide_rates=rates)
+        return guide_calibration(config, guide_rates=rates)
     except ConfigError as error:
         raise fail(str(error)) from None
 
@@ -149,33 +159,19 @@ def guide(
         calibration,
         store,
         ReferenceLibrary(settings.run.folder / "references"),
-        settings.control,
-        max_shift=settings.measure.max_shift,
-        cadence=settings.run.cadence or 60.0,
-        measure_options={
-            k: v for k, v in settings.measure.reference_kwargs().items() if k != "max_shift"
-        },
+        settings.guide_settings(),
     )
 
-    def event(message: str) -> None:
+    for message in told:  # said before the guider listened to the mount
         guider.note(time.time(), message)
         say(message)
-
-    for message in told:
-        event(message)
-    mount.on_event = event
+    mount.on_event = lambda message: None  # the guider hears the mount from now on
+    guider.events.subscribe(_console)
     port = settings.run.phd2_port if phd2_port is None else phd2_port
     name = "simulated mount" if simulate else settings.mount.backend
-    control, server = serve_phd2(
+    server = serve_phd2(
         settings, guider, port, host or settings.run.phd2_host, say, name, phd2_port is not None
     )
-
-    def report(arrival: Arrival, step: Step | None) -> None:
-        say(_line(arrival, step))
-        if step is not None:
-            start, exposure = exposure_start(arrival), arrival.exposure or 0.0
-            control.after_frame(arrival.path.name, start, exposure, step)
-
     say(f"watching {source.folder} — log {store.path}; Ctrl-C to stop")
     if camera is not None:
         say(f"simulated camera: a frame every {cadence:g} s into {source.folder}")
@@ -184,10 +180,9 @@ def guide(
         guide_folder(
             guider,
             source,
-            keywords=settings.keywords,
             settle=settings.mount.settle,
             stop=stop_on_signals(),
-            report=report,
+            report=lambda arrival, step: say(_line(arrival, step)),
             tell=say,
             quiet=settings.run.quiet,
         )

@@ -7,7 +7,6 @@ import time
 
 from donutguide.commands.common import fail
 from donutguide.config import Config
-from donutguide.guide.events import EventBus
 from donutguide.guide.loop import Guider
 from donutguide.guide.remote import GuiderControl
 from donutguide.serve.phd2_server import Phd2Server
@@ -24,20 +23,23 @@ def _local(host: str) -> bool:
 
 def serve_phd2(
     settings: Config, guider: Guider, port: int, host: str, say, mount_name: str, asked: bool
-) -> tuple[GuiderControl, Phd2Server | None]:
-    """The guider's remote control, and its server on ``host:port`` (None for port 0).
+) -> Phd2Server | None:
+    """The guider's server for imaging programs on ``host:port`` (None for port 0).
 
     A port that cannot be opened ends the command when ``asked`` (given on the
-    command line), and is warned of otherwise (the configuration's or the default)."""
+    command line), and is warned of otherwise (the configuration's or the default).
+
+    Its remote control (which also dithers every ``control.dither_every`` frames)
+    follows the guider either way.
+    """
     control = GuiderControl(
         guider,
-        EventBus(),
         pixel_scale=settings.camera.plate_scale,
         profile=settings.source or "observatory.toml",
         equipment={"camera": f"FITS files in {settings.run.watch}", "mount": mount_name},
     )
     if port == 0:
-        return control, None
+        return None
     try:
         server = Phd2Server(control, control.bus, host=host, port=port, mount=mount_name)
     except OSError as error:
@@ -48,11 +50,8 @@ def serve_phd2(
         if asked:  # the command line asked for it: it cannot be done
             raise fail(message) from None
         say(f"warning: {message}; guiding on without it")  # the night is not lost for it
-        guider.note(
-            time.time(),
-            f"{message}; guiding on without it",
-        )
-        return control, None
+        guider.note(time.time(), f"{message}; guiding on without it", "warning")
+        return None
     if not _local(host):
         say(
             f"warning: the PHD2-compatible server listens on {host}:{server.port}, reachable "
@@ -60,4 +59,4 @@ def serve_phd2(
             "it can move the mount"
         )
     say(f"PHD2-compatible server on {host}:{server.port} (imaging programs: guider 'PHD2')")
-    return control, server.start()
+    return server.start()

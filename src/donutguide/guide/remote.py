@@ -1,18 +1,18 @@
 """The guider driven from outside (an imaging program through the PHD2-compatible
 server): guide, loop, stop, pause, dither and settle, and what the guider knows.
 
-Reading calls answer at once from the guider's attributes. Acting calls are
-queued and run on the guide loop's thread after its next frame (`run_pending`),
-the caller waiting for them; so nothing changes under the loop's feet.
-Settling is judged on the frames that follow (`after_frame`); a dither moves
-the lock position from the original one and the mount there at once.
+Reading calls answer at once from the guider's attributes. Acting calls go
+through `Guider.request` and run on the guide loop's thread (at the next frame,
+or while it waits for one), the caller waiting for them; so nothing changes
+under the loop's feet. Settling is judged on the frames that follow (the
+guider's events, heard on the loop's thread); a dither moves the lock position
+from the original one, and the mount there at once.
 """
 
 from __future__ import annotations
 
+import concurrent.futures
 import math
-import queue
-import threading
 import time
 from collections.abc import Callable
 from dataclasses import replace
@@ -24,9 +24,8 @@ from donutguide.errors import DonutguideError
 from donutguide.guide import events as ev
 from donutguide.guide.control import Controller
 from donutguide.guide.dither import LockOffset, dither_move, dither_offset
-from donutguide.guide.loop import Guider, GuiderState, Step
+from donutguide.guide.loop import Guider, GuiderState
 from donutguide.guide.settle import Settle, SettleTracker
-from donutguide.guide.step_events import StepEvents
 from donutguide.mounts.base import Direction
 
 __all__ = ["GuiderControl", "RemoteError"]
@@ -54,7 +53,7 @@ class GuiderControl:
     Parameters
     ----------
     guider : Guider
-    bus : EventBus
+        Its ``events`` carry what this control publishes too.
     pixel_scale : float or None
         Arcsec per px, from the configuration.
     profile : str
@@ -72,7 +71,6 @@ class GuiderControl:
     def __init__(
         self,
         guider: Guider,
-        bus: ev.EventBus,
         *,
         pixel_scale: float | None = None,
         profile: str = "observatory.toml",
@@ -81,8 +79,7 @@ class GuiderControl:
         wait: float = 120.0,
         clock: Callable[[], float] = time.time,
     ):
-        self.guider, self.bus = guider, bus
-        self.events = StepEvents(guider, bus)
+        self.guider, self.bus = guider, guider.events
         self._pixel_scale, self._profile = pixel_scale, profile
         self._equipment = equipment or {"camera": "watched folder", "mount": "mount"}
         self.rng = np.random.default_rng(seed)
@@ -91,56 +88,42 @@ class GuiderControl:
         self.since_dither = 0
         self.output = True
         self.shape: tuple[int, int] | None = None
+        self.lock = (0.0, 0.0)
         self.star: tuple[float, float] | None = None
-        self._pending: queue.Queue = queue.Queue()
         guider.idle_hooks.append(self.idle)
+        guider.events.subscribe(self._heard)
 
     # -- the loop's side -------------------------------------------------------------
 
-    def run_pending(self) -> None:
-        """Run the actions asked for since the last call (on the loop's thread)."""
-        while True:
-            try:
-                action, done = self._pending.get_nowait()
-            except queue.Empty:
-                return
-            try:
-                done["result"] = action()
-            except Exception as error:  # handed to the caller, never raised in the loop
-                done["error"] = error
-            done["event"].set()
-
     def idle(self) -> None:
-        """While no frame comes: run the actions asked for, and end a settle whose
-        timeout has passed."""
+        """At every frame and while none comes: end a settle whose timeout has passed."""
         if self.tracker is not None:
             expired = self.tracker.expired(self.clock())
             if expired is not None:
                 self._settling(expired, report=False)
-        self.run_pending()
 
-    def after_frame(self, file: str, t_start: float, exposure: float, step: Step) -> None:
-        """Publish the frame's events, follow settling and ``dither_every``; then run the
-        actions asked for. Nothing here may stop the night: a failure is logged."""
+    def _heard(self, event: ev.Event) -> None:
+        """Follow the frames (on the loop's thread); nothing here may stop the night."""
         try:
-            self.events.after(file, t_start, exposure, step)
-            self._follow(step)
+            if isinstance(event, ev.ReferenceChanged):
+                self.shape = (event.shape[1], event.shape[0])
+                self.lock = event.lock
+            elif isinstance(event, (ev.FrameMeasured, ev.FrameRefused)):
+                self._follow(event)
         except Exception as error:
             self.guider.note(self.clock(), f"remote control: {type(error).__name__}: {error}")
-        self.run_pending()
 
-    def _follow(self, step: Step) -> None:
+    def _follow(self, event: ev.FrameMeasured | ev.FrameRefused) -> None:
         """Settling and ``dither_every`` after a frame."""
-        shift, guider = step.shift, self.guider
-        if shift is not None and guider.reference is not None:
-            height, width = guider.reference.shape
-            self.shape = (width, height)
-            self.star = ((width - 1) / 2 + shift.x, (height - 1) / 2 + shift.y)
-        trusted = shift is not None and shift.ok
-        held = trusted and step.message.startswith("no correction")  # exposed while moving
+        guider, shift = self.guider, event.shift
+        trusted = isinstance(event, ev.FrameMeasured)
+        held = trusted and not event.used  # exposed while the mount moved, or not guiding
+        if trusted:
+            self.star = (self.lock[0] + shift.x, self.lock[1] + shift.y)
         if self.tracker is not None:
-            error = guider.lock_offset.error((shift.x, shift.y)) if trusted else None
-            distance = None if error is None else math.hypot(*error)
+            distance = (
+                math.hypot(*guider.lock_offset.error((shift.x, shift.y))) if (trusted) else None
+            )
             self._settling(self.tracker.frame(self.clock(), distance, moving=held))
         settings = guider.controller.settings
         if trusted and not held and guider.state in _GUIDING:
@@ -175,19 +158,16 @@ class GuiderControl:
 
     def _act(self, action: Callable[[], Any]) -> Any:
         """Run ``action`` on the loop's thread and return its result (or raise)."""
-        done: dict = {"event": threading.Event()}
-        self._pending.put((action, done))
-        if not done["event"].wait(self.wait):
-            msg = f"the guide loop did not take the request within {self.wait:.0f} s (no frames?)"
-            raise RemoteError(msg)
-        if "error" in done:
-            raise done["error"]
-        return done.get("result")
+        future = self.guider.request(lambda guider: action())
+        try:
+            return future.result(timeout=self.wait)
+        except concurrent.futures.TimeoutError:
+            future.cancel()
+            msg = f"the guide loop did not take the request within {self.wait:.0f} s"
+            raise RemoteError(msg) from None
 
     def _set_state(self, state: GuiderState, message: str) -> None:
-        self.guider.state = state
-        self.guider.note(self.clock(), message)
-        self.events.state_changed(message)
+        self.guider.enter(state, self.clock(), message)
 
     # -- what a client reads ---------------------------------------------------------
 
@@ -266,7 +246,6 @@ class GuiderControl:
             self._set_state(
                 GuiderState.PULL_IN if ready else GuiderState.WAITING, "guiding asked for"
             )
-        self.events.state_changed()
         self._settle(settle)
 
     def dither(self, amount: float, ra_only: bool, settle: Settle) -> None:
@@ -315,7 +294,6 @@ class GuiderControl:
                 self.guider.pause(self.clock())
             elif not paused:
                 self.guider.resume(self.clock())
-            self.events.state_changed()
 
         self._act(pause)
 

@@ -18,14 +18,14 @@ import numpy as np
 from astropy.io import fits
 
 from donutguide.frames import Frame
-from donutguide.mounts.base import Direction, Pulse
+from donutguide.mounts.base import Direction, MountBase, Pulse
 from donutguide.mounts.simulated import SimulatedMount
 from donutguide.sources.simulated import SimulatedCamera
 
 __all__ = ["ClockedMount", "FolderCamera", "save_frame"]
 
 
-class ClockedMount:
+class ClockedMount(MountBase):
     """A `SimulatedMount` whose time is the wall clock (s since ``start``), safe to
     share between the guider and the camera."""
 
@@ -65,9 +65,6 @@ class ClockedMount:
 
     def pier_side(self) -> str:
         return self.mount.pier_side()
-
-    def close(self) -> None:
-        """Nothing to let go of (a real mount disconnects)."""
 
 
 class FolderCamera:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sqlite3
 import time
@@ -23,13 +24,16 @@ from donutguide.commands.observatory import (
 from donutguide.commands.phd2 import serve_phd2
 from donutguide.commands.simulate import simulation
 from donutguide.config import Config, ConfigError
+from donutguide.errors import InputError
 from donutguide.guide.calibration import Calibration
 from donutguide.guide.events import Alert, Event, MountBack, MountLost
 from donutguide.guide.loop import Guider, Step
+from donutguide.guide.phd2_live import LivePHD2Log
 from donutguide.guide.references import ReferenceLibrary
 from donutguide.guide.store import Store
 from donutguide.guide.watch import guide_folder
 from donutguide.mounts.base import MountError
+from donutguide.settings import GuideSettings
 from donutguide.sources.folder import Arrival
 
 __all__ = ["guide"]
@@ -88,6 +92,20 @@ def _store(config: Config) -> Store:
         raise fail(
             f"cannot write the guide log in run.folder = {config.run.folder}: {error}"
         ) from None
+
+
+def _phd2_log(config: Config, settings: GuideSettings) -> LivePHD2Log | None:
+    """PHD2's guide log in the run folder (``run.phd2_log``), or None (said why)."""
+    if not config.run.phd2_log:
+        return None
+    logged = {"control": dataclasses.asdict(settings.control), "optics": dict(settings.optics)}
+    try:
+        log = LivePHD2Log(config.run.folder, logged)
+    except (InputError, OSError) as error:
+        say(f"no PHD2 guide log: {error}")
+        return None
+    say(f"PHD2 guide log: {log.path}")
+    return log
 
 
 GuideConfig = Annotated[
@@ -154,13 +172,17 @@ def guide(
     settings, mount, calibration, camera = _parts(config, simulate, cadence, out, told)
     store = _store(settings)
     source = folder_source(settings, None if simulate else watch, done=store.has_file)
+    guide_settings = settings.guide_settings()
     guider = Guider(
         mount,
         calibration,
         store,
         ReferenceLibrary(settings.run.folder / "references"),
-        settings.guide_settings(),
+        guide_settings,
     )
+    phd2_log = _phd2_log(settings, guide_settings)
+    if phd2_log is not None:
+        guider.events.subscribe(phd2_log)
 
     for message in told:  # said before the guider listened to the mount
         guider.note(time.time(), message)
@@ -192,6 +214,8 @@ def guide(
         if camera is not None:
             camera.stop()
         summary = store.summary()
+        if phd2_log is not None:
+            phd2_log.close()
         mount.close()
         store.close()
     rms = summary["rms_px"]

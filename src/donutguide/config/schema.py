@@ -207,6 +207,9 @@ def _run() -> dict[str, Key]:
             "address it listens on (127.0.0.1 = this computer only: it has no password)",
             "127.0.0.1",
         ),
+        "phd2_log": boolean().about(
+            "also write PHD2's guide log (PHD2_GuideLog_*.txt) in the run folder", True
+        ),
     }
 
 

@@ -98,3 +98,4 @@ class RunConfig:
     quiet: float = 0.0
     phd2_port: int = 4400
     phd2_host: str = "127.0.0.1"
+    phd2_log: bool = True

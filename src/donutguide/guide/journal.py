@@ -9,6 +9,7 @@ the events table.
 from __future__ import annotations
 
 import dataclasses
+import json
 from collections.abc import Callable
 
 from donutguide.guide.events import (
@@ -22,7 +23,7 @@ from donutguide.guide.events import (
     ReferenceChanged,
     StateChanged,
 )
-from donutguide.guide.records import CorrectionRecord, EventRecord, FrameRecord
+from donutguide.guide.records import CorrectionRecord, EventRecord, FrameRecord, PointingRecord
 from donutguide.guide.store import Store
 from donutguide.measure.shift import Shift
 
@@ -64,6 +65,9 @@ class Journal:
         if message:
             record = EventRecord(self.store.run, event.when, event.wall, self.state(), message)
             self.store.write_event(record)
+        if isinstance(event, ReferenceChanged) and event.calibration:
+            calibration = json.dumps(event.calibration)
+            self.store.write_pointing(PointingRecord(self.store.run, event.when, calibration))
         if isinstance(event, ReferenceChanged) and event.row:
             record = FrameRecord(
                 run=self.store.run,

@@ -20,6 +20,7 @@ from donutguide.guide.records import (
     CorrectionRecord,
     EventRecord,
     FrameRecord,
+    PointingRecord,
     RunRecord,
     create_table,
     values,
@@ -89,6 +90,11 @@ class Store:
         """Write one event of the night."""
         with self.connection:
             self._insert("events", event)
+
+    def write_pointing(self, pointing: PointingRecord) -> None:
+        """Write the calibration a new reference's field is guided with."""
+        with self.connection:
+            self._insert("pointings", pointing)
 
     def has_file(self, file: str) -> bool:
         """Whether a frame from ``file`` was logged in any run of this log."""

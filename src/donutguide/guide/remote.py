@@ -28,12 +28,12 @@ from donutguide.guide.loop import Guider, GuiderState
 from donutguide.guide.settle import Settle, SettleTracker
 from donutguide.mounts.base import Direction
 
-__all__ = ["GuiderControl", "RemoteError"]
+__all__ = ["PHD2_STATES", "GuiderControl", "RemoteError"]
 
 _GUIDING = (GuiderState.PULL_IN, GuiderState.GUIDING)
 _DEC_MODES = {"Auto": "both", "North": "north", "South": "south", "Off": "off"}
 _GAINS = {"Proportional": "proportional", "Integral": "integral", "Derivative": "derivative"}
-_STATES = {
+PHD2_STATES = {
     "stopped": "Stopped",
     "looping": "Looping",
     "waiting": "Looping",
@@ -41,6 +41,7 @@ _STATES = {
     "guiding": "Guiding",
     "paused": "Paused",
 }
+"""The guider's states (`GuiderState` values) as PHD2's application states."""
 
 
 class RemoteError(DonutguideError):
@@ -121,9 +122,8 @@ class GuiderControl:
         if trusted:
             self.star = (self.lock[0] + shift.x, self.lock[1] + shift.y)
         if self.tracker is not None:
-            distance = (
-                math.hypot(*guider.lock_offset.error((shift.x, shift.y))) if (trusted) else None
-            )
+            error = guider.lock_offset.error((shift.x, shift.y)) if trusted else None
+            distance = None if error is None else math.hypot(*error)
             self._settling(self.tracker.frame(self.clock(), distance, moving=held))
         settings = guider.controller.settings
         if trusted and not held and guider.state in _GUIDING:
@@ -172,7 +172,7 @@ class GuiderControl:
     # -- what a client reads ---------------------------------------------------------
 
     def state(self) -> str:
-        return _STATES.get(self.guider.state.value, "Looping")
+        return PHD2_STATES.get(self.guider.state.value, "Looping")
 
     def connected(self) -> bool:
         return True

@@ -12,21 +12,10 @@ import math
 import socket
 
 from donutguide.guide import events as ev
+from donutguide.guide.remote import PHD2_STATES
 
-__all__ = ["APP_STATE_OF", "Phd2Events", "app_state"]
+__all__ = ["Phd2Events", "app_state"]
 
-APP_STATE_OF = {
-    "stopped": "Stopped",
-    "looping": "Looping",
-    "waiting": "Looping",
-    "calibrating": "Calibrating",
-    "pull-in": "Guiding",
-    "guiding": "Guiding",
-    "settling": "Guiding",
-    "lost": "LostLock",
-    "paused": "Paused",
-}
-"""The guider's states (`GuiderState` values) as PHD2 application states."""
 
 _GUIDING = ("Guiding", "LostLock")
 _DIRECTIONS = {"W": "West", "E": "East", "N": "North", "S": "South"}
@@ -35,7 +24,7 @@ _AVERAGE = 0.3  # weight of the newest frame in AvgDist, PHD2's smoothing of the
 
 def app_state(state: str) -> str:
     """The PHD2 application state for a guider state (unknown ones read as Looping)."""
-    return APP_STATE_OF.get(state, "Looping")
+    return PHD2_STATES.get(state, "Looping")
 
 
 class Phd2Events:

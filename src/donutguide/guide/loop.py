@@ -1,7 +1,9 @@
 """The guide loop: a state machine that turns each new frame into pulses.
 
 States: ``waiting`` (no reference yet) -> ``pull-in`` (a few frames after a new
-reference) -> ``guiding``; ``paused`` measures and logs but sends nothing. A frame
+reference) -> ``guiding``; ``paused``, ``looping`` and ``stopped`` (as an imaging
+program asks) measure and log but send nothing. The stars are held at the lock
+position: the reference's, moved by a dither (`lock_offset`). A frame
 of another field, filter, binning, size or pier side switches reference (from the
 library when known). Any error with one frame is logged and the loop goes on;
 nothing is sent on a frame that is not trusted, nor on one held back.
@@ -15,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import math
 from collections.abc import Callable
 
 from donutguide.errors import InputError
@@ -22,6 +25,7 @@ from donutguide.frames import Frame
 from donutguide.guide.calibration import Calibration
 from donutguide.guide.control import AxisDecision, Controller
 from donutguide.guide.correct import correct, px_per_ms
+from donutguide.guide.dither import LockOffset
 from donutguide.guide.events import (
     Alert,
     Event,
@@ -55,6 +59,15 @@ class GuiderState(enum.Enum):
     PULL_IN = "pull-in"
     GUIDING = "guiding"
     PAUSED = "paused"
+    LOOPING = "looping"
+    STOPPED = "stopped"
+
+
+_NOT_CORRECTING = {
+    GuiderState.PAUSED: "paused",
+    GuiderState.LOOPING: "looping: measured, not corrected",
+    GuiderState.STOPPED: "stopped: measured, not corrected",
+}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -127,6 +140,10 @@ class Guider:
         self._header_dec: float | None = None  # the last frame's DEC, when the mount is mute
         self._frames = 0  # frames told in this run
         self._requests = Requests(self)
+        self.lock_offset = LockOffset()  # the lock position, from the reference's
+        self.output_enabled = True  # False: measure and decide nothing, send nothing
+        self.hold_until = -math.inf  # frames started before this saw the mount move
+        self.idle_hooks: list[Callable[[], None]] = []
         self.events = EventBus()
         self.store.start_run(
             {
@@ -146,8 +163,15 @@ class Guider:
         return self._requests.put(action)
 
     def serve(self) -> int:
-        """Run the requests waiting (on the loop's thread only); return how many."""
+        """Run the ``idle_hooks`` and the requests waiting (on the loop's thread only, at
+        every frame and while waiting for one); return how many requests ran."""
+        for hook in self.idle_hooks:
+            hook()
         return self._requests.run()
+
+    def enter(self, state: GuiderState, t: float, message: str = "") -> None:
+        """Go to ``state`` as asked from outside (stop, loop, guide), telling it."""
+        self._enter(state, t, message)
 
     # -- telling ---------------------------------------------------------------------
 
@@ -211,6 +235,8 @@ class Guider:
         """
         try:
             self.serve()
+            if t_start < self.hold_until and not hold:
+                hold = "exposed while the mount moved to a dither position"
             self.relay()
             facts = frame.facts or frame_facts(frame.header)
             key = facts.reference_key(frame.data.shape)
@@ -266,7 +292,11 @@ class Guider:
             self.library.save(key, frame.data)
         self.reference, self.key, self.calibration = candidate, key, calibration
         self.controller.reset()
-        self._enter(GuiderState.PULL_IN, t)
+        self.lock_offset = LockOffset()
+        if self.state is GuiderState.PAUSED:
+            self._resume_to = GuiderState.PULL_IN
+        elif self.state not in _NOT_CORRECTING:  # looping or stopped stay so
+            self._enter(GuiderState.PULL_IN, t)
         self.reference_name = frame.name if stored is None else f"library ({frame.name})"
         message = f"new reference from {source} for {describe_key(key)}"
         height, width = frame.data.shape
@@ -353,15 +383,16 @@ class Guider:
                 )
             )
             return Step(self.state, shift, message=f"no correction: {shift.reason}")
-        held = "paused" if state is GuiderState.PAUSED else hold
+        held = _NOT_CORRECTING.get(state) or hold or self._output_held()
+        error = self.lock_offset.error((shift.x, shift.y))
         decisions, pulses, corrections = (), (), ()
         if not held:
             self._after_reconnection(t_start)
             timing = (t_start, exposure, self.cadence)
             decisions, pulses, corrections = correct(
-                self.controller, self.calibration, self.mount, shift, timing
+                self.controller, self.calibration, self.mount, error, timing
             )
-        back = -self.calibration.to_mount((shift.x, shift.y)) * px_per_ms(self.calibration)
+        back = -self.calibration.to_mount(error) * px_per_ms(self.calibration)
         self._publish(
             FrameMeasured(
                 number,
@@ -380,10 +411,13 @@ class Guider:
         )
         if state is GuiderState.PAUSED:
             return Step(self.state, shift, message="paused: no correction")
-        if hold:
-            return Step(self.state, shift, message=f"no correction: {hold}")
+        if held:
+            return Step(self.state, shift, message=f"no correction: {held}")
         self._pulled_in(t_start)
         return Step(self.state, shift, decisions, pulses)
+
+    def _output_held(self) -> str:
+        return "" if self.output_enabled else "guide output disabled"
 
     def _pulled_in(self, t: float) -> None:
         if self.state is GuiderState.PULL_IN and self.controller.axes[0].frames >= (

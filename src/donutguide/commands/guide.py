@@ -6,12 +6,15 @@ import dataclasses
 import math
 import sqlite3
 import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
 
 from donutguide.commands.common import fail
 from donutguide.commands.files import guide_calibration
-from donutguide.commands.monitor import MonitorHost, MonitorPort, serving_monitor
+from donutguide.commands.monitor import MonitorPort, serving_monitor
 from donutguide.commands.observatory import (
-    ConfigPath,
     Watch,
     folder_source,
     open_config,
@@ -19,6 +22,8 @@ from donutguide.commands.observatory import (
     say,
     stop_on_signals,
 )
+from donutguide.commands.phd2 import serve_phd2
+from donutguide.commands.simulate import simulation
 from donutguide.config import Config, ConfigError
 from donutguide.errors import InputError
 from donutguide.guide.calibration import Calibration
@@ -104,29 +109,79 @@ def _phd2_log(config: Config, settings: GuideSettings) -> LivePHD2Log | None:
     return log
 
 
+GuideConfig = Annotated[
+    Path | None,
+    typer.Option("--config", "-c", help="The observatory.toml (see `config init`)."),
+]
+Simulate = Annotated[
+    bool,
+    typer.Option(
+        "--simulate",
+        help="No hardware: a simulated camera saves frames into OUT/frames in real time and "
+        "the simulated mount (drift, periodic error) is guided from them.",
+    ),
+]
+Cadence = Annotated[
+    float, typer.Option(min=0.2, help="With --simulate: seconds from one frame to the next.")
+]
+Out = Annotated[Path, typer.Option(help="With --simulate: the run folder (log, frames).")]
+Phd2Port = Annotated[
+    int | None,
+    typer.Option(
+        min=0,
+        max=65535,
+        help="Port of the PHD2-compatible server (default: run.phd2_port, 4400; 0: none).",
+    ),
+]
+Host = Annotated[
+    str | None,
+    typer.Option(
+        help="Address the PHD2-compatible server and the web monitor listen on "
+        "(default: run.phd2_host and run.monitor_host, 127.0.0.1)."
+    ),
+]
+
+
+def _parts(config: Path | None, simulate: bool, cadence: float, out: Path, told: list[str]):
+    """The configuration, the mount, its calibration, and the simulated camera or None."""
+    if not simulate:
+        if config is None:
+            raise fail("give --config observatory.toml (or --simulate to try without hardware)")
+        settings = open_config(config)
+        mount = open_mount(settings, told.append)
+        return settings, mount, _calibration(settings, mount), None
+    base = open_config(config) if config is not None else Config(source="--simulate")
+    parts = simulation(base, out, cadence)
+    return parts.config, parts.mount, parts.calibration, parts.camera
+
+
 def guide(
-    config: ConfigPath,
+    config: GuideConfig = None,
     watch: Watch = None,
+    simulate: Simulate = False,
+    cadence: Cadence = 5.0,
+    out: Out = Path("runs/simulate"),
+    phd2_port: Phd2Port = None,
     monitor_port: MonitorPort = None,
-    host: MonitorHost = None,
+    host: Host = None,
 ) -> None:
     """Guide the mount from the science frames saved into the watched folder.
 
     Every frame is measured against the field's reference (the first frame,
     or the one kept from an earlier night); trusted shifts become pulses sent
     through the configured mount. Everything goes into RUN_FOLDER/guide.sqlite.
-    The night's web page is served on http://127.0.0.1:8400/ (--monitor-port).
+    Imaging programs (N.I.N.A., Ekos, SGP...) drive it as PHD2 on port 4400; the
+    night's web page is on http://127.0.0.1:8400/ (--monitor-port).
     Stop with Ctrl-C.
     """
-    settings = open_config(config)
-    store = _store(settings)
-    source = folder_source(settings, watch, done=store.has_file)
     told: list[str] = []
-    mount = open_mount(settings, told.append)
+    settings, mount, calibration, camera = _parts(config, simulate, cadence, out, told)
+    store = _store(settings)
+    source = folder_source(settings, None if simulate else watch, done=store.has_file)
     guide_settings = settings.guide_settings()
     guider = Guider(
         mount,
-        _calibration(settings, mount),
+        calibration,
         store,
         ReferenceLibrary(settings.run.folder / "references"),
         guide_settings,
@@ -135,6 +190,7 @@ def guide(
     if phd2_log is not None:
         guider.events.subscribe(phd2_log)
 
+    server = None
     try:
         with serving_monitor(guider.events, settings, monitor_port, host):
             for message in told:  # said before the guider listened to the mount
@@ -142,7 +198,21 @@ def guide(
                 say(message)
             mount.on_event = lambda message: None  # the guider hears the mount from now on
             guider.events.subscribe(_console)
+            port = settings.run.phd2_port if phd2_port is None else phd2_port
+            name = "simulated mount" if simulate else settings.mount.backend
+            server = serve_phd2(
+                settings,
+                guider,
+                port,
+                host or settings.run.phd2_host,
+                say,
+                name,
+                phd2_port is not None,
+            )
             say(f"watching {source.folder} — log {store.path}; Ctrl-C to stop")
+            if camera is not None:
+                say(f"simulated camera: a frame every {cadence:g} s into {source.folder}")
+                camera.start()
             guide_folder(
                 guider,
                 source,
@@ -153,6 +223,10 @@ def guide(
                 quiet=settings.run.quiet,
             )
     finally:
+        if server is not None:
+            server.close()
+        if camera is not None:
+            camera.stop()
         summary = store.summary()
         if phd2_log is not None:
             phd2_log.close()

@@ -11,6 +11,7 @@ from astropy.utils.exceptions import AstropyWarning
 
 from donutguide.errors import InputError
 from donutguide.frames import Frame
+from donutguide.io.limits import check_cards, check_declared_size, check_inflated_size
 from donutguide.io.raw import read_plain_primary
 
 __all__ = ["read_frame"]
@@ -60,6 +61,31 @@ def _pixels(item, path: str, index: int) -> np.ndarray:
     return np.asarray(data)
 
 
+def _is_gzip(path: str) -> bool:
+    with open(path, "rb") as handle:
+        return handle.read(2) == b"\x1f\x8b"
+
+
+def _unreadable(path: str, error: Exception) -> InputError:
+    """The error for a file astropy could not read, without astropy's advice to force it."""
+    told = str(error).split(" If this is really a FITS file", 1)[0]
+    if isinstance(error, KeyError):
+        told = f"a required card is missing: {error.args[0] if error.args else error}"
+    msg = f"could not read {path} as a FITS image ({told}); expected a FITS file with an image"
+    return InputError(msg)
+
+
+def _read_plain(path: str):
+    """`read_plain_primary`, its failures to read the file (not the header) as `InputError`."""
+    try:
+        return read_plain_primary(path)
+    except InputError:
+        raise
+    except (OSError, ValueError) as error:  # locked, vanished or shrinking while read
+        msg = f"could not read {path} ({type(error).__name__}: {error})"
+        raise InputError(msg) from error
+
+
 def read_frame(path: str | os.PathLike, hdu: int | str | None = None) -> Frame:
     """Read one image HDU of a FITS file (plain, gzip or tile-compressed).
 
@@ -83,19 +109,19 @@ def read_frame(path: str | os.PathLike, hdu: int | str | None = None) -> Frame:
         msg = f"no such file: {path!r} (expected a FITS image)"
         raise InputError(msg)
     if hdu in (None, 0):
-        try:
-            plain = read_plain_primary(path)
-        except (OSError, ValueError) as error:  # locked, vanished or shrinking while read
-            msg = f"could not read {path} ({type(error).__name__}: {error})"
-            raise InputError(msg) from error
+        plain = _read_plain(path)
         if plain is not None:
             return Frame(data=plain[0], header=plain[1], path=path, hdu=0)
     try:
+        if _is_gzip(path):
+            check_inflated_size(path)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", AstropyWarning)
             with fits.open(path, memmap=False, do_not_scale_image_data=True) as hdus:
                 index = _choose(hdus, hdu, path)
                 item = hdus[index]
+                check_cards(item.header, path)
+                check_declared_size(item.header, path)
                 data = _pixels(item, path, index)
                 header = item.header.copy()
         truncated = [w for w in caught if "truncated" in str(w.message).lower()]
@@ -104,8 +130,7 @@ def read_frame(path: str | os.PathLike, hdu: int | str | None = None) -> Frame:
     except InputError:
         raise
     except Exception as error:  # astropy raises many kinds for a bad file
-        msg = f"could not read {path} as a FITS image ({type(error).__name__}: {error})"
-        raise InputError(msg) from error
+        raise _unreadable(path, error) from error
     if data.ndim != 2:
         msg = (
             f"HDU {index} of {path} holds a {data.ndim}-D image of shape {data.shape}; "

@@ -14,10 +14,13 @@ import numpy as np
 from astropy.io import fits
 
 from donutguide.errors import InputError
+from donutguide.io.limits import check_cards, check_declared_size
 
 __all__ = ["read_plain_primary"]
 
 _BLOCK = 2880
+_CHUNK = 1 << 20
+_MAX_HEADER = 1000 * _BLOCK
 _TYPES = {8: ">u1", 16: ">i2", 32: ">i4", 64: ">i8", -32: ">f4", -64: ">f8"}
 
 
@@ -29,22 +32,31 @@ def _header_end(buffer: bytes) -> int:
     return -1
 
 
-def _parse(header, path: str, offset: int, available: int):
-    """Shape and dtype of a plain 2-D primary image, or None if it is not one."""
+def _parse(header, path: str):
+    """Shape and dtype of a plain 2-D primary image, or None if it is not one.
+
+    Raises
+    ------
+    InputError
+        When a card cannot be parsed, an axis length is missing, or the image declared
+        is larger than `MAX_IMAGE_BYTES`.
+    """
+    check_cards(header, path)
+    check_declared_size(header, path)
     if header.get("NAXIS") != 2 or header.get("BSCALE", 1.0) != 1.0:
         return None
     dtype = _TYPES.get(header.get("BITPIX"))
     if dtype is None or header.get("GROUPS", False):
         return None
-    shape = (int(header["NAXIS2"]), int(header["NAXIS1"]))
-    needed = offset + shape[0] * shape[1] * np.dtype(dtype).itemsize
-    if available < needed:
-        msg = (
-            f"{path} is truncated: its header declares a {shape[1]}×{shape[0]} image "
-            f"({needed} bytes with the header) but the file has {available} bytes"
-        )
-        raise InputError(msg)
-    return shape, np.dtype(dtype)
+    return (header["NAXIS2"], header["NAXIS1"]), np.dtype(dtype)
+
+
+def _truncated(path: str, shape, needed: int, available: int) -> InputError:
+    msg = (
+        f"{path} is truncated: its header declares a {shape[1]}×{shape[0]} image "
+        f"({needed} bytes with the header) but the file has {available} bytes"
+    )
+    return InputError(msg)
 
 
 def _native(data: np.ndarray) -> np.ndarray:
@@ -56,11 +68,18 @@ def _native(data: np.ndarray) -> np.ndarray:
 
 
 def read_plain_primary(path: str):
-    """Return ``(data, header)`` for a plain (or gzip) 2-D primary image, or None."""
+    """Return ``(data, header)`` for a plain (or gzip) 2-D primary image, or None.
+
+    Raises
+    ------
+    InputError
+        When the header cannot be used (see `_parse`) or the file is truncated.
+    """
     with open(path, "rb") as handle:
         start = handle.read(6)
         if start[:2] == b"\x1f\x8b":
-            return _read_gzip(path, handle)
+            handle.seek(0)
+            return _read_gzip(path, _Inflater(handle))
         if start != b"SIMPLE":
             return None
         handle.seek(0)
@@ -69,32 +88,74 @@ def read_plain_primary(path: str):
         except Exception:
             return None
         offset = -(-handle.tell() // _BLOCK) * _BLOCK
-    layout = _parse(header, path, offset, os.path.getsize(path))
+    layout = _parse(header, path)
     if layout is None:
         return None
     shape, dtype = layout
+    needed = offset + shape[0] * shape[1] * dtype.itemsize
+    if os.path.getsize(path) < needed:
+        raise _truncated(path, shape, needed, os.path.getsize(path))
     data = np.fromfile(path, dtype=dtype, count=shape[0] * shape[1], offset=offset)
     return _native(data.reshape(shape)), header
 
 
-def _read_gzip(path: str, handle):
-    handle.seek(0)
+class _Inflater:
+    """A gzip stream inflated on demand, never more than asked for."""
+
+    def __init__(self, handle) -> None:
+        self._handle = handle
+        self._inflater = zlib.decompressobj(31)
+        self._pending = b""
+
+    def read_into(self, target: memoryview) -> int:
+        """Fill ``target`` from the stream; return the bytes written (fewer at its end)."""
+        filled = 0
+        while filled < len(target) and not self._inflater.eof:
+            if not self._pending:
+                self._pending = self._handle.read(_CHUNK)
+                if not self._pending:
+                    break
+            piece = self._inflater.decompress(self._pending, min(_CHUNK, len(target) - filled))
+            self._pending = self._inflater.unconsumed_tail
+            target[filled : filled + len(piece)] = piece
+            filled += len(piece)
+        return filled
+
+
+def _read_gzip_header(path: str, stream: _Inflater):
+    """The header of a gzip FITS file and its length in bytes, or None."""
+    buffer = bytearray()
+    while len(buffer) < _MAX_HEADER:
+        block = bytearray(_BLOCK)
+        if stream.read_into(memoryview(block)) < _BLOCK:
+            return None
+        buffer += block
+        if len(buffer) == _BLOCK and buffer[:6] != b"SIMPLE":
+            return None
+        end = _header_end(buffer[-_BLOCK:])
+        if end >= 0:
+            try:
+                return fits.Header.fromstring(buffer.decode("ascii", "replace")), len(buffer)
+            except Exception:
+                return None
+    return None
+
+
+def _read_gzip(path: str, stream: _Inflater):
+    """The pixels of a gzip file, inflated only after its header says how many there are."""
     try:
-        buffer = zlib.decompress(handle.read(), 31)
+        found = _read_gzip_header(path, stream)
+        if found is None:
+            return None
+        header, offset = found
+        layout = _parse(header, path)
+        if layout is None:
+            return None
+        shape, dtype = layout
+        data = np.empty(shape, dtype=dtype)
+        filled = stream.read_into(memoryview(data.reshape(-1).view(np.uint8)))
     except zlib.error:
-        return None  # truncated or not gzip after all: astropy will say what is wrong
-    if buffer[:6] != b"SIMPLE":
-        return None
-    end = _header_end(buffer)
-    if end < 0:
-        return None
-    try:
-        header = fits.Header.fromstring(buffer[:end].decode("ascii", "replace"))
-    except Exception:
-        return None
-    layout = _parse(header, path, end, len(buffer))
-    if layout is None:
-        return None
-    shape, dtype = layout
-    data = np.frombuffer(buffer, dtype=dtype, count=shape[0] * shape[1], offset=end)
-    return _native(data.reshape(shape)), header
+        return None  # a damaged stream: astropy will say what is wrong
+    if filled < data.nbytes:
+        raise _truncated(path, shape, offset + data.nbytes, offset + filled)
+    return _native(data), header

@@ -90,10 +90,17 @@ def kind(value) -> str:
     return "a table" if isinstance(value, dict) else "a date or time"
 
 
+_LONGEST_SHOWN = 80
+
+
 def show(value) -> str:
     """A value as TOML writes it."""
     if isinstance(value, bool):
         return "true" if value else "false"
+    if isinstance(value, str) and len(value) > _LONGEST_SHOWN:
+        return json.dumps(value[: _LONGEST_SHOWN // 2], ensure_ascii=False)[:-1] + (
+            f'…" ({len(value)} characters)'
+        )
     if isinstance(value, str):
         return json.dumps(value, ensure_ascii=False)
     if isinstance(value, list | tuple):
@@ -244,9 +251,19 @@ def _address(value) -> str | None:
     host, colon, port = given.rpartition(":")
     if not colon or not host.strip("[]") or any(c.isspace() or c in "/@" for c in host):
         raise Bad("is not host:port")
+    _host_name(host.strip("[]"))
     if not port.isdigit() or not 1 <= int(port) <= 65535:
         raise Bad(f"has port {show(port)}")
     return given
+
+
+def _host_name(host: str) -> None:
+    """Raise `Bad` for a host name no resolver takes: over 253 characters, a label over 63."""
+    if len(host) > 253:
+        raise Bad(f"has a host name of {len(host)} characters (at most 253)")
+    longest = max(host.split("."), key=len)
+    if len(longest) > 63 and ":" not in host:
+        raise Bad(f"has a part of {len(longest)} characters between dots (at most 63)")
 
 
 def address() -> Key:

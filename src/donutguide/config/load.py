@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from donutguide.config.error import ConfigError
+from donutguide.config.files import read_small_file
 from donutguide.config.model import Config
 
 if sys.version_info >= (3, 11):
@@ -28,14 +29,17 @@ def load_config(path: str | Path) -> Config:
     path = Path(path)
     source = str(path)
     try:
-        with path.open("rb") as stream:
-            data = tomllib.load(stream)
+        data = tomllib.loads(read_small_file(path).decode("utf-8"))
     except FileNotFoundError as error:
         raise ConfigError(source, ["no such file; `donutguide config init` writes one"]) from error
     except tomllib.TOMLDecodeError as error:
         raise ConfigError(source, [f"not valid TOML: {error}"]) from error
     except UnicodeDecodeError as error:
         raise ConfigError(source, [f"not valid TOML: not UTF-8 text ({error.reason})"]) from error
+    except RecursionError as error:
+        raise ConfigError(source, ["not usable TOML: tables or arrays nested too deep"]) from error
+    except ValueError as error:
+        raise ConfigError(source, [f"cannot be read: it {error}"]) from error
     except OSError as error:
         raise ConfigError(source, [f"cannot be read: {error.strerror or error}"]) from error
     return Config.from_dict(data, source, path.parent)

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from donutguide.config.checks import show
 from donutguide.config.error import ConfigError
+from donutguide.config.files import read_small_file
 from donutguide.config.read import read_tables
 from donutguide.config.rules import camera_table, measure_table, mount_table
 from donutguide.config.tables import (
@@ -76,7 +77,7 @@ class Config:
         where = f"camera.calibration = {show(str(path))}"
         expected = "expected a calibration file saved by `donutguide calibrate` (JSON)"
         try:
-            data = json.loads(path.read_text(encoding="utf-8"))
+            data = json.loads(read_small_file(path).decode("utf-8"))
             if isinstance(data, dict) and isinstance(data.get("calibration"), dict):
                 data = data["calibration"]
             calibration = Calibration.from_dict(data)
@@ -84,7 +85,7 @@ class Config:
                 raise ValueError("not 2 x 2")
         except FileNotFoundError as error:
             raise ConfigError(self.source, [f"{where}: no such file; {expected}"]) from error
-        except (OSError, ValueError, KeyError, TypeError, IndexError) as error:
+        except (OSError, ValueError, KeyError, TypeError, IndexError, RecursionError) as error:
             problem = f"{where} cannot be read ({error}); {expected}"
             raise ConfigError(self.source, [problem]) from error
         return calibration

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass, fields
+
+import numpy as np
 
 from donutguide.errors import InputError
 
@@ -62,18 +66,34 @@ class MeasureOptions:
             msg = f"estimator must be one of {ESTIMATORS}, got {self.estimator!r}"
             raise InputError(msg)
         for name in ("min_significance", "max_sigma", "defect_threshold", "defect_sharpness"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not value > 0:
-                msg = f"{name} must be a positive number, got {value!r}"
+            _check_number(name, getattr(self, name), "a positive number", minimum=0.0)
+        _check_number("min_similarity", self.min_similarity, "a number from 0 to 1", maximum=1.0)
+        if self.lowpass is not None:
+            _check_number("lowpass", self.lowpass, "> 0 (cycles per pixel) or None", minimum=0.0)
+        if self.max_shift is not None:
+            _check_number("max_shift", self.max_shift, "a positive number of pixels or None")
+        for name in ("repair_defects", "fixed_pattern"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                msg = f"{name} must be True or False, got {getattr(self, name)!r}"
                 raise InputError(msg)
-        if self.lowpass is not None and not 0 < self.lowpass:
-            msg = f"lowpass must be > 0 (cycles per pixel) or None, got {self.lowpass!r}"
-            raise InputError(msg)
-        if self.max_shift is not None and not self.max_shift > 0:
-            msg = f"max_shift must be a positive number of pixels or None, got {self.max_shift!r}"
-            raise InputError(msg)
 
     @classmethod
     def names(cls) -> tuple[str, ...]:
         """Return the option names, for splitting keyword arguments."""
         return tuple(f.name for f in fields(cls))
+
+
+def _check_number(
+    name: str, value, expected: str, *, minimum: float = 0.0, maximum: float | None = None
+) -> None:
+    """Raise `InputError` unless ``value`` is a finite real number above ``minimum``.
+
+    With a ``maximum``, the range is closed: ``minimum <= value <= maximum``.
+    """
+    real = isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+    if real and math.isfinite(value):
+        closed = maximum is not None and minimum <= value <= maximum
+        if closed or (maximum is None and value > minimum):
+            return
+    msg = f"{name} must be {expected}, got {value!r}"
+    raise InputError(msg)

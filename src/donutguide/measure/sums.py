@@ -56,7 +56,7 @@ class PixelSums:
 
 
 def accumulator(dtype: np.dtype) -> np.dtype:
-    """Return the cheapest exact dtype for sums of up to 32768 pixels."""
+    """Return the cheapest exact dtype for sums of up to 32768 pixels (float64 for 64-bit ones)."""
     dtype = np.dtype(dtype)
     if dtype.kind == "f":
         return np.dtype(np.float64) if dtype.itemsize > 4 else np.dtype(np.float32)
@@ -64,6 +64,8 @@ def accumulator(dtype: np.dtype) -> np.dtype:
         return np.dtype(np.uint32)
     if dtype.kind == "i" and dtype.itemsize <= 2:
         return np.dtype(np.int32)
+    if dtype.itemsize > 4:  # 64-bit pixels at full range would wrap round an int64 sum
+        return np.dtype(np.float64)
     return np.dtype(np.int64)
 
 
@@ -77,7 +79,9 @@ def _threshold_in(dtype: np.dtype, threshold: float):
     if dtype.kind == "f":
         return dtype.type(threshold)
     info = np.iinfo(dtype)
-    return dtype.type(int(np.clip(np.floor(threshold), info.min, info.max)))
+    if not threshold < float(info.max):  # float(info.max) of a 64-bit type rounds up
+        return dtype.type(info.max)
+    return dtype.type(max(int(np.floor(threshold)), info.min))
 
 
 _FLOAT32_EXACT = 1 << 24  # integers up to this are exact in float32

@@ -24,9 +24,12 @@ def _on_worker(member, label: str, token: str, reference, options: dict) -> Row:
 
 
 def align_group_on(
-    client, group: Group, reference: np.ndarray, options: dict, progress=lambda: None
+    client, group: Group, reference: np.ndarray, options: dict, progress=lambda row: None
 ) -> list[Row]:
-    """Measure every member of ``group`` on a ``dask.distributed.Client``; rows in order."""
+    """Measure every member of ``group`` on a ``dask.distributed.Client``; rows in order.
+
+    ``progress`` is called with each row as it arrives.
+    """
     from dask.distributed import as_completed
 
     token = hashlib.sha1(np.ascontiguousarray(reference).tobytes()).hexdigest()
@@ -43,6 +46,7 @@ def align_group_on(
     order = {future.key: k for k, future in enumerate(futures)}
     rows: list[Row | None] = [None] * len(futures)
     for future in as_completed(futures):
-        rows[order[future.key]] = future.result()
-        progress()
+        row = future.result()
+        rows[order[future.key]] = row
+        progress(row)
     return rows  # type: ignore[return-value]

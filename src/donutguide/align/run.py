@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 import os
+import signal
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
@@ -48,11 +50,12 @@ def shift_image(image: np.ndarray, dx: float, dy: float) -> np.ndarray:
 
 def stacked_reference(members: list[Member], count: int, options: dict) -> np.ndarray:
     """Median of the first ``count`` frames, each moved onto the first."""
-    first = read_frame(members[0].path).data.astype(float)
+    hdu = options.get("hdu")
+    first = read_frame(members[0].path, hdu).data.astype(float)
     reference = Reference(first, **options)
     stack = [first]
     for member in members[1:count]:
-        data = read_frame(member.path).data
+        data = read_frame(member.path, hdu).data
         shift = reference.measure(data)
         if shift.ok:
             stack.append(shift_image(data, -shift.x, -shift.y))
@@ -88,28 +91,41 @@ def _measure(member: Member, label: str) -> Row:
     )
 
 
+def _start_worker(image: np.ndarray, options: dict) -> None:
+    """A pool process: Ctrl-C is the parent's to handle (it stops the run and keeps its rows)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _start(image, options)
+
+
 def align_group(
     group: Group,
     reference: np.ndarray,
     options: dict,
     *,
     jobs: int | None = None,
-    progress=lambda: None,
+    progress: Callable[[Row], None] = lambda row: None,
 ) -> list[Row]:
-    """Measure every member of ``group`` against ``reference``; rows in time order."""
+    """Measure every member of ``group`` against ``reference``; rows in time order.
+
+    ``progress`` is called with each row as it is measured, so that a caller stopped
+    part way (Ctrl-C) still holds the rows measured before.
+    """
     jobs = jobs or os.cpu_count() or 1
+    rows = []
     if jobs == 1 or len(group.members) < 4:
         _start(reference, options)
-        rows = []
         for member in group.members:
             rows.append(_measure(member, group.label))
-            progress()
+            progress(rows[-1])
         return rows
-    with ProcessPoolExecutor(jobs, initializer=_start, initargs=(reference, options)) as pool:
-        rows = []
-        for row in pool.map(
-            _measure, group.members, [group.label] * len(group.members), chunksize=4
-        ):
+    pool = ProcessPoolExecutor(jobs, initializer=_start_worker, initargs=(reference, options))
+    try:
+        labels = [group.label] * len(group.members)
+        for row in pool.map(_measure, group.members, labels, chunksize=4):
             rows.append(row)
-            progress()
+            progress(row)
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
     return rows

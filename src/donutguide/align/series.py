@@ -15,8 +15,11 @@ from astropy.io import fits
 from astropy.time import Time
 from astropy.utils.exceptions import AstropyWarning
 
+from donutguide.sources.headers import start_time
+
 __all__ = ["FITS_SUFFIXES", "Group", "Member", "discover", "group_frames"]
 
+_UNIX_MJD = 40587.0  # MJD of 1970-01-01T00:00:00 UTC
 FITS_SUFFIXES = (".fits", ".fit", ".fts", ".fits.gz", ".fit.gz", ".fts.gz", ".fits.fz", ".fz")
 
 
@@ -66,6 +69,13 @@ class Group:
 
 
 def _mjd(header) -> float:
+    """MJD of the exposure's start: DATE-OBS (with TIME-OBS, UT-OBS or UT) first, since
+    camera programs write it to the millisecond while MJD-OBS often has 3 decimals (86 s)."""
+    seconds = start_time(header)
+    if seconds is None and isinstance(header.get("UT-OBS"), str):
+        seconds = start_time({"DATE-OBS": header.get("DATE-OBS"), "TIME-OBS": header["UT-OBS"]})
+    if seconds is not None:
+        return _UNIX_MJD + seconds / 86400.0
     for keyword in ("MJD-OBS", "MJD"):
         if isinstance(header.get(keyword), (int, float)):
             return float(header[keyword])

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from pathlib import Path
 from typing import Annotated
 
@@ -11,7 +12,8 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from donutguide.commands.common import Border, Hdu, Mask, Region, Trim, geometry
+from donutguide.align.series import discover
+from donutguide.commands.common import Border, Hdu, Mask, Region, Trim, fail, geometry
 from donutguide.errors import InputError
 from donutguide.reference import Reference
 
@@ -22,7 +24,11 @@ def _row(path: Path, reference: Reference) -> dict:
     try:
         shift = reference.measure(path)
     except InputError as error:
-        return {"file": str(path), "x": math.nan, "y": math.nan, "ok": False, "reason": str(error)}
+        nan = math.nan
+        return {"file": str(path), "x": nan, "y": nan, "sigma_x": nan, "sigma_y": nan} | {
+            "ok": False,
+            "reason": str(error),
+        }
     return {"file": str(path), **shift.as_dict()}
 
 
@@ -30,28 +36,39 @@ def _json_value(value):
     return None if isinstance(value, float) and not math.isfinite(value) else value
 
 
-def _number(value: float) -> str:
-    return f"{value:+.3f}" if math.isfinite(value) else "—"
+def _number(value: float, sign: str = "+") -> str:
+    return f"{value:{sign}.3f}" if math.isfinite(value) else "—"
 
 
 def _print_table(rows: list[dict]) -> None:
-    table = Table(title="Star motion relative to the reference (pixels)")
-    for name in ("file", "x", "y", "ok", "reason"):
-        table.add_column(name, justify="right" if name in "xy" else "left", overflow="fold")
+    folder = os.path.commonpath([os.path.abspath(row["file"]) for row in rows])
+    folder = folder if os.path.isdir(folder) else os.path.dirname(folder)
+    table = Table(
+        title="Star motion relative to the reference (pixels)", caption=f"files in {folder}"
+    )
+    table.add_column("file", no_wrap=True)
+    for name in ("x", "σx", "y", "σy"):
+        table.add_column(name, justify="right", no_wrap=True)
+    table.add_column("ok", no_wrap=True)
+    table.add_column("reason", overflow="fold", ratio=1)
     for row in rows:
         table.add_row(
-            row["file"],
-            f"{row['x']:+.3f}",
-            f"{row['y']:+.3f}",
+            os.path.relpath(os.path.abspath(row["file"]), folder),
+            _number(row["x"]),
+            _number(row["sigma_x"], ""),
+            _number(row["y"]),
+            _number(row["sigma_y"], ""),
             "yes" if row["ok"] else "no",
             row["reason"],
         )
-    Console().print(table)
+    Console(markup=False, highlight=False).print(table)
 
 
 def measure(
     reference: Annotated[Path, typer.Argument(help="Reference frame (FITS).")],
-    frames: Annotated[list[Path], typer.Argument(help="Frames to measure (FITS).")],
+    frames: Annotated[
+        list[Path], typer.Argument(help="Frames to measure (FITS files, folders or globs).")
+    ],
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")] = False,
     border: Border = 0,
     region: Region = None,
@@ -71,7 +88,10 @@ def measure(
     except InputError as error:
         typer.echo(f"error: {error}", err=True)
         raise typer.Exit(2) from error
-    rows = [_row(path, ref) for path in frames]
+    paths = discover([str(frame) for frame in frames])
+    if not paths:
+        raise fail(f"no FITS files in {' '.join(map(str, frames))}")
+    rows = [_row(path, ref) for path in paths]
     if as_json:
         clean = [{key: _json_value(value) for key, value in row.items()} for row in rows]
         typer.echo(json.dumps({"reference": str(reference), "frames": clean}, indent=2))

@@ -37,9 +37,14 @@ class Window:
         )
 
 
-def _region(region, shape) -> Window:
+def _region(region, shape, *, clip: bool = True) -> Window:
+    """``region`` as a window; slices are clipped to ``shape`` unless ``clip`` is False."""
     if isinstance(region, tuple) and len(region) == 2 and all(isinstance(s, slice) for s in region):
         rows, cols = region
+        if not clip:
+            return Window(
+                rows.start or 0, rows.stop or shape[0], cols.start or 0, cols.stop or shape[1]
+            )
         y0, y1, _ = rows.indices(shape[0])
         x0, x1, _ = cols.indices(shape[1])
         return Window(y0, y1, x0, x1)
@@ -52,6 +57,11 @@ def _region(region, shape) -> Window:
         )
         raise InputError(msg) from error
     return Window(y0, y1, x0, x1)
+
+
+def _section(window: Window) -> str:
+    """``window`` as a FITS section, 1-based and inclusive: ``[x1:x2,y1:y2]``."""
+    return f"[{window.x0 + 1}:{window.x1},{window.y0 + 1}:{window.y1}]"
 
 
 def choose_window(
@@ -93,10 +103,14 @@ def choose_window(
     if region is not None:
         window = window.intersect(_region(region, shape))
     if window.y1 - window.y0 < 4 or window.x1 - window.x0 < 4:
+        cuts = [f"prescan {prescan}", f"overscan {overscan}", f"border {border}"]
+        if data_section is not None:
+            cuts.insert(0, f"data section {_section(_region(data_section, shape))}")
+        if region is not None:
+            cuts.append(f"region {_section(_region(region, shape, clip=False))}")
         msg = (
-            f"no pixels left to measure in a {height}×{width} frame after trimming "
-            f"(data section {data_section}, prescan {prescan}, overscan {overscan}, "
-            f"border {border}, region {region}): at least 4×4 are needed"
+            f"no pixels left to measure in a {width}×{height} frame (FITS section "
+            f"[1:{width},1:{height}]) after {', '.join(cuts)}: at least 4×4 are needed"
         )
         raise InputError(msg)
     return window

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+from typing import Annotated
+
 import typer
 
+from donutguide import __version__
 from donutguide.commands.align import align
 from donutguide.commands.calibrate import calibrate
 from donutguide.commands.config import config_app
@@ -21,6 +24,7 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,
 )
 app.command()(measure)
 app.command()(demo)
@@ -33,8 +37,21 @@ app.add_typer(log_app, name="log")
 app.add_typer(config_app, name="config")
 
 
+def _show_version(asked: bool) -> None:
+    if asked:
+        typer.echo(f"donutguide {__version__}")
+        raise typer.Exit()
+
+
 @app.callback()
-def main() -> None:
+def main(
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version", callback=_show_version, is_eager=True, help="Print the version and exit."
+        ),
+    ] = False,
+) -> None:
     """Science-frame autoguiding and image alignment with the DONUTS algorithm."""
 
 

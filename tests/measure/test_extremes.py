@@ -45,7 +45,11 @@ def test_a_64_bit_frame_of_full_range_noise_is_measured_without_error():
         ({"min_similarity": float("nan")}, "min_similarity must be a number from 0 to 1, got nan"),
         ({"min_similarity": 1.5}, "min_similarity must be a number from 0 to 1, got 1.5"),
         ({"lowpass": "x"}, "lowpass must be > 0 (cycles per pixel) or None, got 'x'"),
-        ({"max_sigma": float("inf")}, "max_sigma must be a positive number, got inf"),
+        (
+            {"max_sigma": float("nan")},
+            "max_sigma must be a positive number or inf (no limit), got nan",
+        ),
+        ({"min_significance": float("inf")}, "min_significance must be a positive number, got inf"),
         ({"repair_defects": "no"}, "repair_defects must be True or False, got 'no'"),
     ],
 )
@@ -58,3 +62,4 @@ def test_an_option_outside_its_range_is_an_input_error(options, said):
 def test_numpy_numbers_and_zero_similarity_are_accepted():
     options = MeasureOptions(max_shift=np.float32(8), min_similarity=0, max_sigma=np.int64(1))
     assert options.max_shift == 8
+    assert MeasureOptions(max_sigma=np.inf).max_sigma == np.inf  # no limit on the uncertainty

@@ -240,7 +240,10 @@ def test_limit_mag_command():
     known = run_cli("limit-mag", "100", "--sky", "22", "--background-pixels", "inf")
     assert known.returncode == 0 and "V =  21.07" in known.stdout
     small = run_cli("limit-mag", "10", "1000", "--radius", "1.25")
-    assert small.returncode == 0 and len(small.stdout.splitlines()) == 2
+    assert small.returncode == 0 and len(small.stdout.splitlines()) == 3
+    header, first, _ = small.stdout.splitlines()
+    assert "V mag" in header and "SNR 15" in header
+    assert first.startswith("    10.0 s  V = ") and first.endswith(" mag")
     bad = run_cli("limit-mag", "--efficiency", "2", "--dark", "-1", "--radius", "0", "--", "0")
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
     for part in (

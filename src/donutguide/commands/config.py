@@ -14,7 +14,9 @@ from donutguide.config import Config, ConfigError, load_config, template
 __all__ = ["config_app"]
 
 config_app = typer.Typer(
-    help="Write and check the observatory configuration file.", no_args_is_help=True
+    help="Write and check the observatory configuration file.",
+    no_args_is_help=True,
+    rich_markup_mode=None,
 )
 
 

@@ -13,6 +13,8 @@ from rich.console import Console
 from rich.progress import Progress
 from rich.table import Table
 
+from donutguide.commands.checks import writable_folder
+from donutguide.commands.common import fail
 from donutguide.guide.store import Store
 from donutguide.night import NIGHTS, simulate_night, with_plain_pid
 
@@ -107,9 +109,12 @@ def demo(
         typer.echo(f"error: --hours must be positive, got {hours}", err=True)
         raise typer.Exit(2)
     folder = out / night
+    problem = writable_folder(folder, "--out")
+    if problem:
+        raise fail(problem)
     frames = int(chosen.hours * 3600 / (chosen.exposure + chosen.readout))
     total = frames * (3 if compare_pid else 2)
-    console = Console(stderr=True)
+    console = Console(stderr=True, markup=False)
     baseline = None
     signal.signal(signal.SIGTERM, _stop)
     try:
@@ -139,8 +144,8 @@ def demo(
     if as_json:
         typer.echo(json.dumps(summary, indent=2))
         return
-    Console().print(_table(summary, baseline))
-    Console().print(
+    Console(markup=False).print(_table(summary, baseline))
+    Console(markup=False, highlight=False).print(
         f"guided RMS is {summary['unguided_rms_px'] / summary['guided_rms_px']:.0f}x "
         f"lower than unguided; log: {summary['log']}; plot: {summary['plot']}"
     )

@@ -8,6 +8,7 @@ from typing import Annotated
 
 import typer
 
+from donutguide.commands.checks import existing_folder, writable_folder
 from donutguide.commands.common import fail
 from donutguide.paper.limits import limiting_magnitude, with_options
 
@@ -26,6 +27,9 @@ def paper(
     """Rerun every test of McCormac et al. (2013) and write OUT/report.md with figures."""
     from donutguide.paper.run import run_all
 
+    problems = [existing_folder(data, "--data"), writable_folder(out, "--out")]
+    if any(problems):
+        raise fail("\n".join(filter(None, problems)))
     sections = run_all(out, quick, data, progress=lambda name: typer.echo(f"running {name}"))
     failed = [f"{s.title}: {name}" for s in sections for name, ok in s.checks.items() if not ok]
     typer.echo(f"report: {out / 'report.md'}")
@@ -99,6 +103,7 @@ def limit_mag(
         target_snr=snr,
         background_pixels=background_pixels,
     )
+    typer.echo(f"exposure    faintest guide star (V mag) reaching SNR {snr:g}")
     for seconds in exposure:
         try:
             magnitude = limiting_magnitude(telescope, seconds)
@@ -109,4 +114,4 @@ def limit_mag(
                 f"no limiting magnitude at {seconds:g} s: the options give no finite answer "
                 "(values too large or too small for the CCD equation)"
             )
-        typer.echo(f"{seconds:8.1f} s  V = {magnitude:6.2f}")
+        typer.echo(f"{seconds:8.1f} s  V = {magnitude:6.2f} mag")

@@ -231,7 +231,10 @@ class AxisReference:
         if abs(start) >= self.max_lag:
             reason = f"the correlation peaks at the edge of the search range (±{self.max_lag} px)"
         elif not np.isfinite(lag):
-            reason = "the correlation peak could not be refined to sub-pixel"
+            reason = (
+                "no correlation peak within the search range: the stars moved farther than "
+                "max_shift, or the frame does not match the reference"
+            )
         return AxisMatch(float(lag), sigma, found.significance, float(amplitude), reason)
 
     def _three_point(self, correlation: np.ndarray, start: int) -> tuple[float, float, float]:

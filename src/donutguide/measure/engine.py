@@ -321,7 +321,8 @@ class ProjectionReference:
                 reasons.append(f"{name}: {axis.reason}")
             elif axis.significance < options.min_significance:
                 reasons.append(
-                    f"{name}: no clear correlation peak (significance {axis.significance:.1f}, "
+                    f"{name}: no clear correlation peak (significance "
+                    f"{_against(axis.significance, options.min_significance, 1)}, "
                     f"need {options.min_significance:g}): no stars, another field, "
                     "or thick cloud"
                 )
@@ -329,7 +330,7 @@ class ProjectionReference:
                 reasons.append(f"{name}: the frame does not resemble the reference")
             elif not axis.sigma <= options.max_sigma:
                 reasons.append(
-                    f"{name}: too uncertain (±{axis.sigma:.2f} px, limit "
+                    f"{name}: too uncertain (±{_against(axis.sigma, options.max_sigma)} px, limit "
                     f"{options.max_sigma:g} px): too little starlight"
                     f" (flux ratio {axis.amplitude:.2f})"
                 )
@@ -343,7 +344,8 @@ class ProjectionReference:
         if not reasons and similarity < options.min_similarity:
             reasons.append(
                 f"the frame's stars do not line up with the reference's in 2-D (similarity "
-                f"{similarity:.2f}, need {options.min_similarity:g}): another field?"
+                f"{_against(similarity, options.min_similarity)}, need "
+                f"{options.min_similarity:g}): another field?"
             )
         if not reasons and not (math.isfinite(along_x.shift) and math.isfinite(along_y.shift)):
             reasons.append("the shift is not a finite number")
@@ -388,3 +390,15 @@ def _similarity(reference: Projections, frame: Projections, x: float, y: float) 
             )
         )
     return min(agreements)
+
+
+def _against(value: float, limit: float, fewest: int = 2) -> str:
+    """``value`` with the fewest decimals (at least ``fewest``) that do not print it as ``limit``.
+
+    0.499 against a limit of 0.5 is "0.499", not "0.50".
+    """
+    for digits in range(fewest, 7):
+        text = f"{value:.{digits}f}"
+        if float(text) != float(f"{limit:g}"):
+            return text
+    return f"{value:.6g}"

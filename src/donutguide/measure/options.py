@@ -65,8 +65,10 @@ class MeasureOptions:
         if self.estimator not in ESTIMATORS:
             msg = f"estimator must be one of {ESTIMATORS}, got {self.estimator!r}"
             raise InputError(msg)
-        for name in ("min_significance", "max_sigma", "defect_threshold", "defect_sharpness"):
+        for name in ("min_significance", "defect_threshold", "defect_sharpness"):
             _check_number(name, getattr(self, name), "a positive number", minimum=0.0)
+        if self.max_sigma != math.inf:  # inf: no limit on the uncertainty
+            _check_number("max_sigma", self.max_sigma, "a positive number or inf (no limit)")
         _check_number("min_similarity", self.min_similarity, "a number from 0 to 1", maximum=1.0)
         if self.lowpass is not None:
             _check_number("lowpass", self.lowpass, "> 0 (cycles per pixel) or None", minimum=0.0)

@@ -28,8 +28,9 @@ def export(
     problems = [
         sqlite_log(log, ("runs", "frames")),
         writable_file(phd2, "--phd2"),
-        None if 0 < plate_scale < math.inf else f"--plate-scale {plate_scale}: expected "
-        "a positive number of arcsec per pixel",
+        None
+        if 0 < plate_scale < math.inf
+        else f"--plate-scale {plate_scale}: expected a positive number of arcsec per pixel",
     ]
     if any(problems):
         raise fail("\n".join(filter(None, problems)))

@@ -63,3 +63,33 @@ def test_numpy_numbers_and_zero_similarity_are_accepted():
     options = MeasureOptions(max_shift=np.float32(8), min_similarity=0, max_sigma=np.int64(1))
     assert options.max_shift == 8
     assert MeasureOptions(max_sigma=np.inf).max_sigma == np.inf  # no limit on the uncertainty
+
+
+def test_a_shift_beyond_max_shift_is_said_as_such():
+    reference, frame, _ = rendered_pair((30.5, 2.0), seed=3)
+    shift = measure_shift(reference, frame, max_shift=8)
+    assert not shift.ok
+    assert "the stars moved farther than max_shift" in shift.reason
+    assert "could not be refined" not in shift.reason
+
+
+@pytest.mark.parametrize(
+    ("value", "limit", "shown"),
+    [(0.499, 0.5, "0.499"), (0.1504, 0.15, "0.1504"), (0.31, 0.5, "0.31"), (0.5, 0.5, "0.50")],
+)
+def test_a_value_near_its_limit_is_shown_with_the_digits_that_tell_them_apart(value, limit, shown):
+    from donutguide.measure.engine import _against
+
+    assert _against(value, limit) == shown
+
+
+def test_a_refused_similarity_never_reads_as_its_limit():
+    reference, frame, _ = rendered_pair((1.5, 0.5), seed=5)
+    similarity = measure_shift(reference, frame).similarity
+    limit = float(f"{similarity:.2f}")
+    limit = limit if limit > similarity else limit + 0.01  # a limit just above, 2 decimals
+    assert limit <= 1.0
+    shift = measure_shift(reference, frame, min_similarity=limit)
+    assert not shift.ok
+    said = shift.reason.split("similarity ")[1].split(",")[0]
+    assert float(said) < limit, shift.reason

@@ -401,4 +401,4 @@ def _against(value: float, limit: float, fewest: int = 2) -> str:
         text = f"{value:.{digits}f}"
         if float(text) != float(f"{limit:g}"):
             return text
-    return f"{value:.6g}"
+    return f"{value:.{fewest}f}"  # equal to the limit (or not a number)

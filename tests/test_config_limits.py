@@ -57,3 +57,15 @@ def test_a_host_label_over_63_characters_is_refused(tmp_path):
     path = tmp_path / "observatory.toml"
     path.write_text(GOOD.replace("127.0.0.1", "b" * 64 + ".example.org"))
     assert "a part of 64 characters between dots" in _message(path)
+
+
+def test_config_check_refuses_a_watch_folder_that_guide_would_refuse(tmp_path):
+    from tests.helpers import run_cli
+
+    path = tmp_path / "observatory.toml"
+    path.write_text(GOOD + f"[run]\nwatch = '{tmp_path / 'incoming'}'\n")
+    result = run_cli("config", "check", path)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "incoming' is not a folder; `donutguide guide` needs it" in result.stderr
+    (tmp_path / "incoming").mkdir()
+    assert run_cli("config", "check", path).returncode == 0

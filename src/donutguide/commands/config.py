@@ -53,7 +53,7 @@ def _summary(config: Config) -> list[str]:
     if watch is None:
         watched = "not set (give --watch)"
     else:
-        watched = f"{watch}" + ("" if watch.is_dir() else " (does not exist yet)")
+        watched = f"{watch}"
     return [
         f"{config.source}: ok",
         f"mount: {driven}",
@@ -71,4 +71,10 @@ def check(path: Annotated[Path, typer.Argument(help="The configuration file.")])
         config.check_files()
     except ConfigError as error:
         raise fail(str(error)) from error
+    watch = config.run.watch
+    if watch is not None and not watch.is_dir():
+        raise fail(
+            f"{config.source}: run.watch = {str(watch)!r} is not a folder; `donutguide guide` "
+            "needs it when it starts (make it, or mount the share, or give --watch DIR)"
+        )
     typer.echo("\n".join(_summary(config)))

@@ -9,24 +9,13 @@ from pathlib import Path
 import numpy as np
 from astropy.io import fits
 
+from tests.guide.test_guide_cli import DRY_RUN as GUIDE_DRY_RUN
 from tests.guide.test_real_servers import Guiding
 from tests.helpers import rendered_pair
 
 __all__ = ["DRY_RUN", "Guiding", "frames", "gzip_bomb", "observatory", "peak_memory", "write"]
 
-DRY_RUN = """
-[mount]
-backend = "none"
-
-[camera]
-plate_scale = 1.0
-
-[run]
-folder = "run"
-watch = "frames"
-give_up = 2.0
-file_settle = 0.2
-"""
+DRY_RUN = GUIDE_DRY_RUN + "give_up = 2.0\nfile_settle = 0.2\n"  # [run] is its last table
 
 
 def observatory(folder: Path, text: str = DRY_RUN) -> Path:

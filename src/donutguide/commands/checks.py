@@ -25,13 +25,13 @@ __all__ = [
 _SCHEDULER = re.compile(r"(tcp|tls|ucx|ws|wss)://[^\s/:]+(:\d{1,5})?")
 
 
-def _creatable_in(folder: Path) -> str | None:
-    """Why a file cannot be created in existing folder ``folder``, or None when it can."""
+def _not_writable(folder: Path, option: str, path: Path) -> str | None:
+    """The problem when no file can be created in existing ``folder``, or None."""
     try:
         with tempfile.TemporaryFile(dir=folder):
             return None
     except OSError as error:
-        return error.strerror or str(error)
+        return f"{option} {path}: no file can be written in {folder} ({error.strerror or error})"
 
 
 def writable_file(path: Path, option: str, suffixes: tuple[str, ...] = ()) -> str | None:
@@ -42,13 +42,9 @@ def writable_file(path: Path, option: str, suffixes: tuple[str, ...] = ()) -> st
         return f"{option} {path}: expected a file name ending in {endings}"
     if path.is_dir():
         return f"{option} {path} is a folder; expected a file name"
-    folder = path.parent
-    if not folder.is_dir():
-        return f"{option} {path}: the folder {folder} does not exist; create it first"
-    why = _creatable_in(folder)
-    if why is not None:
-        return f"{option} {path}: no file can be written in {folder} ({why})"
-    return None
+    if not path.parent.is_dir():
+        return f"{option} {path}: the folder {path.parent} does not exist; create it first"
+    return _not_writable(path.parent, option, path)
 
 
 def writable_folder(path: Path, option: str) -> str | None:
@@ -59,10 +55,7 @@ def writable_folder(path: Path, option: str) -> str | None:
         return f"{option} {path} is a file; expected a folder"
     except OSError as error:
         return f"{option} {path}: the folder cannot be made ({error.strerror or error})"
-    why = _creatable_in(path)
-    if why is not None:
-        return f"{option} {path}: no file can be written there ({why})"
-    return None
+    return _not_writable(path, option, path)
 
 
 def existing_folder(path: Path, option: str) -> str | None:

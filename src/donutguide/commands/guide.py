@@ -18,6 +18,7 @@ from donutguide.commands.observatory import (
 )
 from donutguide.config import Config, ConfigError
 from donutguide.guide.calibration import Calibration
+from donutguide.guide.lock import RunFolderLocked, RunLock
 from donutguide.guide.loop import Guider, Step
 from donutguide.guide.references import ReferenceLibrary
 from donutguide.guide.store import Store
@@ -66,6 +67,16 @@ def _calibration(config: Config, mount) -> Calibration:
         raise fail(str(error)) from None
 
 
+def _lock(config: Config) -> RunLock:
+    """The run folder's lock: a second guider on the folder exits 2 naming the first."""
+    try:
+        return RunLock(config.run.folder).acquire()
+    except RunFolderLocked as error:
+        raise fail(str(error)) from None
+    except OSError as error:
+        raise fail(f"cannot lock run.folder = {config.run.folder}: {error}") from None
+
+
 def _store(config: Config) -> Store:
     try:
         return Store(config.run.folder / "guide.sqlite")
@@ -84,6 +95,7 @@ def guide(config: ConfigPath, watch: Watch = None) -> None:
     Stop with Ctrl-C.
     """
     settings = open_config(config)
+    lock = _lock(settings)
     store = _store(settings)
     source = folder_source(settings, watch, done=store.has_file)
     told: list[str] = []
@@ -124,6 +136,7 @@ def guide(config: ConfigPath, watch: Watch = None) -> None:
         summary = store.summary()
         mount.close()
         store.close()
+        lock.release()
     rms = summary["rms_px"]
     say(
         f"stopped: {summary['frames']} frame(s) measured, {summary['rejected']} not trusted"

@@ -117,6 +117,7 @@ def guide(config: ConfigPath, watch: Watch = None) -> None:
         guider.note(time.time(), message)
         say(message)
 
+    guider.library.on_problem = event  # a corrupt stored reference is said and logged
     for message in told:
         event(message)
     mount.on_event = event

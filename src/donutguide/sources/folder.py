@@ -49,6 +49,7 @@ SKIP_TYPES = (
 """Image types (``IMAGETYP`` values, compared case-insensitively) that are not guided on."""
 
 _KEYWORDS = {"image_type": "IMAGETYP", "date": "DATE-OBS", "exposure": "EXPTIME"}
+_FUTURE_TOLERANCE = 60.0  # s a header's start may lie after the file's time (clocks differ)
 _SUFFIXES = tuple(
     f"{ext}{pack}" for ext in (".fits", ".fit", ".fts") for pack in ("", ".gz", ".fz")
 )
@@ -381,8 +382,15 @@ class FolderSource:
         return Arrival(path, frame, t_start, exposure, "frame")
 
     def _mark_late(self, arrival: Arrival) -> Arrival:
-        """Flag a frame that started before one already yielded; remember the latest."""
+        """Flag a frame that started before one already yielded; remember the latest.
+
+        A header time later than the file was written (a camera clock ahead, a typing
+        error) orders nothing: remembered, it would flag every later frame as late.
+        """
         if arrival.status != "frame" or arrival.t_start is None:
+            return arrival
+        looks = _looks(arrival.path)
+        if looks is not None and arrival.t_start > looks[1] / 1e9 + _FUTURE_TOLERANCE:
             return arrival
         if self._latest is not None and arrival.t_start < self._latest:
             return replace(arrival, late=True)

@@ -74,7 +74,9 @@ def _lock(config: Config) -> RunLock:
     except RunFolderLocked as error:
         raise fail(str(error)) from None
     except OSError as error:
-        raise fail(f"cannot lock run.folder = {config.run.folder}: {error}") from None
+        raise fail(
+            f"cannot write the guide log in run.folder = {config.run.folder}: {error}"
+        ) from None
 
 
 def _store(config: Config) -> Store:

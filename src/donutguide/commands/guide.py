@@ -81,7 +81,7 @@ def _lock(config: Config) -> RunLock:
 
 def _store(config: Config) -> Store:
     try:
-        return Store(config.run.folder / "guide.sqlite")
+        return Store(config.run.folder / "guide.sqlite", on_problem=say)
     except (OSError, sqlite3.Error) as error:
         raise fail(
             f"cannot write the guide log in run.folder = {config.run.folder}: {error}"

@@ -1,8 +1,8 @@
 """The guiding log: an SQLite file (WAL) in the run folder, written row by row.
 
 Every frame, every correction and every state change is committed as it
-happens, so a crash loses nothing already done. Re-opening the same file
-appends to it.
+happens, synchronously, so a crash or a power cut loses nothing already done, and
+a full disk delays rows without losing them. Re-opening the same file appends to it.
 """
 
 from __future__ import annotations
@@ -10,7 +10,10 @@ from __future__ import annotations
 import json
 import sqlite3
 import time
+from collections.abc import Callable
 from pathlib import Path
+
+from donutguide.guide.pending import PendingWrites
 
 __all__ = ["Store"]
 
@@ -37,56 +40,76 @@ CREATE TABLE IF NOT EXISTS events (
 
 
 class Store:
-    """One SQLite log file; each method call is one committed transaction."""
+    """One SQLite log file; each method call is one committed transaction.
 
-    def __init__(self, path: str | Path):
+    Commits are synchronous (``synchronous=FULL``): a row written survives a power
+    cut. A write the disk refuses (full) is kept and written with the next ones, in
+    order (`PendingWrites`); ``on_problem`` is told once, and again when writing works.
+    """
+
+    def __init__(self, path: str | Path, on_problem: Callable[[str], None] | None = None):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.connection = sqlite3.connect(self.path)
         self.connection.execute("PRAGMA journal_mode=WAL")
-        self.connection.execute("PRAGMA synchronous=NORMAL")
+        self.connection.execute("PRAGMA synchronous=FULL")
         self.connection.executescript(_SCHEMA)
         self.connection.commit()
         self.run: int | None = None
+        self.pending = PendingWrites(self.connection, on_problem or (lambda message: None))
+        self._last = {
+            table: int(self.connection.execute(f"SELECT MAX(id) FROM {table}").fetchone()[0] or 0)
+            for table in ("runs", "frames")
+        }
+
+    @property
+    def on_problem(self) -> Callable[[str], None]:
+        """Told when the log cannot be written, and when it can again."""
+        return self.pending.on_problem
+
+    @on_problem.setter
+    def on_problem(self, tell: Callable[[str], None]) -> None:
+        self.pending.on_problem = tell
+
+    def _row(self, table: str) -> int:
+        """The number of the next row of ``table`` (known before the row is written)."""
+        self._last[table] += 1
+        return self._last[table]
+
+    def _insert(self, table: str, values: dict) -> None:
+        names = ", ".join(values)
+        marks = ", ".join("?" for _ in values)
+        self.pending.write([(f"INSERT INTO {table} ({names}) VALUES ({marks})", values.values())])
 
     def start_run(self, settings: dict) -> int:
-        with self.connection:
-            cursor = self.connection.execute(
-                "INSERT INTO runs (started, settings) VALUES (?, ?)",
-                (time.time(), json.dumps(settings, default=str)),
-            )
-        self.run = int(cursor.lastrowid)
+        self.run = self._row("runs")
+        settings = json.dumps(settings, default=str)
+        self._insert("runs", {"id": self.run, "started": time.time(), "settings": settings})
         return self.run
 
     def frame(self, **values) -> int:
         values.setdefault("run", self.run)
-        names = ", ".join(values)
-        marks = ", ".join("?" for _ in values)
-        with self.connection:
-            cursor = self.connection.execute(
-                f"INSERT INTO frames ({names}) VALUES ({marks})", tuple(values.values())
-            )
-        return int(cursor.lastrowid)
+        row = self._row("frames")
+        self._insert("frames", {"id": row, **values})
+        return row
 
     def correction(self, **values) -> None:
-        names = ", ".join(values)
-        marks = ", ".join("?" for _ in values)
-        with self.connection:
-            self.connection.execute(
-                f"INSERT INTO corrections ({names}) VALUES ({marks})", tuple(values.values())
-            )
+        self._insert("corrections", values)
 
     def event(self, t: float, state: str, message: str) -> None:
-        with self.connection:
-            self.connection.execute(
-                "INSERT INTO events (run, t, wall, state, message) VALUES (?, ?, ?, ?, ?)",
-                (self.run, t, time.time(), state, message),
-            )
+        values = {"run": self.run, "t": t, "wall": time.time(), "state": state, "message": message}
+        self._insert("events", values)
 
     def has_file(self, file: str) -> bool:
-        """Whether a frame from ``file`` was logged in any run of this log."""
+        """Whether a frame from ``file`` was logged in any run of this log (or waits to be)."""
+        waiting = any(
+            sql.startswith("INSERT INTO frames") and file in tuple(parameters)
+            for transaction in self.pending.waiting
+            for sql, parameters in transaction
+        )
         return (
-            self.connection.execute(
+            waiting
+            or self.connection.execute(
                 "SELECT 1 FROM frames WHERE file = ? LIMIT 1", (file,)
             ).fetchone()
             is not None
@@ -119,4 +142,8 @@ class Store:
         return {"run": run, "frames": len(rows), "rejected": len(rows) - len(good), "rms_px": rms}
 
     def close(self) -> None:
+        """Write what waits (a last try) and close; what still cannot be written is said."""
+        if not self.pending.flush():
+            count = len(self.pending.waiting)
+            self.on_problem(f"{count} row(s) of the guide log could not be written: disk full")
         self.connection.close()

@@ -116,3 +116,16 @@ def test_reference_keys_normalise_binning_and_pier_side():
     assert key["binning"] == "2" and key["pier_side"] == "west"
     assert reference_key({"XBINNING": "junk", "PIERSIDE": "?"}, (10, 20))["binning"] == "1"
     assert describe_key(key) == "field (unnamed), filter (none), bin 2, 20x10, pier west"
+
+
+def test_a_new_field_under_the_same_key_is_acquired_after_three_frames(tmp_path):
+    mount, camera, guider = _rig(tmp_path)
+    _run(camera, guider, 6)
+    other = SimulatedCamera(mount, angle=20.0, exposure=10.0, readout=2.0, substeps=2, seed=9)
+    steps = _run(other, guider, 6)
+    refused, taken, after = steps[:2], steps[2], steps[3:]
+    assert all(s.shift is not None and not s.shift.ok and not s.pulses for s, _ in refused)
+    assert taken[0].shift is None and "a new field" in taken[0].message
+    assert all(s.shift is not None and s.shift.ok for s, _ in after[1:])
+    rows = [dict(row) for row in guider.store.rows("frames")]
+    assert rows[8]["reason"] == "reference (a new field under the same key)"

@@ -17,6 +17,7 @@ from donutguide.errors import InputError
 from donutguide.frames import Frame
 from donutguide.guide.calibration import Calibration
 from donutguide.guide.control import AxisDecision, Controller, ControlSettings
+from donutguide.guide.mismatch import FieldCheck
 from donutguide.guide.references import ReferenceLibrary, describe_key, reference_key
 from donutguide.guide.store import Store
 from donutguide.mounts.base import Direction, Mount, MountError, Pulse
@@ -89,6 +90,7 @@ class Guider:
         self._resume_to = GuiderState.WAITING
         self.reference: Reference | None = None
         self.reference_name = ""
+        self.fields = FieldCheck(_MIN_REFERENCE_SNR)
         self.key: dict | None = None
         self.calibration = calibration
         self._connections = getattr(mount, "connections", None)
@@ -121,7 +123,7 @@ class Guider:
         stored = self.library.load(key)
         source = "library" if stored is not None else "this frame"
         image = stored if stored is not None else frame.data
-        candidate = Reference(image, max_shift=self.max_shift, **self.measure_options)
+        candidate = Reference(image, **self._options())
         if stored is None and candidate.signal_to_noise < _MIN_REFERENCE_SNR:
             self.state = GuiderState.WAITING
             message = (
@@ -135,6 +137,7 @@ class Guider:
             self.library.save(key, frame.data)
         self.reference, self.key, self.calibration = candidate, key, calibration
         self.controller.reset()
+        self.fields.reset(from_library=stored is not None)
         self.state = GuiderState.PULL_IN
         self.reference_name = frame.name if stored is None else f"library ({frame.name})"
         message = f"new reference from {source} for {describe_key(key)}"
@@ -230,8 +233,36 @@ class Guider:
         """Log a frame that could not be read: a row of its own, never trusted."""
         self.store.frame(file=file, t_start=t, ok=0, reason=reason, state=self.state.value)
 
+    def _options(self) -> dict:
+        return {"max_shift": self.max_shift, **self.measure_options}
+
+    def _acquire_anew(self, frame: Frame, t: float, reason: str) -> Step:
+        """The frame shows a new field under the same key: it becomes the reference."""
+        self.reference = Reference(frame.data, **self._options())
+        self.library.save(self.key, frame.data)
+        self.reference_name = frame.name
+        self.controller.reset()
+        self.fields.reset(from_library=False)
+        self.state = GuiderState.PULL_IN
+        message = (
+            f"{frame.name} holds stars but does not match the reference for "
+            f"{describe_key(self.key)} ({reason}): a new field; it becomes the reference"
+        )
+        self._event(t, message)
+        self.store.frame(
+            file=frame.name,
+            t_start=t,
+            ok=1,
+            reason="reference (a new field under the same key)",
+            state=self.state.value,
+            reference=frame.name,
+        )
+        return Step(self.state, None, message=message)
+
     def _guide(self, frame: Frame, t_start: float, exposure: float = 0.0, hold: str = "") -> Step:
         shift = self.reference.measure(frame)
+        if self.fields.new_field(shift, frame.data, self._options()):
+            return self._acquire_anew(frame, t_start, shift.reason)
         frame_id = self.store.frame(
             file=frame.name,
             t_start=t_start,

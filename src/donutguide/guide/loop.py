@@ -119,7 +119,7 @@ class Guider:
     def _event(self, t: float, message: str) -> None:
         self.store.event(t, self.state.value, message)
 
-    def _new_reference(self, frame: Frame, key: dict, t: float) -> Step:
+    def _new_reference(self, frame: Frame, key: dict, t: float, exposure: float, hold: str) -> Step:
         stored = self.library.load(key)
         source = "library" if stored is not None else "this frame"
         image = stored if stored is not None else frame.data
@@ -152,7 +152,7 @@ class Guider:
                 reference=frame.name,
             )
             return Step(self.state, None, message=message)
-        return self._guide(frame, t)
+        return self._guide(frame, t, exposure, hold)
 
     def step(self, frame: Frame, t_start: float, exposure: float, *, hold: str = "") -> Step:
         """Process one frame that started at ``t_start`` and lasted ``exposure`` s.
@@ -168,7 +168,7 @@ class Guider:
                 side = self._mount_reading("pier_side", "unknown")
                 key["pier_side"] = side if side in ("east", "west") else ""
             if self.key is None or key != self.key:
-                return self._new_reference(frame, key, t_start)
+                return self._new_reference(frame, key, t_start, exposure, hold)
             return self._guide(frame, t_start, exposure, hold)
         except Exception as error:  # one bad frame must never stop the night
             kind = (

@@ -48,14 +48,22 @@ def test_malformed_headers_are_logged_and_the_good_frames_after_them_guided(tmp_
             good[end : end + 80],
             _card("EXPTIME =                1.2.3") + _card("END"),
         )
+        binning = good[end : end + 80]
+        _malformed(
+            watched / "c2-xbinning.fits",
+            good,
+            binning,
+            _card("XBINNING=                1e999") + _card("END"),
+        )
         write(watched / "d-science.fits", frame, {"OBJECT": "F"})
-        guiding.wait_for(4, timeout=120)
+        guiding.wait_for(5, timeout=120)
         assert guiding.process.poll() is None, guiding.output()  # still guiding
     finally:
         assert guiding.stop() == 0, guiding.output()
     rows = _rows(guiding)
     assert rows["b-naxis2.fits"][0] == 0 and "has no NAXIS2 card" in rows["b-naxis2.fits"][3]
     assert rows["c-exptime.fits"][0] == 0 and "EXPTIME =" in rows["c-exptime.fits"][3]
+    assert "c2-xbinning.fits" in rows  # an infinite binning: a row like any frame
     ok, x, y, _ = rows["d-science.fits"]
     assert ok == 1 and abs(x - 1.5) < 0.05 and abs(y + 0.75) < 0.05
     assert "Traceback" not in guiding.output()
@@ -63,11 +71,11 @@ def test_malformed_headers_are_logged_and_the_good_frames_after_them_guided(tmp_
     again = Guiding(config)
     try:
         write(watched / "e-science.fits", frame, {"OBJECT": "F"})
-        again.wait_for(5)
+        again.wait_for(6)
     finally:
         assert again.stop() == 0, again.output()
     names = [file for (file,) in again.rows("SELECT file FROM frames")]
-    assert len(names) == len(set(names)) == 5
+    assert len(names) == len(set(names)) == 6
 
 
 def test_a_gzip_bomb_is_logged_with_the_guider_s_memory_small(tmp_path):

@@ -129,3 +129,18 @@ def test_a_new_field_under_the_same_key_is_acquired_after_three_frames(tmp_path)
     assert all(s.shift is not None and s.shift.ok for s, _ in after[1:])
     rows = [dict(row) for row in guider.store.rows("frames")]
     assert rows[8]["reason"] == "reference (a new field under the same key)"
+
+
+def test_a_frame_stopped_by_an_error_gets_its_row(tmp_path):
+    from donutguide.frames import Frame
+
+    _, camera, guider = _rig(tmp_path)
+    _run(camera, guider, 3)
+    good, truth = camera.expose()
+    blank = Frame(np.full(good.data.shape, np.nan), good.header, "blank.fits")
+    step = guider.step(blank, truth["start"], camera.exposure)
+    assert step.shift is None and "blank.fits skipped" in step.message
+    rows = [dict(row) for row in guider.store.rows("frames")]
+    assert rows[-1]["file"] == "blank.fits" and rows[-1]["ok"] == 0
+    assert rows[-1]["reason"].startswith("skipped: ")
+    assert guider.step(good, truth["start"], camera.exposure).shift.ok  # and the night goes on

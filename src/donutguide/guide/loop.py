@@ -175,7 +175,19 @@ class Guider:
                 "" if isinstance(error, (InputError, MountError)) else f"{type(error).__name__}: "
             )
             message = f"{frame.name} skipped: {kind}{error}"
-            self._event(t_start, message)
+            try:
+                self._event(t_start, message)
+                if not self.store.has_file(frame.name):  # every frame gets its row
+                    reason = f"skipped: {kind}{error}"
+                    self.store.frame(
+                        file=frame.name,
+                        t_start=t_start,
+                        ok=0,
+                        reason=reason,
+                        state=self.state.value,
+                    )
+            except Exception as failure:  # the log itself failed: say it, and go on
+                message = f"{message} (and it could not be logged: {failure})"
             return Step(self.state, None, message=message)
 
     def _after_reconnection(self, t: float) -> None:

@@ -20,7 +20,7 @@ def _binning(value) -> int:
     """A header's binning (1, 2, '2', 2.0) as a whole number; 1 when absent or odd."""
     try:
         binning = int(float(value))
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):  # XBINNING = 1e999 reads as inf
         return 1
     return binning if binning >= 1 else 1
 

@@ -159,6 +159,33 @@ class _Night:
             self.guider.cadence = float(np.median(self.intervals))
         self.latest = start if self.latest is None else max(self.latest, start)
 
+    def take(self, arrival: Arrival, keywords, report) -> None:
+        """One file: logged if unusable, else measured (and corrected from, unless held)."""
+        self.heard_from()
+        if arrival.status != "frame":
+            self.unusable(arrival)
+            report(arrival, None)
+            return
+        start = self.start_of(arrival)
+        hold = self.hold(arrival, start)
+        if not arrival.late:
+            self.learn_cadence(start)
+        step = self.guider.step(
+            normalise(arrival.frame, keywords), start, arrival.exposure or 0.0, hold=hold
+        )
+        self.after(step)
+        report(arrival, step)
+
+    def failed(self, arrival: Arrival, error: Exception) -> None:
+        """A file that an error stopped: said, and its row written unless it has one."""
+        reason = f"skipped: {type(error).__name__}: {error}"
+        try:
+            self.say(f"{arrival.path.name} {reason}")
+            if not self.guider.store.has_file(str(arrival.path)):
+                self.guider.unreadable(time.time(), str(arrival.path), reason)
+        except Exception as failure:  # the log itself failed: the console still hears it
+            self.tell(f"{arrival.path.name} {reason} (and it could not be logged: {failure})")
+
     def after(self, step: Step) -> None:
         """Wait for the pulses sent to end; exposures count again after the settle time."""
         applied = [p.applied_ms for p in step.pulses if p is not None and p.applied_ms > 0]
@@ -204,17 +231,7 @@ def guide_folder(
     keywords = keywords or KeywordConfig()
     night = _Night(guider, settle, source.folder, tell or (lambda message: None), quiet)
     for arrival in source.arrivals(stop, idle=night.idle):
-        night.heard_from()
-        if arrival.status != "frame":
-            night.unusable(arrival)
-            report(arrival, None)
-            continue
-        start = night.start_of(arrival)
-        hold = night.hold(arrival, start)
-        if not arrival.late:
-            night.learn_cadence(start)
-        step = guider.step(
-            normalise(arrival.frame, keywords), start, arrival.exposure or 0.0, hold=hold
-        )
-        night.after(step)
-        report(arrival, step)
+        try:
+            night.take(arrival, keywords, report)
+        except Exception as error:  # nothing but a deliberate stop ends the night
+            night.failed(arrival, error)

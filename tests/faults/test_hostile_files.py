@@ -67,6 +67,7 @@ def test_malformed_headers_are_logged_and_the_good_frames_after_them_guided(tmp_
     ok, x, y, _ = rows["d-science.fits"]
     assert ok == 1 and abs(x - 1.5) < 0.05 and abs(y + 0.75) < 0.05
     assert "Traceback" not in guiding.output()
+    assert "2 frame(s) measured, 0 of them not trusted, 2 file(s) unreadable" in guiding.output()
     # started again: the malformed files are in the log, so they are not read again
     again = Guiding(config)
     try:

@@ -142,7 +142,8 @@ def guide(config: ConfigPath, watch: Watch = None) -> None:
         lock.release()
     rms = summary["rms_px"]
     say(
-        f"stopped: {summary['frames']} frame(s) measured, {summary['rejected']} not trusted"
+        f"stopped: {summary['frames']} frame(s) measured, {summary['rejected']} of them not "
+        f"trusted, {summary['unmeasured']} file(s) unreadable or skipped"
         + (f", rms {rms:.3f} px" if math.isfinite(rms) else "")
         + f"; log {store.path}"
     )

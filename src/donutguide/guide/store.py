@@ -139,7 +139,18 @@ class Store:
         ).fetchall()
         good = [(x, y) for x, y, ok in rows if ok]
         rms = (sum(x * x + y * y for x, y in good) / len(good)) ** 0.5 if good else float("nan")
-        return {"run": run, "frames": len(rows), "rejected": len(rows) - len(good), "rms_px": rms}
+        unmeasured = self.connection.execute(
+            "SELECT COUNT(*) FROM frames WHERE run = ? AND x IS NULL"
+            " AND COALESCE(reason, '') NOT LIKE 'reference%'",
+            (run,),
+        ).fetchone()[0]
+        return {
+            "run": run,
+            "frames": len(rows),
+            "rejected": len(rows) - len(good),
+            "unmeasured": int(unmeasured),
+            "rms_px": rms,
+        }
 
     def close(self) -> None:
         """Write what waits (a last try) and close; what still cannot be written is said."""

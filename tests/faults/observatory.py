@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import gzip
 import zlib
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +15,16 @@ from tests.guide.test_guide_cli import DRY_RUN as GUIDE_DRY_RUN
 from tests.guide.test_real_servers import Guiding
 from tests.helpers import rendered_pair
 
-__all__ = ["DRY_RUN", "Guiding", "frames", "gzip_bomb", "observatory", "peak_memory", "write"]
+__all__ = [
+    "DRY_RUN",
+    "Guiding",
+    "frames",
+    "guided",
+    "gzip_bomb",
+    "observatory",
+    "peak_memory",
+    "write",
+]
 
 DRY_RUN = GUIDE_DRY_RUN + "give_up = 2.0\nfile_settle = 0.2\n"  # [run] is its last table
 
@@ -37,6 +48,23 @@ def write(path: Path, image: np.ndarray, header: dict) -> None:
     partial = path.with_name(path.name + ".part")
     fits.PrimaryHDU(image.astype(np.float32), fits.Header(header)).writeto(partial)
     partial.rename(path)
+
+
+@contextlib.contextmanager
+def guided(config: Path, reference: np.ndarray | None = None, header=None) -> Iterator[Guiding]:
+    """`donutguide guide` on ``config`` for the block, ``reference`` (when given) its first
+    frame, ``a-reference.fits``; stopped by SIGTERM after the block, and it must stop cleanly."""
+    process = Guiding(config)
+    try:
+        process.wait_ready()
+        if reference is not None:
+            first = config.parent / "frames" / "a-reference.fits"
+            write(first, reference, {"OBJECT": "F"} if header is None else header)
+            process.wait_for(1)
+        yield process
+    finally:
+        code = process.stop()
+    assert code == 0, process.output()
 
 
 def gzip_bomb(path: Path, declared: tuple[int, int] | None, inflated: int) -> int:

@@ -2,30 +2,21 @@
 
 from __future__ import annotations
 
-from tests.faults.observatory import Guiding, frames, observatory, write
+from tests.faults.observatory import frames, guided, observatory, write
 
 
 def test_a_corrupt_library_file_is_set_aside_and_the_field_guided_again(tmp_path):
     config = observatory(tmp_path)
     watched = tmp_path / "frames"
     reference, frame = frames()
-    first = Guiding(config)
-    try:
-        first.wait_ready()
-        write(watched / "a-reference.fits", reference, {"OBJECT": "F"})
-        first.wait_for(1)
-    finally:
-        assert first.stop() == 0, first.output()
+    with guided(config, reference):
+        pass
     (stored,) = (tmp_path / "run" / "references").glob("*.npy")
     stored.write_bytes(stored.read_bytes()[:300])  # a copy cut short
-    again = Guiding(config)
-    try:
-        again.wait_ready()
+    with guided(config) as again:
         write(watched / "b-first.fits", reference, {"OBJECT": "F"})
         write(watched / "c-science.fits", frame, {"OBJECT": "F"})
         again.wait_for(3)
-    finally:
-        assert again.stop() == 0, again.output()
     said = again.output()
     assert "the stored reference for field F" in said and "is corrupt" in said
     assert "Traceback" not in said

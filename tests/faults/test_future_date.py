@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 
-from tests.faults.observatory import Guiding, frames, observatory, write
+from tests.faults.observatory import frames, guided, observatory, write
 
 
 def _date(seconds: float) -> str:
@@ -15,13 +15,8 @@ def test_one_future_date_obs_does_not_turn_guiding_off(tmp_path):
     config = observatory(tmp_path)
     watched = tmp_path / "frames"
     reference, frame = frames()
-    guiding = Guiding(config)
-    try:
-        guiding.wait_ready()
-        write(
-            watched / "a-reference.fits", reference, {"OBJECT": "F", "DATE-OBS": _date(time.time())}
-        )
-        guiding.wait_for(1)
+    now = {"OBJECT": "F", "DATE-OBS": _date(time.time())}
+    with guided(config, reference, now) as guiding:
         future = {"OBJECT": "F", "DATE-OBS": _date(time.time() + 86400)}  # a day ahead
         write(watched / "b-future.fits", frame, future)
         guiding.wait_for(2)
@@ -29,8 +24,6 @@ def test_one_future_date_obs_does_not_turn_guiding_off(tmp_path):
             time.sleep(1.1)
             write(watched / f"c-{k}.fits", frame, {"OBJECT": "F", "DATE-OBS": _date(time.time())})
         guiding.wait_for(5)
-    finally:
-        assert guiding.stop() == 0, guiding.output()
     rows = guiding.rows("SELECT file, ok, reason FROM frames")
     later = [(file, ok, reason) for file, ok, reason in rows if "/c-" in file]
     assert len(later) == 3

@@ -8,7 +8,15 @@ from __future__ import annotations
 
 import time
 
-from tests.faults.observatory import Guiding, frames, gzip_bomb, observatory, peak_memory, write
+from tests.faults.observatory import (
+    Guiding,
+    frames,
+    guided,
+    gzip_bomb,
+    observatory,
+    peak_memory,
+    write,
+)
 
 _LIMIT = int(1.5 * 2**30)
 
@@ -35,11 +43,7 @@ def test_malformed_headers_are_logged_and_the_good_frames_after_them_guided(tmp_
     reference, frame = frames()
     write(tmp_path / "good.fits", frame, {"OBJECT": "F"})
     good = (tmp_path / "good.fits").read_bytes()
-    guiding = Guiding(config)
-    try:
-        guiding.wait_ready()
-        write(watched / "a-reference.fits", reference, {"OBJECT": "F"})
-        guiding.wait_for(1)
+    with guided(config, reference) as guiding:
         _malformed(watched / "b-naxis2.fits", good, b"NAXIS2  ", b" " * 80)
         end = good.find(b"END     ")
         _malformed(
@@ -58,8 +62,6 @@ def test_malformed_headers_are_logged_and_the_good_frames_after_them_guided(tmp_
         write(watched / "d-science.fits", frame, {"OBJECT": "F"})
         guiding.wait_for(5, timeout=120)
         assert guiding.process.poll() is None, guiding.output()  # still guiding
-    finally:
-        assert guiding.stop() == 0, guiding.output()
     rows = _rows(guiding)
     assert rows["b-naxis2.fits"][0] == 0 and "has no NAXIS2 card" in rows["b-naxis2.fits"][3]
     assert rows["c-exptime.fits"][0] == 0 and "EXPTIME =" in rows["c-exptime.fits"][3]
@@ -69,12 +71,9 @@ def test_malformed_headers_are_logged_and_the_good_frames_after_them_guided(tmp_
     assert "Traceback" not in guiding.output()
     assert "2 frame(s) measured, 0 of them not trusted, 2 file(s) unreadable" in guiding.output()
     # started again: the malformed files are in the log, so they are not read again
-    again = Guiding(config)
-    try:
+    with guided(config) as again:
         write(watched / "e-science.fits", frame, {"OBJECT": "F"})
         again.wait_for(6)
-    finally:
-        assert again.stop() == 0, again.output()
     names = [file for (file,) in again.rows("SELECT file FROM frames")]
     assert len(names) == len(set(names)) == 6
 
@@ -83,11 +82,7 @@ def test_a_gzip_bomb_is_logged_with_the_guider_s_memory_small(tmp_path):
     config = observatory(tmp_path)
     watched = tmp_path / "frames"
     reference, frame = frames()
-    guiding = Guiding(config)
-    try:
-        guiding.wait_ready()
-        write(watched / "a-reference.fits", reference, {"OBJECT": "F"})
-        guiding.wait_for(1)
+    with guided(config, reference) as guiding:
         size = gzip_bomb(watched / "b-declared.fits.gz", (40000, 40000), 3 << 30)
         assert size < 4 << 20  # a few megabytes declaring 3 GB
         gzip_bomb(watched / "c-extension.fits.gz", None, 3 << 30)
@@ -99,8 +94,6 @@ def test_a_gzip_bomb_is_logged_with_the_guider_s_memory_small(tmp_path):
             peak = max(peak, peak_memory(guiding.process.pid))
             time.sleep(0.2)
         peak = max(peak, peak_memory(guiding.process.pid))
-    finally:
-        assert guiding.stop() == 0, guiding.output()
     rows = _rows(guiding)
     assert peak < _LIMIT, f"peak memory {peak / 2**20:.0f} MiB"
     assert "declares an image of 3052 MiB" in rows["b-declared.fits.gz"][3]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 
+from donutguide.commands.files import read_calibration
 from donutguide.config import ConfigError, load_config
 
 GOOD = '[mount]\naddress = "127.0.0.1:7624"\n[camera]\nplate_scale = 1.0\n'
@@ -20,7 +21,7 @@ def test_a_calibration_file_that_is_a_device_is_not_read(tmp_path):
     path.write_text(GOOD + 'calibration = "/dev/zero"\n')
     config = load_config(path)
     with pytest.raises(ConfigError, match=r'"/dev/zero" cannot be read \(is a device or a pipe'):
-        config.read_calibration()
+        read_calibration(config)
 
 
 def test_a_huge_calibration_file_is_refused_without_reading_it_all(tmp_path):
@@ -28,7 +29,7 @@ def test_a_huge_calibration_file_is_refused_without_reading_it_all(tmp_path):
     path = tmp_path / "observatory.toml"
     path.write_text(GOOD + 'calibration = "calibration.json"\n')
     with pytest.raises(ConfigError, match=r"is larger than 1024 kB"):
-        load_config(path).read_calibration()
+        read_calibration(load_config(path))
 
 
 def test_a_configuration_that_is_a_folder_or_too_large_is_said(tmp_path):

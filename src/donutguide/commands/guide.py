@@ -7,6 +7,7 @@ import sqlite3
 import time
 
 from donutguide.commands.common import fail
+from donutguide.commands.files import guide_calibration
 from donutguide.commands.observatory import (
     ConfigPath,
     Watch,
@@ -18,6 +19,7 @@ from donutguide.commands.observatory import (
 )
 from donutguide.config import Config, ConfigError
 from donutguide.guide.calibration import Calibration
+from donutguide.guide.events import Alert, Event, MountBack, MountLost
 from donutguide.guide.lock import RunFolderLocked, RunLock
 from donutguide.guide.loop import Guider, Step
 from donutguide.guide.references import ReferenceLibrary
@@ -50,6 +52,14 @@ def _line(arrival: Arrival, step: Step | None) -> str:
     return f"{text}  {step.message if not shift.ok or step.message else _pulses(step)}"
 
 
+def _console(event: Event) -> None:
+    """Say what the mount and its driver tell (the frames are said by ``report``)."""
+    if isinstance(event, (MountLost, MountBack)) or (
+        isinstance(event, Alert) and event.source == "mount"
+    ):
+        say(event.message)
+
+
 def _calibration(config: Config, mount) -> Calibration:
     """The calibration as made; the guide rates from the file, the config or the mount."""
     rates = config.mount.guide_rates
@@ -62,7 +72,7 @@ def _calibration(config: Config, mount) -> Calibration:
                 f"{error}; set mount.guide_rates in {config.source}"
             ) from None
     try:
-        return config.guide_calibration(guide_rates=rates)
+        return guide_calibration(config, guide_rates=rates)
     except ConfigError as error:
         raise fail(str(error)) from None
 
@@ -107,28 +117,25 @@ def guide(config: ConfigPath, watch: Watch = None) -> None:
         _calibration(settings, mount),
         store,
         ReferenceLibrary(settings.run.folder / "references"),
-        settings.control,
-        max_shift=settings.measure.max_shift,
-        cadence=settings.run.cadence or 60.0,
-        measure_options={
-            k: v for k, v in settings.measure.reference_kwargs().items() if k != "max_shift"
-        },
+        settings.guide_settings(),
     )
 
-    def event(message: str) -> None:
+    for message in told:  # said before the guider listened to the mount
         guider.note(time.time(), message)
         say(message)
 
-    guider.library.on_problem = event  # a corrupt stored reference is said and logged
-    for message in told:
-        event(message)
-    mount.on_event = event
+    def library_problem(message: str) -> None:  # a corrupt stored reference: said and logged
+        guider.note(time.time(), message, "warning")
+        say(message)
+
+    guider.library.on_problem = library_problem
+    mount.on_event = lambda message: None  # the guider hears the mount from now on
+    guider.events.subscribe(_console)
     say(f"watching {source.folder} — log {store.path}; Ctrl-C to stop")
     try:
         guide_folder(
             guider,
             source,
-            keywords=settings.keywords,
             settle=settings.mount.settle,
             stop=stop_on_signals(),
             report=lambda arrival, step: say(_line(arrival, step)),

@@ -1,50 +1,41 @@
-"""The guiding log: an SQLite file (WAL) in the run folder, written row by row.
+"""The guiding log: an SQLite file (WAL) in the run folder, written record by record.
 
-Every frame, every correction and every state change is committed as it
-happens, synchronously, so a crash or a power cut loses nothing already done, and
-a full disk delays rows without losing them. Re-opening the same file appends to it.
+Each write is one committed transaction: a frame with its corrections, an event,
+a run; commits are synchronous, so a crash or a power cut loses nothing already
+done, and a frame is never left without its corrections. A write that a full disk
+refuses waits, in order, and is written as soon as there is room (`PendingWrites`).
+Re-opening the same file appends to it; logs written before the records were typed
+read the same (their columns are the records' fields).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sqlite3
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from donutguide.guide.pending import PendingWrites
+from donutguide.guide.records import (
+    TABLES,
+    CorrectionRecord,
+    EventRecord,
+    FrameRecord,
+    RunRecord,
+    create_table,
+    values,
+)
 
 __all__ = ["Store"]
 
-_SCHEMA = """
-CREATE TABLE IF NOT EXISTS runs (
-    id INTEGER PRIMARY KEY, started REAL NOT NULL, settings TEXT NOT NULL
-);
-CREATE TABLE IF NOT EXISTS frames (
-    id INTEGER PRIMARY KEY, run INTEGER NOT NULL REFERENCES runs(id),
-    file TEXT, t_start REAL, exposure REAL, x REAL, y REAL, ok INTEGER NOT NULL,
-    reason TEXT, sigma_x REAL, sigma_y REAL, flux_ratio REAL, similarity REAL,
-    state TEXT, reference TEXT
-);
-CREATE TABLE IF NOT EXISTS corrections (
-    id INTEGER PRIMARY KEY, frame INTEGER NOT NULL REFERENCES frames(id), axis TEXT NOT NULL,
-    mode TEXT, requested_ms REAL, sent_ms REAL, applied_ms REAL, direction TEXT,
-    clamped INTEGER, note TEXT
-);
-CREATE TABLE IF NOT EXISTS events (
-    id INTEGER PRIMARY KEY, run INTEGER NOT NULL REFERENCES runs(id), t REAL, wall REAL,
-    state TEXT, message TEXT
-);
-"""
-
 
 class Store:
-    """One SQLite log file; each method call is one committed transaction.
+    """One SQLite log file; each write is one committed transaction.
 
-    Commits are synchronous (``synchronous=FULL``): a row written survives a power
-    cut. A write the disk refuses (full) is kept and written with the next ones, in
-    order (`PendingWrites`); ``on_problem`` is told once, and again when writing works.
+    Written from one thread (the guide loop's); frame rows are numbered by the
+    store (`reserve_frame`) so that an event can name its row before it is written.
     """
 
     def __init__(self, path: str | Path, on_problem: Callable[[str], None] | None = None):
@@ -52,64 +43,81 @@ class Store:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.connection = sqlite3.connect(self.path)
         self.connection.execute("PRAGMA journal_mode=WAL")
-        self.connection.execute("PRAGMA synchronous=FULL")
-        self.connection.executescript(_SCHEMA)
-        self.connection.commit()
+        self.connection.execute("PRAGMA synchronous=FULL")  # a commit survives a power cut
+        with self.connection:
+            for table in TABLES:
+                self.connection.execute(create_table(table))
         self.run: int | None = None
+        self._last_frame: int | None = None
         self.pending = PendingWrites(self.connection, on_problem or (lambda message: None))
-        self._last = {
-            table: int(self.connection.execute(f"SELECT MAX(id) FROM {table}").fetchone()[0] or 0)
-            for table in ("runs", "frames")
-        }
 
     @property
     def on_problem(self) -> Callable[[str], None]:
-        """Told when the log cannot be written, and when it can again."""
+        """Told when the log cannot be written (a full disk), and when it can again."""
         return self.pending.on_problem
 
     @on_problem.setter
     def on_problem(self, tell: Callable[[str], None]) -> None:
         self.pending.on_problem = tell
 
-    def _row(self, table: str) -> int:
-        """The number of the next row of ``table`` (known before the row is written)."""
-        self._last[table] += 1
-        return self._last[table]
-
-    def _insert(self, table: str, values: dict) -> None:
-        names = ", ".join(values)
-        marks = ", ".join("?" for _ in values)
-        self.pending.write([(f"INSERT INTO {table} ({names}) VALUES ({marks})", values.values())])
+    @staticmethod
+    def _insert(table: str, record, row: int | None = None) -> tuple[str, tuple]:
+        """The INSERT statement of ``record`` (at row ``row`` when given)."""
+        names, given = values(record)
+        if row is not None:
+            names, given = f"id, {names}", (row, *given)
+        marks = ", ".join("?" for _ in given)
+        return f"INSERT INTO {table} ({names}) VALUES ({marks})", given
 
     def start_run(self, settings: dict) -> int:
-        self.run = self._row("runs")
-        settings = json.dumps(settings, default=str)
-        self._insert("runs", {"id": self.run, "started": time.time(), "settings": settings})
+        """Begin a run with these settings (kept as JSON); return its number."""
+        record = RunRecord(time.time(), json.dumps(settings, default=str))
+        last = self.connection.execute("SELECT MAX(id) FROM runs").fetchone()[0]
+        waiting = sum(
+            sql.startswith("INSERT INTO runs") for t in self.pending.waiting for sql, _ in t
+        )
+        self.run = int(last or 0) + waiting + 1
+        self.pending.write([self._insert("runs", record, self.run)])
         return self.run
 
-    def frame(self, **values) -> int:
-        values.setdefault("run", self.run)
-        row = self._row("frames")
-        self._insert("frames", {"id": row, **values})
+    def reserve_frame(self) -> int:
+        """The row number the next frame will be written at."""
+        if self._last_frame is None:
+            last = self.connection.execute("SELECT MAX(id) FROM frames").fetchone()[0]
+            self._last_frame = int(last or 0)
+        self._last_frame += 1
+        return self._last_frame
+
+    def write_frame(
+        self,
+        frame: FrameRecord,
+        corrections: Iterable[CorrectionRecord] = (),
+        row: int | None = None,
+    ) -> int:
+        """Write a frame and its corrections (their ``frame`` set to its row) at once."""
+        row = self.reserve_frame() if row is None else row
+        statements = [self._insert("frames", frame, row)]
+        statements += [
+            self._insert("corrections", dataclasses.replace(correction, frame=row))
+            for correction in corrections
+        ]
+        self.pending.write(statements)
+        self._last_frame = max(self._last_frame or 0, row)
         return row
 
-    def correction(self, **values) -> None:
-        self._insert("corrections", values)
-
-    def event(self, t: float, state: str, message: str) -> None:
-        values = {"run": self.run, "t": t, "wall": time.time(), "state": state, "message": message}
-        self._insert("events", values)
+    def write_event(self, event: EventRecord) -> None:
+        """Write one event of the night."""
+        self.pending.write([self._insert("events", event)])
 
     def has_file(self, file: str) -> bool:
         """Whether a frame from ``file`` was logged in any run of this log (or waits to be)."""
         waiting = any(
-            sql.startswith("INSERT INTO frames") and file in tuple(parameters)
+            sql.startswith("INSERT INTO frames") and file in parameters
             for transaction in self.pending.waiting
             for sql, parameters in transaction
         )
-        return (
-            waiting
-            or self.connection.execute(
+        return waiting or (
+            self.connection.execute(
                 "SELECT 1 FROM frames WHERE file = ? LIMIT 1", (file,)
             ).fetchone()
             is not None
@@ -156,5 +164,5 @@ class Store:
         """Write what waits (a last try) and close; what still cannot be written is said."""
         if not self.pending.flush():
             count = len(self.pending.waiting)
-            self.on_problem(f"{count} row(s) of the guide log could not be written: disk full")
+            self.on_problem(f"{count} write(s) to the guide log were lost: the disk stayed full")
         self.connection.close()

@@ -148,6 +148,10 @@ def test_an_unreachable_mount_is_logged_and_the_frames_still_measured(tmp_path):
     assert notes and all(sent == 0 and note.startswith("not sent") for sent, note in notes)
     events = " ".join(m for (m,) in guiding.rows("SELECT message FROM events"))
     assert "mount not reachable" in events and "declination is unknown" in events
+    said = guiding.output()
+    assert "the mount's declination is unknown" in said  # on the console too, not only the log
+    line = next(line for line in said.splitlines() if "b.fits: x" in line)
+    assert line.count("Connection refused") == 1, line  # the reason both pulses share, once
 
 
 def test_a_run_folder_that_cannot_be_written_is_one_message(tmp_path):

@@ -32,13 +32,22 @@ __all__ = ["guide"]
 
 
 def _pulses(step: Step) -> str:
-    said = []
+    """The pulses of a step in words; a reason shared by the pulses not sent, said once."""
+    sent, unsent, notes = [], [], []
     for pulse in step.pulses:
         if pulse is None:
             continue
         what = f"{pulse.direction.value} {pulse.requested_ms:.0f} ms"
-        said.append(what if pulse.applied_ms > 0 else f"{what} ({pulse.note})")
-    return ", ".join(said) or "no pulse needed"
+        if pulse.applied_ms > 0:
+            sent.append(what)
+        else:
+            unsent.append(what)
+            notes.append(pulse.note)
+    if len(set(notes)) == 1:
+        sent.append(f"{', '.join(unsent)} ({notes[0]})")
+    else:
+        sent += [f"{what} ({note})" for what, note in zip(unsent, notes, strict=True)]
+    return ", ".join(sent) or "no pulse needed"
 
 
 def _line(arrival: Arrival, step: Step | None) -> str:
@@ -53,9 +62,11 @@ def _line(arrival: Arrival, step: Step | None) -> str:
 
 
 def _console(event: Event) -> None:
-    """Say what the mount and its driver tell (the frames are said by ``report``)."""
+    """Say what the mount and its driver tell, and the guider's warnings (how the RA
+    pulses are sized when the mount gives no declination, a corrupt stored reference);
+    the frames are said by ``report``."""
     if isinstance(event, (MountLost, MountBack)) or (
-        isinstance(event, Alert) and event.source == "mount"
+        isinstance(event, Alert) and (event.source == "mount" or event.level != "info")
     ):
         say(event.message)
 
@@ -124,11 +135,7 @@ def guide(config: ConfigPath, watch: Watch = None) -> None:
         guider.note(time.time(), message)
         say(message)
 
-    def library_problem(message: str) -> None:  # a corrupt stored reference: said and logged
-        guider.note(time.time(), message, "warning")
-        say(message)
-
-    guider.library.on_problem = library_problem
+    guider.library.on_problem = lambda message: guider.note(time.time(), message, "warning")
     mount.on_event = lambda message: None  # the guider hears the mount from now on
     guider.events.subscribe(_console)
     say(f"watching {source.folder} — log {store.path}; Ctrl-C to stop")

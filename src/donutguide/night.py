@@ -151,7 +151,11 @@ def _guided(night: Night, frames: int, folder: Path, control: ControlSettings, p
     references = folder / "references"
     shutil.rmtree(references, ignore_errors=True)  # a simulated night starts afresh
     library = ReferenceLibrary(references)
-    settings = GuideSettings(control=control, cadence=night.exposure + night.readout)
+    settings = GuideSettings(
+        control=control,
+        cadence=night.exposure + night.readout,
+        optics={"plate_scale": night.plate_scale, "camera": "simulated camera"},
+    )
     guider = Guider(mount, calibration, store, library, settings)
     times, xy, true, rejected, truth0 = [], [], [], 0, None
     for _ in range(frames):

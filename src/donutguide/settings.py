@@ -84,12 +84,16 @@ class GuideSettings:
     measure : mapping
         Options of `donutguide.Reference` other than ``max_shift`` (the pixels to use:
         ``region``, ``mask``, ``border``; and `donutguide.MeasureOptions` fields).
+    optics : mapping
+        What the run's log records of the equipment, for PHD2's guide log:
+        ``plate_scale`` (arcsec/px), ``focal_length`` (mm), ``camera``, ``mount`` (names).
     """
 
     control: ControlSettings = field(default_factory=ControlSettings)
     cadence: float = DEFAULT_CADENCE
     max_shift: float = DEFAULT_MAX_SHIFT
     measure: Mapping[str, Any] = field(default_factory=dict)
+    optics: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if "max_shift" in self.measure:

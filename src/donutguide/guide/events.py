@@ -152,7 +152,8 @@ class ReferenceChanged(Event):
 
     ``source`` is ``"this frame"`` or ``"library"``; ``field`` describes the key in
     words; ``row`` is the frame's row in the log when the frame itself became the
-    reference (0 for one from the library); ``message`` is the log's line.
+    reference (0 for one from the library); ``message`` is the log's line;
+    ``calibration`` is the one the field is guided with (`Calibration.as_dict`).
     """
 
     file: str
@@ -164,6 +165,7 @@ class ReferenceChanged(Event):
     row: int = 0
     state: str = ""
     message: str = ""
+    calibration: dict = field(default_factory=dict, compare=False)
 
 
 @dataclass(frozen=True)

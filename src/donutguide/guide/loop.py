@@ -135,6 +135,7 @@ class Guider:
                 "control": dataclasses.asdict(settings.control),
                 "calibration": calibration.as_dict(),
                 "max_shift": settings.max_shift,
+                "optics": dict(settings.optics),
             }
         )
         self.events.subscribe(Journal(store, lambda: self.state.value))
@@ -293,6 +294,7 @@ class Guider:
                 row=row,
                 state=self.state.value,
                 message=message,
+                calibration=self.calibration.as_dict(),
                 t=t,
             )
         )

@@ -16,6 +16,7 @@ __all__ = [
     "CorrectionRecord",
     "EventRecord",
     "FrameRecord",
+    "PointingRecord",
     "RunRecord",
     "create_table",
     "values",
@@ -80,9 +81,19 @@ class EventRecord:
     message: str | None = None
 
 
+@dataclass(frozen=True)
+class PointingRecord:
+    """The calibration (JSON) the guider guides a new reference's field with, from ``t``."""
+
+    run: int
+    t: float | None = None
+    calibration: str = "{}"
+
+
 _REFERENCES = {
     ("frames", "run"): "runs",
     ("events", "run"): "runs",
+    ("pointings", "run"): "runs",
     ("corrections", "frame"): "frames",
 }
 TABLES: dict[str, type] = {
@@ -90,6 +101,7 @@ TABLES: dict[str, type] = {
     "frames": FrameRecord,
     "corrections": CorrectionRecord,
     "events": EventRecord,
+    "pointings": PointingRecord,
 }
 """Table name -> its record type, in the order they are created."""
 

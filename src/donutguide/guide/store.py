@@ -112,8 +112,7 @@ class Store:
 
     def write_pointing(self, pointing: PointingRecord) -> None:
         """Write the calibration a new reference's field is guided with."""
-        with self.connection:
-            self._insert("pointings", pointing)
+        self.pending.write([self._insert("pointings", pointing)])
 
     def has_file(self, file: str) -> bool:
         """Whether a frame from ``file`` was logged in any run of this log (or waits to be)."""

@@ -6,11 +6,14 @@ import dataclasses
 import math
 import sqlite3
 import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
 
 from donutguide.commands.common import fail
 from donutguide.commands.files import guide_calibration
 from donutguide.commands.observatory import (
-    ConfigPath,
     Watch,
     folder_source,
     open_config,
@@ -18,6 +21,8 @@ from donutguide.commands.observatory import (
     say,
     stop_on_signals,
 )
+from donutguide.commands.phd2 import serve_phd2
+from donutguide.commands.simulate import simulation
 from donutguide.config import Config, ConfigError
 from donutguide.errors import InputError
 from donutguide.guide.calibration import Calibration
@@ -127,24 +132,75 @@ def _phd2_log(config: Config, settings: GuideSettings) -> LivePHD2Log | None:
     return log
 
 
-def guide(config: ConfigPath, watch: Watch = None) -> None:
+GuideConfig = Annotated[
+    Path | None,
+    typer.Option("--config", "-c", help="The observatory.toml (see `config init`)."),
+]
+Simulate = Annotated[
+    bool,
+    typer.Option(
+        "--simulate",
+        help="No hardware: a simulated camera saves frames into OUT/frames in real time and "
+        "the simulated mount (drift, periodic error) is guided from them.",
+    ),
+]
+Cadence = Annotated[
+    float, typer.Option(min=0.2, help="With --simulate: seconds from one frame to the next.")
+]
+Out = Annotated[Path, typer.Option(help="With --simulate: the run folder (log, frames).")]
+Phd2Port = Annotated[
+    int | None,
+    typer.Option(
+        min=0,
+        max=65535,
+        help="Port of the PHD2-compatible server (default: run.phd2_port, 4400; 0: none).",
+    ),
+]
+Host = Annotated[
+    str | None,
+    typer.Option(help="Address the PHD2-compatible server listens on (default 127.0.0.1)."),
+]
+
+
+def _parts(config: Path | None, simulate: bool, cadence: float, out: Path, told: list[str]):
+    """The configuration, the mount, its calibration, and the simulated camera or None."""
+    if not simulate:
+        if config is None:
+            raise fail("give --config observatory.toml (or --simulate to try without hardware)")
+        settings = open_config(config)
+        mount = open_mount(settings, told.append)
+        return settings, mount, _calibration(settings, mount), None
+    base = open_config(config) if config is not None else Config(source="--simulate")
+    parts = simulation(base, out, cadence)
+    return parts.config, parts.mount, parts.calibration, parts.camera
+
+
+def guide(
+    config: GuideConfig = None,
+    watch: Watch = None,
+    simulate: Simulate = False,
+    cadence: Cadence = 5.0,
+    out: Out = Path("runs/simulate"),
+    phd2_port: Phd2Port = None,
+    host: Host = None,
+) -> None:
     """Guide the mount from the science frames saved into the watched folder.
 
     Every frame is measured against the field's reference (the first frame,
     or the one kept from an earlier night); trusted shifts become pulses sent
     through the configured mount. Everything goes into RUN_FOLDER/guide.sqlite.
+    Imaging programs (N.I.N.A., Ekos, SGP...) drive it as PHD2 on port 4400.
     Stop with Ctrl-C.
     """
-    settings = open_config(config)
+    told: list[str] = []
+    settings, mount, calibration, camera = _parts(config, simulate, cadence, out, told)
     lock = _lock(settings)
     store = _store(settings)
-    source = folder_source(settings, watch, done=store.has_file)
-    told: list[str] = []
-    mount = open_mount(settings, told.append)
+    source = folder_source(settings, None if simulate else watch, done=store.has_file)
     guide_settings = settings.guide_settings()
     guider = Guider(
         mount,
-        _calibration(settings, mount),
+        calibration,
         store,
         ReferenceLibrary(settings.run.folder / "references"),
         guide_settings,
@@ -160,7 +216,15 @@ def guide(config: ConfigPath, watch: Watch = None) -> None:
     guider.library.on_problem = lambda message: guider.note(time.time(), message, "warning")
     mount.on_event = lambda message: None  # the guider hears the mount from now on
     guider.events.subscribe(_console)
+    port = settings.run.phd2_port if phd2_port is None else phd2_port
+    name = "simulated mount" if simulate else settings.mount.backend
+    server = serve_phd2(
+        settings, guider, port, host or settings.run.phd2_host, say, name, phd2_port is not None
+    )
     say(f"watching {source.folder} — log {store.path}; Ctrl-C to stop")
+    if camera is not None:
+        say(f"simulated camera: a frame every {cadence:g} s into {source.folder}")
+        camera.start()
     try:
         guide_folder(
             guider,
@@ -172,6 +236,10 @@ def guide(config: ConfigPath, watch: Watch = None) -> None:
             quiet=settings.run.quiet,
         )
     finally:
+        if server is not None:
+            server.close()
+        if camera is not None:
+            camera.stop()
         summary = store.summary()
         if phd2_log is not None:
             phd2_log.close()

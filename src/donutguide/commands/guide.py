@@ -27,6 +27,7 @@ from donutguide.config import Config, ConfigError
 from donutguide.errors import InputError
 from donutguide.guide.calibration import Calibration
 from donutguide.guide.events import Alert, Event, MountBack, MountLost
+from donutguide.guide.lock import RunFolderLocked, RunLock
 from donutguide.guide.loop import Guider, Step
 from donutguide.guide.phd2_live import LivePHD2Log
 from donutguide.guide.references import ReferenceLibrary
@@ -40,13 +41,22 @@ __all__ = ["guide"]
 
 
 def _pulses(step: Step) -> str:
-    said = []
+    """The pulses of a step in words; a reason shared by the pulses not sent, said once."""
+    sent, unsent, notes = [], [], []
     for pulse in step.pulses:
         if pulse is None:
             continue
         what = f"{pulse.direction.value} {pulse.requested_ms:.0f} ms"
-        said.append(what if pulse.applied_ms > 0 else f"{what} ({pulse.note})")
-    return ", ".join(said) or "no pulse needed"
+        if pulse.applied_ms > 0:
+            sent.append(what)
+        else:
+            unsent.append(what)
+            notes.append(pulse.note)
+    if len(set(notes)) == 1:
+        sent.append(f"{', '.join(unsent)} ({notes[0]})")
+    else:
+        sent += [f"{what} ({note})" for what, note in zip(unsent, notes, strict=True)]
+    return ", ".join(sent) or "no pulse needed"
 
 
 def _line(arrival: Arrival, step: Step | None) -> str:
@@ -61,9 +71,11 @@ def _line(arrival: Arrival, step: Step | None) -> str:
 
 
 def _console(event: Event) -> None:
-    """Say what the mount and its driver tell (the frames are said by ``report``)."""
+    """Say what the mount and its driver tell, and the guider's warnings (how the RA
+    pulses are sized when the mount gives no declination, a corrupt stored reference);
+    the frames are said by ``report``."""
     if isinstance(event, (MountLost, MountBack)) or (
-        isinstance(event, Alert) and event.source == "mount"
+        isinstance(event, Alert) and (event.source == "mount" or event.level != "info")
     ):
         say(event.message)
 
@@ -85,9 +97,21 @@ def _calibration(config: Config, mount) -> Calibration:
         raise fail(str(error)) from None
 
 
+def _lock(config: Config) -> RunLock:
+    """The run folder's lock: a second guider on the folder exits 2 naming the first."""
+    try:
+        return RunLock(config.run.folder).acquire()
+    except RunFolderLocked as error:
+        raise fail(str(error)) from None
+    except OSError as error:
+        raise fail(
+            f"cannot write the guide log in run.folder = {config.run.folder}: {error}"
+        ) from None
+
+
 def _store(config: Config) -> Store:
     try:
-        return Store(config.run.folder / "guide.sqlite")
+        return Store(config.run.folder / "guide.sqlite", on_problem=say)
     except (OSError, sqlite3.Error) as error:
         raise fail(
             f"cannot write the guide log in run.folder = {config.run.folder}: {error}"
@@ -170,6 +194,7 @@ def guide(
     """
     told: list[str] = []
     settings, mount, calibration, camera = _parts(config, simulate, cadence, out, told)
+    lock = _lock(settings)
     store = _store(settings)
     source = folder_source(settings, None if simulate else watch, done=store.has_file)
     guide_settings = settings.guide_settings()
@@ -187,6 +212,8 @@ def guide(
     for message in told:  # said before the guider listened to the mount
         guider.note(time.time(), message)
         say(message)
+
+    guider.library.on_problem = lambda message: guider.note(time.time(), message, "warning")
     mount.on_event = lambda message: None  # the guider hears the mount from now on
     guider.events.subscribe(_console)
     port = settings.run.phd2_port if phd2_port is None else phd2_port
@@ -218,9 +245,11 @@ def guide(
             phd2_log.close()
         mount.close()
         store.close()
+        lock.release()
     rms = summary["rms_px"]
     say(
-        f"stopped: {summary['frames']} frame(s) measured, {summary['rejected']} not trusted"
+        f"stopped: {summary['frames']} frame(s) measured, {summary['rejected']} of them not "
+        f"trusted, {summary['unmeasured']} file(s) unreadable or skipped"
         + (f", rms {rms:.3f} px" if math.isfinite(rms) else "")
         + f"; log {store.path}"
     )

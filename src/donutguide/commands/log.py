@@ -2,18 +2,21 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
+from donutguide.commands.checks import sqlite_log, writable_file
+from donutguide.commands.common import fail
 from donutguide.errors import InputError
 from donutguide.guide.phd2 import export_phd2
 from donutguide.guide.store import Store
 
 __all__ = ["log_app"]
 
-log_app = typer.Typer(help="Work with guide logs.", no_args_is_help=True)
+log_app = typer.Typer(help="Work with guide logs.", no_args_is_help=True, rich_markup_mode=None)
 
 
 @log_app.command("export")
@@ -29,15 +32,25 @@ def export(
     ] = None,
 ) -> None:
     """Export a run's log in PHD2's guide-log format (PHD2 Log Viewer reads it)."""
-    if not log.is_file():
-        typer.echo(f"error: no such log file: {log}", err=True)
-        raise typer.Exit(2)
+    scale_ok = plate_scale is None or 0 < plate_scale < math.inf
+    length_ok = focal_length is None or 0 < focal_length < math.inf
+    problems = [
+        sqlite_log(log, ("runs", "frames")),
+        writable_file(phd2, "--phd2"),
+        None
+        if scale_ok
+        else f"--plate-scale {plate_scale}: expected a positive number of arcsec per pixel",
+        None
+        if length_ok
+        else f"--focal-length {focal_length}: expected a positive number of millimetres",
+    ]
+    if any(problems):
+        raise fail("\n".join(filter(None, problems)))
     store = Store(log)
     try:
         count = export_phd2(store, phd2, plate_scale=plate_scale, focal_length=focal_length)
     except InputError as error:
-        typer.echo(f"error: {error}", err=True)
-        raise typer.Exit(2) from None
+        raise fail(str(error)) from None
     finally:
         store.close()
     typer.echo(f"wrote {count} frames to {phd2}")

@@ -186,3 +186,33 @@ def test_the_stale_first_frame_after_a_restart_sends_nothing(tmp_path):
     row = guider.store.rows("frames", guider.store.run)[-1]
     assert row["reason"] == "not used: it was exposed before guiding started"
     assert all(c["frame"] != row["id"] for c in guider.store.rows("corrections"))
+
+
+def test_a_new_field_under_the_same_key_is_acquired_after_three_frames(tmp_path):
+    mount, camera, guider = _rig(tmp_path)
+    _run(camera, guider, 6)
+    other = SimulatedCamera(mount, angle=20.0, exposure=10.0, readout=2.0, substeps=2, seed=9)
+    steps = _run(other, guider, 6)
+    refused, taken, after = steps[:2], steps[2], steps[3:]
+    assert all(s.shift is not None and not s.shift.ok and not s.pulses for s, _ in refused)
+    assert taken[0].shift is None and "a new field" in taken[0].message
+    assert all(s.shift is not None and s.shift.ok for s, _ in after[1:])
+    rows = [dict(row) for row in guider.store.rows("frames")]
+    assert rows[8]["reason"] == "reference" and rows[8]["ok"] == 1
+    events = [row["message"] for row in guider.store.rows("events")]
+    assert any("does not match the reference" in m and "a new field" in m for m in events)
+
+
+def test_a_frame_stopped_by_an_error_gets_its_row(tmp_path):
+    from donutguide.frames import Frame
+
+    _, camera, guider = _rig(tmp_path)
+    _run(camera, guider, 3)
+    good, truth = camera.expose()
+    blank = Frame(np.full(good.data.shape, np.nan), good.header, "blank.fits")
+    step = guider.step(blank, truth["start"], camera.exposure)
+    assert step.shift is None and "blank.fits skipped" in step.message
+    rows = [dict(row) for row in guider.store.rows("frames")]
+    assert rows[-1]["file"] == "blank.fits" and rows[-1]["ok"] == 0
+    assert rows[-1]["reason"].startswith("skipped: ")
+    assert guider.step(good, truth["start"], camera.exposure).shift.ok  # and the night goes on

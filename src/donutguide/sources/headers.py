@@ -2,9 +2,9 @@
 
 Camera programs disagree on spelling: NINA writes ``DATE-OBS = '2024-05-01T21:03:04.123'``,
 older MaxIm and ACP files split the date and the time (``DATE-OBS = '2024-05-01'`` with
-``TIME-OBS`` or ``UT``), the exposure may be ``EXPTIME`` or ``EXPOSURE``, and the image type
-``'LIGHT'``, ``'Light Frame'`` or ``'Dark Frame'``. These helpers read them all and return
-None rather than raise when a value is missing or unreadable.
+``TIME-OBS``, ``UT-OBS`` or ``UT``), the exposure may be ``EXPTIME`` or ``EXPOSURE``, and the
+image type ``'LIGHT'``, ``'Light Frame'`` or ``'Dark Frame'``. These helpers read them all
+and return None rather than raise when a value is missing or unreadable.
 """
 
 from __future__ import annotations
@@ -81,7 +81,7 @@ def start_time(header: Any, keyword: str = "DATE-OBS") -> float | None:
     keyword : str
         Keyword holding ``YYYY-MM-DDThh:mm:ss[.fff]`` (a trailing ``Z``, or an offset
         from UTC such as ``+0100``, is allowed).
-        When it holds only the date, the time is taken from ``TIME-OBS`` or ``UT``;
+        When it holds only the date, the time is taken from ``TIME-OBS``, ``UT-OBS`` or ``UT``;
         when it is absent, from ``MJD-OBS``, ``MJD`` or ``JD``.
         A number is taken as unix seconds already (as the simulated camera writes).
     """
@@ -97,7 +97,7 @@ def start_time(header: Any, keyword: str = "DATE-OBS") -> float | None:
         return None
     time_text = match[4]
     if time_text is None:
-        time_text = _get(header, "TIME-OBS") or _get(header, "UT")
+        time_text = _get(header, "TIME-OBS") or _get(header, "UT-OBS") or _get(header, "UT")
         if not isinstance(time_text, str):
             return None
     seconds = _seconds_of_day(time_text)

@@ -74,6 +74,7 @@ def test_the_template_loads_to_the_defaults(tmp_path):
     assert config.measure.options == dataclasses.replace(MeasureOptions(), max_shift=50.0)
     assert config.run.folder == tmp_path / "runs" / "observatory"
     assert config.run.watch is None and config.run.cadence == 0.0
+    assert (config.run.monitor_port, config.run.monitor_host) == (8400, "127.0.0.1")
     assert config.source == str(path)
 
 
@@ -303,6 +304,14 @@ def test_backends_and_their_addresses():
         ),
         ("[run]\nfolder = ''", 'run.folder = "" is empty', "expected a path"),
         ("[run]\nwatch = 3", "run.watch = 3 is a number", "expected a path"),
+        ("[run]\nmonitor_port = 70000", "run.monitor_port = 70000 is out of range", "0 to 65535"),
+        ("[run]\nmonitor_port = 'web'", 'run.monitor_port = "web" is a string', "a whole number"),
+        (
+            "[run]\nmonitor_host = ''",
+            'run.monitor_host = "" is empty',
+            "127.0.0.1 (this machine only)",
+        ),
+        ("[run]\nmonitor_host = 'my host'", 'run.monitor_host = "my host" is not an address', ""),
         ("mount = 3", "mount = 3 is a number", "expected a table [mount]"),
     ],
 )

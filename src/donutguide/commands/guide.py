@@ -13,6 +13,7 @@ import typer
 
 from donutguide.commands.common import fail
 from donutguide.commands.files import guide_calibration
+from donutguide.commands.monitor import MonitorPort, serving_monitor
 from donutguide.commands.observatory import (
     Watch,
     folder_source,
@@ -158,7 +159,10 @@ Phd2Port = Annotated[
 ]
 Host = Annotated[
     str | None,
-    typer.Option(help="Address the PHD2-compatible server listens on (default 127.0.0.1)."),
+    typer.Option(
+        help="Address the PHD2-compatible server and the web monitor listen on "
+        "(default: run.phd2_host and run.monitor_host, 127.0.0.1)."
+    ),
 ]
 
 
@@ -182,6 +186,7 @@ def guide(
     cadence: Cadence = 5.0,
     out: Out = Path("runs/simulate"),
     phd2_port: Phd2Port = None,
+    monitor_port: MonitorPort = None,
     host: Host = None,
 ) -> None:
     """Guide the mount from the science frames saved into the watched folder.
@@ -189,7 +194,8 @@ def guide(
     Every frame is measured against the field's reference (the first frame,
     or the one kept from an earlier night); trusted shifts become pulses sent
     through the configured mount. Everything goes into RUN_FOLDER/guide.sqlite.
-    Imaging programs (N.I.N.A., Ekos, SGP...) drive it as PHD2 on port 4400.
+    Imaging programs (N.I.N.A., Ekos, SGP...) drive it as PHD2 on port 4400; the
+    night's web page is on http://127.0.0.1:8400/ (--monitor-port).
     Stop with Ctrl-C.
     """
     told: list[str] = []
@@ -209,32 +215,39 @@ def guide(
     if phd2_log is not None:
         guider.events.subscribe(phd2_log)
 
-    for message in told:  # said before the guider listened to the mount
-        guider.note(time.time(), message)
-        say(message)
-
-    guider.library.on_problem = lambda message: guider.note(time.time(), message, "warning")
-    mount.on_event = lambda message: None  # the guider hears the mount from now on
-    guider.events.subscribe(_console)
-    port = settings.run.phd2_port if phd2_port is None else phd2_port
-    name = "simulated mount" if simulate else settings.mount.backend
-    server = serve_phd2(
-        settings, guider, port, host or settings.run.phd2_host, say, name, phd2_port is not None
-    )
-    say(f"watching {source.folder} — log {store.path}; Ctrl-C to stop")
-    if camera is not None:
-        say(f"simulated camera: a frame every {cadence:g} s into {source.folder}")
-        camera.start()
+    server = None
     try:
-        guide_folder(
-            guider,
-            source,
-            settle=settings.mount.settle,
-            stop=stop_on_signals(),
-            report=lambda arrival, step: say(_line(arrival, step)),
-            tell=say,
-            quiet=settings.run.quiet,
-        )
+        with serving_monitor(guider.events, settings, monitor_port, host):
+            for message in told:  # said before the guider listened to the mount
+                guider.note(time.time(), message)
+                say(message)
+            guider.library.on_problem = lambda message: guider.note(time.time(), message, "warning")
+            mount.on_event = lambda message: None  # the guider hears the mount from now on
+            guider.events.subscribe(_console)
+            port = settings.run.phd2_port if phd2_port is None else phd2_port
+            name = "simulated mount" if simulate else settings.mount.backend
+            server = serve_phd2(
+                settings,
+                guider,
+                port,
+                host or settings.run.phd2_host,
+                say,
+                name,
+                phd2_port is not None,
+            )
+            say(f"watching {source.folder} — log {store.path}; Ctrl-C to stop")
+            if camera is not None:
+                say(f"simulated camera: a frame every {cadence:g} s into {source.folder}")
+                camera.start()
+            guide_folder(
+                guider,
+                source,
+                settle=settings.mount.settle,
+                stop=stop_on_signals(),
+                report=lambda arrival, step: say(_line(arrival, step)),
+                tell=say,
+                quiet=settings.run.quiet,
+            )
     finally:
         if server is not None:
             server.close()

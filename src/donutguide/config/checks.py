@@ -32,6 +32,7 @@ __all__ = [
     "boolean",
     "choice",
     "device",
+    "host",
     "integer",
     "keyword",
     "kind",
@@ -183,6 +184,18 @@ def _text(value) -> str:
 def text() -> Key:
     """Any string."""
     return Key(_text, "a string")
+
+
+def _host(value) -> str:
+    value = _text(value)
+    if not value.strip() or any(c.isspace() for c in value):
+        raise Bad("is not an address" if value.strip() else "is empty")
+    return value
+
+
+def host() -> Key:
+    """An address to listen on (``127.0.0.1``, ``0.0.0.0``, ``::1``), never empty."""
+    return Key(_host, "127.0.0.1 (this machine only), 0.0.0.0 (every interface) or an address")
 
 
 def choice(options: tuple, names: str = "") -> Key:

@@ -22,6 +22,7 @@ from donutguide.config.checks import (
     boolean,
     choice,
     device,
+    host,
     integer,
     keyword,
     number,
@@ -207,6 +208,10 @@ def _run() -> dict[str, Key]:
             "address it listens on (127.0.0.1 = this computer only: it has no password)",
             "127.0.0.1",
         ),
+        "monitor_port": integer(_PORT).about(
+            "TCP port of the web monitor served while guiding (0 = none)", 8400
+        ),
+        "monitor_host": host().about("the address the web monitor listens on", "127.0.0.1"),
         "phd2_log": boolean().about(
             "also write PHD2's guide log (PHD2_GuideLog_*.txt) in the run folder", True
         ),

@@ -88,7 +88,7 @@ class MeasureConfig:
 
 @dataclass(frozen=True)
 class RunConfig:
-    """``[run]``: where the log goes, where frames arrive, and their cadence."""
+    """``[run]``: where the log goes, where frames arrive, their cadence, and the monitor."""
 
     folder: Path = Path("runs/observatory")
     watch: Path | None = None
@@ -98,4 +98,6 @@ class RunConfig:
     quiet: float = 0.0
     phd2_port: int = 4400
     phd2_host: str = "127.0.0.1"
+    monitor_port: int = 8400
+    monitor_host: str = "127.0.0.1"
     phd2_log: bool = True

@@ -13,8 +13,11 @@ __all__ = ["fill", "small_disk"]
 
 
 @contextlib.contextmanager
-def small_disk(folder: Path, size: str = "4m"):
+def small_disk(folder: Path, size: str = "64m"):
     """Mount a tmpfs of ``size`` on ``folder`` for the block; skip, saying why, where it cannot.
+
+    The default leaves room for the log's write-ahead journal, which grows to about 4 MB
+    before it is folded back into the log: a smaller disk can fill before the test fills it.
 
     Under ``DONUTGUIDE_NO_SKIP=1`` (CI) the skip fails the run, as every skip does.
     """
@@ -38,11 +41,11 @@ def small_disk(folder: Path, size: str = "4m"):
 def fill(folder: Path, name: str = "filler") -> Path:
     """Fill the file system of ``folder`` to the last byte; return the filler file."""
     filler = folder / name
-    with open(filler, "wb") as out:
-        with contextlib.suppress(OSError):
-            while True:
-                out.write(bytes(1 << 16))
-                out.flush()
+    filler.touch()
+    with contextlib.suppress(OSError), open(filler, "wb") as out:
+        while True:
+            out.write(bytes(1 << 16))
+            out.flush()
     with contextlib.suppress(OSError), open(filler, "ab") as out:  # the last few bytes
         while True:
             out.write(b"\0")

@@ -26,10 +26,12 @@ def test_hot_columns_hot_pixels_and_banding_do_not_pin_the_shift_at_zero():
 
 
 def test_without_the_fixed_pattern_removal_a_hot_column_does_pin_it():
-    """The failure the removal exists for (so the test above can fail)."""
+    """The failure the removal exists for (so the test above can fail), in the projections."""
     detector = Detector((384, 384), hot_columns=6, hot_pixels=300, banding=15.0, seed=4)
     reference, frame, _ = rendered_pair(SHIFT, detector=detector, flux=(2e4, 3e5), seed=1)
-    naive = Reference(reference, fixed_pattern=False, repair_defects=False).measure(frame)
+    naive = Reference(
+        reference, fixed_pattern=False, repair_defects=False, refine="projections"
+    ).measure(frame)
     assert abs(naive.x) < 0.1  # locked onto the hot columns
 
 

@@ -23,6 +23,7 @@ from donutguide.measure.background import MIN_STRIPS
 from donutguide.measure.correlate import AxisMatch, AxisReference
 from donutguide.measure.options import MeasureOptions
 from donutguide.measure.overlap import common_projections
+from donutguide.measure.pixels import PixelMatch, PixelReference
 from donutguide.measure.projections import Projections, project
 from donutguide.measure.shift import Shift
 from donutguide.measure.stars import BrightPeaks, found_fraction
@@ -41,6 +42,7 @@ _REFINE_TOLERANCE = 0.02  # px: a cut this far off changes the result by < 1e-3 
 _INNER_LEAST = 32  # px: a frame less its edge band must keep at least this much
 _PEAKS_ASKED = 4  # the pixel-level check speaks when this many bright peaks can be looked at
 _PEAKS_FOUND = 0.5  # and then at least this share of them must be found
+_PIXELS_AGREE = 1.0  # px: the pixels' answer is kept when within this of the projections'
 
 
 def _check_pixels(image: np.ndarray, what: str) -> None:
@@ -107,6 +109,7 @@ class ProjectionReference:
         self._edges = edges  # whether a refused frame is tried again without its edges
         self._inner: tuple[int, ProjectionReference] | None = None
         self._peaks: BrightPeaks | None = None  # found at the first measurement
+        self._pixels: PixelReference | None = None  # made at the first measurement
 
     @property
     def projections(self) -> Projections:
@@ -211,6 +214,10 @@ class ProjectionReference:
         along_x, along_y = self._refine(reduced, frame, *first)
         along_x = replace(along_x, significance=found_x.significance)
         along_y = replace(along_y, significance=found_y.significance)
+        pixel = self._on_pixels(reduced, frame, along_x, along_y)
+        if pixel is not None:
+            along_x = replace(along_x, shift=pixel.x, sigma=pixel.sigma_x)
+            along_y = replace(along_y, shift=pixel.y, sigma=pixel.sigma_y)
         reason = self._reason(along_x, along_y, similarity)
         if not reason:
             reason = self._stars_in_place(frame, along_x, along_y)
@@ -268,6 +275,29 @@ class ProjectionReference:
             if max(steps) < _REFINE_TOLERANCE:
                 break
         return tuple(replace(m, shift=s) for m, s in zip(matches, shift, strict=True))
+
+    def _on_pixels(
+        self, reduced: _Reduced, frame: Projections, along_x: AxisMatch, along_y: AxisMatch
+    ) -> PixelMatch | None:
+        """The projections' shift refined on the pixels near stars, or None.
+
+        None when the option asks for no refinement, when no tile of the reference
+        carries starlight where the frame has it, or when the fit does not converge
+        within a pixel of the projections' answer: the projections' answer stands.
+        """
+        if self.options.refine != "pixels":
+            return None
+        if reduced is self._reduced:
+            if self._pixels is None:
+                self._pixels = PixelReference(reduced.projections)
+            pixels = self._pixels
+        else:  # NaN pixels that differ from the reference's: made for this frame
+            pixels = PixelReference(reduced.projections)
+        match = pixels.refine(frame, (along_x.shift, along_y.shift))
+        if match is None or not match.converged:
+            return None
+        moved = max(abs(match.x - along_x.shift), abs(match.y - along_y.shift))
+        return match if moved <= _PIXELS_AGREE else None
 
     def _choose(self, reference: Projections, frame: Projections, xs, ys) -> tuple[int, int, float]:
         """The pair of candidate lags whose 2-D check agrees best.

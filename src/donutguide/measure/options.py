@@ -6,9 +6,10 @@ from dataclasses import dataclass, fields
 
 from donutguide.errors import InputError
 
-__all__ = ["ESTIMATORS", "MeasureOptions"]
+__all__ = ["ESTIMATORS", "REFINEMENTS", "MeasureOptions"]
 
 ESTIMATORS = ("fourier", "parabola", "gaussian")
+REFINEMENTS = ("pixels", "projections")
 
 
 @dataclass(frozen=True)
@@ -56,10 +57,14 @@ class MeasureOptions:
     fixed_pattern: bool = True
     estimator: str = "fourier"
     lowpass: float | None = 0.2
+    refine: str = "pixels"
 
     def __post_init__(self) -> None:
         if self.estimator not in ESTIMATORS:
             msg = f"estimator must be one of {ESTIMATORS}, got {self.estimator!r}"
+            raise InputError(msg)
+        if self.refine not in REFINEMENTS:
+            msg = f"refine must be one of {REFINEMENTS}, got {self.refine!r}"
             raise InputError(msg)
         for name in ("min_significance", "max_sigma", "defect_threshold", "defect_sharpness"):
             value = getattr(self, name)

@@ -42,7 +42,7 @@ _REFINE_TOLERANCE = 0.02  # px: a cut this far off changes the result by < 1e-3 
 _INNER_LEAST = 32  # px: a frame less its edge band must keep at least this much
 _PEAKS_ASKED = 4  # the pixel-level check speaks when this many bright peaks can be looked at
 _PEAKS_FOUND = 0.5  # and then at least this share of them must be found
-_PIXELS_AGREE = 1.0  # px: the pixels' answer is kept when within this of the projections'
+_PIXELS_AGREE = 2.0  # px: the pixels' answer is kept when within this of the projections'
 
 
 def _check_pixels(image: np.ndarray, what: str) -> None:
@@ -215,12 +215,14 @@ class ProjectionReference:
         along_x = replace(along_x, significance=found_x.significance)
         along_y = replace(along_y, significance=found_y.significance)
         pixel = self._on_pixels(reduced, frame, along_x, along_y)
+        turn = (0.0, 1.0) if pixel is None else (pixel.rotation, pixel.scale)
         if pixel is not None:
             along_x = replace(along_x, shift=pixel.x, sigma=pixel.sigma_x)
             along_y = replace(along_y, shift=pixel.y, sigma=pixel.sigma_y)
         reason = self._reason(along_x, along_y, similarity)
         if not reason:
-            reason = self._stars_in_place(frame, along_x, along_y)
+            matrix = None if pixel is None else pixel.matrix
+            reason = self._stars_in_place(frame, along_x, along_y, matrix)
         return Shift(
             x=along_x.shift,
             y=along_y.shift,
@@ -233,6 +235,8 @@ class ProjectionReference:
             flux_ratio=0.5 * (along_x.amplitude + along_y.amplitude),
             similarity=similarity,
             defects=frame.defects,
+            rotation=turn[0],
+            scale=turn[1],
         )
 
     def _refine(self, reduced: _Reduced, frame: Projections, start_x: float, start_y: float):
@@ -293,7 +297,7 @@ class ProjectionReference:
             pixels = self._pixels
         else:  # NaN pixels that differ from the reference's: made for this frame
             pixels = PixelReference(reduced.projections)
-        match = pixels.refine(frame, (along_x.shift, along_y.shift))
+        match = pixels.refine(frame, (along_x.shift, along_y.shift))  # at the centre
         if match is None or not match.converged:
             return None
         moved = max(abs(match.x - along_x.shift), abs(match.y - along_y.shift))
@@ -321,7 +325,9 @@ class ProjectionReference:
             best_similarity = min(best_similarity, self.options.min_similarity - 1e-3)
         return (*best, best_similarity)
 
-    def _stars_in_place(self, frame: Projections, along_x: AxisMatch, along_y: AxisMatch) -> str:
+    def _stars_in_place(
+        self, frame: Projections, along_x: AxisMatch, along_y: AxisMatch, matrix=None
+    ) -> str:
         """Why the shift fails the pixel-level check (`donutguide.measure.stars`), or ''."""
         if self._peaks is None:
             reference = self._reduced.projections
@@ -334,6 +340,7 @@ class ProjectionReference:
             frame.sky,
             (along_x.shift, along_y.shift),
             ratio,
+            matrix,
         )
         if asked < _PEAKS_ASKED or not share < _PEAKS_FOUND:
             return ""

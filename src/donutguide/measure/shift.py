@@ -12,13 +12,16 @@ __all__ = ["Shift"]
 class Shift:
     """Motion of the stars in a frame relative to the reference, in pixels.
 
-    A star at ``(x0, y0)`` in the reference sits at ``(x0 + x, y0 + y)`` in the
-    frame; the guide correction is the negative of this.
+    A star at ``p`` in the reference sits at ``c + (x, y) + scale * R(rotation) (p - c)``
+    in the frame, ``c`` the frame centre ((width - 1) / 2, (height - 1) / 2); with no
+    turn and no change of scale, at ``(x0 + x, y0 + y)``. The guide correction is the
+    negative of the shift.
 
     Attributes
     ----------
     x, y : float
-        Star motion along columns (numpy axis 1) and rows (numpy axis 0).
+        Star motion at the frame centre along columns (numpy axis 1) and rows
+        (numpy axis 0).
     ok : bool
         False when the measurement must not be used (for guiding or aligning).
     reason : str
@@ -38,6 +41,11 @@ class Shift:
         have strips (under 80 px).
     defects : int
         Pixels repaired as cosmic rays, hot pixels or other sharp defects.
+    rotation : float
+        Degrees the stars turned about the frame centre, positive from +x toward +y
+        (0 unless the turn is measured clearly).
+    scale : float
+        Star separations in the frame over the reference's (1 unless measured clearly).
     """
 
     x: float
@@ -51,6 +59,8 @@ class Shift:
     flux_ratio: float = math.nan
     similarity: float = math.nan
     defects: int = 0
+    rotation: float = 0.0
+    scale: float = 1.0
 
     def as_dict(self) -> dict:
         """Return the fields as a plain ``dict`` (for JSON and tables)."""

@@ -98,19 +98,28 @@ def found_fraction(
     sky: Sky,
     shift: tuple[float, float],
     flux_ratio: float,
+    matrix: np.ndarray | None = None,
 ) -> tuple[float, int]:
     """Share of the peaks whose light the frame shows where ``shift`` puts it.
 
-    Only peaks inside the frame after the shift, and expected there clearly
-    (their light times ``flux_ratio`` well above the box noise), are asked for.
-    Returns (share found, peaks asked for); the share is NaN when none are.
+    ``shift`` is the motion at the frame centre and ``matrix`` (2x2, None: the
+    identity) the turn and change of scale about it. Only peaks inside the frame
+    after the motion, and expected there clearly (their light times
+    ``flux_ratio`` well above the box noise), are asked for. Returns (share
+    found, peaks asked for); the share is NaN when none are.
     """
     height, width = frame.shape
     x, y = shift
     if not (np.isfinite(x) and np.isfinite(y) and np.isfinite(flux_ratio)) or flux_ratio <= 0:
         return float("nan"), 0
-    rows = peaks.rows + int(np.rint(y))
-    cols = peaks.cols + int(np.rint(x))
+    if matrix is None:
+        rows = peaks.rows + int(np.rint(y))
+        cols = peaks.cols + int(np.rint(x))
+    else:
+        cx, cy = 0.5 * (width - 1), 0.5 * (height - 1)
+        u, v = peaks.cols - cx, peaks.rows - cy
+        cols = np.rint(cx + x + matrix[0, 0] * u + matrix[0, 1] * v).astype(np.int64)
+        rows = np.rint(cy + y + matrix[1, 0] * u + matrix[1, 1] * v).astype(np.int64)
     box_noise = sky.noise * (2 * _HALF + 1)
     expected = peaks.light * flux_ratio
     asked = (

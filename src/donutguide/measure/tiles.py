@@ -22,6 +22,7 @@ __all__ = [
     "find_tiles",
     "margin",
     "moved",
+    "moved_each",
     "rms_width",
     "saturation",
     "smoothed_gradient",
@@ -90,6 +91,32 @@ def moved(patches: np.ndarray, shift_x: float, shift_y: float, sigma: float) -> 
     out = correlate1d(patches, _kernel(shift_x, sigma), axis=2, mode="nearest")[:, :, inner]
     out = correlate1d(out, _kernel(shift_y, sigma), axis=1, mode="nearest")
     return out[:, inner, :]
+
+
+def _kernels(shifts: np.ndarray, sigma: float) -> np.ndarray:
+    """`_kernel` for each of ``shifts``: (n, taps)."""
+    half = margin(sigma) - 2
+    u = np.arange(-half, half + 1)[None, :] + shifts[:, None]
+    taps = np.exp(-0.5 * (u / sigma) ** 2)
+    return taps / taps.sum(axis=1, keepdims=True)
+
+
+def moved_each(patches: np.ndarray, shift_x: np.ndarray, shift_y: np.ndarray, sigma: float):
+    """As `moved`, each patch by its own (shift_x, shift_y)."""
+    edge = margin(sigma)
+    n, size, _ = patches.shape
+    inner = size - 2 * edge
+    taps_x, taps_y = _kernels(shift_x, sigma), _kernels(shift_y, sigma)
+    offset = edge - (taps_x.shape[1] // 2)
+    along = np.zeros((n, size, inner))
+    for k in range(taps_x.shape[1]):
+        start = offset + k
+        along += taps_x[:, k, None, None] * patches[:, :, start : start + inner]
+    out = np.zeros((n, inner, inner))
+    for k in range(taps_y.shape[1]):
+        start = offset + k
+        out += taps_y[:, k, None, None] * along[:, start : start + inner, :]
+    return out
 
 
 def smoothed_gradient(patches: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarray]:
@@ -174,10 +201,13 @@ def clean_block(projections: Projections, rows: slice, cols: slice) -> np.ndarra
     return block
 
 
-def clean_patches(projections: Projections, patches: Patches, dy: int = 0, dx: int = 0):
-    """The patches of the frame's pixels moved by whole pixels (dx, dy), cleaned."""
-    row0, col0 = int(patches.rows.min()) + dy, int(patches.cols.min()) + dx
-    row1 = int(patches.rows.max()) + dy + patches.size
-    col1 = int(patches.cols.max()) + dx + patches.size
+def clean_patches(projections: Projections, patches: Patches, dy=0, dx=0) -> np.ndarray:
+    """The patches of the frame's pixels moved by whole pixels (dx, dy), cleaned.
+
+    ``dx`` and ``dy`` are one offset for all patches or one for each.
+    """
+    rows, cols = patches.rows + dy, patches.cols + dx
+    row0, col0 = int(rows.min()), int(cols.min())
+    row1, col1 = int(rows.max()) + patches.size, int(cols.max()) + patches.size
     block = clean_block(projections, slice(row0, row1), slice(col0, col1))
-    return Patches(patches.rows + dy - row0, patches.cols + dx - col0, patches.size).of(block)
+    return Patches(rows - row0, cols - col0, patches.size).of(block)

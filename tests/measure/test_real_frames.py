@@ -18,9 +18,7 @@ def test_nites_frames_reproduce_the_published_donuts_values(data):
         shift = reference.measure(data / f"J17490840-{name}.fit.gz")
         assert shift.ok, shift.reason
         assert abs(shift.x - x) < 0.1 and abs(shift.y - y) < 0.1, shift
-        # the uncertainty holds the scatter of the stars' own answers: these blurred
-        # stars change shape between the frames, and a few bright ones carry most of it
-        assert shift.sigma_x < 0.03 and shift.sigma_y < 0.03
+        assert shift.sigma_x < 0.02 and shift.sigma_y < 0.02
 
 
 def test_kepler_pixel_file_tracks_the_pipeline_motion(data):

@@ -57,7 +57,7 @@ class MeasureOptions:
     fixed_pattern: bool = True
     estimator: str = "fourier"
     lowpass: float | None = 0.2
-    refine: str = "pixels"
+    refine: str = "projections"
 
     def __post_init__(self) -> None:
         if self.estimator not in ESTIMATORS:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import sys
 import tempfile
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -21,85 +22,113 @@ from astropy.io import fits
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from common import Scenario, cramer_rao, donuts_peer, skimage_peer, timed, write_fits
+from common import Scenario, cramer_rao, donuts_peer, timed, write_fits
 from donutguide import Reference
-from donutguide.sim import Detector, Donut, Gaussian, random_stars, render
+from donutguide.sim import Detector, Donut, Gaussian, Moffat, random_stars, render
+
+SKY = 1000.0  # e-/px: the sky-limited cases of the engine's issue
 
 SCENARIOS = [
-    Scenario("under-sampled FWHM 1.5", Gaussian(1.5)),
-    Scenario("FWHM 3", Gaussian(3.0)),
-    Scenario("FWHM 8", Gaussian(8.0), n_stars=80),
-    Scenario("donut 40 px", Donut(40.0, softness=1.5), n_stars=30, flux=(1e5, 3e6)),
+    Scenario("FWHM 1.5, noisy", Gaussian(1.5), sky=SKY, log_flux=True),
+    Scenario("Moffat FWHM 3 + gradient", Moffat(3.0), sky=SKY, log_flux=True, gradient=(0.3, -0.2)),
+    Scenario("FWHM 8, sky-limited", Gaussian(8.0), n_stars=80, sky=SKY, log_flux=True),
+    Scenario("crowded 1500, FWHM 9", Gaussian(9.0), n_stars=1500, sky=SKY, log_flux=True),
     Scenario(
-        "hot columns + pixels + banding",
+        "40 px donuts, sky-limited",
+        Donut(40.0, softness=1.5),
+        n_stars=40,
+        sky=SKY,
+        log_flux=True,
+    ),
+    Scenario("FWHM 1.5, noise-free", Gaussian(1.5), sky=SKY, log_flux=True, noise=False),
+    Scenario(
+        "40 px donuts, noise-free",
+        Donut(40.0, softness=1.5),
+        n_stars=40,
+        sky=SKY,
+        log_flux=True,
+        noise=False,
+    ),
+    Scenario("300 cosmic rays", Gaussian(3.0), sky=SKY, log_flux=True, frame={"cosmic_rays": 300}),
+    Scenario(
+        "hot columns + banding",
         Gaussian(3.0),
+        sky=SKY,
+        log_flux=True,
         detector={"hot_columns": 8, "hot_pixels": 500, "banding": 10.0},
     ),
-    Scenario("300 cosmic rays", Gaussian(3.0), frame={"cosmic_rays": 300}),
-    Scenario("cloud, 3 % transmission", Gaussian(3.0), flux=(3e4, 3e6), transmission=0.03),
+    Scenario(
+        "3 % cloud",
+        Gaussian(3.0),
+        sky=SKY,
+        flux=(3e4, 3e6),
+        log_flux=True,
+        transmission=0.03,
+    ),
 ]
+ENGINES = {"donutguide pixels": "pixels", "donutguide proj.": "projections"}
 
 
-def _stats(errors) -> str:
+def _stats(errors, sigmas, bound) -> str:
+    """Worst-axis bias, RMS, RMS over the bound and RMS of err/sigma."""
     errors = np.asarray(errors, dtype=float)
     if errors.size == 0 or not np.all(np.isfinite(errors)):
-        return f"{'failed':>19}"
-    bias = errors.mean(axis=0)
-    rms = np.sqrt(np.mean(errors**2, axis=0))
-    return f"{bias[0]:+.4f} {bias[1]:+.4f} {rms[0]:.4f} {rms[1]:.4f}"
+        return f"{'failed':>38}"
+    bias = np.abs(errors.mean(axis=0)).max()
+    rms = np.sqrt(np.mean(errors**2, axis=0)).max()
+    pull = "      -"
+    if sigmas is not None:
+        pull = f"{np.sqrt(np.mean((errors / np.asarray(sigmas)) ** 2, axis=0)).max():7.2f}"
+    versus = f"{rms / bound:8.1f}" if bound > 0 else "       -"
+    return f"{bias:8.4f} {rms:8.4f} {versus} {pull}"
+
+
+def _render_pair(scenario: Scenario, detector, stars, shift, rng):
+    moved = stars.moved(*shift).scaled(scenario.transmission)
+    extra = {"sky": scenario.sky, "gradient": scenario.gradient, "noise": scenario.noise}
+    return render(detector, moved, scenario.psf, rng, **extra, **scenario.frame)
 
 
 def run_scenario(scenario: Scenario, trials: int, shape, folder: Path, rng) -> list[str]:
-    detector = Detector(shape, seed=1, **scenario.detector)
-    stars = random_stars(shape, scenario.n_stars, rng, flux=scenario.flux)
-    reference = render(detector, stars, scenario.psf, rng, sky=scenario.sky)
+    detector = Detector(shape, read_noise=10.0, seed=1, **scenario.detector)
+    stars = scenario.stars(shape, rng)
+    reference = _render_pair(
+        replace(scenario, transmission=1.0, frame={}), detector, stars, (0.0, 0.0), rng
+    )
     reference_path = write_fits(folder / "reference.fits", reference)
-    shifts = rng.uniform(-10, 10, (trials, 2))
-    frames = [
-        render(
-            detector,
-            stars.moved(dx, dy).scaled(scenario.transmission),
-            scenario.psf,
-            rng,
-            sky=scenario.sky,
-            **scenario.frame,
-        )
-        for dx, dy in shifts
-    ]
+    shifts = rng.uniform(-25, 25, (trials, 2))
+    frames = [_render_pair(scenario, detector, stars, s, rng) for s in shifts]
     paths = [write_fits(folder / f"frame{k}.fits", f) for k, f in enumerate(frames)]
-    ours = Reference(reference)
-    results, times = {}, {}
-    measured = [ours.measure(f) for f in frames]
-    results["donutguide"] = [
-        (m.x - dx, m.y - dy) for m, (dx, dy) in zip(measured, shifts, strict=True)
-    ]
-    rejected = sum(not m.ok for m in measured)
-    times["donutguide"] = timed(lambda: ours.measure(frames[0]))[0]
+    bound = 0.0
+    if scenario.noise:
+        bound = max(
+            cramer_rao(
+                detector,
+                stars.scaled(scenario.transmission),
+                scenario.psf,
+                scenario.sky,
+                reference_stars=stars,
+            )
+        )
+    lines = [f"\n{scenario.name}  (2-D photon bound, worst axis: {bound:.4f} px)"]
+    for name, refine in ENGINES.items():
+        ours = Reference(reference, refine=refine)
+        measured = [ours.measure(f) for f in frames]
+        errors = [(m.x - dx, m.y - dy) for m, (dx, dy) in zip(measured, shifts, strict=True)]
+        sigmas = [(m.sigma_x, m.sigma_y) for m in measured]
+        trusted = sum(m.ok for m in measured)
+        t = timed(lambda ours=ours: ours.measure(frames[0]), repeat=3)[0]
+        lines.append(
+            f"  {name:18s} {_stats(errors, sigmas, bound)} {trusted:4d}/{trials:<3d} {t * 1e3:8.1f}"
+        )
     donuts = donuts_peer()
     if donuts is not None:
         peer = donuts(reference_path)
-        results["donuts 0.4.0"] = [
+        errors = [
             tuple(np.subtract(peer.measure(p), s)) for p, s in zip(paths, shifts, strict=True)
         ]
-        times["donuts 0.4.0"] = timed(lambda: peer.measure(paths[0]), repeat=3)[0]
-    skimage = skimage_peer()
-    if skimage is not None:
-        results["skimage pcc x100"] = [
-            tuple(np.subtract(skimage(reference, f), s))
-            for f, s in zip(frames, shifts, strict=True)
-        ]
-        times["skimage pcc x100"] = timed(lambda: skimage(reference, frames[0]), repeat=2)[0]
-    floor = timed(lambda: frames[0].copy(), repeat=20)[0]
-    bound = cramer_rao(detector, stars.scaled(scenario.transmission), scenario.psf, scenario.sky)
-    donuts_time = times.get("donuts 0.4.0")
-    lines = [
-        f"\n{scenario.name}  (photon-noise bound: {bound[0]:.4f} {bound[1]:.4f} px; "
-        f"donutguide rejected {rejected}/{trials})"
-    ]
-    for name, errors in results.items():
-        t = times[name]
-        versus = f"{donuts_time / t:8.1f}" if donuts_time else "       -"
-        lines.append(f"  {name:18s} {_stats(errors)}  {t * 1e3:8.2f} {versus} {t / floor:8.1f}")
+        t = timed(lambda: peer.measure(paths[0]), repeat=2)[0]
+        lines.append(f"  {'donuts 0.4.0':18s} {_stats(errors, None, bound)}    -    {t * 1e3:8.1f}")
     return lines
 
 
@@ -114,6 +143,8 @@ def full_frame_speed(folder: Path, rng) -> list[str]:
     frame_path = write_fits(folder / "full-frame.fits", frame)
     ours = Reference(reference)
     rows = []
+    pixels = Reference(reference, refine="pixels")
+    on_pixels = timed(lambda: pixels.measure(frame), repeat=5)[0]
     memory = timed(lambda: ours.measure(frame), repeat=15)[0]
     from_file = timed(lambda: ours.measure(frame_path), repeat=15)[0]
     floor = timed(lambda: frame.copy(), repeat=30)[0]
@@ -123,6 +154,10 @@ def full_frame_speed(folder: Path, rng) -> list[str]:
         f"  donutguide, frame in memory     {memory * 1e3:8.2f} ms  {memory / floor:6.1f} x floor"
     )
     rows.append(f"  donutguide, FITS file to shift  {from_file * 1e3:8.2f} ms")
+    rows.append(
+        f"  donutguide pixels, in memory    {on_pixels * 1e3:8.2f} ms  "
+        f"{on_pixels / column_sum:6.1f} x sum(axis=0)"
+    )
     rows.append(f"  one copy of the frame (floor)   {floor * 1e3:8.2f} ms")
     rows.append(f"  one sum(axis=0) in float64      {column_sum * 1e3:8.2f} ms")
     rows.append(f"  astropy reading the file        {astropy * 1e3:8.2f} ms")
@@ -143,6 +178,7 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=12, help="frames per scenario")
     parser.add_argument("--size", type=int, default=1024, help="frame side for accuracy")
     parser.add_argument("--speed-only", action="store_true", help="only the 2048x2048 timing")
+    parser.add_argument("--only", default="", help="run the cases whose name holds this")
     args = parser.parse_args()
     rng = np.random.default_rng(2026)
     with tempfile.TemporaryDirectory() as tmp:
@@ -152,14 +188,15 @@ def main() -> None:
             print("\n".join(full_frame_speed(folder, rng)))
             return
         print(
-            "Accuracy against truth, shifts uniform in +-10 px; "
-            f"{args.trials} frames of {args.size}x{args.size} per scenario"
+            "Accuracy against truth, shifts uniform in +-25 px; "
+            f"{args.trials} frames of {args.size}x{args.size} per scenario; sky 1000 e-, "
+            "read noise 10 e-, fluxes log-uniform 3e3-3e5 e-; worst axis"
         )
         print(
-            f"  {'':18s} {'bias x':>7} {'bias y':>7} {'rms x':>6} {'rms y':>6}"
-            f"  {'ms/frame':>8} {'vs donuts':>8} {'vs floor':>8}"
+            f"  {'':18s} {'bias':>8} {'rms':>8} {'rms/bound':>8} {'err/sig':>7} {'trusted':>8}"
+            f" {'ms/frame':>8}"
         )
-        for scenario in SCENARIOS:
+        for scenario in (s for s in SCENARIOS if args.only.lower() in s.name.lower()):
             for line in run_scenario(scenario, args.trials, (args.size, args.size), folder, rng):
                 print(line, flush=True)
         print("\nFull 2048x2048 uint16 frame, 600 stars, 500 hot pixels, 300 cosmic rays")

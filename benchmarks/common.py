@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 from astropy.io import fits
 
-from donutguide.sim import PSF, Detector, Stars, star_electrons
+from donutguide.sim import PSF, Detector, Stars, random_stars, star_electrons
 
 __all__ = [
     "Scenario",
@@ -34,6 +34,21 @@ class Scenario:
     frame: dict = field(default_factory=dict)
     transmission: float = 1.0
     sky: float = 300.0
+    log_flux: bool = False  # fluxes log-uniform over `flux` (else a power law)
+    gradient: tuple[float, float] = (0.0, 0.0)
+    noise: bool = True
+
+    def stars(self, shape: tuple[int, int], rng: np.random.Generator) -> Stars:
+        """Draw the field's stars, some beyond the edges as on the sky."""
+        if not self.log_flux:
+            return random_stars(shape, self.n_stars, rng, flux=self.flux)
+        height, width = shape
+        low, high = np.log(self.flux[0]), np.log(self.flux[1])
+        return Stars(
+            rng.uniform(-20, width + 19, self.n_stars),
+            rng.uniform(-20, height + 19, self.n_stars),
+            np.exp(rng.uniform(low, high, self.n_stars)),
+        )
 
 
 def timed(function, repeat: int = 7) -> tuple[float, object]:
@@ -54,25 +69,34 @@ def write_fits(path: Path, image: np.ndarray, exposure: float = 30.0) -> Path:
     return path
 
 
-def cramer_rao(detector: Detector, stars: Stars, psf: PSF, sky: float) -> tuple[float, float]:
-    """Photon-noise bound on the shift (x, y) between two frames of this field.
+def cramer_rao(
+    detector: Detector, stars: Stars, psf: PSF, sky: float, reference_stars: Stars | None = None
+) -> tuple[float, float]:
+    """Photon-noise bound on the shift (x, y) between two noisy frames of this field.
 
     The Fisher information of one frame is sum((d mu / d shift)^2 / variance) over
-    pixels, with mu in electrons and variance mu + read noise^2; both frames are
-    noisy, so the bound on the difference is sqrt(2 / information).
+    its pixels, with mu in electrons (the noise-free model) and variance mu + read
+    noise^2. Both frames are noisy: the bound on the difference is
+    sqrt(1 / I_frame + 1 / I_reference) (``reference_stars``: the reference's, when
+    its stars are brighter, as through cloud).
     """
     step = 0.01
 
-    def mean(dx, dy):
-        return star_electrons(detector.shape, stars.moved(dx, dy), psf) + sky
+    def information(field: Stars) -> np.ndarray:
+        def mean(dx, dy):
+            return star_electrons(detector.shape, field.moved(dx, dy), psf) + sky
 
-    centre = mean(0.0, 0.0)
-    variance = centre + detector.read_noise**2
-    bounds = []
-    for dx, dy in ((step, 0.0), (0.0, step)):
-        slope = (mean(dx, dy) - mean(-dx, -dy)) / (2 * step)
-        bounds.append(float(np.sqrt(2.0 / np.sum(slope**2 / variance))))
-    return bounds[0], bounds[1]
+        variance = mean(0.0, 0.0) + detector.read_noise**2
+        values = []
+        for dx, dy in ((step, 0.0), (0.0, step)):
+            slope = (mean(dx, dy) - mean(-dx, -dy)) / (2 * step)
+            values.append(np.sum(slope**2 / variance))
+        return np.array(values)
+
+    frame = information(stars)
+    reference = frame if reference_stars is None else information(reference_stars)
+    bound = np.sqrt(1.0 / frame + 1.0 / reference)
+    return float(bound[0]), float(bound[1])
 
 
 def donuts_peer():

@@ -1,0 +1,283 @@
+"""The 2-D refinement on the pixels (``refine="pixels"``): precision, uncertainty, turns."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from astropy.io import fits
+from benchmarks.common import cramer_rao
+from scipy.ndimage import maximum_filter
+
+from donutguide import InputError, Reference, measure_shift
+from donutguide.sim import Detector, Donut, Gaussian, Stars, render
+from tests.helpers import rendered_pair
+
+SKY = 1000.0
+
+
+def _field(shape, n, rng, flux=(3e3, 3e5)) -> Stars:
+    height, width = shape
+    return Stars(
+        rng.uniform(-20, width + 19, n),
+        rng.uniform(-20, height + 19, n),
+        np.exp(rng.uniform(np.log(flux[0]), np.log(flux[1]), n)),
+    )
+
+
+def _trials(psf, n_stars, trials=8, shape=(512, 512), seed=1, **frame):
+    """Errors and reported sigmas over frames at random known shifts, and the bound."""
+    rng = np.random.default_rng(seed)
+    detector = Detector(shape, read_noise=10.0, seed=1)
+    stars = _field(shape, n_stars, rng)
+    reference = Reference(render(detector, stars, psf, rng, sky=SKY), refine="pixels")
+    errors, sigmas, trusted = [], [], 0
+    for shift in rng.uniform(-20, 20, (trials, 2)):
+        measured = reference.measure(
+            render(detector, stars.moved(*shift), psf, rng, sky=SKY, **frame)
+        )
+        errors.append((measured.x - shift[0], measured.y - shift[1]))
+        sigmas.append((measured.sigma_x, measured.sigma_y))
+        trusted += measured.ok
+    bound = max(cramer_rao(detector, stars, psf, SKY))
+    return np.array(errors), np.array(sigmas), bound, trusted
+
+
+@pytest.mark.parametrize(
+    ("psf", "n_stars", "size", "most"),
+    [
+        (Gaussian(1.5), 80, 512, 2.0),
+        (Gaussian(3.0), 80, 512, 1.6),
+        (Donut(40.0, softness=1.5), 40, 1024, 2.0),
+    ],
+    ids=["fwhm1.5", "fwhm3", "donut40"],
+)
+def test_the_pixels_reach_the_photon_bound_and_say_how_well(psf, n_stars, size, most):
+    """Sky-limited fields: RMS within a small factor of the 2-D bound; err/sigma 0.5-2."""
+    errors, sigmas, bound, trusted = _trials(psf, n_stars, shape=(size, size))
+    rms = np.sqrt(np.mean(errors**2, axis=0))
+    assert trusted == len(errors)
+    assert np.all(rms <= most * bound), (rms, bound)
+    pull = np.sqrt(np.mean((errors / sigmas) ** 2, axis=0))
+    assert np.all((pull > 0.5) & (pull < 2.0)), pull
+
+
+def test_the_projections_alone_are_several_times_less_precise():
+    """So that the test above can fail: the paper's projections on the same kind of field."""
+    rng = np.random.default_rng(1)
+    detector = Detector((512, 512), read_noise=10.0, seed=1)
+    stars = _field((512, 512), 80, rng)
+    psf = Gaussian(1.5)
+    reference = render(detector, stars, psf, rng, sky=SKY)
+    frames = [(s, render(detector, stars.moved(*s), psf, rng, sky=SKY)) for s in [(3.3, -7.6)] * 6]
+    errors = {}
+    for refine in ("projections", "pixels"):
+        ours = Reference(reference, refine=refine)
+        errors[refine] = np.sqrt(np.mean([(ours.measure(f).x - s[0]) ** 2 for s, f in frames]))
+    assert errors["projections"] > 3 * errors["pixels"], errors
+
+
+@pytest.mark.parametrize(
+    ("psf", "limit"), [(Gaussian(1.5), 0.002), (Donut(40.0, softness=1.5), 0.005)]
+)
+def test_noise_free_error_is_within_the_targets(psf, limit):
+    detector = Detector((512, 512), dtype=np.float64, full_well=1e12)
+    for k, fraction in enumerate(np.linspace(0.0, 0.9, 4)):
+        shift = (3.0 + fraction, -7.0 - fraction)
+        reference, frame, _ = rendered_pair(
+            shift,
+            psf=psf,
+            detector=detector,
+            noise=False,
+            n_stars=30,
+            flux=(1e4, 1e6),
+            seed=k,
+            margin=psf.radius + 10,
+        )
+        measured = Reference(reference, refine="pixels").measure(frame)
+        assert measured.ok, measured.reason
+        assert abs(measured.x - shift[0]) <= limit and abs(measured.y - shift[1]) <= limit
+
+
+def _turned(stars: Stars, shape, degrees: float, scale: float, shift) -> Stars:
+    """The stars turned and scaled about the frame centre, then moved by ``shift``."""
+    cx, cy = 0.5 * (shape[1] - 1), 0.5 * (shape[0] - 1)
+    angle = math.radians(degrees)
+    x, y = stars.x - cx, stars.y - cy
+    return Stars(
+        cx + shift[0] + scale * (x * math.cos(angle) - y * math.sin(angle)),
+        cy + shift[1] + scale * (x * math.sin(angle) + y * math.cos(angle)),
+        stars.flux,
+    )
+
+
+@pytest.mark.parametrize(
+    ("degrees", "scale"), [(0.3, 1.0), (-0.5, 1.0), (0.0, 1.004), (0.2, 0.997)]
+)
+def test_a_turn_and_a_change_of_scale_are_measured_about_the_centre(degrees, scale):
+    shape = (512, 512)
+    rng = np.random.default_rng(4)
+    detector = Detector(shape, read_noise=10.0, seed=1)
+    stars = _field(shape, 150, rng, flux=(1e4, 3e5))
+    psf = Gaussian(3.0)
+    reference = Reference(render(detector, stars, psf, rng, sky=SKY), refine="pixels")
+    moved = _turned(stars, shape, degrees, scale, (4.3, -2.6))
+    measured = reference.measure(render(detector, moved, psf, rng, sky=SKY))
+    assert measured.ok, measured.reason
+    assert abs(measured.x - 4.3) < 0.01 and abs(measured.y + 2.6) < 0.01, measured
+    assert abs(measured.rotation - degrees) < 0.005, measured.rotation
+    assert abs(measured.scale - scale) < 2e-4, measured.scale
+
+
+def test_a_field_that_did_not_turn_reports_no_turn():
+    shape = (512, 512)
+    rng = np.random.default_rng(5)
+    detector = Detector(shape, read_noise=10.0, seed=1)
+    stars = _field(shape, 150, rng)
+    reference = Reference(render(detector, stars, Gaussian(3.0), rng, sky=SKY), refine="pixels")
+    for _ in range(4):
+        measured = reference.measure(
+            render(detector, stars.moved(1.7, 2.2), Gaussian(3.0), rng, sky=SKY)
+        )
+        assert measured.ok and measured.rotation == 0.0 and measured.scale == 1.0
+
+
+@pytest.mark.parametrize(
+    "frame",
+    [
+        {"cosmic_rays": 300},
+        {"gradient": (0.5, -0.4)},
+    ],
+    ids=["cosmic-rays", "gradient"],
+)
+def test_defects_and_gradients_do_not_move_the_pixels_answer(frame):
+    errors, _, bound, trusted = _trials(Gaussian(3.0), 80, trials=4, **frame)
+    assert trusted == 4
+    assert np.max(np.abs(errors)) < 6 * bound, (errors, bound)
+
+
+def test_hot_columns_and_banding_do_not_move_the_pixels_answer():
+    shape = (512, 512)
+    rng = np.random.default_rng(2)
+    detector = Detector(shape, read_noise=10.0, hot_columns=8, hot_pixels=300, banding=10.0, seed=3)
+    stars = _field(shape, 80, rng)
+    reference = Reference(render(detector, stars, Gaussian(3.0), rng, sky=SKY), refine="pixels")
+    measured = reference.measure(
+        render(detector, stars.moved(5.4, -3.2), Gaussian(3.0), rng, sky=SKY)
+    )
+    assert measured.ok and abs(measured.x - 5.4) < 0.01 and abs(measured.y + 3.2) < 0.01
+
+
+def test_saturated_stars_and_nan_pixels_are_left_out():
+    shape = (512, 512)
+    rng = np.random.default_rng(6)
+    detector = Detector(shape, read_noise=10.0, full_well=30000.0, seed=1)
+    stars = _field(shape, 80, rng, flux=(3e3, 3e6))  # the brightest saturate
+    reference = render(detector, stars, Gaussian(3.0), rng, sky=SKY)
+    frame = render(detector, stars.moved(2.6, 1.3), Gaussian(3.0), rng, sky=SKY).astype(float)
+    assert np.count_nonzero(frame >= 30000.0) > 10
+    frame[100:140, 200:260] = np.nan
+    measured = Reference(reference, refine="pixels").measure(frame)
+    assert measured.ok and abs(measured.x - 2.6) < 0.01 and abs(measured.y - 1.3) < 0.01
+
+
+def test_an_unknown_refinement_is_refused():
+    with pytest.raises(InputError, match="refine must be one of"):
+        Reference(np.ones((64, 64)), refine="stars")
+
+
+def _stars_of(image: np.ndarray) -> np.ndarray:
+    """Centroids (x, y) of the clear, isolated stars of a frame (the test's own finder)."""
+    image = image.astype(float)
+    level = np.median(image)
+    noise = 1.4826 * np.median(np.abs(image - level))
+    peaks = (image == maximum_filter(image, size=7)) & (image > level + 15 * noise)
+    rows, cols = np.nonzero(peaks)
+    inside = (rows >= 4) & (rows < image.shape[0] - 4) & (cols >= 4) & (cols < image.shape[1] - 4)
+    found = []
+    offsets = np.arange(-3, 4)
+    for row, col in zip(rows[inside], cols[inside], strict=True):
+        box = image[row - 3 : row + 4, col - 3 : col + 4] - level
+        box = np.clip(box, 0, None)
+        total = box.sum()
+        found.append(
+            (col + (box.sum(axis=0) @ offsets) / total, row + (box.sum(axis=1) @ offsets) / total)
+        )
+    return np.array(found)
+
+
+def _similarity_of_stars(first: np.ndarray, second: np.ndarray, shape, guess) -> tuple:
+    """Turn (deg) and centre motion of a similarity fitted to matched star centroids."""
+    cx, cy = 0.5 * (shape[1] - 1), 0.5 * (shape[0] - 1)
+    rotation, shift = 0.0, np.array(guess, dtype=float)
+    for _ in range(3):
+        angle = math.radians(rotation)
+        p = first - (cx, cy)
+        predicted = np.stack(
+            (
+                cx + shift[0] + p[:, 0] * math.cos(angle) - p[:, 1] * math.sin(angle),
+                cy + shift[1] + p[:, 0] * math.sin(angle) + p[:, 1] * math.cos(angle),
+            ),
+            axis=1,
+        )
+        distance = np.hypot(*(predicted[:, None, :] - second[None, :, :]).transpose(2, 0, 1))
+        nearest = distance.argmin(axis=1)
+        matched = distance[np.arange(len(first)), nearest] < 1.5
+        p, q = p[matched], second[nearest[matched]] - (cx, cy)
+        design = np.zeros((2 * len(p), 4))
+        design[0::2] = np.stack((np.ones(len(p)), np.zeros(len(p)), p[:, 0], -p[:, 1]), axis=1)
+        design[1::2] = np.stack((np.zeros(len(p)), np.ones(len(p)), p[:, 1], p[:, 0]), axis=1)
+        tx, ty, a, b = np.linalg.lstsq(design, q.ravel(), rcond=None)[0]
+        rotation, shift = math.degrees(math.atan2(b, a)), np.array([tx, ty])
+    return rotation, shift, int(matched.sum())
+
+
+@pytest.mark.realdata
+def test_the_microobservatory_field_turns_as_its_stars_say(real):
+    """The night's field turns by tenths of a degree; an independent star match agrees."""
+    paths = sorted((real / "microobservatory-hatp32").glob("*.FITS.gz"))
+    first = fits.getdata(paths[0])
+    stars = _stars_of(first)
+    for index in (20, 60, 100):
+        frame = fits.getdata(paths[index])
+        measured = measure_shift(first, frame, refine="pixels")
+        assert measured.ok, measured.reason
+        rotation, shift, matched = _similarity_of_stars(
+            stars, _stars_of(frame), first.shape, (measured.x, measured.y)
+        )
+        assert matched > 30
+        assert abs(measured.rotation - rotation) < 0.01, (index, measured.rotation, rotation)
+        assert abs(measured.x - shift[0]) < 0.1 and abs(measured.y - shift[1]) < 0.1
+
+
+def _transform(shift, shape) -> np.ndarray:
+    """The measured motion as a 3x3 matrix acting on (x, y, 1)."""
+    cx, cy = 0.5 * (shape[1] - 1), 0.5 * (shape[0] - 1)
+    angle = math.radians(shift.rotation)
+    linear = shift.scale * np.array(
+        [[math.cos(angle), -math.sin(angle)], [math.sin(angle), math.cos(angle)]]
+    )
+    matrix = np.eye(3)
+    matrix[:2, :2] = linear
+    matrix[:2, 2] = np.array([cx + shift.x, cy + shift.y]) - linear @ (cx, cy)
+    return matrix
+
+
+@pytest.mark.realdata
+def test_composed_motions_close_over_the_night(real):
+    """10 -> 60 then 60 -> 100 is 10 -> 100: within 0.05 px at the centre and 0.005 deg."""
+    paths = sorted((real / "microobservatory-hatp32").glob("*.FITS.gz"))
+    frames = {k: fits.getdata(paths[k]) for k in (10, 60, 100)}
+    shape = frames[10].shape
+    steps = {
+        pair: measure_shift(frames[pair[0]], frames[pair[1]], refine="pixels")
+        for pair in ((10, 60), (60, 100), (10, 100))
+    }
+    assert all(s.ok for s in steps.values()), steps
+    composed = _transform(steps[60, 100], shape) @ _transform(steps[10, 60], shape)
+    direct = _transform(steps[10, 100], shape)
+    centre = np.array([0.5 * (shape[1] - 1), 0.5 * (shape[0] - 1), 1.0])
+    assert np.max(np.abs((composed - direct) @ centre)) < 0.05
+    turn = math.degrees(math.atan2(composed[1, 0], composed[0, 0]))
+    assert abs(turn - steps[10, 100].rotation) < 0.005

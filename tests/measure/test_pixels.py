@@ -130,6 +130,27 @@ def test_a_turn_and_a_change_of_scale_are_measured_about_the_centre(degrees, sca
     assert abs(measured.scale - scale) < 2e-4, measured.scale
 
 
+def test_the_guide_point_reports_the_motion_of_the_target_pixel():
+    shape = (512, 512)
+    rng = np.random.default_rng(7)
+    detector = Detector(shape, read_noise=10.0, seed=1)
+    stars = _field(shape, 150, rng, flux=(1e4, 3e5))
+    reference = render(detector, stars, Gaussian(3.0), rng, sky=SKY)
+    frame = render(
+        detector, _turned(stars, shape, 0.4, 1.0, (2.0, 1.0)), Gaussian(3.0), rng, sky=SKY
+    )
+    target = (400.0, 100.0)
+    measured = Reference(reference, refine="pixels", guide_point=target).measure(frame)
+    moved = _turned(
+        Stars(np.array([target[0]]), np.array([target[1]]), np.ones(1)), shape, 0.4, 1.0, (2.0, 1.0)
+    )
+    assert measured.ok
+    assert abs(measured.x - (moved.x[0] - target[0])) < 0.01
+    assert abs(measured.y - (moved.y[0] - target[1])) < 0.01
+    with pytest.raises(InputError, match="guide_point"):
+        Reference(reference, guide_point=(1.0,))
+
+
 def test_a_field_that_did_not_turn_reports_no_turn():
     shape = (512, 512)
     rng = np.random.default_rng(5)

@@ -223,9 +223,10 @@ class ProjectionReference:
         if not reason:
             matrix = None if pixel is None else pixel.matrix
             reason = self._stars_in_place(frame, along_x, along_y, matrix)
+        x, y = self._at_guide_point(along_x.shift, along_y.shift, pixel)
         return Shift(
-            x=along_x.shift,
-            y=along_y.shift,
+            x=x,
+            y=y,
             ok=not reason,
             reason=reason,
             sigma_x=along_x.sigma,
@@ -279,6 +280,16 @@ class ProjectionReference:
             if max(steps) < _REFINE_TOLERANCE:
                 break
         return tuple(replace(m, shift=s) for m, s in zip(matches, shift, strict=True))
+
+    def _at_guide_point(self, x: float, y: float, pixel: PixelMatch | None) -> tuple[float, float]:
+        """The motion at the option's guide point, from that at the centre and the turn."""
+        point = self.options.guide_point
+        if point is None or pixel is None:
+            return x, y
+        height, width = self.shape
+        offset = np.array(point, dtype=float) - (0.5 * (width - 1), 0.5 * (height - 1))
+        extra = pixel.matrix @ offset - offset
+        return x + float(extra[0]), y + float(extra[1])
 
     def _on_pixels(
         self, reduced: _Reduced, frame: Projections, along_x: AxisMatch, along_y: AxisMatch

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields
 
 from donutguide.errors import InputError
@@ -10,6 +11,15 @@ __all__ = ["ESTIMATORS", "REFINEMENTS", "MeasureOptions"]
 
 ESTIMATORS = ("fourier", "parabola", "gaussian")
 REFINEMENTS = ("pixels", "projections")
+
+
+def _is_pixel(point) -> bool:
+    """Whether ``point`` is two finite numbers."""
+    try:
+        values = [float(v) for v in point]
+    except (TypeError, ValueError):
+        return False
+    return len(values) == 2 and all(math.isfinite(v) for v in values)
 
 
 @dataclass(frozen=True)
@@ -58,6 +68,7 @@ class MeasureOptions:
     estimator: str = "fourier"
     lowpass: float | None = 0.2
     refine: str = "projections"
+    guide_point: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         if self.estimator not in ESTIMATORS:
@@ -73,6 +84,11 @@ class MeasureOptions:
                 raise InputError(msg)
         if self.lowpass is not None and not 0 < self.lowpass:
             msg = f"lowpass must be > 0 (cycles per pixel) or None, got {self.lowpass!r}"
+            raise InputError(msg)
+        if self.guide_point is not None and not _is_pixel(self.guide_point):
+            msg = (
+                f"guide_point must be a pixel (x, y): two finite numbers, got {self.guide_point!r}"
+            )
             raise InputError(msg)
         if self.max_shift is not None and not self.max_shift > 0:
             msg = f"max_shift must be a positive number of pixels or None, got {self.max_shift!r}"

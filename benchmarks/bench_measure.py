@@ -28,27 +28,22 @@ from donutguide.sim import Detector, Donut, Gaussian, Moffat, random_stars, rend
 
 SKY = 1000.0  # e-/px: the sky-limited cases of the engine's issue
 
+
+def _donuts(name: str, noise: bool) -> Scenario:
+    """40 stars as 40 px donuts on a sky-limited field."""
+    return Scenario(
+        name, Donut(40.0, softness=1.5), n_stars=40, sky=SKY, log_flux=True, noise=noise
+    )
+
+
 SCENARIOS = [
     Scenario("FWHM 1.5, noisy", Gaussian(1.5), sky=SKY, log_flux=True),
     Scenario("Moffat FWHM 3 + gradient", Moffat(3.0), sky=SKY, log_flux=True, gradient=(0.3, -0.2)),
     Scenario("FWHM 8, sky-limited", Gaussian(8.0), n_stars=80, sky=SKY, log_flux=True),
     Scenario("crowded 1500, FWHM 9", Gaussian(9.0), n_stars=1500, sky=SKY, log_flux=True),
-    Scenario(
-        "40 px donuts, sky-limited",
-        Donut(40.0, softness=1.5),
-        n_stars=40,
-        sky=SKY,
-        log_flux=True,
-    ),
+    _donuts("40 px donuts, sky-limited", noise=True),
     Scenario("FWHM 1.5, noise-free", Gaussian(1.5), sky=SKY, log_flux=True, noise=False),
-    Scenario(
-        "40 px donuts, noise-free",
-        Donut(40.0, softness=1.5),
-        n_stars=40,
-        sky=SKY,
-        log_flux=True,
-        noise=False,
-    ),
+    _donuts("40 px donuts, noise-free", noise=False),
     Scenario("300 cosmic rays", Gaussian(3.0), sky=SKY, log_flux=True, frame={"cosmic_rays": 300}),
     Scenario(
         "hot columns + banding",

@@ -18,9 +18,11 @@ PSFS = {
 }
 
 
+@pytest.mark.parametrize("refine", ["projections", "pixels"])
 @pytest.mark.parametrize("name", list(PSFS))
-def test_noise_free_systematic_error_is_below_five_thousandths(name):
-    """The estimator itself, with every star inside both frames."""
+def test_noise_free_systematic_error_is_below_five_thousandths(name, refine):
+    """The estimator itself, with every star inside both frames (the pixels: 0.002 at 1.5 px)."""
+    limit = 0.002 if (refine, name) == ("pixels", "fwhm1.5") else 0.005
     psf = PSFS[name]
     sparse = name == "donut40"
     detector = Detector((512, 512), dtype=np.float64, full_well=1e12)
@@ -37,9 +39,9 @@ def test_noise_free_systematic_error_is_below_five_thousandths(name):
             seed=k,
             margin=psf.radius + 10,
         )
-        measured = Reference(reference).measure(frame)
+        measured = Reference(reference, refine=refine).measure(frame)
         errors.append((measured.x - shift[0], measured.y - shift[1]))
-    assert np.max(np.abs(errors)) <= 0.005, errors
+    assert np.max(np.abs(errors)) <= limit, errors
 
 
 @pytest.mark.parametrize("name", ["fwhm1.5", "fwhm3", "fwhm8", "donut40"])

@@ -12,7 +12,6 @@ from scipy.ndimage import maximum_filter
 
 from donutguide import InputError, Reference, measure_shift
 from donutguide.sim import Detector, Donut, Gaussian, Stars, render
-from tests.helpers import rendered_pair
 
 SKY = 1000.0
 
@@ -76,28 +75,6 @@ def test_the_projections_alone_are_several_times_less_precise():
         ours = Reference(reference, refine=refine)
         errors[refine] = np.sqrt(np.mean([(ours.measure(f).x - s[0]) ** 2 for s, f in frames]))
     assert errors["projections"] > 3 * errors["pixels"], errors
-
-
-@pytest.mark.parametrize(
-    ("psf", "limit"), [(Gaussian(1.5), 0.002), (Donut(40.0, softness=1.5), 0.005)]
-)
-def test_noise_free_error_is_within_the_targets(psf, limit):
-    detector = Detector((512, 512), dtype=np.float64, full_well=1e12)
-    for k, fraction in enumerate(np.linspace(0.0, 0.9, 4)):
-        shift = (3.0 + fraction, -7.0 - fraction)
-        reference, frame, _ = rendered_pair(
-            shift,
-            psf=psf,
-            detector=detector,
-            noise=False,
-            n_stars=30,
-            flux=(1e4, 1e6),
-            seed=k,
-            margin=psf.radius + 10,
-        )
-        measured = Reference(reference, refine="pixels").measure(frame)
-        assert measured.ok, measured.reason
-        assert abs(measured.x - shift[0]) <= limit and abs(measured.y - shift[1]) <= limit
 
 
 def _turned(stars: Stars, shape, degrees: float, scale: float, shift) -> Stars:

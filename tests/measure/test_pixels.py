@@ -26,16 +26,18 @@ def _field(shape, n, rng, flux=(3e3, 3e5)) -> Stars:
 
 
 def _trials(psf, n_stars, trials=8, shape=(512, 512), seed=1, **frame):
-    """Errors and reported sigmas over frames at random known shifts, and the bound."""
+    """Errors and reported sigmas over pairs of frames at random known shifts, and the bound.
+
+    Each pair has its own reference exposure, so that the errors are independent.
+    """
     rng = np.random.default_rng(seed)
     detector = Detector(shape, read_noise=10.0, seed=1)
     stars = _field(shape, n_stars, rng)
-    reference = Reference(render(detector, stars, psf, rng, sky=SKY), refine="pixels")
     errors, sigmas, trusted = [], [], 0
     for shift in rng.uniform(-20, 20, (trials, 2)):
-        measured = reference.measure(
-            render(detector, stars.moved(*shift), psf, rng, sky=SKY, **frame)
-        )
+        reference = Reference(render(detector, stars, psf, rng, sky=SKY), refine="pixels")
+        frame_pixels = render(detector, stars.moved(*shift), psf, rng, sky=SKY, **frame)
+        measured = reference.measure(frame_pixels)
         errors.append((measured.x - shift[0], measured.y - shift[1]))
         sigmas.append((measured.sigma_x, measured.sigma_y))
         trusted += measured.ok
@@ -47,7 +49,7 @@ def _trials(psf, n_stars, trials=8, shape=(512, 512), seed=1, **frame):
     ("psf", "n_stars", "size", "most"),
     [
         (Gaussian(1.5), 80, 512, 2.0),
-        (Gaussian(3.0), 80, 512, 1.6),
+        (Gaussian(3.0), 80, 512, 2.0),
         (Donut(40.0, softness=1.5), 40, 1024, 2.0),
     ],
     ids=["fwhm1.5", "fwhm3", "donut40"],

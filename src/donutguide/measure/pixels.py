@@ -36,6 +36,7 @@ from donutguide.measure.tiles import (
     margin,
     moved,
     moved_each,
+    noise_gains,
     rms_width,
     saturation,
     smoothed_gradient,
@@ -111,6 +112,7 @@ class _Model:
     local: np.ndarray  # (tile,): pixel offsets in a tile from its centre, same units
     normals: np.ndarray  # (n, 7, 7)
     length: float
+    noise: np.ndarray | None = None  # (n, 7, 7): what the reference's noise adds to them
 
 
 def _columns(model: _Model, tiles: slice | np.ndarray) -> np.ndarray:
@@ -133,31 +135,29 @@ class PixelReference:
 
     def __init__(self, reference: Projections):
         self.shape = reference.pixels.shape
-        noise = float(reference.sky.noise)
-        self.tile = tile = min(TILE, (min(self.shape) // _MIN_BIN) * _MIN_BIN)
+        self.noise = noise = float(reference.sky.noise)
+        start = margin(_MAX_SMOOTHING)  # the tiles leave room for their margins
+        usable = min(self.shape) - 2 * start
+        self.tile = tile = min(TILE, (usable // _MIN_BIN) * _MIN_BIN)
         self.smoothing = _MIN_SMOOTHING
-        self.patches = Patches(np.empty(0, int), np.empty(0, int), tile)
+        self.patches = Patches(np.empty(0, int), np.empty(0, int), max(tile, 0))
         self._model: _Model | None = None
         if tile < _MIN_BIN or not noise > 0:
             return
         clean = clean_block(reference, slice(0, self.shape[0]), slice(0, self.shape[1]))
-        rows, cols = find_tiles(clean, noise, tile)
+        rows, cols = find_tiles(clean[start:-start, start:-start], noise, tile)
         if rows.size == 0:
             return
-        cores = Patches(rows * tile, cols * tile, tile).of(clean)
+        rows, cols = start + rows * tile, start + cols * tile  # top-left corners
+        cores = Patches(rows, cols, tile).of(clean)
         self.smoothing = float(
             np.clip(_SMOOTHING_PER_WIDTH * rms_width(cores, noise), _MIN_SMOOTHING, _MAX_SMOOTHING)
         )
         edge = margin(self.smoothing)
         inside = cores.max(axis=(1, 2)) < saturation(reference)
-        inside &= (rows * tile >= edge) & (cols * tile >= edge)
-        inside &= rows * tile + tile + edge <= self.shape[0]
-        inside &= cols * tile + tile + edge <= self.shape[1]
         if not inside.any():
             return
-        self.patches = Patches(
-            rows[inside] * tile - edge, cols[inside] * tile - edge, tile + 2 * edge
-        )
+        self.patches = Patches(rows[inside] - edge, cols[inside] - edge, tile + 2 * edge)
         self._model = self._fit_model(self.patches.of(clean), bad_pixels(reference))
         self.clusters = np.arange(int(inside.sum()))  # each tile its own block
 
@@ -182,7 +182,8 @@ class PixelReference:
                 for c in (_columns(model, slice(k, k + 256)) for k in range(0, u.size, 256))
             ]
         )
-        return _Model(base, gx, gy, u, v, local, normals, length)
+        noise = _noise_normals(model, self.patches.rows.size, self.noise, self.smoothing)
+        return _Model(base, gx, gy, u, v, local, normals, length, noise)
 
     def refine(self, frame: Projections, start) -> PixelMatch | None:
         """Refine ``start`` (x, y) on the pixels of ``frame``; None where it cannot.
@@ -329,11 +330,34 @@ class _Fit:
         """The normal matrix of the tiles, less the frame's bad pixels."""
         model = self.reference._model
         normal = model.normals[tiles].sum(axis=0)
+        corrected = normal - model.noise[tiles].sum(axis=0)
+        if np.all(np.linalg.eigvalsh(corrected) > 0.1 * np.linalg.eigvalsh(normal)):
+            normal = corrected  # else too little signal to say: keep the plain one
         if used is None:
             return normal
         t, i, j = np.nonzero(~used)
         columns = _columns(model, tiles)[:, t, i, j]
         return normal - columns @ columns.T
+
+
+def _noise_normals(model: _Model, count: int, noise: float, smoothing: float) -> np.ndarray:
+    """What the reference's own noise adds, on average, to each tile's normal matrix.
+
+    The model columns are made from the noisy reference: their squares hold its
+    noise's energy besides the signal's. Left in, it makes the fit's steps too short
+    and, worse, its uncertainty too small (by two on faint broad donuts).
+    """
+    smooth, slope = noise_gains(smoothing)
+    lu, lv = np.meshgrid(model.local, model.local)  # offsets within a tile (x, y)
+    extra = np.zeros((count, 7, 7))
+    for t in range(count):
+        u, v = (model.u[t] + lu).ravel(), (model.v[t] + lv).ravel()
+        weights = np.stack((np.ones_like(u), u, v))
+        moments = weights @ weights.T * noise**2 * slope
+        for group in ((0, 3, 4), (1, 5, 6)):
+            extra[t][np.ix_(group, group)] = moments
+        extra[t, 2, 2] = u.size * noise**2 * smooth
+    return extra
 
 
 def _moved_off(cut, motion_x: np.ndarray, motion_y: np.ndarray) -> bool:

@@ -23,6 +23,7 @@ __all__ = [
     "margin",
     "moved",
     "moved_each",
+    "noise_gains",
     "rms_width",
     "saturation",
     "smoothed_gradient",
@@ -82,6 +83,13 @@ def _kernel(shift: float, sigma: float, derivative: bool = False) -> np.ndarray:
         # d/di of sum_j G(j + shift) x[i + j] = -sum_j G'(u) x[i + j], G'(u) = -u G / s^2
         return (u / sigma**2) * taps / total
     return taps / total
+
+
+def noise_gains(sigma: float) -> tuple[float, float]:
+    """Variance of white noise of unit variance after smoothing, and in each slope."""
+    smooth = float(np.sum(_kernel(0.0, sigma) ** 2))
+    slope = float(np.sum(_kernel(0.0, sigma, derivative=True) ** 2))
+    return smooth * smooth, slope * smooth
 
 
 def moved(patches: np.ndarray, shift_x: float, shift_y: float, sigma: float) -> np.ndarray:

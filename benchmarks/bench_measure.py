@@ -110,7 +110,7 @@ def run_scenario(scenario: Scenario, trials: int, shape, folder: Path, rng) -> l
         ours = Reference(reference, refine=refine)
         measured = [ours.measure(f) for f in frames]
         errors = [(m.x - dx, m.y - dy) for m, (dx, dy) in zip(measured, shifts, strict=True)]
-        sigmas = [(m.sigma_x, m.sigma_y) for m in measured]
+        sigmas = [(m.sigma_x, m.sigma_y) for m in measured] if scenario.noise else None
         trusted = sum(m.ok for m in measured)
         t = timed(lambda ours=ours: ours.measure(frames[0]), repeat=3)[0]
         lines.append(

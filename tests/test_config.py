@@ -85,7 +85,8 @@ def test_the_template_names_every_key_with_a_comment():
     camera = len(dataclasses.fields(CameraConfig))
     keywords = len(dataclasses.fields(KeywordConfig))
     control = len(dataclasses.fields(ControlSettings))
-    assert len(written) == 6 + camera + keywords + control + 3 + 10 + run
+    measure = len(dataclasses.fields(MeasureOptions))
+    assert len(written) == 6 + camera + keywords + control + 3 + measure + run
     for number, line in enumerate(lines):
         if key.match(line):
             assert lines[number - 1].startswith("# ") and not key.match(lines[number - 1]), line

@@ -311,7 +311,8 @@ class ProjectionReference:
         match = pixels.refine(frame, (along_x.shift, along_y.shift))  # at the centre
         if match is None or not match.converged:
             return None
-        moved = max(abs(match.x - along_x.shift), abs(match.y - along_y.shift))
+        plain_x, plain_y = match.plain  # the mean motion, as the projections see it
+        moved = max(abs(plain_x - along_x.shift), abs(plain_y - along_y.shift))
         return match if moved <= _PIXELS_AGREE else None
 
     def _choose(self, reference: Projections, frame: Projections, xs, ys) -> tuple[int, int, float]:

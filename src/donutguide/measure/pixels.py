@@ -20,7 +20,7 @@ tile and grows when the model misfits.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -86,6 +86,9 @@ class PixelMatch:
         Tiles used.
     converged : bool
         Whether the fit converged within the allowed steps.
+    plain : (float, float)
+        The shift alone fitted first (no turn): the mean motion of the tiles, which is
+        what the projections measure.
     """
 
     x: float
@@ -98,6 +101,7 @@ class PixelMatch:
     amplitude: float
     tiles: int
     converged: bool
+    plain: tuple[float, float] = (math.nan, math.nan)
 
 
 @dataclass(frozen=True)
@@ -198,6 +202,7 @@ class PixelReference:
         fit = _Fit(self, frame)
         theta = np.array([x, y, 1.0, 0.0, 0.0, 0.0, 0.0])
         state = fit.run(theta, _SHIFT)
+        plain = (math.nan, math.nan) if state is None else tuple(map(float, state.theta[:2]))
         if state is not None and self._spread() >= _MIN_SPAN:
             turned = fit.run(state.theta, _SIMILARITY)
             if turned is not None and _turned(turned):
@@ -209,7 +214,7 @@ class PixelReference:
                 state = fit.run(state.theta, state.basis)
         if state is None:
             return None
-        return _match(state, self._model)
+        return replace(_match(state, self._model), plain=plain)
 
     def _spread(self) -> float:
         """How far the tiles spread across the frame (0 to ~1)."""

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sqlite3
 import time
 
 from donutguide.commands.common import fail
+from donutguide.commands.files import guide_calibration
 from donutguide.commands.observatory import (
     ConfigPath,
     Watch,
@@ -17,12 +19,16 @@ from donutguide.commands.observatory import (
     stop_on_signals,
 )
 from donutguide.config import Config, ConfigError
+from donutguide.errors import InputError
 from donutguide.guide.calibration import Calibration
+from donutguide.guide.events import Alert, Event, MountBack, MountLost
 from donutguide.guide.loop import Guider, Step
+from donutguide.guide.phd2_live import LivePHD2Log
 from donutguide.guide.references import ReferenceLibrary
 from donutguide.guide.store import Store
 from donutguide.guide.watch import guide_folder
 from donutguide.mounts.base import MountError
+from donutguide.settings import GuideSettings
 from donutguide.sources.folder import Arrival
 
 __all__ = ["guide"]
@@ -49,6 +55,14 @@ def _line(arrival: Arrival, step: Step | None) -> str:
     return f"{text}  {step.message if not shift.ok or step.message else _pulses(step)}"
 
 
+def _console(event: Event) -> None:
+    """Say what the mount and its driver tell (the frames are said by ``report``)."""
+    if isinstance(event, (MountLost, MountBack)) or (
+        isinstance(event, Alert) and event.source == "mount"
+    ):
+        say(event.message)
+
+
 def _calibration(config: Config, mount) -> Calibration:
     """The calibration as made; the guide rates from the file, the config or the mount."""
     rates = config.mount.guide_rates
@@ -61,7 +75,7 @@ def _calibration(config: Config, mount) -> Calibration:
                 f"{error}; set mount.guide_rates in {config.source}"
             ) from None
     try:
-        return config.guide_calibration(guide_rates=rates)
+        return guide_calibration(config, guide_rates=rates)
     except ConfigError as error:
         raise fail(str(error)) from None
 
@@ -73,6 +87,20 @@ def _store(config: Config) -> Store:
         raise fail(
             f"cannot write the guide log in run.folder = {config.run.folder}: {error}"
         ) from None
+
+
+def _phd2_log(config: Config, settings: GuideSettings) -> LivePHD2Log | None:
+    """PHD2's guide log in the run folder (``run.phd2_log``), or None (said why)."""
+    if not config.run.phd2_log:
+        return None
+    logged = {"control": dataclasses.asdict(settings.control), "optics": dict(settings.optics)}
+    try:
+        log = LivePHD2Log(config.run.folder, logged)
+    except (InputError, OSError) as error:
+        say(f"no PHD2 guide log: {error}")
+        return None
+    say(f"PHD2 guide log: {log.path}")
+    return log
 
 
 def guide(config: ConfigPath, watch: Watch = None) -> None:
@@ -88,32 +116,28 @@ def guide(config: ConfigPath, watch: Watch = None) -> None:
     source = folder_source(settings, watch, done=store.has_file)
     told: list[str] = []
     mount = open_mount(settings, told.append)
+    guide_settings = settings.guide_settings()
     guider = Guider(
         mount,
         _calibration(settings, mount),
         store,
         ReferenceLibrary(settings.run.folder / "references"),
-        settings.control,
-        max_shift=settings.measure.max_shift,
-        cadence=settings.run.cadence or 60.0,
-        measure_options={
-            k: v for k, v in settings.measure.reference_kwargs().items() if k != "max_shift"
-        },
+        guide_settings,
     )
+    phd2_log = _phd2_log(settings, guide_settings)
+    if phd2_log is not None:
+        guider.events.subscribe(phd2_log)
 
-    def event(message: str) -> None:
+    for message in told:  # said before the guider listened to the mount
         guider.note(time.time(), message)
         say(message)
-
-    for message in told:
-        event(message)
-    mount.on_event = event
+    mount.on_event = lambda message: None  # the guider hears the mount from now on
+    guider.events.subscribe(_console)
     say(f"watching {source.folder} — log {store.path}; Ctrl-C to stop")
     try:
         guide_folder(
             guider,
             source,
-            keywords=settings.keywords,
             settle=settings.mount.settle,
             stop=stop_on_signals(),
             report=lambda arrival, step: say(_line(arrival, step)),
@@ -122,6 +146,8 @@ def guide(config: ConfigPath, watch: Watch = None) -> None:
         )
     finally:
         summary = store.summary()
+        if phd2_log is not None:
+            phd2_log.close()
         mount.close()
         store.close()
     rms = summary["rms_px"]

@@ -32,8 +32,8 @@ from donutguide.config.checks import (
     text,
 )
 from donutguide.config.tables import BACKENDS, INDI_ADDRESS, INDI_DEVICE, KeywordConfig
-from donutguide.guide.control import DEC_GUIDING, ControlSettings
 from donutguide.measure.options import ESTIMATORS, MeasureOptions
+from donutguide.settings import DEC_GUIDING, ControlSettings
 
 __all__ = ["schema"]
 
@@ -193,6 +193,9 @@ def _run() -> dict[str, Key]:
         ),
         "quiet": number(NONNEGATIVE).about(
             "s without a new file before the log says so (0 = five cadences, >= 60 s)", 0.0
+        ),
+        "phd2_log": boolean().about(
+            "also write PHD2's guide log (PHD2_GuideLog_*.txt) in the run folder", True
         ),
     }
 

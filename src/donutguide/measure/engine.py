@@ -298,7 +298,8 @@ class ProjectionReference:
 
         None when the option asks for no refinement, when no tile of the reference
         carries starlight where the frame has it, or when the fit does not converge
-        within a pixel of the projections' answer: the projections' answer stands.
+        within 2 px of the projections' answer (compared on the tiles' mean motion,
+        which is what the projections see): the projections' answer stands.
         """
         if self.options.refine != "pixels":
             return None
@@ -337,17 +338,25 @@ class ProjectionReference:
             best_similarity = min(best_similarity, self.options.min_similarity - 1e-3)
         return (*best, best_similarity)
 
-    def _stars_in_place(
-        self, frame: Projections, along_x: AxisMatch, along_y: AxisMatch, matrix=None
-    ) -> str:
-        """Why the shift fails the pixel-level check (`donutguide.measure.stars`), or ''."""
+    @property
+    def peaks(self) -> BrightPeaks:
+        """The reference's brightest star-like peaks, brightest first (found once)."""
         if self._peaks is None:
             reference = self._reduced.projections
             rows, cols, _ = reference.corrections
             self._peaks = BrightPeaks.of(reference.pixels, reference.sky, (rows, cols))
+        return self._peaks
+
+    def _stars_in_place(
+        self, frame: Projections, along_x: AxisMatch, along_y: AxisMatch, matrix=None
+    ) -> str:
+        """Why the shift fails the pixel-level check (`donutguide.measure.stars`), or ''.
+
+        ``matrix``: the turn and change of scale about the centre measured on the pixels.
+        """
         ratio = 0.5 * (along_x.amplitude + along_y.amplitude)
         share, asked = found_fraction(
-            self._peaks,
+            self.peaks,
             frame.pixels,
             frame.sky,
             (along_x.shift, along_y.shift),

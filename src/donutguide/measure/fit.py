@@ -1,0 +1,238 @@
+"""Gauss–Newton steps of a frame's tiles against the reference's model of them.
+
+The reference's side (`Model`): its smoothed tiles, their exact slopes, where they
+lie, and the normal matrices of the seven parameters of the motion (a shift at the
+frame centre, the frame's transmission, a 2x2 matrix about the centre), less what
+the reference's own noise adds to them. The frame's side (`TileFit`): its tiles cut
+at the whole pixels nearest the current motion, moved back by the rest, and the
+steps. Used by `donutguide.measure.pixels`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from donutguide.measure.projections import Projections
+from donutguide.measure.tiles import (
+    bad_pixels,
+    clean_patches,
+    margin,
+    moved_each,
+    noise_gains,
+    saturation,
+)
+
+if TYPE_CHECKING:
+    from donutguide.measure.pixels import PixelReference
+
+__all__ = ["FitState", "Model", "TileFit", "model_columns", "noise_normals"]
+
+_STEPS = 30
+_CONVERGED = 1e-3  # px: a step this small ends the fit (the next would be ~1e-4 of it)
+_REGATHER = 0.75  # px: a tile moved this far from its whole-pixel cut is cut again
+
+
+@dataclass(frozen=True)
+class Model:
+    """The reference's side of the fit, per tile."""
+
+    base: np.ndarray  # (n, tile, tile): the smoothed reference
+    gx: np.ndarray  # its slopes
+    gy: np.ndarray
+    u: np.ndarray  # (n,): tile centres from the frame centre, in units of `length`
+    v: np.ndarray
+    local: np.ndarray  # (tile,): pixel offsets in a tile from its centre, same units
+    normals: np.ndarray  # (n, 7, 7)
+    length: float
+    noise: np.ndarray | None = None  # (n, 7, 7): what the reference's noise adds to them
+
+
+def model_columns(model: Model, tiles: slice | np.ndarray) -> np.ndarray:
+    """The 7 model columns of some tiles: (7, n, tile, tile), each less its tile mean."""
+    gx, gy, base = model.gx[tiles], model.gy[tiles], model.base[tiles]
+    u = model.u[tiles][:, None, None] + model.local[None, None, :]
+    v = model.v[tiles][:, None, None] + model.local[None, :, None]
+    columns = np.stack((-gx, -gy, base, -gx * u, -gx * v, -gy * u, -gy * v))
+    return columns - columns.mean(axis=(2, 3), keepdims=True)
+
+
+@dataclass(frozen=True)
+class FitState:
+    """Where a fit ended."""
+
+    theta: np.ndarray  # t_x, t_y, amplitude, m11, m12, m21, m22 (per `length`)
+    basis: np.ndarray  # (7, k): the combinations of them fitted
+    tiles: np.ndarray  # indices of the tiles used
+    scores: np.ndarray  # (tiles, 7)
+    normal: np.ndarray  # (free, free)
+    residual: np.ndarray  # (tiles, tile, tile)
+    converged: bool
+    clusters: np.ndarray  # (tiles,): the block of 2x2 tiles of each
+
+
+class TileFit:
+    """Gauss–Newton steps of one frame's tiles against the reference's model."""
+
+    def __init__(self, reference: PixelReference, frame: Projections):
+        self.reference = reference
+        self.frame = frame
+        self.bad = bad_pixels(frame)
+        self.level = saturation(frame)
+        self.dropped = np.zeros(reference.patches.rows.size, dtype=bool)
+        self._cut: tuple | None = None
+
+    def drop(self, tiles: np.ndarray) -> None:
+        """Leave these tiles out from now on."""
+        self.dropped[tiles] = True
+        self._cut = None
+
+    def _motion(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The motion at every tile's centre (x, y)."""
+        model = self.reference._model
+        u, v = model.u, model.v
+        return theta[0] + theta[3] * u + theta[4] * v, theta[1] + theta[5] * u + theta[6] * v
+
+    def _gather(self, theta: np.ndarray):
+        """Cut each tile of the frame at the whole pixels nearest its motion."""
+        reference = self.reference
+        motion_x, motion_y = self._motion(theta)
+        dx, dy = np.rint(motion_x).astype(int), np.rint(motion_y).astype(int)
+        p = reference.patches
+        height, width = reference.shape
+        keep = ~self.dropped & (p.rows + dy >= 0) & (p.cols + dx >= 0)
+        keep &= (p.rows + dy + p.size <= height) & (p.cols + dx + p.size <= width)
+        tiles = np.flatnonzero(keep)
+        if tiles.size == 0:
+            self._cut = (tiles, dx, dy, None, None)
+            return
+        seen = clean_patches(self.frame, p.subset(keep), dy[keep], dx[keep])
+        used = None
+        if self.bad is not None:
+            edge = margin(reference.smoothing)
+            inner = p.subset(keep).of(self.bad, dy[keep], dx[keep])[:, edge:-edge, edge:-edge]
+            used = ~inner if inner.any() else None
+        bright = seen.max(axis=(1, 2)) >= self.level
+        if bright.any():
+            self.dropped[tiles[bright]] = True
+            return self._gather(theta)
+        self._cut = (tiles, dx, dy, seen, used)
+
+    def run(self, theta: np.ndarray, basis: np.ndarray) -> FitState | None:
+        """Steps from ``theta`` on the combinations ``basis`` (None: the fit fails)."""
+        model = self.reference._model
+        theta = theta.copy()
+        converged = False
+        for _ in range(_STEPS):
+            motion_x, motion_y = self._motion(theta)
+            if self._cut is None or _moved_off(self._cut, motion_x, motion_y):
+                self._gather(theta)
+            tiles, dx, dy, seen, used = self._cut
+            if tiles.size == 0:
+                return None
+            residual = self._residual(theta, tiles, seen, motion_x - dx, motion_y - dy)
+            if used is not None:
+                residual *= used
+            scores = _scores(model, tiles, residual) @ basis
+            normal = basis.T @ self._normal(tiles, used) @ basis
+            try:
+                step = basis @ np.linalg.solve(normal, scores.sum(axis=0))
+            except np.linalg.LinAlgError:
+                return None
+            amplitude = theta[2]
+            if not (np.all(np.isfinite(step)) and amplitude > 0):
+                return None
+            step[[0, 1, 3, 4, 5, 6]] /= amplitude  # the columns are of the scaled reference
+            theta += step
+            if not theta[2] > 0:
+                return None
+            if np.max(np.abs(step[[0, 1, 3, 4, 5, 6]])) < _CONVERGED:
+                converged = True
+                break
+        clusters = self.reference.clusters[tiles]
+        return FitState(theta, basis, tiles, scores, normal, residual, converged, clusters)
+
+    def _residual(self, theta, tiles, seen, fraction_x, fraction_y) -> np.ndarray:
+        """Frame tiles moved back less the reference, with the known motion in a tile."""
+        model = self.reference._model
+        smoothing = self.reference.smoothing
+        amplitude = theta[2]
+        back = moved_each(seen, -fraction_x[tiles], -fraction_y[tiles], smoothing)
+        residual = back - amplitude * model.base[tiles]
+        # the current transform moves a tile's pixels a little more than its centre
+        lu, lv = model.local[None, None, :], model.local[None, :, None]
+        within_x = theta[3] * lu + theta[4] * lv
+        within_y = theta[5] * lu + theta[6] * lv
+        residual += amplitude * (model.gx[tiles] * within_x + model.gy[tiles] * within_y)
+        return residual - residual.mean(axis=(1, 2), keepdims=True)
+
+    def _normal(self, tiles: np.ndarray, used: np.ndarray | None) -> np.ndarray:
+        """The normal matrix of the tiles, less the frame's bad pixels."""
+        model = self.reference._model
+        normal = model.normals[tiles].sum(axis=0)
+        corrected = normal - model.noise[tiles].sum(axis=0)
+        if np.all(np.linalg.eigvalsh(corrected) > 0.1 * np.linalg.eigvalsh(normal)):
+            normal = corrected  # else too little signal to say: keep the plain one
+        if used is None:
+            return normal
+        t, i, j = np.nonzero(~used)
+        columns = model_columns(model, tiles)[:, t, i, j]
+        return normal - columns @ columns.T
+
+
+def noise_normals(model: Model, count: int, noise: float, smoothing: float) -> np.ndarray:
+    """What the reference's own noise adds, on average, to each tile's normal matrix.
+
+    The model columns are made from the noisy reference: their squares hold its
+    noise's energy besides the signal's. Left in, it makes the fit's steps too short
+    and, worse, its uncertainty too small (by two on faint broad donuts).
+    """
+    smooth, slope = noise_gains(smoothing)
+    lu, lv = np.meshgrid(model.local, model.local)  # offsets within a tile (x, y)
+    extra = np.zeros((count, 7, 7))
+    for t in range(count):
+        u, v = (model.u[t] + lu).ravel(), (model.v[t] + lv).ravel()
+        weights = np.stack((np.ones_like(u), u, v))
+        moments = weights @ weights.T * noise**2 * slope
+        for group in ((0, 3, 4), (1, 5, 6)):
+            extra[t][np.ix_(group, group)] = moments
+        extra[t, 2, 2] = u.size * noise**2 * smooth
+    return extra
+
+
+def _moved_off(cut, motion_x: np.ndarray, motion_y: np.ndarray) -> bool:
+    tiles, dx, dy = cut[0], cut[1], cut[2]
+    if tiles.size == 0:
+        return False
+    far = np.maximum(np.abs(motion_x - dx), np.abs(motion_y - dy))[tiles]
+    return bool(np.max(far) > _REGATHER)
+
+
+def _scores(model: Model, tiles: np.ndarray, residual: np.ndarray) -> np.ndarray:
+    """Each tile's products of the 7 model columns with the residual: (tiles, 7)."""
+    gx_r = np.einsum("tij,tij->tij", model.gx[tiles], residual)
+    gy_r = np.einsum("tij,tij->tij", model.gy[tiles], residual)
+    local = model.local
+    sums = []
+    for product in (gx_r, gy_r):
+        total = product.sum(axis=(1, 2))
+        along_u = np.einsum("tij,j->t", product, local)
+        along_v = np.einsum("tij,i->t", product, local)
+        sums.append((total, along_u, along_v))
+    (gx_sum, gx_u, gx_v), (gy_sum, gy_u, gy_v) = sums
+    u, v = model.u[tiles], model.v[tiles]
+    base = np.einsum("tij,tij->t", model.base[tiles], residual)
+    return np.stack(
+        (
+            -gx_sum,
+            -gy_sum,
+            base,
+            -(u * gx_sum + gx_u),
+            -(v * gx_sum + gx_v),
+            -(u * gy_sum + gy_u),
+            -(v * gy_sum + gy_v),
+        ),
+        axis=1,
+    )

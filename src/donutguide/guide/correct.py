@@ -1,5 +1,6 @@
-"""From one trusted shift to pulses: the controller decides, the mount acts, and
-each axis's `Correction` says what was asked and what was done."""
+"""From one trusted frame's error (the stars' distance from the lock position) to
+pulses: the controller decides, the mount acts, and each axis's `Correction` says
+what was asked and what was done."""
 
 from __future__ import annotations
 
@@ -8,7 +9,6 @@ import numpy as np
 from donutguide.guide.calibration import Calibration
 from donutguide.guide.control import AxisDecision, Controller
 from donutguide.guide.events import Correction
-from donutguide.measure.shift import Shift
 from donutguide.mounts.base import Direction, Mount, Pulse
 
 __all__ = ["correct", "px_per_ms"]
@@ -25,14 +25,15 @@ def correct(
     controller: Controller,
     calibration: Calibration,
     mount: Mount,
-    shift: Shift,
+    error: tuple[float, float],
     timing: tuple[float, float, float],
 ) -> tuple[tuple[AxisDecision, ...], tuple[Pulse | None, ...], tuple[Correction, ...]]:
-    """Decide and send the pulses for ``shift``; ``timing`` is the frame's start, its
+    """Decide and send the pulses for ``error``, the stars' distance (x, y px) from the
+    lock position in a trusted frame; ``timing`` is the frame's start, its
     exposure and the cadence (s). Returns the decisions, the pulses (None where none
     was needed) and what each axis did."""
     t_start, exposure, cadence = timing
-    errors = calibration.to_mount((shift.x, shift.y))
+    errors = calibration.to_mount(error)
     next_start = t_start + cadence
     decisions = controller.decide(
         errors, t_start + 0.5 * exposure, next_start, next_start + exposure

@@ -87,7 +87,7 @@ def test_a_log_written_before_the_records_were_typed_reads_and_appends(tmp_path)
     old.executescript(_SCHEMA_BEFORE_RECORDS)
     old.close()
     store = Store(path)
-    assert store.summary() == {"run": 1, "frames": 2, "rejected": 1, "rms_px": 0.5}
+    assert store.summary() == {"run": 1, "frames": 2, "rejected": 1, "unmeasured": 0, "rms_px": 0.5}
     assert [row["file"] for row in store.rows("frames", 1)] == ["a.fits", "b.fits"]
     assert export_phd2(store, tmp_path / "phd2.txt", plate_scale=1.0) == 2  # not recorded then
     run = store.start_run({})

@@ -10,6 +10,7 @@ import json
 
 from donutguide.config import Config, ConfigError
 from donutguide.config.checks import show
+from donutguide.config.files import read_small_file
 from donutguide.guide.calibration import Calibration
 
 __all__ = ["check_files", "guide_calibration", "read_calibration"]
@@ -29,7 +30,7 @@ def read_calibration(config: Config) -> Calibration | None:
     where = f"camera.calibration = {show(str(path))}"
     expected = "expected a calibration file saved by `donutguide calibrate` (JSON)"
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        data = json.loads(read_small_file(path).decode("utf-8"))
         if isinstance(data, dict) and isinstance(data.get("calibration"), dict):
             data = data["calibration"]
         calibration = Calibration.from_dict(data)
@@ -37,7 +38,7 @@ def read_calibration(config: Config) -> Calibration | None:
             raise ValueError("not 2 x 2")
     except FileNotFoundError as error:
         raise ConfigError(config.source, [f"{where}: no such file; {expected}"]) from error
-    except (OSError, ValueError, KeyError, TypeError, IndexError) as error:
+    except (OSError, ValueError, KeyError, TypeError, IndexError, RecursionError) as error:
         problem = f"{where} cannot be read ({error}); {expected}"
         raise ConfigError(config.source, [problem]) from error
     return calibration

@@ -38,6 +38,7 @@ from donutguide.guide.events import (
     StateChanged,
 )
 from donutguide.guide.journal import Journal
+from donutguide.guide.mismatch import FieldCheck
 from donutguide.guide.preview import preview
 from donutguide.guide.references import ReferenceLibrary
 from donutguide.guide.requests import Requests
@@ -134,6 +135,7 @@ class Guider:
         self._resume_to = GuiderState.WAITING
         self.reference: Reference | None = None
         self.reference_name = ""
+        self.fields = FieldCheck(_MIN_REFERENCE_SNR)
         self.key: dict | None = None
         self.calibration = calibration
         self._connections = mount.connections
@@ -298,26 +300,49 @@ class Guider:
         elif self.state not in _NOT_CORRECTING:  # looping or stopped stay so
             self._enter(GuiderState.PULL_IN, t)
         self.reference_name = frame.name if stored is None else f"library ({frame.name})"
+        self.fields.reset(from_library=stored is not None)
         message = f"new reference from {source} for {describe_key(key)}"
+        row = self.store.reserve_frame() if stored is None else 0
+        self._announce(frame, source, candidate, row, message, t)
+        if stored is None:
+            return Step(self.state, None, message=message)
+        return self._guide(frame, t, exposure, hold)
+
+    def _announce(
+        self, frame: Frame, source: str, candidate: Reference, row: int, message: str, t: float
+    ) -> None:
+        """Tell of the reference now in use (``row``: the frame's row, 0 for none)."""
         height, width = frame.data.shape
         self._publish(
             ReferenceChanged(
                 frame.name,
                 source,
-                describe_key(key),
+                describe_key(self.key),
                 (height, width),
                 candidate.stars(_REFERENCE_STARS),
                 ((width - 1) / 2.0, (height - 1) / 2.0),
-                row=self.store.reserve_frame() if stored is None else 0,
+                row=row,
                 state=self.state.value,
                 message=message,
-                calibration=calibration.as_dict(),
+                calibration=self.calibration.as_dict(),
                 t=t,
             )
         )
-        if stored is None:
-            return Step(self.state, None, message=message)
-        return self._guide(frame, t, exposure, hold)
+
+    def _acquire_anew(self, frame: Frame, t: float, reason: str) -> Step:
+        """The frame shows a new field under the same key: it becomes the reference."""
+        candidate = Reference(frame.data, **self.settings.reference_options())
+        self.library.save(self.key, frame.data)
+        self.reference, self.reference_name = candidate, frame.name
+        self.controller.reset()
+        self.fields.reset(from_library=False)
+        self._enter(GuiderState.PULL_IN, t)
+        message = (
+            f"{frame.name} holds stars but does not match the reference for "
+            f"{describe_key(self.key)} ({reason}): a new field; it becomes the reference"
+        )
+        self._announce(frame, "this frame", candidate, self.store.reserve_frame(), message, t)
+        return Step(self.state, None, message=message)
 
     def _after_reconnection(self, t: float) -> None:
         """The mount came back (maybe restarted, maybe re-pointed): start the control afresh."""
@@ -366,6 +391,8 @@ class Guider:
 
     def _guide(self, frame: Frame, t_start: float, exposure: float = 0.0, hold: str = "") -> Step:
         shift = self.reference.measure(frame)
+        if self.fields.new_field(shift, frame.data, self.settings.reference_options()):
+            return self._acquire_anew(frame, t_start, shift.reason)
         state, number = self.state, self._number()
         facts = {"file": frame.name, "t_start": t_start, "state": state.value, "t": t_start}
         picture = preview(frame.data)

@@ -1,9 +1,11 @@
 """The guiding log: an SQLite file (WAL) in the run folder, written record by record.
 
 Each write is one committed transaction: a frame with its corrections, an event,
-a run; so a crash loses nothing already done, and never leaves a frame without
-its corrections. Re-opening the same file appends to it; logs written before the
-records were typed read the same (their columns are the records' fields).
+a run; commits are synchronous, so a crash or a power cut loses nothing already
+done, and a frame is never left without its corrections. A write that a full disk
+refuses waits, in order, and is written as soon as there is room (`PendingWrites`).
+Re-opening the same file appends to it; logs written before the records were typed
+read the same (their columns are the records' fields).
 """
 
 from __future__ import annotations
@@ -12,9 +14,10 @@ import dataclasses
 import json
 import sqlite3
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
+from donutguide.guide.pending import PendingWrites
 from donutguide.guide.records import (
     TABLES,
     CorrectionRecord,
@@ -36,31 +39,46 @@ class Store:
     store (`reserve_frame`) so that an event can name its row before it is written.
     """
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path, on_problem: Callable[[str], None] | None = None):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.connection = sqlite3.connect(self.path)
         self.connection.execute("PRAGMA journal_mode=WAL")
-        self.connection.execute("PRAGMA synchronous=NORMAL")
+        self.connection.execute("PRAGMA synchronous=FULL")  # a commit survives a power cut
         with self.connection:
             for table in TABLES:
                 self.connection.execute(create_table(table))
         self.run: int | None = None
         self._last_frame: int | None = None
+        self.pending = PendingWrites(self.connection, on_problem or (lambda message: None))
 
-    def _insert(self, table: str, record, row: int | None = None) -> int:
+    @property
+    def on_problem(self) -> Callable[[str], None]:
+        """Told when the log cannot be written (a full disk), and when it can again."""
+        return self.pending.on_problem
+
+    @on_problem.setter
+    def on_problem(self, tell: Callable[[str], None]) -> None:
+        self.pending.on_problem = tell
+
+    @staticmethod
+    def _insert(table: str, record, row: int | None = None) -> tuple[str, tuple]:
+        """The INSERT statement of ``record`` (at row ``row`` when given)."""
         names, given = values(record)
         if row is not None:
             names, given = f"id, {names}", (row, *given)
         marks = ", ".join("?" for _ in given)
-        cursor = self.connection.execute(f"INSERT INTO {table} ({names}) VALUES ({marks})", given)
-        return int(cursor.lastrowid)
+        return f"INSERT INTO {table} ({names}) VALUES ({marks})", given
 
     def start_run(self, settings: dict) -> int:
         """Begin a run with these settings (kept as JSON); return its number."""
         record = RunRecord(time.time(), json.dumps(settings, default=str))
-        with self.connection:
-            self.run = self._insert("runs", record)
+        last = self.connection.execute("SELECT MAX(id) FROM runs").fetchone()[0]
+        waiting = sum(
+            sql.startswith("INSERT INTO runs") for t in self.pending.waiting for sql, _ in t
+        )
+        self.run = int(last or 0) + waiting + 1
+        self.pending.write([self._insert("runs", record, self.run)])
         return self.run
 
     def reserve_frame(self) -> int:
@@ -78,27 +96,32 @@ class Store:
         row: int | None = None,
     ) -> int:
         """Write a frame and its corrections (their ``frame`` set to its row) at once."""
-        with self.connection:
-            row = self._insert("frames", frame, row)
-            for correction in corrections:
-                self._insert("corrections", dataclasses.replace(correction, frame=row))
-        if self._last_frame is not None:
-            self._last_frame = max(self._last_frame, row)
+        row = self.reserve_frame() if row is None else row
+        statements = [self._insert("frames", frame, row)]
+        statements += [
+            self._insert("corrections", dataclasses.replace(correction, frame=row))
+            for correction in corrections
+        ]
+        self.pending.write(statements)
+        self._last_frame = max(self._last_frame or 0, row)
         return row
 
     def write_event(self, event: EventRecord) -> None:
         """Write one event of the night."""
-        with self.connection:
-            self._insert("events", event)
+        self.pending.write([self._insert("events", event)])
 
     def write_pointing(self, pointing: PointingRecord) -> None:
         """Write the calibration a new reference's field is guided with."""
-        with self.connection:
-            self._insert("pointings", pointing)
+        self.pending.write([self._insert("pointings", pointing)])
 
     def has_file(self, file: str) -> bool:
-        """Whether a frame from ``file`` was logged in any run of this log."""
-        return (
+        """Whether a frame from ``file`` was logged in any run of this log (or waits to be)."""
+        waiting = any(
+            sql.startswith("INSERT INTO frames") and file in parameters
+            for transaction in self.pending.waiting
+            for sql, parameters in transaction
+        )
+        return waiting or (
             self.connection.execute(
                 "SELECT 1 FROM frames WHERE file = ? LIMIT 1", (file,)
             ).fetchone()
@@ -129,7 +152,22 @@ class Store:
         ).fetchall()
         good = [(x, y) for x, y, ok in rows if ok]
         rms = (sum(x * x + y * y for x, y in good) / len(good)) ** 0.5 if good else float("nan")
-        return {"run": run, "frames": len(rows), "rejected": len(rows) - len(good), "rms_px": rms}
+        unmeasured = self.connection.execute(
+            "SELECT COUNT(*) FROM frames WHERE run = ? AND x IS NULL"
+            " AND COALESCE(reason, '') NOT LIKE 'reference%'",
+            (run,),
+        ).fetchone()[0]
+        return {
+            "run": run,
+            "frames": len(rows),
+            "rejected": len(rows) - len(good),
+            "unmeasured": int(unmeasured),
+            "rms_px": rms,
+        }
 
     def close(self) -> None:
+        """Write what waits (a last try) and close; what still cannot be written is said."""
+        if not self.pending.flush():
+            count = len(self.pending.waiting)
+            self.on_problem(f"{count} write(s) to the guide log were lost: the disk stayed full")
         self.connection.close()

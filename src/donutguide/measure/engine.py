@@ -23,6 +23,7 @@ from donutguide.measure.background import MIN_STRIPS
 from donutguide.measure.correlate import AxisMatch, AxisReference
 from donutguide.measure.options import MeasureOptions
 from donutguide.measure.overlap import common_projections
+from donutguide.measure.pixels import PixelMatch, PixelReference
 from donutguide.measure.projections import Projections, project
 from donutguide.measure.shift import Shift
 from donutguide.measure.stars import BrightPeaks, found_fraction
@@ -41,6 +42,7 @@ _REFINE_TOLERANCE = 0.02  # px: a cut this far off changes the result by < 1e-3 
 _INNER_LEAST = 32  # px: a frame less its edge band must keep at least this much
 _PEAKS_ASKED = 4  # the pixel-level check speaks when this many bright peaks can be looked at
 _PEAKS_FOUND = 0.5  # and then at least this share of them must be found
+_PIXELS_AGREE = 2.0  # px: the pixels' answer is kept when within this of the projections'
 
 
 def _check_pixels(image: np.ndarray, what: str) -> None:
@@ -107,6 +109,7 @@ class ProjectionReference:
         self._edges = edges  # whether a refused frame is tried again without its edges
         self._inner: tuple[int, ProjectionReference] | None = None
         self._peaks: BrightPeaks | None = None  # found at the first measurement
+        self._pixels: PixelReference | None = None  # made at the first measurement
 
     @property
     def projections(self) -> Projections:
@@ -211,12 +214,19 @@ class ProjectionReference:
         along_x, along_y = self._refine(reduced, frame, *first)
         along_x = replace(along_x, significance=found_x.significance)
         along_y = replace(along_y, significance=found_y.significance)
+        pixel = self._on_pixels(reduced, frame, along_x, along_y)
+        turn = (0.0, 1.0) if pixel is None else (pixel.rotation, pixel.scale)
+        if pixel is not None:
+            along_x = replace(along_x, shift=pixel.x, sigma=pixel.sigma_x)
+            along_y = replace(along_y, shift=pixel.y, sigma=pixel.sigma_y)
         reason = self._reason(along_x, along_y, similarity)
         if not reason:
-            reason = self._stars_in_place(frame, along_x, along_y)
+            matrix = None if pixel is None else pixel.matrix
+            reason = self._stars_in_place(frame, along_x, along_y, matrix)
+        x, y = self._at_guide_point(along_x.shift, along_y.shift, pixel)
         return Shift(
-            x=along_x.shift,
-            y=along_y.shift,
+            x=x,
+            y=y,
             ok=not reason,
             reason=reason,
             sigma_x=along_x.sigma,
@@ -226,6 +236,8 @@ class ProjectionReference:
             flux_ratio=0.5 * (along_x.amplitude + along_y.amplitude),
             similarity=similarity,
             defects=frame.defects,
+            rotation=turn[0],
+            scale=turn[1],
         )
 
     def _refine(self, reduced: _Reduced, frame: Projections, start_x: float, start_y: float):
@@ -269,6 +281,41 @@ class ProjectionReference:
                 break
         return tuple(replace(m, shift=s) for m, s in zip(matches, shift, strict=True))
 
+    def _at_guide_point(self, x: float, y: float, pixel: PixelMatch | None) -> tuple[float, float]:
+        """The motion at the option's guide point, from that at the centre and the turn."""
+        point = self.options.guide_point
+        if point is None or pixel is None:
+            return x, y
+        height, width = self.shape
+        offset = np.array(point, dtype=float) - (0.5 * (width - 1), 0.5 * (height - 1))
+        extra = pixel.matrix @ offset - offset
+        return x + float(extra[0]), y + float(extra[1])
+
+    def _on_pixels(
+        self, reduced: _Reduced, frame: Projections, along_x: AxisMatch, along_y: AxisMatch
+    ) -> PixelMatch | None:
+        """The projections' shift refined on the pixels near stars, or None.
+
+        None when the option asks for no refinement, when no tile of the reference
+        carries starlight where the frame has it, or when the fit does not converge
+        within 2 px of the projections' answer (compared on the tiles' mean motion,
+        which is what the projections see): the projections' answer stands.
+        """
+        if self.options.refine != "pixels":
+            return None
+        if reduced is self._reduced:
+            if self._pixels is None:
+                self._pixels = PixelReference(reduced.projections)
+            pixels = self._pixels
+        else:  # NaN pixels that differ from the reference's: made for this frame
+            pixels = PixelReference(reduced.projections)
+        match = pixels.refine(frame, (along_x.shift, along_y.shift))  # at the centre
+        if match is None or not match.converged:
+            return None
+        plain_x, plain_y = match.plain  # the mean motion, as the projections see it
+        moved = max(abs(plain_x - along_x.shift), abs(plain_y - along_y.shift))
+        return match if moved <= _PIXELS_AGREE else None
+
     def _choose(self, reference: Projections, frame: Projections, xs, ys) -> tuple[int, int, float]:
         """The pair of candidate lags whose 2-D check agrees best.
 
@@ -300,8 +347,13 @@ class ProjectionReference:
             self._peaks = BrightPeaks.of(reference.pixels, reference.sky, (rows, cols))
         return self._peaks
 
-    def _stars_in_place(self, frame: Projections, along_x: AxisMatch, along_y: AxisMatch) -> str:
-        """Why the shift fails the pixel-level check (`donutguide.measure.stars`), or ''."""
+    def _stars_in_place(
+        self, frame: Projections, along_x: AxisMatch, along_y: AxisMatch, matrix=None
+    ) -> str:
+        """Why the shift fails the pixel-level check (`donutguide.measure.stars`), or ''.
+
+        ``matrix``: the turn and change of scale about the centre measured on the pixels.
+        """
         ratio = 0.5 * (along_x.amplitude + along_y.amplitude)
         share, asked = found_fraction(
             self.peaks,
@@ -309,6 +361,7 @@ class ProjectionReference:
             frame.sky,
             (along_x.shift, along_y.shift),
             ratio,
+            matrix,
         )
         if asked < _PEAKS_ASKED or not share < _PEAKS_FOUND:
             return ""

@@ -10,9 +10,19 @@ import numpy as np
 
 from donutguide.errors import InputError
 
-__all__ = ["ESTIMATORS", "MeasureOptions"]
+__all__ = ["ESTIMATORS", "REFINEMENTS", "MeasureOptions"]
 
 ESTIMATORS = ("fourier", "parabola", "gaussian")
+REFINEMENTS = ("pixels", "projections")
+
+
+def _is_pixel(point) -> bool:
+    """Whether ``point`` is two finite numbers."""
+    try:
+        values = [float(v) for v in point]
+    except (TypeError, ValueError):
+        return False
+    return len(values) == 2 and all(math.isfinite(v) for v in values)
 
 
 @dataclass(frozen=True)
@@ -60,10 +70,20 @@ class MeasureOptions:
     fixed_pattern: bool = True
     estimator: str = "fourier"
     lowpass: float | None = 0.2
+    refine: str = "projections"
+    guide_point: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         if self.estimator not in ESTIMATORS:
             msg = f"estimator must be one of {ESTIMATORS}, got {self.estimator!r}"
+            raise InputError(msg)
+        if self.refine not in REFINEMENTS:
+            msg = f"refine must be one of {REFINEMENTS}, got {self.refine!r}"
+            raise InputError(msg)
+        if self.guide_point is not None and not _is_pixel(self.guide_point):
+            msg = (
+                f"guide_point must be a pixel (x, y): two finite numbers, got {self.guide_point!r}"
+            )
             raise InputError(msg)
         for name in ("min_significance", "defect_threshold", "defect_sharpness"):
             _check_number(name, getattr(self, name), "a positive number", minimum=0.0)

@@ -1,0 +1,285 @@
+"""The 2-D refinement: the motion from the pixels near stars, at the photon limit.
+
+The projections find the shift to a fraction of a pixel; the pixels hold several
+times more information than the projections (eight times more in a sky-limited
+field), and they see a field turn. The reference is cut into tiles and only those
+that carry starlight are kept (`donutguide.measure.tiles`). Both frames are
+smoothed by a Gaussian of 1.5 to 2 px (broader for broad stars: noise in the slopes
+of faint broad stars would otherwise bias the fit); the reference's smoothed tiles
+and their exact slopes are made once. For each frame, each tile is moved back by
+the motion the current transform gives at its centre, and a Gauss–Newton
+(Lucas–Kanade) step fits the residual motion (a shift at the frame centre and a
+2x2 matrix: turn, scale, shear), the frame's transmission and a sky offset in each
+tile. The shift alone is fitted first, then the whole transform.
+
+The uncertainty comes from the scatter of the tiles' contributions to the fit (a
+cluster-robust sandwich), so it holds whatever the noise's correlation within a
+tile and grows when the model misfits.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from donutguide.measure.fit import FitState, Model, TileFit, model_columns, noise_normals
+from donutguide.measure.projections import Projections
+from donutguide.measure.robust import MAD_TO_SIGMA
+from donutguide.measure.tiles import (
+    TILE,
+    Patches,
+    bad_pixels,
+    clean_block,
+    find_tiles,
+    margin,
+    moved,
+    rms_width,
+    saturation,
+    smoothed_gradient,
+)
+
+__all__ = ["PixelMatch", "PixelReference"]
+
+_MAX_SMOOTHING = 2.0  # px: Gaussian sigma of the smoothing of broad stars, at most
+_SMOOTHING_PER_WIDTH = 0.5  # smoothing sigma per unit of the stars' rms width
+_MIN_SMOOTHING = 1.5  # px: and at least (below, sampling the kernel would alias)
+_MIN_BIN = 4
+_FEW_TILES = 12  # with fewer, the scatter of the tiles is not trusted alone
+_OUTLIER_SIGMAS = 8.0  # a tile's score this far out of the others' spread is left out
+_MIN_SPAN = 0.25  # the tiles must spread over this share of the frame to fit a turn
+# the motions fitted, as combinations of the 7 parameters (t_x, t_y, amplitude, m11, m12,
+# m21, m22): a shift, or a shift with a turn and a change of scale (m11 = m22, m12 = -m21)
+_SHIFT = np.eye(7)[:, :3]
+_SIMILARITY = np.zeros((7, 5))
+_SIMILARITY[[0, 1, 2], [0, 1, 2]] = 1.0
+_SIMILARITY[[3, 6], 3] = 1.0
+_SIMILARITY[[5, 4], 4] = [1.0, -1.0]
+_TURN_SIGMAS = 5.0  # a turn and scale change kept when this many sigmas from none (jointly)
+
+
+@dataclass(frozen=True)
+class PixelMatch:
+    """The refined motion and what it rests on.
+
+    Attributes
+    ----------
+    x, y : float
+        Star motion at the frame centre (pixels).
+    sigma_x, sigma_y : float
+        One-sigma uncertainty of ``x`` and ``y`` (pixels).
+    rotation : float
+        Degrees the stars turned about the centre, positive from +x toward +y.
+    scale : float
+        Star separations in the frame over the reference's.
+    matrix : ndarray, shape (2, 2)
+        The fitted linear part: a star at ``p`` moves to ``c + t + matrix @ (p - c)``.
+    amplitude : float
+        Frame starlight over the reference's in the tiles.
+    tiles : int
+        Tiles used.
+    converged : bool
+        Whether the fit converged within the allowed steps.
+    plain : (float, float)
+        The shift alone fitted first (no turn): the mean motion of the tiles, which is
+        what the projections measure.
+    """
+
+    x: float
+    y: float
+    sigma_x: float
+    sigma_y: float
+    rotation: float
+    scale: float
+    matrix: np.ndarray
+    amplitude: float
+    tiles: int
+    converged: bool
+    plain: tuple[float, float] = (math.nan, math.nan)
+
+
+class PixelReference:
+    """The reference's tiles that carry starlight, ready to refine motions on.
+
+    Parameters
+    ----------
+    reference : Projections
+        The reference's projections: its pixels, sky, fixed pattern and defects.
+    """
+
+    def __init__(self, reference: Projections):
+        self.shape = reference.pixels.shape
+        self.noise = noise = float(reference.sky.noise)
+        start = margin(_MAX_SMOOTHING)  # the tiles leave room for their margins
+        usable = min(self.shape) - 2 * start
+        self.tile = tile = min(TILE, (usable // _MIN_BIN) * _MIN_BIN)
+        self.smoothing = _MIN_SMOOTHING
+        self.patches = Patches(np.empty(0, int), np.empty(0, int), max(tile, 0))
+        self._model: Model | None = None
+        if tile < _MIN_BIN or not noise > 0:
+            return
+        clean = clean_block(reference, slice(0, self.shape[0]), slice(0, self.shape[1]))
+        rows, cols = find_tiles(clean[start:-start, start:-start], noise, tile)
+        if rows.size == 0:
+            return
+        rows, cols = start + rows * tile, start + cols * tile  # top-left corners
+        cores = Patches(rows, cols, tile).of(clean)
+        self.smoothing = float(
+            np.clip(_SMOOTHING_PER_WIDTH * rms_width(cores, noise), _MIN_SMOOTHING, _MAX_SMOOTHING)
+        )
+        edge = margin(self.smoothing)
+        inside = cores.max(axis=(1, 2)) < saturation(reference)
+        if not inside.any():
+            return
+        self.patches = Patches(rows[inside] - edge, cols[inside] - edge, tile + 2 * edge)
+        self._model = self._fit_model(self.patches.of(clean), bad_pixels(reference))
+        self.clusters = np.arange(int(inside.sum()))  # each tile its own block
+
+    def _fit_model(self, patches: np.ndarray, bad: np.ndarray | None) -> Model:
+        """Smoothed reference tiles, their slopes, where they lie; the normal matrices."""
+        edge = margin(self.smoothing)
+        base = moved(patches, 0.0, 0.0, self.smoothing)
+        gx, gy = smoothed_gradient(patches, self.smoothing)
+        if bad is not None:
+            used = ~self.patches.of(bad)[:, edge:-edge, edge:-edge]
+            base, gx, gy = base * used, gx * used, gy * used
+        height, width = self.shape
+        length = 0.5 * max(height, width)
+        half = 0.5 * (self.tile - 1)
+        u = (self.patches.cols + edge + half - 0.5 * (width - 1)) / length
+        v = (self.patches.rows + edge + half - 0.5 * (height - 1)) / length
+        local = (np.arange(self.tile) - half) / length
+        model = Model(base, gx, gy, u, v, local, np.empty(0), length)
+        normals = np.concatenate(
+            [
+                np.einsum("atij,btij->tab", c, c)
+                for c in (model_columns(model, slice(k, k + 256)) for k in range(0, u.size, 256))
+            ]
+        )
+        noise = noise_normals(model, self.patches.rows.size, self.noise, self.smoothing)
+        return Model(base, gx, gy, u, v, local, normals, length, noise)
+
+    def refine(self, frame: Projections, start) -> PixelMatch | None:
+        """Refine ``start`` (x, y) on the pixels of ``frame``; None where it cannot.
+
+        Tiles whose contribution stands far out of the others' (a saturated or
+        variable star, a satellite trail, a star that is not in the reference)
+        are left out and the fit is made again without them.
+        """
+        x, y = float(start[0]), float(start[1])
+        if self._model is None or not (np.isfinite(x) and np.isfinite(y)):
+            return None
+        fit = TileFit(self, frame)
+        theta = np.array([x, y, 1.0, 0.0, 0.0, 0.0, 0.0])
+        state = fit.run(theta, _SHIFT)
+        plain = (math.nan, math.nan) if state is None else tuple(map(float, state.theta[:2]))
+        if state is not None and self._spread() >= _MIN_SPAN:
+            turned = fit.run(state.theta, _SIMILARITY)
+            if turned is not None and _turned(turned):
+                state = turned
+        if state is not None:
+            outliers = _outliers(state, self._model.normals[state.tiles])
+            if outliers.any():
+                fit.drop(state.tiles[outliers])
+                state = fit.run(state.theta, state.basis)
+        if state is None:
+            return None
+        return replace(_match(state, self._model), plain=plain)
+
+    def _spread(self) -> float:
+        """How far the tiles spread across the frame (0 to ~1)."""
+        model = self._model
+        return float(max(np.ptp(model.u), np.ptp(model.v)) / 2.0)
+
+
+def _outliers(state: FitState, normals: np.ndarray) -> np.ndarray:
+    """Tiles whose scores, in units of their own spread, stand far out of the rest."""
+    basis = state.basis
+    own = np.einsum("ak,tab,bk->tk", basis, normals, basis)
+    z = np.abs(state.scores / np.sqrt(np.maximum(own, 1e-300)))
+    spread = MAD_TO_SIGMA * np.median(z, axis=0)
+    return np.any(z > _OUTLIER_SIGMAS * np.maximum(spread, 1e-300), axis=1)
+
+
+def _match(state: FitState, model: Model) -> PixelMatch:
+    """The result of a fit, in pixels and degrees."""
+    theta = state.theta
+    amplitude = theta[2]
+    sigma = _sandwich(state, _effective_blocks(state, model.normals)) / abs(amplitude)
+    matrix = np.eye(2) + np.array([[theta[3], theta[4]], [theta[5], theta[6]]]) / model.length
+    cosine = 0.5 * (matrix[0, 0] + matrix[1, 1])
+    sine = 0.5 * (matrix[1, 0] - matrix[0, 1])
+    return PixelMatch(
+        x=float(theta[0]),
+        y=float(theta[1]),
+        sigma_x=float(sigma[0]),
+        sigma_y=float(sigma[1]),
+        rotation=math.degrees(math.atan2(sine, cosine)),
+        scale=float(math.hypot(cosine, sine)),
+        matrix=matrix,
+        amplitude=float(amplitude),
+        tiles=int(state.tiles.size),
+        converged=state.converged,
+    )
+
+
+def _turned(state: FitState) -> bool:
+    """Whether the fitted turn and change of scale stand clearly apart from none.
+
+    The bar is high: with the few bright stars that carry most fields' light, the
+    tiles' scatter says only roughly how well the turn is known (a field that did
+    not turn gives up to ~3 sigmas; turns of 0.05 degrees or more, tens to hundreds).
+    """
+    covariance = _covariance(state)[3:5, 3:5]
+    change = state.theta[[3, 5]] * state.theta[2]  # as fitted: scaled by the amplitude
+    try:
+        distance = float(change @ np.linalg.solve(covariance, change))
+    except np.linalg.LinAlgError:
+        return False
+    return distance > _TURN_SIGMAS**2
+
+
+def _covariance(state: FitState) -> np.ndarray:
+    """Sandwich covariance of the fitted combinations (amplitude-scaled).
+
+    The tiles' scores are summed over blocks of 2x2 tiles first: the pieces of one
+    star cut by tile edges misfit together (a change of seeing, a donut that
+    changed shape), and their scores often cancel in the fit as they should in the
+    error.
+    """
+    scores = _blocks(state.scores, state.clusters)
+    n, k = scores.shape
+    inverse = np.linalg.inv(state.normal)
+    centred = scores - scores.mean(axis=0)
+    return inverse @ (centred.T @ centred * (n / max(n - k, 1))) @ inverse
+
+
+def _effective_blocks(state: FitState, normals: np.ndarray) -> float:
+    """How many blocks of tiles carry the shift's information, in effect (Kish's number)."""
+    information = normals[state.tiles, 0, 0] + normals[state.tiles, 1, 1]
+    per_block = _blocks(information[:, None], state.clusters)[:, 0]
+    total = float(per_block.sum())
+    return total**2 / float(np.sum(per_block**2)) if total > 0 else 0.0
+
+
+def _blocks(scores: np.ndarray, clusters: np.ndarray) -> np.ndarray:
+    """Scores summed within each cluster of tiles."""
+    _, index = np.unique(clusters, return_inverse=True)
+    return np.stack([np.bincount(index, scores[:, k]) for k in range(scores.shape[1])], axis=1)
+
+
+def _sandwich(state: FitState, blocks: float) -> np.ndarray:
+    """One-sigma errors of the fitted (amplitude-scaled) shift, from the tiles' scores.
+
+    The scores of the tiles scatter by the noise of their pixels, whatever its
+    correlation within a tile (the smoothing correlates it), and by any misfit the
+    model leaves. With few tiles that scatter is poorly known, and the error is not
+    taken below what the residuals' spread gives.
+    """
+    variance = np.diag(_covariance(state))[:2]
+    if blocks < _FEW_TILES:
+        inverse = np.linalg.inv(state.normal)
+        spread = float(np.mean(state.residual**2))
+        variance = np.maximum(variance, np.diag(inverse)[:2] * spread)
+    return np.sqrt(np.maximum(variance, 0.0))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from donutguide.errors import InputError
@@ -28,6 +30,23 @@ def _data_section(frame: Frame, trim) -> tuple[slice, slice] | None:
     return parse_section(trim)
 
 
+def _measure_options(options: MeasureOptions | None, by_name: dict) -> MeasureOptions:
+    """``options`` (default: `MeasureOptions()`) with the options given by name replaced."""
+    if options is None:
+        options = MeasureOptions()
+    elif not isinstance(options, MeasureOptions):
+        msg = f"options must be a MeasureOptions, got {type(options).__name__}"
+        raise InputError(msg)
+    unknown = sorted(set(by_name) - set(MeasureOptions.names()))
+    if unknown:
+        msg = (
+            f"unknown option(s) {', '.join(unknown)}; expected region, mask, trim, prescan, "
+            f"overscan, border, hdu, options or one of {', '.join(MeasureOptions.names())}"
+        )
+        raise InputError(msg)
+    return dataclasses.replace(options, **by_name) if by_name else options
+
+
 class Reference:
     """A reference frame, reduced once so that each frame is measured cheaply.
 
@@ -50,8 +69,11 @@ class Reference:
         Pixels to drop at every edge of the data area.
     hdu : int, str or None
         HDU to read from FITS files; None: the first with a 2-D image.
-    **options
-        Measurement options, see `donutguide.measure.MeasureOptions`.
+    options : MeasureOptions or None
+        The measurement options as one object (default: `MeasureOptions()`).
+    **by_name
+        Measurement options by name (``max_shift=50``...), each replacing that field
+        of ``options``; see `donutguide.measure.MeasureOptions`.
 
     Examples
     --------
@@ -72,16 +94,10 @@ class Reference:
         overscan: int = 0,
         border: int = 0,
         hdu: int | str | None = None,
-        **options,
+        options: MeasureOptions | None = None,
+        **by_name,
     ):
-        unknown = sorted(set(options) - set(MeasureOptions.names()))
-        if unknown:
-            msg = (
-                f"unknown option(s) {', '.join(unknown)}; expected region, mask, trim, prescan, "
-                f"overscan, border, hdu or one of {', '.join(MeasureOptions.names())}"
-            )
-            raise InputError(msg)
-        self.options = MeasureOptions(**options)
+        self.options = _measure_options(options, by_name)
         self.hdu = hdu
         frame = as_frame(image, hdu, "the reference")
         self.path = frame.path

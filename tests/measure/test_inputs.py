@@ -145,3 +145,24 @@ def test_truncated_and_corrupt_fits_files_raise_input_error(tmp_path, data):
 def test_a_table_only_file_says_it_holds_no_image(data):
     with pytest.raises(InputError, match="is a table, not an image"):
         Reference(data / "kplr-tabby-100-cadences.fits.gz", hdu=1)
+
+
+def test_options_as_one_object_and_by_name_agree(pair):
+    reference, frame = pair
+    as_object = Reference(reference, options=MeasureOptions(max_shift=20.0, estimator="parabola"))
+    by_name = Reference(reference, max_shift=20.0, estimator="parabola")
+    mixed = Reference(reference, options=MeasureOptions(max_shift=20.0), estimator="parabola")
+    assert as_object.options == by_name.options == mixed.options
+    assert as_object.measure(frame) == by_name.measure(frame)
+
+
+@pytest.mark.parametrize(
+    ("options", "words"),
+    [
+        ({"options": {"max_shift": 20}}, "must be a MeasureOptions, got dict"),
+        ({"maxshift": 20}, "maxshift"),
+    ],
+)
+def test_options_that_are_not_options_are_named(pair, options, words):
+    with pytest.raises(InputError, match=words):
+        Reference(pair[0], **options)

@@ -167,16 +167,19 @@ Host = Annotated[
 
 
 def _parts(config: Path | None, simulate: bool, cadence: float, out: Path, told: list[str]):
-    """The configuration, the mount, its calibration, and the simulated camera or None."""
+    """The configuration, the run folder's lock, the mount, its calibration, and the
+    simulated camera or None. The lock is taken before the mount is reached: a second
+    guider on the folder never talks to the mount."""
     if not simulate:
         if config is None:
             raise fail("give --config observatory.toml (or --simulate to try without hardware)")
         settings = open_config(config)
+        lock = _lock(settings)
         mount = open_mount(settings, told.append)
-        return settings, mount, _calibration(settings, mount), None
+        return settings, lock, mount, _calibration(settings, mount), None
     base = open_config(config) if config is not None else Config(source="--simulate")
     parts = simulation(base, out, cadence)
-    return parts.config, parts.mount, parts.calibration, parts.camera
+    return parts.config, _lock(parts.config), parts.mount, parts.calibration, parts.camera
 
 
 def guide(
@@ -199,8 +202,7 @@ def guide(
     Stop with Ctrl-C.
     """
     told: list[str] = []
-    settings, mount, calibration, camera = _parts(config, simulate, cadence, out, told)
-    lock = _lock(settings)
+    settings, lock, mount, calibration, camera = _parts(config, simulate, cadence, out, told)
     store = _store(settings)
     source = folder_source(settings, None if simulate else watch, done=store.has_file)
     guide_settings = settings.guide_settings()

@@ -156,16 +156,11 @@ def test_the_status_is_strict_json_even_with_nan_numbers(night):
 
 def test_rotation_and_scale_are_shown_when_the_shift_has_them(night):
     _, _, events = night
-
-    class Turned(Shift):
-        rotation = 0.012
-        scale = 1.00004
-
-    turned = Turned(0.1, 0.2)
+    turned = Shift(0.1, 0.2, rotation=0.012, scale=1.00004)
     state = _state([events[0].__class__(**{**events[0].__dict__, "shift": turned}), events[1]])
     first, second = state.frames_since(0)
     assert (first["rotation"], first["scale"]) == (0.012, 1.00004)
-    assert (second["rotation"], second["scale"]) == (None, None)
+    assert (second["rotation"], second["scale"]) == (0.0, 1.0)  # the projections measure no turn
 
 
 def test_a_reader_waiting_for_news_wakes_when_an_event_comes(night):

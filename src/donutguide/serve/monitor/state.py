@@ -137,8 +137,8 @@ class MonitorState:
             y=_number(shift.y) if shift is not None else None,
             sigma_x=_number(shift.sigma_x) if shift is not None else None,
             sigma_y=_number(shift.sigma_y) if shift is not None else None,
-            rotation=_number(getattr(shift, "rotation", None)),
-            scale=_number(getattr(shift, "scale", None)),
+            rotation=_number(shift.rotation) if shift is not None else None,
+            scale=_number(shift.scale) if shift is not None else None,
             settling=self._settling,
             dither=self._dithered,
         )

@@ -200,6 +200,43 @@ def test_half_written_file_waits_until_complete(tmp_path):
     assert np.array_equal(arrival.frame.data, data)
 
 
+def fill_in(path, content: bytes, data_at: int, chunks: int, pause: float) -> None:
+    """Write ``content`` as a pre-allocating camera program does: zeros first, then pixels."""
+    write(path, content[:data_at] + bytes(len(content) - data_at))
+    step = -(-(len(content) - data_at) // chunks)
+    for start in range(data_at, len(content), step):
+        threading.Event().wait(pause)
+        with open(path, "r+b") as handle:
+            handle.seek(start)
+            handle.write(content[start : start + step])
+            handle.flush()
+            os.fsync(handle.fileno())
+
+
+def test_pre_allocated_file_filled_in_slowly_is_one_frame_of_the_finished_pixels(tmp_path):
+    data = image(7)
+    content = fits_bytes(data, DATE_OBS="2024-05-01T21:00:00")
+    path = tmp_path / "preallocated.fits"
+    with watching(FolderSource(tmp_path, settle=SETTLE)) as watcher:
+        fill_in(path, content, data_at=2880, chunks=6, pause=3 * SETTLE)
+        arrival = watcher.next()
+        watcher.nothing(within=folder._ZERO_TAIL_WAIT + 4 * SETTLE)
+    assert (arrival.status, arrival.reason) == ("frame", "")
+    assert np.array_equal(arrival.frame.data, data)
+
+
+def test_a_frame_ending_in_a_dead_row_is_waited_for_not_refused(tmp_path):
+    data = image(8)
+    data[-1] = 0
+    data[:, 5] = 0  # a dead column too
+    with watching(FolderSource(tmp_path, settle=SETTLE)) as watcher:
+        write(tmp_path / "dead_row.fits", fits_bytes(data))
+        arrival = watcher.next()
+        watcher.nothing()
+    assert arrival.status == "frame"
+    assert np.array_equal(arrival.frame.data, data)
+
+
 def test_corrupt_file_is_an_error_and_the_next_file_still_comes(tmp_path):
     garbage = np.random.default_rng(3).integers(0, 256, 20000, dtype=np.uint8).tobytes()
     with watching(FolderSource(tmp_path, settle=SETTLE, give_up=1.0)) as watcher:

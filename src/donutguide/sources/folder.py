@@ -4,7 +4,9 @@ NINA, MaxIm, ACP, Ekos and observatory scripts all end an exposure by writing a 
 file into a folder, some in place (the file grows), some by writing a temporary name and
 renaming it. `FolderSource` watches the folder with :func:`watchfiles.watch` and yields
 each file once, when its size and modification time have stood still for ``settle``
-seconds and it reads as a FITS image; a file written again under the same name (some
+seconds and it reads as a FITS image (one whose last row is all zeros, as a program that
+writes the file at full size and fills the pixels in leaves it, must stand still for a few
+seconds more); a file written again under the same name (some
 programs keep overwriting one) is yielded again. Calibration frames are reported as skipped,
 unreadable files as errors after ``give_up`` seconds; nothing in the folder can stop the
 watcher. The folder is also re-listed every few seconds, a safety net for network shares
@@ -60,6 +62,7 @@ _RESCAN = 3.0  # seconds between listings of the folder
 _CHUNK = 16  # files read (and held in memory) at a time when many are ready at once
 _RECENT = 16  # files yielded last, which a rescan looks at again (for rewrites)
 _SAMPLE = (29, 31)  # rows and columns apart of the pixels that tell two exposures apart
+_ZERO_TAIL_WAIT = 5.0  # s a file ending in a row of zeros must stand still before it is read
 
 
 def is_fits_name(name: str) -> bool:
@@ -119,6 +122,17 @@ class _Pending:
     mtime_ns: int
     changed_at: float  # monotonic time size or mtime were last seen to change
     retry_at: float = 0.0  # monotonic time to try reading again after a failure
+
+
+def _zero_tail(frame: Frame) -> bool:
+    """Whether the last row of the image is all zeros, the mark of a file still filling.
+
+    Some camera programs write the file at its full size first (header and zeros) and fill
+    the pixels in after; the last row written is the last in the file. A real frame may
+    end in zeros too (a dead row): it is only waited for, never refused.
+    """
+    data = frame.data
+    return data.ndim >= 2 and data.size > 0 and not data[-1].any()
 
 
 def _blank(frame: Frame) -> str:
@@ -377,6 +391,9 @@ class FolderSource:
                 return None
             reason = f"{error} (unchanged and unreadable for {self.give_up:g} s)"
             return Arrival(path, None, None, None, "error", reason)
+        if _zero_tail(frame) and now - state.changed_at < min(_ZERO_TAIL_WAIT, self.give_up):
+            pending[path] = replace(state, retry_at=now + self.settle)
+            return None  # perhaps pre-allocated and still being filled in
         header = frame.header
         facts = frame_facts(header, self.keywords)
         t_start, exposure = facts.start, facts.exposure

@@ -17,6 +17,7 @@ from donutguide.io.fits import read_frame
 from donutguide.sources import folder
 from donutguide.sources.folder import FolderSource, is_fits_name
 from donutguide.sources.headers import declination, exposure_time, start_time
+from donutguide.sources.pixels import ZERO_TAIL_WAIT
 
 SETTLE = 0.2
 WAIT = 15.0  # the longest any test waits for one arrival
@@ -220,7 +221,7 @@ def test_pre_allocated_file_filled_in_slowly_is_one_frame_of_the_finished_pixels
     with watching(FolderSource(tmp_path, settle=SETTLE)) as watcher:
         fill_in(path, content, data_at=2880, chunks=6, pause=3 * SETTLE)
         arrival = watcher.next()
-        watcher.nothing(within=folder._ZERO_TAIL_WAIT + 4 * SETTLE)
+        watcher.nothing(within=ZERO_TAIL_WAIT + 4 * SETTLE)
     assert (arrival.status, arrival.reason) == ("frame", "")
     assert np.array_equal(arrival.frame.data, data)
 

@@ -27,7 +27,6 @@ from contextlib import closing
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-import numpy as np
 import watchfiles
 
 from donutguide.errors import InputError
@@ -35,6 +34,7 @@ from donutguide.frames import Frame
 from donutguide.io.fits import read_frame
 from donutguide.sources.facts import FrameFacts, frame_facts
 from donutguide.sources.headers import HeaderKeywords, is_calibration
+from donutguide.sources.pixels import ZERO_TAIL_WAIT, blank, zero_tail
 
 __all__ = ["SKIP_TYPES", "Arrival", "FolderSource", "is_fits_name"]
 
@@ -62,7 +62,6 @@ _RESCAN = 3.0  # seconds between listings of the folder
 _CHUNK = 16  # files read (and held in memory) at a time when many are ready at once
 _RECENT = 16  # files yielded last, which a rescan looks at again (for rewrites)
 _SAMPLE = (29, 31)  # rows and columns apart of the pixels that tell two exposures apart
-_ZERO_TAIL_WAIT = 5.0  # s a file ending in a row of zeros must stand still before it is read
 
 
 def is_fits_name(name: str) -> bool:
@@ -122,33 +121,6 @@ class _Pending:
     mtime_ns: int
     changed_at: float  # monotonic time size or mtime were last seen to change
     retry_at: float = 0.0  # monotonic time to try reading again after a failure
-
-
-def _zero_tail(frame: Frame) -> bool:
-    """Whether the last row of the image is all zeros, the mark of a file still filling.
-
-    Some camera programs write the file at its full size first (header and zeros) and fill
-    the pixels in after; the last row written is the last in the file. A real frame may
-    end in zeros too (a dead row): it is only waited for, never refused.
-    """
-    data = frame.data
-    return data.ndim >= 2 and data.size > 0 and not data[-1].any()
-
-
-def _blank(frame: Frame) -> str:
-    """Why the pixels of a frame that read are unusable, or ''."""
-    data = frame.data
-    if data.size == 0:
-        return f"{frame.name} holds an empty image of shape {data.shape}"
-    if data.dtype.kind == "f":
-        finite = np.isfinite(data)
-        if not finite.any():
-            return f"{frame.name} holds no finite pixel (all NaN or infinite)"
-        data = data[finite]
-    low, high = data.min(), data.max()
-    if low == high:
-        return f"{frame.name} is blank: every pixel is {low} (a failed download?)"
-    return ""
 
 
 class FolderSource:
@@ -391,7 +363,7 @@ class FolderSource:
                 return None
             reason = f"{error} (unchanged and unreadable for {self.give_up:g} s)"
             return Arrival(path, None, None, None, "error", reason)
-        if _zero_tail(frame) and now - state.changed_at < min(_ZERO_TAIL_WAIT, self.give_up):
+        if zero_tail(frame) and now - state.changed_at < min(ZERO_TAIL_WAIT, self.give_up):
             pending[path] = replace(state, retry_at=now + self.settle)
             return None  # perhaps pre-allocated and still being filled in
         header = frame.header
@@ -401,7 +373,7 @@ class FolderSource:
             keyword = self.keywords.image_type
             reason = f"calibration frame ({keyword} = {header.get(keyword)!r}): not guided on"
             return Arrival(path, None, t_start, exposure, "skipped", reason, facts=facts)
-        problem = _blank(frame)
+        problem = blank(frame)
         if problem:
             return Arrival(path, None, t_start, exposure, "error", problem, facts=facts)
         frame = replace(frame, facts=facts)

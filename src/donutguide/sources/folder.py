@@ -4,7 +4,9 @@ NINA, MaxIm, ACP, Ekos and observatory scripts all end an exposure by writing a 
 file into a folder, some in place (the file grows), some by writing a temporary name and
 renaming it. `FolderSource` watches the folder with :func:`watchfiles.watch` and yields
 each file once, when its size and modification time have stood still for ``settle``
-seconds and it reads as a FITS image; a file written again under the same name (some
+seconds and it reads as a FITS image (one whose last row is all zeros, as a program that
+writes the file at full size and fills the pixels in leaves it, must stand still for a few
+seconds more); a file written again under the same name (some
 programs keep overwriting one) is yielded again. Calibration frames are reported as skipped,
 unreadable files as errors after ``give_up`` seconds; nothing in the folder can stop the
 watcher. The folder is also re-listed every few seconds, a safety net for network shares
@@ -25,7 +27,6 @@ from contextlib import closing
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-import numpy as np
 import watchfiles
 
 from donutguide.errors import InputError
@@ -33,6 +34,7 @@ from donutguide.frames import Frame
 from donutguide.io.fits import read_frame
 from donutguide.sources.facts import FrameFacts, frame_facts
 from donutguide.sources.headers import HeaderKeywords, is_calibration
+from donutguide.sources.pixels import ZERO_TAIL_WAIT, blank, zero_tail
 
 __all__ = ["SKIP_TYPES", "Arrival", "FolderSource", "is_fits_name"]
 
@@ -119,22 +121,6 @@ class _Pending:
     mtime_ns: int
     changed_at: float  # monotonic time size or mtime were last seen to change
     retry_at: float = 0.0  # monotonic time to try reading again after a failure
-
-
-def _blank(frame: Frame) -> str:
-    """Why the pixels of a frame that read are unusable, or ''."""
-    data = frame.data
-    if data.size == 0:
-        return f"{frame.name} holds an empty image of shape {data.shape}"
-    if data.dtype.kind == "f":
-        finite = np.isfinite(data)
-        if not finite.any():
-            return f"{frame.name} holds no finite pixel (all NaN or infinite)"
-        data = data[finite]
-    low, high = data.min(), data.max()
-    if low == high:
-        return f"{frame.name} is blank: every pixel is {low} (a failed download?)"
-    return ""
 
 
 class FolderSource:
@@ -377,6 +363,9 @@ class FolderSource:
                 return None
             reason = f"{error} (unchanged and unreadable for {self.give_up:g} s)"
             return Arrival(path, None, None, None, "error", reason)
+        if zero_tail(frame) and now - state.changed_at < min(ZERO_TAIL_WAIT, self.give_up):
+            pending[path] = replace(state, retry_at=now + self.settle)
+            return None  # perhaps pre-allocated and still being filled in
         header = frame.header
         facts = frame_facts(header, self.keywords)
         t_start, exposure = facts.start, facts.exposure
@@ -384,7 +373,7 @@ class FolderSource:
             keyword = self.keywords.image_type
             reason = f"calibration frame ({keyword} = {header.get(keyword)!r}): not guided on"
             return Arrival(path, None, t_start, exposure, "skipped", reason, facts=facts)
-        problem = _blank(frame)
+        problem = blank(frame)
         if problem:
             return Arrival(path, None, t_start, exposure, "error", problem, facts=facts)
         frame = replace(frame, facts=facts)

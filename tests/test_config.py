@@ -128,6 +128,19 @@ def test_dec_guiding_is_one_of_four():
         _load("[control]\ndec_guiding = 'sideways'\n")
 
 
+def test_the_refinement_the_guide_point_and_the_turn_limit():
+    config = _load(
+        "[control]\nmax_rotation = 1.5\n"
+        "[measure]\nrefine = 'pixels'\nguide_point = [812.5, 300]\n"
+    )
+    assert config.control.max_rotation == 1.5
+    assert config.measure.options.refine == "pixels"
+    assert config.measure.options.guide_point == (812.5, 300.0)
+    assert _load("[measure]\nguide_point = []\n").measure.options.guide_point is None
+    assert _load("[control]\nmax_rotation = 0\n").control.max_rotation == 0.0  # never said
+    assert ControlSettings().max_rotation == 0.5
+
+
 def test_backends_and_their_addresses():
     assert _load("[mount]\nbackend = 'none'\n").mount.address is None  # a dry run
     alpaca = _load("[mount]\nbackend = 'alpaca'\naddress = 'dome.local:11111'\n").mount
@@ -287,6 +300,26 @@ def test_backends_and_their_addresses():
             "[measure]\nestimator = 'fourrier'",
             'measure.estimator = "fourrier" is not allowed (did you mean "fourier"?)',
             'expected one of "fourier", "parabola" or "gaussian"',
+        ),
+        (
+            "[measure]\nrefine = 'pixel'",
+            'measure.refine = "pixel" is not allowed (did you mean "pixels"?)',
+            'expected one of "pixels" or "projections"',
+        ),
+        (
+            "[measure]\nguide_point = 812.5",
+            "measure.guide_point = 812.5 is a number",
+            "expected [] or a pixel [x, y] of the frame (0-based)",
+        ),
+        (
+            "[measure]\nguide_point = [812.5]",
+            "measure.guide_point = [812.5] has 1 value",
+            "",
+        ),
+        (
+            "[control]\nmax_rotation = -1",
+            "control.max_rotation = -1 is out of range",
+            "expected a number >= 0",
         ),
         (
             "[measure]\nregion = '[1:10]'",

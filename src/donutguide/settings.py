@@ -52,6 +52,9 @@ class ControlSettings:
         Frames between dithers when no imaging program asks for them (0: never).
     dither_amount : float
         The largest dither offset along each mount axis, px.
+    max_rotation : float
+        Degrees the field may turn since the reference before the guider says so
+        (again at twice as much, four times..., and when it is back); 0: never.
     """
 
     proportional: tuple[float, float] = (0.7, 0.5)
@@ -67,6 +70,7 @@ class ControlSettings:
     dec_guiding: str = "both"
     dither_every: int = 0
     dither_amount: float = 5.0
+    max_rotation: float = 0.5
 
     def __post_init__(self) -> None:
         if self.dec_guiding not in DEC_GUIDING:

@@ -90,10 +90,20 @@ def test_a_log_written_before_the_records_were_typed_reads_and_appends(tmp_path)
     assert store.summary() == {"run": 1, "frames": 2, "rejected": 1, "unmeasured": 0, "rms_px": 0.5}
     assert [row["file"] for row in store.rows("frames", 1)] == ["a.fits", "b.fits"]
     assert export_phd2(store, tmp_path / "phd2.txt", plate_scale=1.0) == 2  # not recorded then
+    assert [row["rotation"] for row in store.rows("frames", 1)] == [None, None]  # not measured
     run = store.start_run({})
     assert store.reserve_frame() == 3
-    assert store.write_frame(FrameRecord(run=run, file="c.fits", x=0.0, y=0.0, ok=1), row=3) == 3
+    turned = FrameRecord(
+        run=run, file="c.fits", t_start=50.0, x=0.0, y=0.0, ok=1, rotation=0.2, scale=1.001
+    )
+    assert store.write_frame(turned, row=3) == 3
     assert store.summary(run)["frames"] == 1
+    assert (store.rows("frames", run)[0]["rotation"], store.rows("frames", run)[0]["scale"]) == (
+        0.2,
+        1.001,
+    )
+    store.close()
+    assert Store(path).rows("frames")[-1]["file"] == "c.fits"  # opens again as it now is
 
 
 def test_the_derived_schema_has_the_columns_of_the_old_one(tmp_path):
@@ -109,7 +119,8 @@ def test_the_derived_schema_has_the_columns_of_the_old_one(tmp_path):
             (name, kind, notnull)
             for _, name, kind, notnull, _, _ in new.execute(f"PRAGMA table_info({table})")
         ]
-        assert derived == columns, table
+        assert derived[: len(columns)] == columns, table  # the old ones first, as they were
+        assert all(not notnull for _, _, notnull in derived[len(columns) :]), table
 
 
 def test_phd2_export_needs_the_plate_scale_when_the_run_has_none(tmp_path):

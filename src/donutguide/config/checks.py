@@ -40,6 +40,7 @@ __all__ = [
     "optional",
     "pair",
     "path",
+    "pixel",
     "section",
     "show",
     "text",
@@ -137,6 +138,11 @@ def _pairs(value, bound: Bound, empty: bool) -> tuple[float, float] | None:
         raise Bad(f"has {len(value)} value" + ("" if len(value) == 1 else "s"))
     ra, dec = (_real(v, bound) for v in value)
     return ra, dec
+
+
+def pixel() -> Key:
+    """A pixel ``[x, y]`` of the frame (0-based, numpy's axes), or ``[]`` for None."""
+    return Key(lambda v: _pairs(v, ANY, True), "[] or a pixel [x, y] of the frame (0-based)")
 
 
 def number(bound: Bound = ANY) -> Key:

@@ -29,11 +29,12 @@ from donutguide.config.checks import (
     optional,
     pair,
     path,
+    pixel,
     section,
     text,
 )
 from donutguide.config.tables import BACKENDS, INDI_ADDRESS, INDI_DEVICE, KeywordConfig
-from donutguide.measure.options import ESTIMATORS, MeasureOptions
+from donutguide.measure.options import ESTIMATORS, REFINEMENTS, MeasureOptions
 from donutguide.settings import DEC_GUIDING, ControlSettings
 
 __all__ = ["schema"]
@@ -49,6 +50,7 @@ _CONTROL_BOUNDS = {
         ("deadband_ms", "pull_in_frames", "outlier_floor_ms", "dither_every"), NONNEGATIVE
     ),
     "dither_amount": POSITIVE,
+    "max_rotation": NONNEGATIVE,
 }
 _CONTROL_WHAT = {
     "proportional": "PID proportional gains (ra, dec)",
@@ -64,6 +66,10 @@ _CONTROL_WHAT = {
     "dec_guiding": 'Dec pulses: "both", "north" or "south" only, or "off"',
     "dither_every": "frames between dithers when no imaging program asks (0 = never)",
     "dither_amount": "px; the largest dither offset along each mount axis",
+    "max_rotation": (
+        "deg the field may turn since the reference before it is said (polar misalignment, "
+        'a rotator, a flip; needs measure.refine = "pixels"; 0 = never)'
+    ),
 }
 _MEASURE_BOUNDS = dict.fromkeys(
     ("min_significance", "max_sigma", "defect_threshold", "defect_sharpness", "lowpass"),
@@ -79,21 +85,30 @@ _MEASURE_WHAT = {
     "fixed_pattern": "remove column/row patterns and the smooth sky before correlating",
     "estimator": "sub-pixel peak estimator",
     "lowpass": "cycles per px; low-pass cut-off of the correlation",
+    "refine": (
+        '"pixels": refine on the stars\' pixels (most precise; measures rotation and scale), '
+        '"projections": the X and Y projections only (the paper\'s, fastest)'
+    ),
+    "guide_point": (
+        "the pixel whose motion is guided, e.g. the science target's (left out: the frame "
+        "centre); held there while the field turns"
+    ),
 }
-_EXAMPLES = {"pe_period": "480.0"}
+_EXAMPLES = {"pe_period": "480.0", "guide_point": "[1023.5, 1023.5]"}
+_CHOICES = {"estimator": ESTIMATORS, "dec_guiding": DEC_GUIDING, "refine": REFINEMENTS}
 
 
 def _for_type(hint, bound: Bound, name: str) -> Key:
     """The check for a dataclass field of type ``hint``."""
     args = typing.get_args(hint)
+    if name == "guide_point":
+        return pixel()
     if typing.get_origin(hint) in (typing.Union, types.UnionType) and type(None) in args:
         return optional(bound)
     if typing.get_origin(hint) is tuple and args == (float, float):
         return pair(bound)
-    if name == "estimator":
-        return choice(ESTIMATORS)
-    if name == "dec_guiding":
-        return choice(DEC_GUIDING)
+    if name in _CHOICES:
+        return choice(_CHOICES[name])
     kinds = {bool: boolean, int: lambda: integer(bound), float: lambda: number(bound)}
     if hint in kinds:
         return kinds[hint]()

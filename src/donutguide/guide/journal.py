@@ -46,7 +46,7 @@ def _measured(shift: Shift | None) -> dict:
     if shift is None:
         return {}
     numbers = shift.as_dict()
-    names = ("x", "y", "sigma_x", "sigma_y", "flux_ratio", "similarity")
+    names = ("x", "y", "sigma_x", "sigma_y", "flux_ratio", "similarity", "rotation", "scale")
     return {name: numbers[name] for name in names}
 
 

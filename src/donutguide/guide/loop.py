@@ -43,6 +43,7 @@ from donutguide.guide.preview import preview
 from donutguide.guide.references import ReferenceLibrary
 from donutguide.guide.requests import Requests
 from donutguide.guide.store import Store
+from donutguide.guide.turn import TurnWatch
 from donutguide.measure.shift import Shift
 from donutguide.mounts.base import Mount, MountError, MountNotice, Pulse
 from donutguide.reference import Reference
@@ -136,6 +137,7 @@ class Guider:
         self.reference: Reference | None = None
         self.reference_name = ""
         self.fields = FieldCheck(_MIN_REFERENCE_SNR)
+        self.turns = TurnWatch(settings.control.max_rotation)
         self.key: dict | None = None
         self.calibration = calibration
         self._connections = mount.connections
@@ -301,6 +303,7 @@ class Guider:
             self._enter(GuiderState.PULL_IN, t)
         self.reference_name = frame.name if stored is None else f"library ({frame.name})"
         self.fields.reset(from_library=stored is not None)
+        self.turns.reset()
         message = f"new reference from {source} for {describe_key(key)}"
         row = self.store.reserve_frame() if stored is None else 0
         self._announce(frame, source, candidate, row, message, t)
@@ -336,6 +339,7 @@ class Guider:
         self.reference, self.reference_name = candidate, frame.name
         self.controller.reset()
         self.fields.reset(from_library=False)
+        self.turns.reset()
         self._enter(GuiderState.PULL_IN, t)
         message = (
             f"{frame.name} holds stars but does not match the reference for "
@@ -436,6 +440,9 @@ class Guider:
                 **facts,
             )
         )
+        turned = self.turns.check(frame.name, shift.rotation)
+        if turned:
+            self.note(t_start, turned, "warning")
         if state is GuiderState.PAUSED:
             return Step(self.state, shift, message="paused: no correction")
         if held:

@@ -19,6 +19,7 @@ __all__ = [
     "PointingRecord",
     "RunRecord",
     "create_table",
+    "missing_columns",
     "values",
 ]
 
@@ -35,9 +36,10 @@ class RunRecord:
 
 @dataclass(frozen=True, kw_only=True)
 class FrameRecord:
-    """One frame: its measurement (``x``, ``y`` None when there was none), whether it
-    was trusted (``ok``), and why not (``reason``). Keyword-only: the columns keep
-    the order of the first logs."""
+    """One frame: its measurement (``x``, ``y`` None when there was none; ``rotation``
+    in degrees and ``scale`` of the field against the reference), whether it was
+    trusted (``ok``), and why not (``reason``). Keyword-only: the columns keep the
+    order of the first logs, new ones last (added to an older log when it opens)."""
 
     run: int
     file: str | None = None
@@ -53,6 +55,8 @@ class FrameRecord:
     similarity: float | None = None
     state: str | None = None
     reference: str | None = None
+    rotation: float | None = None
+    scale: float | None = None
 
 
 @dataclass(frozen=True)
@@ -124,6 +128,21 @@ def create_table(table: str) -> str:
     hints = typing.get_type_hints(record)
     columns = [_column(table, field, hints) for field in dataclasses.fields(record)]
     return f"CREATE TABLE IF NOT EXISTS {table} (id INTEGER PRIMARY KEY, {', '.join(columns)})"
+
+
+def missing_columns(table: str, present: set[str]) -> list[str]:
+    """``ALTER TABLE`` statements adding the columns of ``table`` an older log lacks.
+
+    Only columns that may be NULL are ever added after the first logs, so the rows
+    already written read as "not recorded then".
+    """
+    record = TABLES[table]
+    hints = typing.get_type_hints(record)
+    return [
+        f"ALTER TABLE {table} ADD COLUMN {_column(table, field, hints)}"
+        for field in dataclasses.fields(record)
+        if field.name not in present
+    ]
 
 
 def values(record) -> tuple[str, tuple]:

@@ -5,7 +5,8 @@ a run; commits are synchronous, so a crash or a power cut loses nothing already
 done, and a frame is never left without its corrections. A write that a full disk
 refuses waits, in order, and is written as soon as there is room (`PendingWrites`).
 Re-opening the same file appends to it; logs written before the records were typed
-read the same (their columns are the records' fields).
+read the same (their columns are the records' fields), and an older log gains the
+columns added since (``rotation``, ``scale``: NULL in its rows) when it opens.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from donutguide.guide.records import (
     PointingRecord,
     RunRecord,
     create_table,
+    missing_columns,
     values,
 )
 
@@ -48,6 +50,9 @@ class Store:
         with self.connection:
             for table in TABLES:
                 self.connection.execute(create_table(table))
+                present = {row[1] for row in self.connection.execute(f"PRAGMA table_info({table})")}
+                for statement in missing_columns(table, present):
+                    self.connection.execute(statement)
         self.run: int | None = None
         self._last_frame: int | None = None
         self.pending = PendingWrites(self.connection, on_problem or (lambda message: None))

@@ -130,8 +130,7 @@ def test_dec_guiding_is_one_of_four():
 
 def test_the_refinement_the_guide_point_and_the_turn_limit():
     config = _load(
-        "[control]\nmax_rotation = 1.5\n"
-        "[measure]\nrefine = 'pixels'\nguide_point = [812.5, 300]\n"
+        "[control]\nmax_rotation = 1.5\n[measure]\nrefine = 'pixels'\nguide_point = [812.5, 300]\n"
     )
     assert config.control.max_rotation == 1.5
     assert config.measure.options.refine == "pixels"

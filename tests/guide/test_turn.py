@@ -80,7 +80,8 @@ def test_the_turn_is_said_past_each_doubling_and_when_it_comes_back():
     watch = TurnWatch(0.5)
     said = [watch.check("f", turn) for turn in (0.2, 0.6, 0.55, 0.9, 1.1, 1.05, 2.2, 0.3)]
     assert [bool(s) for s in said] == [False, True, False, False, True, False, True, True]
-    assert "past 2x the limit" in said[4] and "past 4x the limit" in said[6] and "back within" in said[7]
+    assert "past 2x the limit" in said[4] and "past 4x the limit" in said[6]
+    assert "back within the limit of 0.5 deg" in said[7]
     assert not any(TurnWatch(0.0).check("f", turn) for turn in (1.0, 10.0, -90.0))
 
 

@@ -40,7 +40,7 @@ class TurnWatch:
     def _step(self, turn: float) -> int:
         if turn <= self.limit:
             return 0
-        return 1 + int(math.floor(math.log2(turn / self.limit)))
+        return 1 + math.floor(math.log2(turn / self.limit))
 
     def check(self, name: str, rotation: float) -> str:
         """The sentence to say for frame ``name`` turned by ``rotation`` deg ("" for none)."""

@@ -113,3 +113,17 @@ def test_the_replayed_page_is_served_like_the_live_one(demo_log):
         with urllib.request.urlopen(server.url + "api/frames?since=0", timeout=10) as answer:
             frames = json.load(answer)["frames"]
     assert len(frames) == len(_log_rows(demo_log))
+
+
+def test_the_field_turn_is_replayed_and_a_log_older_than_it_still_is(tmp_path, demo_log):
+    turned = [r for r in replay(demo_log).frames_since(0) if not r["refused"]]
+    assert turned and all(r["rotation"] == 0.0 and r["scale"] == 1.0 for r in turned)
+    older = tmp_path / "guide.sqlite"
+    older.write_bytes(demo_log.read_bytes())
+    with sqlite3.connect(older) as connection:
+        connection.execute("ALTER TABLE frames DROP COLUMN rotation")
+        connection.execute("ALTER TABLE frames DROP COLUMN scale")
+    connection.close()
+    records = replay(older).frames_since(0)
+    assert len(records) == len(_log_rows(demo_log))
+    assert all(r["rotation"] is None and r["scale"] is None for r in records)

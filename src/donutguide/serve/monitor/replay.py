@@ -69,6 +69,12 @@ def _axes(settings: dict):
     return along
 
 
+def _logged(row: sqlite3.Row, column: str) -> float:
+    """A frame row's ``column``, NaN where the log (older than it) or the frame lacks it."""
+    value = row[column] if column in row.keys() else None
+    return math.nan if value is None else value
+
+
 def _frame_event(row: sqlite3.Row, corrections: list[sqlite3.Row], number: int, along) -> Event:
     shift = None
     if row["x"] is not None and row["y"] is not None:
@@ -79,6 +85,8 @@ def _frame_event(row: sqlite3.Row, corrections: list[sqlite3.Row], number: int, 
             reason=row["reason"] or "",
             sigma_x=row["sigma_x"] if row["sigma_x"] is not None else math.nan,
             sigma_y=row["sigma_y"] if row["sigma_y"] is not None else math.nan,
+            rotation=_logged(row, "rotation"),
+            scale=_logged(row, "scale"),
         )
     common = {"number": number, "row": row["id"], "file": row["file"] or "", "wall": 0.0}
     common.update(t_start=row["t_start"] or 0.0, state=row["state"] or "")

@@ -294,22 +294,29 @@ class Guider:
         calibration = self._calibration_for(key, t)
         if stored is None:
             self.library.save(key, frame.data)
-        self.reference, self.key, self.calibration = candidate, key, calibration
-        self.controller.reset()
-        self.lock_offset = LockOffset()
-        if self.state is GuiderState.PAUSED:
-            self._resume_to = GuiderState.PULL_IN
-        elif self.state not in _NOT_CORRECTING:  # looping or stopped stay so
-            self._enter(GuiderState.PULL_IN, t)
-        self.reference_name = frame.name if stored is None else f"library ({frame.name})"
-        self.fields.reset(from_library=stored is not None)
-        self.turns.reset()
+        self.key, self.calibration = key, calibration
+        name = frame.name if stored is None else f"library ({frame.name})"
+        self._adopt(candidate, name, from_library=stored is not None, t=t)
         message = f"new reference from {source} for {describe_key(key)}"
         row = self.store.reserve_frame() if stored is None else 0
         self._announce(frame, source, candidate, row, message, t)
         if stored is None:
             return Step(self.state, None, message=message)
         return self._guide(frame, t, exposure, hold)
+
+    def _adopt(self, candidate: Reference, name: str, *, from_library: bool, t: float) -> None:
+        """Guide on ``candidate`` from now on: the control, the lock and the watches start
+        afresh; pull-in follows unless the guider is paused (then after it), looping or
+        stopped."""
+        self.reference, self.reference_name = candidate, name
+        self.controller.reset()
+        self.lock_offset = LockOffset()
+        if self.state is GuiderState.PAUSED:
+            self._resume_to = GuiderState.PULL_IN
+        elif self.state not in _NOT_CORRECTING:  # looping or stopped stay so
+            self._enter(GuiderState.PULL_IN, t)
+        self.fields.reset(from_library=from_library)
+        self.turns.reset()
 
     def _announce(
         self, frame: Frame, source: str, candidate: Reference, row: int, message: str, t: float
@@ -336,11 +343,7 @@ class Guider:
         """The frame shows a new field under the same key: it becomes the reference."""
         candidate = Reference(frame.data, **self.settings.reference_options())
         self.library.save(self.key, frame.data)
-        self.reference, self.reference_name = candidate, frame.name
-        self.controller.reset()
-        self.fields.reset(from_library=False)
-        self.turns.reset()
-        self._enter(GuiderState.PULL_IN, t)
+        self._adopt(candidate, frame.name, from_library=False, t=t)
         message = (
             f"{frame.name} holds stars but does not match the reference for "
             f"{describe_key(self.key)} ({reason}): a new field; it becomes the reference"

@@ -158,6 +158,8 @@ def test_a_dither_while_not_guiding_is_refused_and_the_settings_can_change(rig):
     rig.frames(5)
     assert not rig.control.output_enabled() and rig.pulses_since(before) == 0
     assert rig.guider.state in (GuiderState.PULL_IN, GuiderState.GUIDING)
+    assert rig.of(ev.SettleDone)[-1].status == 0  # frames not corrected still settle
+    assert rig.control.search_region() == round(rig.guider.settings.max_shift)
 
 
 def test_settling_fails_at_its_timeout_when_the_stars_stay_away(rig):

@@ -118,13 +118,14 @@ class GuiderControl:
         """Settling and ``dither_every`` after a frame."""
         guider, shift = self.guider, event.shift
         trusted = isinstance(event, ev.FrameMeasured)
-        held = trusted and not event.used  # exposed while the mount moved, or not guiding
+        held = trusted and not event.used  # held back, or not guiding
+        moving = trusted and bool(event.reason)  # held back: exposed while the mount moved...
         if trusted:
             self.star = (self.lock[0] + shift.x, self.lock[1] + shift.y)
         if self.tracker is not None:
             error = guider.lock_offset.error((shift.x, shift.y)) if trusted else None
             distance = None if error is None else math.hypot(*error)
-            self._settling(self.tracker.frame(self.clock(), distance, moving=held))
+            self._settling(self.tracker.frame(self.clock(), distance, moving=moving))
         settings = guider.controller.settings
         if trusted and not held and guider.state in _GUIDING:
             self.since_dither += 1
@@ -217,7 +218,7 @@ class GuiderControl:
         return self.shape
 
     def search_region(self) -> int:
-        return round(self.guider.max_shift)
+        return round(self.guider.settings.max_shift)
 
     def profile_name(self) -> str:
         return self._profile

@@ -219,7 +219,7 @@ def _run() -> dict[str, Key]:
         "phd2_port": integer(_PORT).about(
             "TCP port of the PHD2-compatible server for imaging programs (0 = none)", 4400
         ),
-        "phd2_host": text().about(
+        "phd2_host": host().about(
             "address it listens on (127.0.0.1 = this computer only: it has no password)",
             "127.0.0.1",
         ),

@@ -98,16 +98,14 @@ def _calibration(config: Config, mount) -> Calibration:
         raise fail(str(error)) from None
 
 
-def _lock(config: Config) -> RunLock:
+def _lock(folder: Path) -> RunLock:
     """The run folder's lock: a second guider on the folder exits 2 naming the first."""
     try:
-        return RunLock(config.run.folder).acquire()
+        return RunLock(folder).acquire()
     except RunFolderLocked as error:
         raise fail(str(error)) from None
     except OSError as error:
-        raise fail(
-            f"cannot write the guide log in run.folder = {config.run.folder}: {error}"
-        ) from None
+        raise fail(f"cannot write the guide log in run.folder = {folder}: {error}") from None
 
 
 def _store(config: Config) -> Store:
@@ -174,12 +172,13 @@ def _parts(config: Path | None, simulate: bool, cadence: float, out: Path, told:
         if config is None:
             raise fail("give --config observatory.toml (or --simulate to try without hardware)")
         settings = open_config(config)
-        lock = _lock(settings)
+        lock = _lock(settings.run.folder)
         mount = open_mount(settings, told.append)
         return settings, lock, mount, _calibration(settings, mount), None
     base = open_config(config) if config is not None else Config(source="--simulate")
+    lock = _lock(out)  # before the simulation clears the folder of an earlier night
     parts = simulation(base, out, cadence)
-    return parts.config, _lock(parts.config), parts.mount, parts.calibration, parts.camera
+    return parts.config, lock, parts.mount, parts.calibration, parts.camera
 
 
 def guide(

@@ -49,7 +49,7 @@ def serve_phd2(
         )
         if asked:  # the command line asked for it: it cannot be done
             raise fail(message) from None
-        say(f"warning: {message}; guiding on without it")  # the night is not lost for it
+        # the night is not lost for it; the console prints the guider's warnings
         guider.note(time.time(), f"{message}; guiding on without it", "warning")
         return None
     if not _local(host):

@@ -14,9 +14,9 @@ from astropy.io import fits
 from astropy.wcs import WCS
 
 from donutguide import Reference
+from donutguide.align.motion import Similarity
 from donutguide.align.output import aligned_hdu, aligned_pixels, write_aligned
 from donutguide.align.run import Row
-from donutguide.align.wcs import Similarity
 from donutguide.frames import Frame
 from donutguide.io import read_frame
 from donutguide.sim.field import Stars, star_electrons

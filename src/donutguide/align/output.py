@@ -10,15 +10,15 @@ from pathlib import Path
 import numpy as np
 from astropy.io import fits
 from astropy.table import Table
-from scipy.ndimage import affine_transform
 
 from donutguide import __version__
-from donutguide.align.run import Row
-from donutguide.align.wcs import Similarity, move_wcs
+from donutguide.align.motion import Similarity
+from donutguide.align.resample import aligned_pixels
+from donutguide.align.run import Row, motion
+from donutguide.align.wcs import move_wcs
 from donutguide.errors import InputError
 from donutguide.frames import Frame
 from donutguide.io import read_frame
-from donutguide.measure import shift_image
 
 __all__ = ["aligned_hdu", "aligned_pixels", "write_aligned", "write_plot", "write_table"]
 
@@ -43,8 +43,12 @@ def write_table(rows: list[Row], path: Path) -> None:
     table = Table(rows=[tuple(r.values()) for r in records], names=list(records[0]))
     for name in ("x", "y", "sigma_x", "sigma_y"):
         table[name].unit = "pix"
+    table["rotation"].unit = "deg"
     table["time"].description = "MJD of the start of the exposure"
-    table["x"].description = "star motion along columns relative to the reference"
+    table["x"].description = "star motion along columns at the frame centre"
+    table["y"].description = "star motion along rows at the frame centre"
+    table["rotation"].description = "turn of the stars about the frame centre, +x toward +y"
+    table["scale"].description = "star separations over the reference's"
     table.write(path, format="ascii.ecsv" if suffix == ".ecsv" else "ascii.csv", overwrite=True)
 
 
@@ -73,39 +77,6 @@ def write_plot(rows: list[Row], path: Path) -> None:
         axis.legend(loc="best")
     figure.savefig(path, dpi=100)
     plt.close(figure)
-
-
-def _covered(shape: tuple[int, int], similarity: Similarity) -> np.ndarray:
-    """True where an output pixel lies inside the input frame."""
-    height, width = shape
-    rows, columns = np.mgrid[0:height, 0:width]
-    points = np.vstack([columns.ravel(), rows.ravel()]).astype(float)
-    fx, fy = similarity.matrix @ points + similarity.offset[:, None]
-    edge = 1e-6  # a whole-pixel shift lands exactly on the last column
-    inside = (fx >= -edge) & (fx <= width - 1 + edge) & (fy >= -edge) & (fy <= height - 1 + edge)
-    return inside.reshape(shape)
-
-
-def aligned_pixels(data: np.ndarray, similarity: Similarity) -> np.ndarray:
-    """``data`` resampled onto the reference's grid; NaN where the frame has no sky.
-
-    A plain shift is band-limited (Fourier) interpolation; a turn or a change of
-    scale is a cubic spline.
-    """
-    data = np.asarray(data, dtype=float)
-    if similarity.is_shift:
-        moved = shift_image(data, -similarity.x, -similarity.y)
-    else:
-        swap = np.array([[0, 1], [1, 0]])
-        moved = affine_transform(
-            data,
-            swap @ similarity.matrix @ swap,
-            offset=similarity.offset[::-1],
-            order=3,
-            mode="nearest",
-        )
-    moved[~_covered(data.shape, similarity)] = np.nan
-    return moved
 
 
 def aligned_hdu(frame: Frame, similarity: Similarity) -> fits.PrimaryHDU:
@@ -141,23 +112,19 @@ def aligned_hdu(frame: Frame, similarity: Similarity) -> fits.PrimaryHDU:
     return fits.PrimaryHDU(moved, header=header)
 
 
-def write_aligned(rows: list[Row], folder: Path) -> int:
-    """Write each trusted frame moved onto its reference; return how many were written."""
+def write_aligned(rows: list[Row], folder: Path, hdu: int | str | None = None) -> int:
+    """Write each trusted frame moved onto its reference; return how many were written.
+
+    ``hdu`` is the one the frames were measured from (None: the first with an image).
+    """
     folder.mkdir(parents=True, exist_ok=True)
     written = 0
     for row in rows:
         if not row.ok:
             continue
-        frame = read_frame(row.file)
-        height, width = frame.data.shape
-        similarity = Similarity(
-            row.x,
-            row.y,
-            rotation=getattr(row, "rotation", 0.0),  # when the engine measures them
-            scale=getattr(row, "scale", 1.0),
-            centre=((width - 1) / 2, (height - 1) / 2),
-        )
+        frame = read_frame(row.file, hdu)
         name = Path(row.file).name.split(".")[0] + "-aligned.fits"
-        aligned_hdu(frame, similarity).writeto(folder / name, overwrite=True, checksum=True)
+        hdu_out = aligned_hdu(frame, motion(row, frame.data.shape))
+        hdu_out.writeto(folder / name, overwrite=True, checksum=True)
         written += 1
     return written

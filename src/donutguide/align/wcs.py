@@ -12,58 +12,17 @@ Distortions that act after the linear part (TPV's ``PV``) are unchanged.
 
 from __future__ import annotations
 
-import math
 import string
-from dataclasses import dataclass
 
 import numpy as np
 from astropy.io import fits
 from astropy.wcs import WCS
 
-__all__ = ["Similarity", "move_wcs"]
+from donutguide.align.motion import Similarity
+
+__all__ = ["move_wcs"]
 
 _SIP = ("A", "B")
-
-
-@dataclass(frozen=True)
-class Similarity:
-    """Where each reference pixel lies in the frame (0-based, x = column, y = row).
-
-    Parameters
-    ----------
-    x, y : float
-        Star motion at ``centre``, in pixels.
-    rotation : float
-        Degrees the stars turned about ``centre``, positive from +x toward +y.
-    scale : float
-        Star separations in the frame over the reference's.
-    centre : (float, float)
-        The point (x, y) the motion is given at.
-    """
-
-    x: float
-    y: float
-    rotation: float = 0.0
-    scale: float = 1.0
-    centre: tuple[float, float] = (0.0, 0.0)
-
-    @property
-    def is_shift(self) -> bool:
-        """True when there is no turn and no change of scale."""
-        return self.rotation == 0.0 and self.scale == 1.0
-
-    @property
-    def matrix(self) -> np.ndarray:
-        """The 2×2 linear part M, acting on (x, y): ``f = M p + offset``."""
-        turn = math.radians(self.rotation)
-        cos, sin = math.cos(turn), math.sin(turn)
-        return self.scale * np.array([[cos, -sin], [sin, cos]])
-
-    @property
-    def offset(self) -> np.ndarray:
-        """The constant part, (x, y): ``f = M p + offset``."""
-        centre = np.asarray(self.centre, dtype=float)
-        return centre + np.array([self.x, self.y]) - self.matrix @ centre
 
 
 def _suffixes(header: fits.Header) -> list[str]:

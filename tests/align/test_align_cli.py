@@ -12,6 +12,11 @@ import pytest
 from astropy.table import Table
 
 from donutguide import Reference, measure_shift
+from donutguide.align.motion import Similarity, frame_centre
+
+
+def _motion(row: dict, shape) -> Similarity:
+    return Similarity(row["x"], row["y"], row["rotation"], row["scale"], frame_centre(shape))
 
 
 def _align(*args, check_code=None):
@@ -38,12 +43,14 @@ def test_the_microobservatory_night_drifts_as_its_pairs_say(real, tmp_path):
     assert abs(last["x"] + 273) < 3 and abs(last["y"] - 17) < 3
     good = [r for r in rows if r["ok"]]
     assert len(good) >= 110
-    # frame by frame: the table's differences match direct pairwise measurements
+    # frame by frame: the table's motions, composed, match direct pairwise measurements
+    shape = (500, 650)
     for a, b in zip(good[::15], good[1::15], strict=False):
         pair = measure_shift(a["file"], b["file"])
         if pair.ok:
-            assert abs((b["x"] - a["x"]) - pair.x) < 0.1
-            assert abs((b["y"] - a["y"]) - pair.y) < 0.1
+            a_to_b = _motion(b, shape).after(_motion(a, shape).inverse())
+            assert abs(a_to_b.x - pair.x) < 0.1 and abs(a_to_b.y - pair.y) < 0.1
+            assert abs(a_to_b.rotation - pair.rotation) < 0.01
 
 
 @pytest.mark.realdata

@@ -5,26 +5,34 @@ from __future__ import annotations
 import math
 import os
 import signal
+import warnings
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from donutguide.align.motion import Similarity, frame_centre
+from donutguide.align.resample import aligned_pixels
 from donutguide.align.series import Group, Member
 from donutguide.errors import InputError
 from donutguide.io import read_frame
-from donutguide.measure import shift_image
+from donutguide.measure import Shift
 from donutguide.reference import Reference
 
-__all__ = ["Row", "align_group", "stacked_reference"]
+__all__ = ["Row", "align_group", "motion", "stacked_reference"]
 
 _worker: dict = {}  # per worker process: the group's Reference, built once
 
 
 @dataclass(frozen=True)
 class Row:
-    """One line of the output table."""
+    """One line of the output table.
+
+    ``x``, ``y`` are the star motion at the frame's centre ((width − 1)/2, (height − 1)/2),
+    ``rotation`` (degrees, from +x toward +y) and ``scale`` the turn and change of scale
+    about it (see `donutguide.Shift`); `motion` turns a row back into the map.
+    """
 
     file: str
     group: str
@@ -39,20 +47,47 @@ class Row:
     sigma_y: float = math.nan
     flux_ratio: float = math.nan
     similarity: float = math.nan
+    rotation: float = 0.0
+    scale: float = 1.0
+
+
+def motion(row: Row, shape: tuple[int, int]) -> Similarity:
+    """The map a trusted row measured: reference pixels to a frame of ``shape``."""
+    return Similarity(row.x, row.y, row.rotation, row.scale, frame_centre(shape))
+
+
+def _at_frame_centre(reference: Reference, shift: Shift) -> Shift:
+    """``shift`` with its motion given at the frame's centre, not at its measured window's.
+
+    A `Reference` measures the pixels of its window (border, region, data section)
+    and gives the motion at that window's centre; a table of a series gives it at
+    the frame's.
+    """
+    window = reference.window
+    height, width = window.shape
+    at = (window.x0 + (width - 1) / 2, window.y0 + (height - 1) / 2)
+    centre = frame_centre(reference.shape)
+    if at == centre or not (math.isfinite(shift.x) and math.isfinite(shift.y)):
+        return shift
+    moved = Similarity.from_shift(shift, at).about(centre)
+    return replace(shift, x=moved.x, y=moved.y)
 
 
 def stacked_reference(members: list[Member], count: int, options: dict) -> np.ndarray:
-    """Median of the first ``count`` frames, each moved onto the first."""
+    """Median of the first ``count`` frames, each moved onto the first (turn and scale too)."""
     hdu = options.get("hdu")
     first = read_frame(members[0].path, hdu).data.astype(float)
     reference = Reference(first, **options)
     stack = [first]
     for member in members[1:count]:
         data = read_frame(member.path, hdu).data
-        shift = reference.measure(data)
+        shift = _at_frame_centre(reference, reference.measure(data))
         if shift.ok:
-            stack.append(shift_image(data, -shift.x, -shift.y))
-    return np.median(np.stack(stack), axis=0)
+            moved = Similarity.from_shift(shift, frame_centre(data.shape))
+            stack.append(aligned_pixels(data, moved))
+    with warnings.catch_warnings():  # where the first frame itself has no value
+        warnings.filterwarnings("ignore", "All-NaN slice", RuntimeWarning)
+        return np.nanmedian(np.stack(stack), axis=0)
 
 
 def _start(image: np.ndarray, options: dict) -> None:
@@ -67,8 +102,9 @@ def _measure(member: Member, label: str) -> Row:
         "exposure": member.exposure,
         "filter": member.filter,
     }
+    reference = _worker["reference"]
     try:
-        shift = _worker["reference"].measure(member.path)
+        shift = _at_frame_centre(reference, reference.measure(member.path))
     except InputError as error:
         return Row(**base, reason=str(error))
     return Row(
@@ -81,6 +117,8 @@ def _measure(member: Member, label: str) -> Row:
         sigma_y=shift.sigma_y,
         flux_ratio=shift.flux_ratio,
         similarity=shift.similarity,
+        rotation=shift.rotation,
+        scale=shift.scale,
     )
 
 

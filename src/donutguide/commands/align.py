@@ -23,6 +23,7 @@ from donutguide.commands.checks import (
 from donutguide.commands.common import Border, Hdu, Mask, Region, Trim, fail, geometry
 from donutguide.errors import InputError
 from donutguide.io import read_frame
+from donutguide.measure.options import REFINEMENTS
 
 __all__ = ["align"]
 
@@ -49,9 +50,11 @@ def _client(address: str):
         raise fail(f"cannot reach the Dask scheduler at {address} ({error})") from error
 
 
-def _problems(inputs, output, plot, write_aligned_to, jobs, scheduler) -> list[str]:
+def _problems(inputs, output, plot, write_aligned_to, jobs, scheduler, refine) -> list[str]:
     """What is wrong with the options, found before any frame is read."""
     problems = [
+        refine not in (None, *REFINEMENTS)
+        and f"--refine {refine}: expected one of {', '.join(REFINEMENTS)}",
         existing_inputs(inputs),
         writable_file(output, "--output", _TABLES),
         plot and writable_file(plot, "--plot", (".png",)),
@@ -138,6 +141,13 @@ def align(
     mask: Mask = None,
     hdu: Hdu = None,
     trim: Trim = True,
+    refine: Annotated[
+        str | None,
+        typer.Option(
+            help='"pixels" (turn and scale measured too) or "projections" (the paper\'s, '
+            "fastest); default: the engine's."
+        ),
+    ] = None,
 ) -> None:
     """Measure every frame of a series against a reference and write a table.
 
@@ -148,7 +158,7 @@ def align(
     (the frames measured so far are written).
     """
     console = Console(stderr=True, markup=False, highlight=False, soft_wrap=True)
-    problems = _problems(inputs, output, plot, write_aligned_to, jobs, scheduler)
+    problems = _problems(inputs, output, plot, write_aligned_to, jobs, scheduler, refine)
     if reference is not None and not reference.is_file():
         problems.append(f"--reference {reference}: no such file; expected a FITS frame")
     if problems:
@@ -160,6 +170,8 @@ def align(
     if stack_problem:
         raise fail(f"{stack_problem} (the frames found)")
     options = geometry(border, region, mask, hdu, trim)
+    if refine is not None:
+        options["refine"] = refine
     _checked_hdu(options["hdu"], paths[0])
     groups, unreadable = group_frames(paths)
     rows = [Row(str(m.path), "", m.time, m.exposure, m.filter, reason=m.error) for m in unreadable]
@@ -178,7 +190,7 @@ def align(
         if client is not None:
             client.close()
     rows += _in_time_order(done, groups)
-    _write_outputs(rows, output, plot, write_aligned_to, console)
+    _write_outputs(rows, output, plot, (write_aligned_to, options["hdu"]), console)
     failed = sum(not r.ok for r in rows)
     console.print(f"{len(rows)} frames, {failed} not measured or not trusted; table: {output}")
     if failed:
@@ -191,7 +203,9 @@ def _in_time_order(done: list[Row], groups) -> list[Row]:
     return [by_file[str(m.path)] for g in groups for m in g.members if str(m.path) in by_file]
 
 
-def _write_outputs(rows, output, plot, write_aligned_to, console) -> None:
+def _write_outputs(rows, output, plot, aligned, console) -> None:
+    """The table, the plot and the aligned frames; ``aligned`` is (folder or None, hdu)."""
+    write_aligned_to, hdu = aligned
     quiet = not console.is_terminal
     with Progress(*_COLUMNS[:2], console=console, transient=True, disable=quiet) as progress:
         progress.add_task(f"writing {output}", total=None)
@@ -201,5 +215,5 @@ def _write_outputs(rows, output, plot, write_aligned_to, console) -> None:
         if write_aligned_to is not None:
             trusted = sum(row.ok for row in rows)
             console.print(f"writing {trusted} aligned frames to {write_aligned_to}")
-            count = write_aligned(rows, write_aligned_to)
+            count = write_aligned(rows, write_aligned_to, hdu)
             console.print(f"wrote {count} aligned frames to {write_aligned_to}")

@@ -75,4 +75,17 @@ def test_the_aligner_groups_frames_by_the_guiders_reference_key(tmp_path):
     assert [[m.path.name for m in g.members] for g in groups] == [["a.fits", "b.fits"], ["c.fits"]]
     guide_key = frame_facts(headers["a.fits"]).reference_key(image.shape)
     assert json.loads(groups[0].key) == guide_key
-    assert groups[0].label == "F - bin2 10x8 pier west"
+    assert groups[0].label == "field F, filter (none), bin 2, 10x8, pier west"
+
+
+def test_an_aligned_groups_label_names_its_sub_frame_origin(tmp_path):
+    image = np.zeros((8, 10), np.float32)
+    for name, x in (("a.fits", 1), ("b.fits", 101)):
+        header = fits.Header({"OBJECT": "F", "XORGSUBF": x, "YORGSUBF": 7})
+        fits.PrimaryHDU(image, header).writeto(tmp_path / name)
+    groups, _ = group_frames(sorted(tmp_path.glob("*.fits")))
+    labels = [g.label for g in groups]
+    assert labels == [
+        "field F, filter (none), bin 1, 10x8, at (1, 7)",
+        "field F, filter (none), bin 1, 10x8, at (101, 7)",
+    ]

@@ -16,7 +16,7 @@ from pathlib import Path
 from astropy.io import fits
 from astropy.utils.exceptions import AstropyWarning
 
-from donutguide.sources.facts import frame_facts
+from donutguide.sources.facts import describe_key, frame_facts
 
 __all__ = ["FITS_SUFFIXES", "Group", "Member", "discover", "group_frames"]
 
@@ -70,11 +70,8 @@ class Group:
 
     @property
     def label(self) -> str:
-        key = json.loads(self.key)
-        height, width = key["shape"]
-        name = key["field"] or "field"
-        side = f" pier {key['pier_side']}" if key["pier_side"] else ""
-        return f"{name} {key['filter'] or '-'} bin{key['binning']} {width}x{height}{side}"
+        """The group's key in words, as the guider says it (`describe_key`)."""
+        return describe_key(json.loads(self.key))
 
 
 def _mjd(start: float | None) -> float:

@@ -255,7 +255,7 @@ def test_limit_mag_command():
         assert part in bad.stderr, part
 
 
-def test_field_turn_is_measured_from_the_halves():
+def test_field_turn_is_measured_on_every_stars_pixels():
     rng = np.random.default_rng(3)
     detector = Detector((300, 400))
     stars = random_stars(detector.shape, 200, rng, flux=(3e3, 1e5))
@@ -271,7 +271,7 @@ def test_field_turn_is_measured_from_the_halves():
         )
         last = render(detector, turned, Gaussian(2.5), rng)
         estimate = table2._rotation(first, last)
-        assert abs(math.degrees(estimate) - degrees) <= 0.01 + 0.2 * abs(degrees), degrees
+        assert abs(math.degrees(estimate) - degrees) <= 0.005, degrees
     assert math.isclose(table2._corner(0.01, (300, 400)), 0.01 * 250)
 
 

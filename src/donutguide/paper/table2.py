@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from pathlib import Path
 
@@ -50,30 +51,17 @@ def _shift_back(paths: list[Path], measure: Callable) -> tuple[np.ndarray, np.nd
 
 
 def _rotation(first: np.ndarray, last: np.ndarray) -> float:
-    """How far the field turned from ``first`` to ``last``: radians, counter-clockwise.
+    """How far the field turned from ``first`` to ``last``: radians, from +x toward +y.
 
-    From the shifts of its halves: turning by a small angle moves the right half up
-    against the left (by angle x half the width) and the top half left against the
-    bottom (by angle x half the height); the mean of the two estimates, which reads a
-    turn some 10 % short (each half's stars spread about its centre). nan when a half
-    cannot be measured.
+    The turn of one similarity fitted to every star's pixels (the engine's pixel
+    refinement, whatever the default): 0 when it is not told apart from none, nan
+    when the frame cannot be measured. (The shifts of the frame's halves, compared,
+    read a turn from two subsets of the stars; on a field whose stars do not move
+    quite as one, NITES's by ~0.1 px between quadrants, that difference reads a turn
+    that the stars' own fit does not show.)
     """
-    height, width = first.shape
-    halves = {
-        "left": np.s_[:, : width // 2],
-        "right": np.s_[:, width // 2 :],
-        "bottom": np.s_[: height // 2, :],
-        "top": np.s_[height // 2 :, :],
-    }
-    shifts = {}
-    for name, part in halves.items():
-        shift = Reference(first[part]).measure(last[part])
-        if not shift.ok:
-            return float("nan")
-        shifts[name] = shift
-    turn_x = (shifts["right"].y - shifts["left"].y) / (width / 2)
-    turn_y = -(shifts["top"].x - shifts["bottom"].x) / (height / 2)
-    return 0.5 * (turn_x + turn_y)
+    shift = Reference(first, refine="pixels").measure(last)
+    return math.radians(shift.rotation) if shift.ok else math.nan
 
 
 def _corner(angle: float, shape: tuple[int, int]) -> float:
@@ -140,11 +128,12 @@ def run(out: Path, quick: bool, real: Path) -> Section:
 
     notes = [
         "the paper's rows are its means over each complete series (section 3 text)",
-        "where the field turned (the last two columns: the angle from the shifts of the "
-        "first and last frames' halves, and how far it moves the corners) no single shift "
-        "fits every star, and which stars are measured moves the answer: donutguide uses the "
-        "stars both frames share, a set that changes once the frame is moved back, so a "
-        "turning field re-measures further from zero than a rigid one ("
+        "where the field turned (the last two columns: the turn of the last frame against "
+        "the first, fitted to every star's pixels, and how far it moves the corners) no single "
+        "shift fits every star: the projections alone measure the stars both frames share, a set "
+        "that changes once the frame is moved back, so there a turning field re-measures further "
+        "from zero than a rigid one; the pixel refinement measures the motion at the frame "
+        "centre and the turn apart ("
         + "; ".join(
             f"{label}: {max(means(curves[label])):.3f} px, turned {corners[label]:.2f} px at "
             "the corners"
@@ -173,8 +162,9 @@ def run(out: Path, quick: bool, real: Path) -> Section:
     return Section(
         "Table 2: a real series, corrected and re-measured",
         "Each frame of a real series is measured against the first, moved back by the measured "
-        "shift (a band-limited shift, as `donutguide align --write-aligned` does) and measured "
-        "again: the residual is what guiding on that frame would have left.",
+        "shift at the frame centre (a band-limited shift: the guider's correction, which leaves "
+        "any turn) and measured again: the residual is what guiding on that frame would have "
+        "left.",
         header,
         rows,
         figure(out / "table2.png", draw),

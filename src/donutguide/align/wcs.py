@@ -99,11 +99,10 @@ def move_wcs(header: fits.Header, similarity: Similarity) -> fits.Header:
     """
     header = header.copy()
     matrix = similarity.matrix
-    ones = np.ones(2)
-    offset = similarity.offset + ones - matrix @ ones  # the same map on 1-based pixels
+    back = similarity.inverse()  # where each input pixel lies in the output
     for suffix in _suffixes(header):
         crpix = np.array([float(header[f"CRPIX{i}{suffix}"]) for i in (1, 2)])
-        new = np.linalg.solve(matrix, crpix - offset)
+        new = back.apply(crpix - 1.0) + 1.0  # CRPIX is 1-based
         for i in (1, 2):
             header[f"CRPIX{i}{suffix}"] = float(new[i - 1])
         if not similarity.is_shift:

@@ -84,6 +84,7 @@ def test_corrupt_and_truncated_files_are_rows_not_crashes(data, tmp_path):
     for name in ("corrupt.fits", "truncated.fits"):
         row = next(r for f, r in rows.items() if f.endswith(name))
         assert row["ok"] is False and name in row["reason"]
+        assert row["x"] is None and row["rotation"] is None and row["scale"] is None
     for name, row in clean.items():
         assert rows[name]["ok"] and abs(rows[name]["x"] - row["x"]) < 1e-9
 

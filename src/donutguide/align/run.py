@@ -31,7 +31,8 @@ class Row:
 
     ``x``, ``y`` are the star motion at the frame's centre ((width − 1)/2, (height − 1)/2),
     ``rotation`` (degrees, from +x toward +y) and ``scale`` the turn and change of scale
-    about it (see `donutguide.Shift`); `motion` turns a row back into the map.
+    about it (see `donutguide.Shift`); `motion` turns a row back into the map. Every
+    number is NaN for a file that could not be measured.
     """
 
     file: str
@@ -47,8 +48,8 @@ class Row:
     sigma_y: float = math.nan
     flux_ratio: float = math.nan
     similarity: float = math.nan
-    rotation: float = 0.0
-    scale: float = 1.0
+    rotation: float = math.nan
+    scale: float = math.nan
 
 
 def motion(row: Row, shape: tuple[int, int]) -> Similarity:

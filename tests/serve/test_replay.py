@@ -116,8 +116,18 @@ def test_the_replayed_page_is_served_like_the_live_one(demo_log):
 
 
 def test_the_field_turn_is_replayed_and_a_log_older_than_it_still_is(tmp_path, demo_log):
-    turned = [r for r in replay(demo_log).frames_since(0) if not r["refused"]]
-    assert turned and all(r["rotation"] == 0.0 and r["scale"] == 1.0 for r in turned)
+    connection = sqlite3.connect(demo_log)
+    try:
+        logged = connection.execute(
+            "SELECT rotation, scale FROM frames WHERE reason IS NOT 'reference' ORDER BY id"
+        ).fetchall()
+    finally:
+        connection.close()
+    records = replay(demo_log).frames_since(0)
+    assert len(records) == len(logged)
+    trusted = [(r["rotation"], r["scale"]) for r in records if not r["refused"]]
+    assert trusted and all(rotation is not None and scale > 0 for rotation, scale in trusted)
+    assert [(r["rotation"], r["scale"]) for r in records] == logged  # each frame's own values
     older = tmp_path / "guide.sqlite"
     older.write_bytes(demo_log.read_bytes())
     with sqlite3.connect(older) as connection:

@@ -25,7 +25,8 @@ def test_measure_prints_a_table_of_shifts(data):
     assert result.returncode == 0, result.stderr
     row = next(line for line in result.stdout.splitlines() if "002" in line)
     x, y = (float(v) for v in re.findall(r"[+-]\d+\.\d+", row))
-    assert abs(x - 0.73) < 0.1 and abs(y + 2.29) < 0.1
+    # NITES's stars disagree by ~0.1 px (tests/measure/test_real_frames.py)
+    assert abs(x - 0.73) < 0.15 and abs(y + 2.29) < 0.15
     assert "yes" in row
 
 

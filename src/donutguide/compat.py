@@ -4,12 +4,15 @@ Existing scripts switch by changing one import::
 
     from donutguide.compat import Donuts     # was: from donuts import Donuts
 
-Differences from the original: the shift is measured by donutguide's engine
-(no tile background map; ``normalise``, ``subtract_bkg``, ``downweight_edges``
-and ``ntiles`` are accepted and ignored, since offsets, scale and sky do not
-change the result), and the returned object also says whether the measurement
-can be trusted (``ok``, ``reason``). As in the original, ``x`` and ``y`` are the
-*correction* (the negative of the star motion), as astropy Quantities in pixels.
+Differences from the original: the shift is measured by donutguide's engine on
+the projections, as the original measures it (``refine="projections"``: its answers
+stay within its own tests' 0.1 px of the original's; `donutguide.Reference` refines
+on the pixels and measures turns), with no tile background map (``normalise``,
+``subtract_bkg``, ``downweight_edges`` and ``ntiles`` are accepted and ignored,
+since offsets, scale and sky do not change the result), and the returned object
+also says whether the measurement can be trusted (``ok``, ``reason``). As in the
+original, ``x`` and ``y`` are the *correction* (the negative of the star motion),
+as astropy Quantities in pixels.
 
 ``image_class`` is honoured as far as it can be without the original's
 internals: each file's pixels and header are handed to ``image_class(data,
@@ -123,6 +126,7 @@ class Donuts:
             region=tuple(region) if region is not None else None,
             mask=image_pixel_mask,
             trim=False,
+            refine="projections",
         )
 
     @staticmethod

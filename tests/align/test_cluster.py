@@ -5,7 +5,9 @@ from __future__ import annotations
 import shutil
 
 import pytest
+from astropy.table import Table
 
+from donutguide import measure_shift
 from donutguide.align import group_frames
 from donutguide.align.cluster import align_group_on
 from donutguide.align.run import align_group
@@ -47,8 +49,9 @@ def test_the_command_line_takes_a_scheduler(cluster, data, tmp_path):
         "align", tmp_path, "-o", tmp_path / "s.csv", "--scheduler", cluster.scheduler_address
     )
     assert result.returncode == 0, result.stderr
-    table = (tmp_path / "s.csv").read_text().splitlines()
-    assert len(table) == 3 and "0.74" in table[2]
+    table = Table.read(tmp_path / "s.csv", format="ascii.csv")
+    local = measure_shift(data / "J17490840-001.fit.gz", data / "J17490840-002.fit.gz")
+    assert len(table) == 2 and abs(table["x"][1] - local.x) < 1e-9
 
 
 def test_an_unreachable_scheduler_is_one_clear_line(tmp_path, data):

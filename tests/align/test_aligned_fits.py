@@ -148,7 +148,7 @@ def test_stale_checksums_are_replaced(data, tmp_path):
     source = tmp_path / "frame.fits"
     pixels = read_frame(data / "J17490840-002.fit.gz")
     fits.PrimaryHDU(pixels.data, header=pixels.header).writeto(source, checksum=True)
-    row = Row(str(source), "g", 0.0, 20.0, "V", x=0.73, y=-2.29, ok=True)
+    row = Row(str(source), "g", 0.0, 20.0, "V", x=0.73, y=-2.29, ok=True, rotation=0.0, scale=1.0)
     assert write_aligned([row], tmp_path / "out") == 1
     moved, header = _open_checked(tmp_path / "out" / "frame-aligned.fits")
     assert header["DATASUM"] != fits.getheader(source)["DATASUM"]

@@ -1,12 +1,15 @@
-"""Rendering pairs of frames with a known shift, for the tests."""
+"""Rendering pairs of frames with a known shift, and a star matcher of the tests' own."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from scipy.ndimage import maximum_filter
 
 from donutguide.sim import Detector, Gaussian, random_stars, render
 
-__all__ = ["rendered_pair"]
+__all__ = ["rendered_pair", "similarity_of_stars", "stars_of"]
 
 
 def rendered_pair(
@@ -56,3 +59,49 @@ def run_cli(*args, **environment):
         check=False,
         env={**os.environ, **environment},
     )
+
+
+def stars_of(image: np.ndarray) -> np.ndarray:
+    """Centroids (x, y) of the clear, isolated stars of a frame (the test's own finder)."""
+    image = image.astype(float)
+    level = np.median(image)
+    noise = 1.4826 * np.median(np.abs(image - level))
+    peaks = (image == maximum_filter(image, size=7)) & (image > level + 15 * noise)
+    rows, cols = np.nonzero(peaks)
+    inside = (rows >= 4) & (rows < image.shape[0] - 4) & (cols >= 4) & (cols < image.shape[1] - 4)
+    found = []
+    offsets = np.arange(-3, 4)
+    for row, col in zip(rows[inside], cols[inside], strict=True):
+        box = image[row - 3 : row + 4, col - 3 : col + 4] - level
+        box = np.clip(box, 0, None)
+        total = box.sum()
+        found.append(
+            (col + (box.sum(axis=0) @ offsets) / total, row + (box.sum(axis=1) @ offsets) / total)
+        )
+    return np.array(found)
+
+
+def similarity_of_stars(first: np.ndarray, second: np.ndarray, shape, guess) -> tuple:
+    """Turn (deg) and centre motion of a similarity fitted to matched star centroids."""
+    cx, cy = 0.5 * (shape[1] - 1), 0.5 * (shape[0] - 1)
+    rotation, shift = 0.0, np.array(guess, dtype=float)
+    for _ in range(3):
+        angle = math.radians(rotation)
+        p = first - (cx, cy)
+        predicted = np.stack(
+            (
+                cx + shift[0] + p[:, 0] * math.cos(angle) - p[:, 1] * math.sin(angle),
+                cy + shift[1] + p[:, 0] * math.sin(angle) + p[:, 1] * math.cos(angle),
+            ),
+            axis=1,
+        )
+        distance = np.hypot(*(predicted[:, None, :] - second[None, :, :]).transpose(2, 0, 1))
+        nearest = distance.argmin(axis=1)
+        matched = distance[np.arange(len(first)), nearest] < 1.5
+        p, q = p[matched], second[nearest[matched]] - (cx, cy)
+        design = np.zeros((2 * len(p), 4))
+        design[0::2] = np.stack((np.ones(len(p)), np.zeros(len(p)), p[:, 0], -p[:, 1]), axis=1)
+        design[1::2] = np.stack((np.zeros(len(p)), np.ones(len(p)), p[:, 1], p[:, 0]), axis=1)
+        tx, ty, a, b = np.linalg.lstsq(design, q.ravel(), rcond=None)[0]
+        rotation, shift = math.degrees(math.atan2(b, a)), np.array([tx, ty])
+    return rotation, shift, int(matched.sum())

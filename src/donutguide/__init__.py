@@ -5,7 +5,7 @@ single pair, the `Shift` they return, and the errors.
 """
 
 from donutguide.errors import DonutguideError, DonutguideWarning, InputError, MissingFileError
-from donutguide.measure import MeasureOptions, Shift
+from donutguide.measure import MeasureOptions, Reason, Shift
 from donutguide.reference import Reference, measure_shift
 
 __version__ = "0.1.0"
@@ -16,6 +16,7 @@ __all__ = [
     "InputError",
     "MeasureOptions",
     "MissingFileError",
+    "Reason",
     "Reference",
     "Shift",
     "__version__",

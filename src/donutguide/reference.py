@@ -47,6 +47,19 @@ def _measure_options(options: MeasureOptions | None, by_name: dict) -> MeasureOp
     return dataclasses.replace(options, **by_name) if by_name else options
 
 
+def _in_window(options: MeasureOptions, window: Window, shape) -> MeasureOptions:
+    """``options`` for the engine, which sees only the window: the point whose motion is
+    reported (the guide point, or the whole frame's centre) in the window's pixels."""
+    height, width = shape
+    point = options.guide_point
+    if point is None:
+        if window.shape == tuple(shape):
+            return options
+        point = (0.5 * (width - 1), 0.5 * (height - 1))
+    inside = (float(point[0]) - window.x0, float(point[1]) - window.y0)
+    return dataclasses.replace(options, guide_point=inside)
+
+
 class Reference:
     """A reference frame, reduced once so that each frame is measured cheaply.
 
@@ -117,7 +130,8 @@ class Reference:
         if mask is not None:
             cut = as_mask(mask, self.shape)[self.window.slices]
             excluded = np.nonzero(cut)
-        self._engine = ProjectionReference(self._pixels(frame), self.options, excluded)
+        engine = _in_window(self.options, self.window, self.shape)
+        self._engine = ProjectionReference(self._pixels(frame), engine, excluded)
 
     def _pixels(self, frame: Frame) -> np.ndarray:
         if frame.data.shape != self.shape:

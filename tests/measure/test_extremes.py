@@ -78,7 +78,7 @@ def test_a_shift_beyond_max_shift_is_said_as_such():
     [(0.499, 0.5, "0.499"), (0.1504, 0.15, "0.1504"), (0.31, 0.5, "0.31"), (0.5, 0.5, "0.50")],
 )
 def test_a_value_near_its_limit_is_shown_with_the_digits_that_tell_them_apart(value, limit, shown):
-    from donutguide.measure.engine import _against
+    from donutguide.measure.judge import shown_against as _against
 
     assert _against(value, limit) == shown
 

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from astropy.io import fits
 from benchmarks.common import cramer_rao
-from scipy.ndimage import maximum_filter
 
 from donutguide import InputError, Reference, measure_shift
 from donutguide.sim import Detector, Donut, Gaussian, Stars, render
+from tests.helpers import similarity_of_stars, stars_of
 
 SKY = 1000.0
 
@@ -187,64 +187,18 @@ def test_an_unknown_refinement_is_refused():
         Reference(np.ones((64, 64)), refine="stars")
 
 
-def _stars_of(image: np.ndarray) -> np.ndarray:
-    """Centroids (x, y) of the clear, isolated stars of a frame (the test's own finder)."""
-    image = image.astype(float)
-    level = np.median(image)
-    noise = 1.4826 * np.median(np.abs(image - level))
-    peaks = (image == maximum_filter(image, size=7)) & (image > level + 15 * noise)
-    rows, cols = np.nonzero(peaks)
-    inside = (rows >= 4) & (rows < image.shape[0] - 4) & (cols >= 4) & (cols < image.shape[1] - 4)
-    found = []
-    offsets = np.arange(-3, 4)
-    for row, col in zip(rows[inside], cols[inside], strict=True):
-        box = image[row - 3 : row + 4, col - 3 : col + 4] - level
-        box = np.clip(box, 0, None)
-        total = box.sum()
-        found.append(
-            (col + (box.sum(axis=0) @ offsets) / total, row + (box.sum(axis=1) @ offsets) / total)
-        )
-    return np.array(found)
-
-
-def _similarity_of_stars(first: np.ndarray, second: np.ndarray, shape, guess) -> tuple:
-    """Turn (deg) and centre motion of a similarity fitted to matched star centroids."""
-    cx, cy = 0.5 * (shape[1] - 1), 0.5 * (shape[0] - 1)
-    rotation, shift = 0.0, np.array(guess, dtype=float)
-    for _ in range(3):
-        angle = math.radians(rotation)
-        p = first - (cx, cy)
-        predicted = np.stack(
-            (
-                cx + shift[0] + p[:, 0] * math.cos(angle) - p[:, 1] * math.sin(angle),
-                cy + shift[1] + p[:, 0] * math.sin(angle) + p[:, 1] * math.cos(angle),
-            ),
-            axis=1,
-        )
-        distance = np.hypot(*(predicted[:, None, :] - second[None, :, :]).transpose(2, 0, 1))
-        nearest = distance.argmin(axis=1)
-        matched = distance[np.arange(len(first)), nearest] < 1.5
-        p, q = p[matched], second[nearest[matched]] - (cx, cy)
-        design = np.zeros((2 * len(p), 4))
-        design[0::2] = np.stack((np.ones(len(p)), np.zeros(len(p)), p[:, 0], -p[:, 1]), axis=1)
-        design[1::2] = np.stack((np.zeros(len(p)), np.ones(len(p)), p[:, 1], p[:, 0]), axis=1)
-        tx, ty, a, b = np.linalg.lstsq(design, q.ravel(), rcond=None)[0]
-        rotation, shift = math.degrees(math.atan2(b, a)), np.array([tx, ty])
-    return rotation, shift, int(matched.sum())
-
-
 @pytest.mark.realdata
 def test_the_microobservatory_field_turns_as_its_stars_say(real):
     """The night's field turns by tenths of a degree; an independent star match agrees."""
     paths = sorted((real / "microobservatory-hatp32").glob("*.FITS.gz"))
     first = fits.getdata(paths[0])
-    stars = _stars_of(first)
+    stars = stars_of(first)
     for index in (20, 60, 100):
         frame = fits.getdata(paths[index])
         measured = measure_shift(first, frame, refine="pixels")
         assert measured.ok, measured.reason
-        rotation, shift, matched = _similarity_of_stars(
-            stars, _stars_of(frame), first.shape, (measured.x, measured.y)
+        rotation, shift, matched = similarity_of_stars(
+            stars, stars_of(frame), first.shape, (measured.x, measured.y)
         )
         assert matched > 30
         assert abs(measured.rotation - rotation) < 0.01, (index, measured.rotation, rotation)

@@ -8,6 +8,7 @@ from astropy.io import fits
 
 from donutguide import Reference, measure_shift
 from donutguide.io import read_frame
+from tests.helpers import similarity_of_stars, stars_of
 
 
 def test_nites_frames_reproduce_the_published_donuts_values(data):
@@ -63,11 +64,29 @@ def test_microobservatory_shifts_close_on_themselves(real):
 
 @pytest.mark.realdata
 def test_microobservatory_night_drift_comes_out(real):
-    """About -273 px in x and +17 px in y from the first frame to the last."""
+    """About -273 px in x and +20 px in y at the centre from the first frame to the last,
+    the field turned by -0.57 degrees, as the stars matched one by one say."""
     paths = sorted((real / "microobservatory-hatp32").glob("*.FITS.gz"))
-    shift = measure_shift(paths[0], paths[-1])
+    first, last = fits.getdata(paths[0]), fits.getdata(paths[-1])
+    shift = measure_shift(first, last)
     assert shift.ok, shift.reason
-    assert abs(shift.x + 273) < 2 and abs(shift.y - 17) < 2
+    rotation, centre, matched = similarity_of_stars(
+        stars_of(first), stars_of(last), first.shape, (shift.x, shift.y)
+    )
+    assert matched > 20
+    assert abs(shift.rotation - rotation) < 0.02, (shift.rotation, rotation)
+    assert abs(shift.x - centre[0]) < 0.2 and abs(shift.y - centre[1]) < 0.2
+
+
+@pytest.mark.realdata
+def test_every_frame_of_the_turning_microobservatory_night_is_trusted(real):
+    """142 frames, the field turning by up to 0.57 degrees: all line up with the first."""
+    paths = sorted((real / "microobservatory-hatp32").glob("*.FITS.gz"))
+    reference = Reference(paths[0])
+    refused = [
+        (path.name, shift.code) for path in paths[1:] if not (shift := reference.measure(path)).ok
+    ]
+    assert len(paths) == 142 and refused == []
 
 
 @pytest.mark.realdata

@@ -11,7 +11,6 @@ odd frame, a satellite, a passing cloud, is not a new field).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -45,8 +44,7 @@ class FieldCheck:
 
     def new_field(self, shift: Shift, image: np.ndarray, options: dict) -> bool:
         """Whether the frame (``image``, measured as ``shift``) shows a new field."""
-        similar = shift.similarity >= options.get("min_similarity", 0.5)
-        if shift.ok or (similar and math.isfinite(shift.similarity)):
+        if shift.ok or not shift.code.another_field:
             self.in_a_row = 0
             self.confirmed = self.confirmed or shift.ok
             return False

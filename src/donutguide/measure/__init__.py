@@ -8,13 +8,14 @@ without wrap-around, and the peaks refined to sub-pixel.
 from donutguide.measure.engine import ProjectionReference
 from donutguide.measure.options import ESTIMATORS, MeasureOptions
 from donutguide.measure.profiles import profile_shift, shift_image
-from donutguide.measure.shift import Shift
+from donutguide.measure.shift import Reason, Shift
 from donutguide.measure.subpixel import parabola_peak
 
 __all__ = [
     "ESTIMATORS",
     "MeasureOptions",
     "ProjectionReference",
+    "Reason",
     "Shift",
     "parabola_peak",
     "profile_shift",

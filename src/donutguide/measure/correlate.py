@@ -37,13 +37,18 @@ class AxisCorrelation:
 
 @dataclass(frozen=True)
 class AxisMatch:
-    """Result along one axis: star motion, its uncertainty and the peak quality."""
+    """Result along one axis: star motion, its uncertainty and the peak quality.
+
+    ``at_edge``: the peak lies at the edge of the search (``reach`` px), where the
+    stars may have moved further; a shift that is not finite found no peak there.
+    """
 
     shift: float
     sigma: float
     significance: float
     amplitude: float
-    reason: str = ""
+    at_edge: bool = False
+    reach: int = 0
 
 
 def taper(length: int, most: int) -> np.ndarray:
@@ -228,15 +233,10 @@ class AxisReference:
             noise**2 * self.slope_power + self.noise**2 * self._slope_power(found.spectrum)
         )
         sigma = float(spread / abs(curvature)) if curvature < 0 else float("inf")
-        reason = ""
-        if abs(start) >= self.max_lag:
-            reason = f"the correlation peaks at the edge of the search range (±{self.max_lag} px)"
-        elif not np.isfinite(lag):
-            reason = (
-                "no correlation peak within the search range: the stars moved farther than "
-                "max_shift, or the frame does not match the reference"
-            )
-        return AxisMatch(float(lag), sigma, found.significance, float(amplitude), reason)
+        at_edge = abs(start) >= self.max_lag
+        return AxisMatch(
+            float(lag), sigma, found.significance, float(amplitude), at_edge, int(self.max_lag)
+        )
 
     def _three_point(self, correlation: np.ndarray, start: int) -> tuple[float, float, float]:
         left, centre, right = (float(correlation[start + d]) for d in (-1, 0, 1))

@@ -5,8 +5,9 @@
    lags are kept (`correlate`).
 3. A coarse 2-D check picks the pair of lags whose strips agree (`verify`).
 4. Each axis is refined to sub-pixel on the sky both frames cover (`overlap`).
-5. The result is judged: significance, uncertainty, 2-D agreement, and whether the
-   reference's brightest stars are where the shift puts them (`stars`).
+5. The evidence is judged in one place (`judge`): significance, uncertainty, 2-D
+   agreement, and whether each frame's brightest stars are where the motion puts
+   them in the other (`stars`).
 6. A frame refused for not lining up is measured once more without a band at its
    edges, where stars come in and go out; that answer must line up clearly.
 """
@@ -21,12 +22,13 @@ import numpy as np
 from donutguide.errors import InputError
 from donutguide.measure.background import MIN_STRIPS
 from donutguide.measure.correlate import AxisMatch, AxisReference
+from donutguide.measure.judge import Evidence, clear, judge
 from donutguide.measure.options import MeasureOptions
 from donutguide.measure.overlap import common_projections
 from donutguide.measure.pixels import PixelMatch, PixelReference
 from donutguide.measure.projections import Projections, project
-from donutguide.measure.shift import Shift
-from donutguide.measure.stars import BrightPeaks, found_fraction
+from donutguide.measure.shift import Reason, Shift
+from donutguide.measure.stars import BrightPeaks, Stars, stars_in_place
 from donutguide.measure.subpixel import fourier_shift
 from donutguide.measure.verify import strip_agreement
 
@@ -34,14 +36,12 @@ __all__ = ["MIN_SIZE", "ProjectionReference"]
 
 MIN_SIZE = 4
 _REFINE_LAGS = 2
-_FALLBACK_SIMILARITY = 0.7
-_BRIGHTER = 2.0  # a match this much brighter than the reference is suspect
 _REFINE_EDGE = 8
 _REFINE_STEPS = 2
 _REFINE_TOLERANCE = 0.02  # px: a cut this far off changes the result by < 1e-3 px
 _INNER_LEAST = 32  # px: a frame less its edge band must keep at least this much
-_PEAKS_ASKED = 4  # the pixel-level check speaks when this many bright peaks can be looked at
-_PEAKS_FOUND = 0.5  # and then at least this share of them must be found
+# refusals that a turn or a change of scale, unseen by the projections, may explain
+_A_TURN_MAY_EXPLAIN = (Reason.NOT_ALIGNED, Reason.STARS_MISSING, Reason.STARS_UNKNOWN)
 _PIXELS_AGREE = 2.0  # px: the pixels' answer is kept when within this of the projections'
 
 
@@ -152,7 +152,7 @@ class ProjectionReference:
             reduced = _Reduced.of(project(self._image, self.options, excluded), self.options)
             frame = project(image, self.options, excluded)
         shift = self._match(reduced, frame)
-        if shift.ok or not self._edges or not _edges_may_explain(shift, self.options):
+        if shift.ok or not self._edges or not _edges_may_explain(shift):
             return shift
         return self._without_edges(image, shift)
 
@@ -172,14 +172,7 @@ class ProjectionReference:
             return refused
         band, reference = inner
         retried = reference.measure(image[band:-band, band:-band])
-        # a second chance must agree clearly, as a fallback candidate must, and with the
-        # edges gone the frame should hold no more light than the reference (clouds: less)
-        clear = (
-            retried.ok
-            and retried.similarity >= _FALLBACK_SIMILARITY
-            and retried.flux_ratio <= _BRIGHTER
-        )
-        return retried if clear else refused
+        return retried if clear(retried, self.options) else refused
 
     def _inner_reference(self) -> tuple[int, ProjectionReference] | None:
         """The reference less its edge band (made once), or None when too small."""
@@ -198,13 +191,15 @@ class ProjectionReference:
             image = self._image[band:-band, band:-band]
             # no wider search than the band explains: far shifts leave too little in common
             options = replace(self.options, max_shift=band if reach is None else reach)
+            if options.guide_point is not None:
+                options = replace(options, guide_point=tuple(v - band for v in options.guide_point))
             self._inner = (band, ProjectionReference(image, options, excluded, edges=False))
         return self._inner
 
     def _match(self, reduced: _Reduced, frame: Projections) -> Shift:
         found_x = reduced.x.correlate(frame.x, frame.noise_x)
         found_y = reduced.y.correlate(frame.y, frame.noise_y)
-        start_x, start_y, similarity = self._choose(
+        start_x, start_y, similarity, fallback = self._choose(
             reduced.projections, frame, found_x.candidates, found_y.candidates
         )
         first = (
@@ -214,31 +209,59 @@ class ProjectionReference:
         along_x, along_y = self._refine(reduced, frame, *first)
         along_x = replace(along_x, significance=found_x.significance)
         along_y = replace(along_y, significance=found_y.significance)
-        pixel = self._on_pixels(reduced, frame, along_x, along_y)
+        evidence = Evidence(along_x, along_y, similarity, fallback=fallback, empty=_is_empty(frame))
+        pixel = self._on_pixels(reduced, frame, along_x, along_y) if self._refines else None
+        code, words, evidence = self._judged(reduced, frame, evidence, pixel)
+        if code in _A_TURN_MAY_EXPLAIN and pixel is None and not self._refines:
+            # the projections cannot see a turn: the pixels can, and judge against it
+            pixel = self._on_pixels(reduced, frame, along_x, along_y)
+            if pixel is not None and (pixel.rotation, pixel.scale) != (0.0, 1.0):
+                code, words, evidence = self._judged(reduced, frame, evidence, pixel)
+            else:
+                pixel = None
+        along_x, along_y = evidence.x, evidence.y
         turn = (0.0, 1.0) if pixel is None else (pixel.rotation, pixel.scale)
-        if pixel is not None:
-            along_x = replace(along_x, shift=pixel.x, sigma=pixel.sigma_x)
-            along_y = replace(along_y, shift=pixel.y, sigma=pixel.sigma_y)
-        reason = self._reason(along_x, along_y, similarity)
-        if not reason:
-            matrix = None if pixel is None else pixel.matrix
-            reason = self._stars_in_place(frame, along_x, along_y, matrix)
         x, y = self._at_guide_point(along_x.shift, along_y.shift, pixel)
         return Shift(
             x=x,
             y=y,
-            ok=not reason,
-            reason=reason,
+            ok=code is Reason.TRUSTED,
+            reason=words,
             sigma_x=along_x.sigma,
             sigma_y=along_y.sigma,
             significance_x=along_x.significance,
             significance_y=along_y.significance,
-            flux_ratio=0.5 * (along_x.amplitude + along_y.amplitude),
+            flux_ratio=_flux_ratio(along_x, along_y),
             similarity=similarity,
             defects=frame.defects,
             rotation=turn[0],
             scale=turn[1],
+            code=code,
         )
+
+    @property
+    def _refines(self) -> bool:
+        return self.options.refine == "pixels"
+
+    def _judged(self, reduced: _Reduced, frame: Projections, evidence: Evidence, pixel):
+        """The verdict on ``evidence`` with the pixels' motion (if any) in it, and that evidence.
+
+        The stars are looked at only when all else holds.
+        """
+        evidence = replace(evidence, reference_stars=Stars(), frame_stars=Stars())
+        if pixel is not None:
+            evidence = replace(
+                evidence,
+                x=replace(evidence.x, shift=pixel.x, sigma=pixel.sigma_x),
+                y=replace(evidence.y, shift=pixel.y, sigma=pixel.sigma_y),
+                turned=(pixel.rotation, pixel.scale) != (0.0, 1.0),
+            )
+        code, words = judge(evidence, self.options)
+        if code is Reason.TRUSTED:
+            found = self._stars(reduced, frame, evidence, None if pixel is None else pixel.matrix)
+            evidence = replace(evidence, **found)
+            code, words = judge(evidence, self.options)
+        return code, words, evidence
 
     def _refine(self, reduced: _Reduced, frame: Projections, start_x: float, start_y: float):
         """Sub-pixel shifts from the projections of the sky both frames cover.
@@ -296,13 +319,11 @@ class ProjectionReference:
     ) -> PixelMatch | None:
         """The projections' shift refined on the pixels near stars, or None.
 
-        None when the option asks for no refinement, when no tile of the reference
-        carries starlight where the frame has it, or when the fit does not converge
+        None when no tile of the reference carries starlight where the frame has it, or
+        when the fit does not converge
         within 2 px of the projections' answer (compared on the tiles' mean motion,
         which is what the projections see): the projections' answer stands.
         """
-        if self.options.refine != "pixels":
-            return None
         if reduced is self._reduced:
             if self._pixels is None:
                 self._pixels = PixelReference(reduced.projections)
@@ -316,110 +337,64 @@ class ProjectionReference:
         moved = max(abs(plain_x - along_x.shift), abs(plain_y - along_y.shift))
         return match if moved <= _PIXELS_AGREE else None
 
-    def _choose(self, reference: Projections, frame: Projections, xs, ys) -> tuple[int, int, float]:
-        """The pair of candidate lags whose 2-D check agrees best.
+    def _choose(self, reference: Projections, frame: Projections, xs, ys):
+        """The pair of candidate lags whose 2-D check agrees best, and whether it was a fallback.
 
         The highest peaks are tried first; the others only when those fail the
-        check, so the common case costs one check. A pair found that way is kept
-        only if it agrees clearly (similarity >= 0.7).
+        check, so the common case costs one check. The judge asks more of a pair
+        found that way (`MeasureOptions.clear_similarity`).
         """
         best = (int(xs[0]), int(ys[0]))
         best_similarity = _similarity(reference, frame, *best)
         if not best_similarity < self.options.min_similarity:
-            return (*best, best_similarity)
+            return (*best, best_similarity, False)
         for x in xs:
             for y in ys:
                 similarity = _similarity(reference, frame, float(x), float(y))
                 if similarity > best_similarity:
                     best, best_similarity = (int(x), int(y)), similarity
-        if best_similarity < _FALLBACK_SIMILARITY:
-            # a pair found only after the best peaks failed must agree clearly, or the
-            # match is ambiguous (dense fields, large shifts): report it as not agreeing
-            best_similarity = min(best_similarity, self.options.min_similarity - 1e-3)
-        return (*best, best_similarity)
+        return (*best, best_similarity, True)
 
     @property
     def peaks(self) -> BrightPeaks:
         """The reference's brightest star-like peaks, brightest first (found once)."""
         if self._peaks is None:
-            reference = self._reduced.projections
-            rows, cols, _ = reference.corrections
-            self._peaks = BrightPeaks.of(reference.pixels, reference.sky, (rows, cols))
+            self._peaks = BrightPeaks.of(self._reduced.projections)
         return self._peaks
 
-    def _stars_in_place(
-        self, frame: Projections, along_x: AxisMatch, along_y: AxisMatch, matrix=None
-    ) -> str:
-        """Why the shift fails the pixel-level check (`donutguide.measure.stars`), or ''.
-
-        ``matrix``: the turn and change of scale about the centre measured on the pixels.
-        """
-        ratio = 0.5 * (along_x.amplitude + along_y.amplitude)
-        share, asked = found_fraction(
+    def _stars(self, reduced: _Reduced, frame: Projections, evidence: Evidence, matrix) -> dict:
+        """Each frame's brightest stars looked for in the other (`stars_in_place`)."""
+        found, known = stars_in_place(
             self.peaks,
-            frame.pixels,
-            frame.sky,
-            (along_x.shift, along_y.shift),
-            ratio,
+            reduced.projections,
+            frame,
+            (evidence.x.shift, evidence.y.shift),
+            _flux_ratio(evidence.x, evidence.y),
             matrix,
         )
-        if asked < _PEAKS_ASKED or not share < _PEAKS_FOUND:
-            return ""
-        return (
-            f"the reference's brightest stars are not where the shift puts them (found "
-            f"{round(share * asked)} of {asked}, need {_PEAKS_FOUND:.0%}): another field?"
-        )
-
-    def _reason(self, along_x: AxisMatch, along_y: AxisMatch, similarity: float) -> str:
-        """Say why the measurement must not be used, or return ''."""
-        options = self.options
-        reasons = []
-        for name, axis in (("x", along_x), ("y", along_y)):
-            if axis.reason:
-                reasons.append(f"{name}: {axis.reason}")
-            elif axis.significance < options.min_significance:
-                reasons.append(
-                    f"{name}: no clear correlation peak (significance "
-                    f"{_against(axis.significance, options.min_significance, 1)}, "
-                    f"need {options.min_significance:g}): no stars, another field, "
-                    "or thick cloud"
-                )
-            elif not axis.amplitude > 0:
-                reasons.append(f"{name}: the frame does not resemble the reference")
-            elif not axis.sigma <= options.max_sigma:
-                reasons.append(
-                    f"{name}: too uncertain (±{_against(axis.sigma, options.max_sigma)} px, limit "
-                    f"{options.max_sigma:g} px): too little starlight"
-                    f" (flux ratio {axis.amplitude:.2f})"
-                )
-        brighter = max(along_x.amplitude, along_y.amplitude)
-        if not reasons and brighter > _BRIGHTER and similarity < _FALLBACK_SIMILARITY:
-            reasons.append(
-                f"the matched sky holds {brighter:.1f}x the reference's starlight but the stars "
-                f"line up only weakly in 2-D (similarity {similarity:.2f}; with more than "
-                f"{_BRIGHTER:g}x it must be >= {_FALLBACK_SIMILARITY:g}): a wrong match?"
-            )
-        if not reasons and similarity < options.min_similarity:
-            reasons.append(
-                f"the frame's stars do not line up with the reference's in 2-D (similarity "
-                f"{_against(similarity, options.min_similarity)}, need "
-                f"{options.min_similarity:g}): another field?"
-            )
-        if not reasons and not (math.isfinite(along_x.shift) and math.isfinite(along_y.shift)):
-            reasons.append("the shift is not a finite number")
-        return "; ".join(reasons)
+        return {"reference_stars": found, "frame_stars": known}
 
 
-def _edges_may_explain(shift: Shift, options: MeasureOptions) -> bool:
+def _edges_may_explain(shift: Shift) -> bool:
     """Whether a refusal could come from what crossed the frame's edges.
 
-    The stars not lining up in 2-D, or a peak that would not refine: yes. Too
-    little starlight or no peak at all (cloud, an empty frame): no, a smaller
-    frame would only hold less.
+    The stars not lining up in 2-D, a wrong match, or a shift that is not a
+    number: yes. Too little starlight or no peak at all (cloud, an empty frame):
+    no, a smaller frame would only hold less.
     """
-    if not (math.isfinite(shift.x) and math.isfinite(shift.y)):
-        return True
-    return not shift.similarity >= options.min_similarity or "wrong match" in shift.reason
+    return shift.code in (Reason.NOT_ALIGNED, Reason.WRONG_MATCH, Reason.NOT_FINITE) or not (
+        math.isfinite(shift.x) and math.isfinite(shift.y)
+    )
+
+
+def _flux_ratio(along_x: AxisMatch, along_y: AxisMatch) -> float:
+    """Frame starlight over the reference's, from both axes' correlation amplitudes."""
+    return 0.5 * (along_x.amplitude + along_y.amplitude)
+
+
+def _is_empty(frame: Projections) -> bool:
+    """Whether the frame has no variation at all (its projections are flat)."""
+    return all(np.ptp(v) <= 1e-9 * (np.abs(v).max() + 1.0) for v in (frame.x, frame.y))
 
 
 def _first_guess(axis: AxisReference, found, start: int, noise: float) -> float:
@@ -448,15 +423,3 @@ def _similarity(reference: Projections, frame: Projections, x: float, y: float) 
             )
         )
     return min(agreements)
-
-
-def _against(value: float, limit: float, fewest: int = 2) -> str:
-    """``value`` with the fewest decimals (at least ``fewest``) that do not print it as ``limit``.
-
-    0.499 against a limit of 0.5 is "0.499", not "0.50".
-    """
-    for digits in range(fewest, 7):
-        text = f"{value:.{digits}f}"
-        if float(text) != float(f"{limit:g}"):
-            return text
-    return f"{value:.{fewest}f}"  # equal to the limit (or not a number)

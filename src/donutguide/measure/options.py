@@ -18,6 +18,8 @@ REFINEMENTS = ("pixels", "projections")
 
 def _is_pixel(point) -> bool:
     """Whether ``point`` is two finite numbers."""
+    if isinstance(point, (str, bytes)):
+        return False
     try:
         values = [float(v) for v in point]
     except (TypeError, ValueError):
@@ -42,6 +44,20 @@ class MeasureOptions:
         Smallest 2-D agreement of the frame's strips with the reference's once
         shifted (see `Shift.similarity`) that is trusted; it rejects another
         field whose brightest stars happen to share rows or columns.
+    clear_similarity : float
+        The 2-D agreement a doubtful match must reach: one found only after the
+        highest correlation peaks failed the check, one holding more than
+        ``max_brighter`` times the reference's starlight, or a second answer found
+        without the frame's edges.
+    max_brighter : float
+        Frame starlight over the reference's beyond which the match must line up
+        clearly (a bright star of another field can outweigh a whole field).
+    min_found : float
+        Share of each frame's brightest stars that the other must show where the
+        measured motion puts them (from 0 to 1).
+    min_stars : int
+        Stars of a frame that must be found so in the other, when it has that many
+        (1: a single star in common is enough, as for a guide box on one star).
     repair_defects : bool
         Find pixels sharper than any star (cosmic rays, hot pixels) and remove
         them from the projections.
@@ -58,12 +74,27 @@ class MeasureOptions:
         the correlation, refined by Newton steps; the default, chosen by
         measurement: see ``benchmarks/bench_subpixel.py``), ``"parabola"`` (the
         paper's 3-point fit) or ``"gaussian"`` (3-point fit to the logarithm).
+    lowpass : float or None
+        Gaussian low-pass applied to the correlation of the projections, as the
+        frequency (cycles per pixel) where its weight falls to 1/e; None: none.
+    refine : str
+        ``"projections"``: the sub-pixel shift from the projections alone;
+        ``"pixels"``: refined on the pixels near the stars (most precise, and it
+        measures `Shift.rotation` and `Shift.scale`).
+    guide_point : (float, float) or None
+        The pixel (x, y) whose motion `Shift.x` and `Shift.y` report, the science
+        target's, in the whole frame's pixels; None: the frame centre. It differs
+        from the centre's motion only when the field turns or changes scale.
     """
 
     max_shift: float | None = None
     min_significance: float = 5.0
     max_sigma: float = 0.15
     min_similarity: float = 0.5
+    clear_similarity: float = 0.7
+    max_brighter: float = 2.0
+    min_found: float = 0.8
+    min_stars: int = 3
     repair_defects: bool = True
     defect_threshold: float = 8.0
     defect_sharpness: float = 8.0
@@ -89,7 +120,15 @@ class MeasureOptions:
             _check_number(name, getattr(self, name), "a positive number", minimum=0.0)
         if self.max_sigma != math.inf:  # inf: no limit on the uncertainty
             _check_number("max_sigma", self.max_sigma, "a positive number or inf (no limit)")
-        _check_number("min_similarity", self.min_similarity, "a number from 0 to 1", maximum=1.0)
+        for name in ("min_similarity", "clear_similarity", "min_found"):
+            _check_number(name, getattr(self, name), "a number from 0 to 1", maximum=1.0)
+        _check_number("max_brighter", self.max_brighter, "a positive number")
+        if not isinstance(self.min_stars, (int, np.integer)) or isinstance(self.min_stars, bool):
+            msg = f"min_stars must be a whole number >= 1, got {self.min_stars!r}"
+            raise InputError(msg)
+        if self.min_stars < 1:
+            msg = f"min_stars must be a whole number >= 1, got {self.min_stars!r}"
+            raise InputError(msg)
         if self.lowpass is not None:
             _check_number("lowpass", self.lowpass, "> 0 (cycles per pixel) or None", minimum=0.0)
         if self.max_shift is not None:

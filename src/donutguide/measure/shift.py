@@ -2,10 +2,52 @@
 
 from __future__ import annotations
 
+import enum
 import math
 from dataclasses import asdict, dataclass
 
-__all__ = ["Shift"]
+__all__ = ["Reason", "Shift"]
+
+
+class Reason(str, enum.Enum):
+    """Why a measurement is or is not trusted: the code behind `Shift.reason`'s words.
+
+    The values are stable strings, for logs and tables.
+    """
+
+    TRUSTED = "trusted"
+    EMPTY = "empty"  #: the frame holds no variation at all (constant pixels)
+    NO_PEAK = "no_peak"  #: no correlation peak stands out of the noise
+    BEYOND_SEARCH = "beyond_search"  #: the peak lies at or past the edge of the search
+    UNLIKE = "unlike"  #: the frame correlates negatively with the reference
+    UNCERTAIN = "uncertain"  #: the uncertainty exceeds the largest trusted
+    WRONG_MATCH = "wrong_match"  #: more light than the reference, lining up only weakly
+    NOT_ALIGNED = "not_aligned"  #: the strips do not line up in 2-D
+    STARS_MISSING = "stars_missing"  #: the reference's stars are not where the motion puts them
+    STARS_UNKNOWN = "stars_unknown"  #: the frame's stars are not in the reference there
+    NOT_FINITE = "not_finite"  #: the shift is not a number
+
+    def __str__(self) -> str:
+        return self.value
+
+    @property
+    def another_field(self) -> bool:
+        """Whether the refusal is what a frame of another field gives (not cloud or noise)."""
+        return self in _ANOTHER_FIELD
+
+
+_ANOTHER_FIELD = frozenset(
+    {
+        Reason.NO_PEAK,
+        Reason.BEYOND_SEARCH,
+        Reason.UNLIKE,
+        Reason.WRONG_MATCH,
+        Reason.NOT_ALIGNED,
+        Reason.STARS_MISSING,
+        Reason.STARS_UNKNOWN,
+        Reason.NOT_FINITE,
+    }
+)
 
 
 @dataclass(frozen=True)
@@ -46,6 +88,9 @@ class Shift:
         (0 unless the turn is measured clearly).
     scale : float
         Star separations in the frame over the reference's (1 unless measured clearly).
+    code : Reason
+        Why the measurement is (``Reason.TRUSTED``) or is not trusted; ``reason`` is
+        its words. Decide on the code, never on the words.
     """
 
     x: float
@@ -61,6 +106,7 @@ class Shift:
     defects: int = 0
     rotation: float = 0.0
     scale: float = 1.0
+    code: Reason = Reason.TRUSTED
 
     def as_dict(self) -> dict:
         """Return the fields as a plain ``dict`` (for JSON and tables)."""

@@ -1,0 +1,199 @@
+"""The one place where a measurement is trusted or refused, and why in words.
+
+The engine gathers the evidence (`Evidence`): each axis's correlation peak, the
+strips' 2-D agreement, whether the pixels measured a turn, and whether the stars
+of each frame are where the fitted motion puts them in the other. `judge` weighs
+it against the named thresholds of `MeasureOptions` and returns a `Reason` code
+with its words; nothing downstream reads the words to decide.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from donutguide.measure.correlate import AxisMatch
+from donutguide.measure.options import MeasureOptions
+from donutguide.measure.shift import Reason, Shift
+from donutguide.measure.stars import Stars
+
+__all__ = ["Evidence", "clear", "judge", "shown_against"]
+
+_ANOTHER = "another field?"
+
+
+@dataclass(frozen=True)
+class Evidence:
+    """What a measurement rests on.
+
+    Attributes
+    ----------
+    x, y : AxisMatch
+        Each axis's refined correlation peak.
+    similarity : float
+        The strips' 2-D agreement at the shift (see `Shift.similarity`).
+    fallback : bool
+        The lags were found only after the highest peaks failed the 2-D check.
+    empty : bool
+        The frame has no variation at all.
+    turned : bool
+        The pixels measured a turn or a change of scale: the strips, which see a
+        plain shift, cannot judge it; the stars do, against the fitted motion.
+    reference_stars : Stars
+        The reference's brightest stars found in the frame.
+    frame_stars : Stars
+        The frame's brightest stars found in the reference (asked when the
+        reference's alone are too few to settle it).
+    """
+
+    x: AxisMatch
+    y: AxisMatch
+    similarity: float
+    fallback: bool = False
+    empty: bool = False
+    turned: bool = False
+    reference_stars: Stars = field(default_factory=Stars)
+    frame_stars: Stars = field(default_factory=Stars)
+
+
+def judge(evidence: Evidence, options: MeasureOptions) -> tuple[Reason, str]:
+    """The verdict on ``evidence``: ``(Reason.TRUSTED, "")`` or the first refusal and its words.
+
+    The checks, in order: an empty frame; each axis (a peak at the edge of the
+    search or none, its significance, its sign, its uncertainty); more light than
+    the reference lining up only weakly; the strips' 2-D agreement (unless the
+    pixels measured a turn); a finite shift; the reference's stars, then the
+    frame's, where the motion puts them.
+    """
+    if evidence.empty:
+        return Reason.EMPTY, "the frame is empty: all its pixels have the same value"
+    refused = [
+        verdict
+        for name, axis in (("x", evidence.x), ("y", evidence.y))
+        if (verdict := _axis(name, axis, options))[0] is not Reason.TRUSTED
+    ]
+    if refused:
+        return refused[0][0], "; ".join(words for _, words in refused)
+    for check in (_two_d, _finite, _stars):
+        code, words = check(evidence, options)
+        if code is not Reason.TRUSTED:
+            return code, words
+    return Reason.TRUSTED, ""
+
+
+def clear(shift: Shift, options: MeasureOptions) -> bool:
+    """Whether a second answer (found without the frame's edges) may replace a refusal.
+
+    It must be trusted, line up clearly in 2-D, and hold no more than the largest
+    trusted excess of the reference's starlight: with the edges gone, a frame
+    should hold no more light than the reference (clouds: less).
+    """
+    lines_up = shift.similarity >= options.clear_similarity or shift.rotation or shift.scale != 1
+    return shift.ok and bool(lines_up) and shift.flux_ratio <= options.max_brighter
+
+
+def _axis(name: str, axis: AxisMatch, options: MeasureOptions) -> tuple[Reason, str]:
+    if axis.at_edge:
+        words = f"the correlation peaks at the edge of the search range (±{axis.reach} px)"
+        return Reason.BEYOND_SEARCH, f"{name}: {words}"
+    if not math.isfinite(axis.shift):
+        words = (
+            "no correlation peak within the search range: the stars moved farther than "
+            "max_shift, or the frame does not match the reference"
+        )
+        return Reason.BEYOND_SEARCH, f"{name}: {words}"
+    if axis.significance < options.min_significance:
+        shown = shown_against(axis.significance, options.min_significance, 1)
+        words = (
+            f"no clear correlation peak (significance {shown}, need "
+            f"{options.min_significance:g}): no stars, another field, or thick cloud"
+        )
+        return Reason.NO_PEAK, f"{name}: {words}"
+    if not axis.amplitude > 0:
+        return Reason.UNLIKE, f"{name}: the frame does not resemble the reference"
+    if not axis.sigma <= options.max_sigma:
+        shown = shown_against(axis.sigma, options.max_sigma)
+        words = (
+            f"too uncertain (±{shown} px, limit {options.max_sigma:g} px): too little starlight"
+            f" (flux ratio {axis.amplitude:.2f})"
+        )
+        return Reason.UNCERTAIN, f"{name}: {words}"
+    return Reason.TRUSTED, ""
+
+
+def _two_d(evidence: Evidence, options: MeasureOptions) -> tuple[Reason, str]:
+    """The strips' agreement, when they can judge (no turn measured, enough strips)."""
+    similarity = evidence.similarity
+    if evidence.turned or math.isnan(similarity):
+        return Reason.TRUSTED, ""
+    brighter = max(evidence.x.amplitude, evidence.y.amplitude)
+    if brighter > options.max_brighter and similarity < options.clear_similarity:
+        return Reason.WRONG_MATCH, (
+            f"the matched sky holds {brighter:.1f}x the reference's starlight but the stars "
+            f"line up only weakly in 2-D (similarity {similarity:.2f}; with more than "
+            f"{options.max_brighter:g}x it must be >= {options.clear_similarity:g}): a wrong match?"
+        )
+    if evidence.fallback and similarity < options.clear_similarity:
+        shown = shown_against(similarity, options.clear_similarity)
+        return Reason.NOT_ALIGNED, (
+            f"the frame's stars line up with the reference's only at lags found after the "
+            f"highest peaks failed, and then not clearly (similarity {shown}, need "
+            f"{options.clear_similarity:g}): a dense field and a large shift, or {_ANOTHER}"
+        )
+    if similarity < options.min_similarity:
+        shown = shown_against(similarity, options.min_similarity)
+        return Reason.NOT_ALIGNED, (
+            f"the frame's stars do not line up with the reference's in 2-D (similarity "
+            f"{shown}, need {options.min_similarity:g}): {_ANOTHER}"
+        )
+    return Reason.TRUSTED, ""
+
+
+def _finite(evidence: Evidence, options: MeasureOptions) -> tuple[Reason, str]:
+    if math.isfinite(evidence.x.shift) and math.isfinite(evidence.y.shift):
+        return Reason.TRUSTED, ""
+    return Reason.NOT_FINITE, "the shift is not a finite number"
+
+
+def _stars(evidence: Evidence, options: MeasureOptions) -> tuple[Reason, str]:
+    """Each frame's brightest stars must be found in the other where the motion puts them.
+
+    Enough of them, and more than one where the frame has more than one: a single
+    star in common cannot tell the same field moved from another one.
+    """
+    need = options.min_found
+    stars = evidence.reference_stars
+    if stars.known and not stars.inside:
+        return Reason.STARS_MISSING, (
+            f"none of the reference's {stars.known} brightest stars lies inside the frame where "
+            f"the motion puts them: too little in common, {_ANOTHER}"
+        )
+    for code, stars, whose, where in (
+        (Reason.STARS_MISSING, evidence.reference_stars, "the reference's", "in the frame"),
+        (Reason.STARS_UNKNOWN, evidence.frame_stars, "the frame's", "in the reference"),
+    ):
+        if stars.asked and stars.share < need:
+            return code, (
+                f"{whose} brightest stars are not {where} where the motion puts them (found "
+                f"{stars.found} of {stars.asked}, need {need:.0%}): {_ANOTHER}"
+            )
+        fewest = min(options.min_stars, stars.known)
+        if stars.asked and stars.found < fewest:
+            return code, (
+                f"only {stars.found} of {whose} {stars.known} brightest stars {where} where the "
+                f"motion puts them (need {fewest}; min_stars={options.min_stars}): too few in "
+                f"common to tell the field, {_ANOTHER}"
+            )
+    return Reason.TRUSTED, ""
+
+
+def shown_against(value: float, limit: float, fewest: int = 2) -> str:
+    """``value`` with the fewest decimals (at least ``fewest``) that do not print it as ``limit``.
+
+    0.499 against a limit of 0.5 is "0.499", not "0.50".
+    """
+    for digits in range(fewest, 7):
+        text = f"{value:.{digits}f}"
+        if float(text) != float(f"{limit:g}"):
+            return text
+    return f"{value:.{fewest}f}"  # equal to the limit (or not a number)

@@ -8,7 +8,7 @@ import signal
 import warnings
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -17,7 +17,6 @@ from donutguide.align.resample import aligned_pixels
 from donutguide.align.series import Group, Member
 from donutguide.errors import InputError
 from donutguide.io import read_frame
-from donutguide.measure import Shift
 from donutguide.reference import Reference
 
 __all__ = ["Row", "align_group", "motion", "stacked_reference"]
@@ -31,8 +30,8 @@ class Row:
 
     ``x``, ``y`` are the star motion at the frame's centre ((width − 1)/2, (height − 1)/2),
     ``rotation`` (degrees, from +x toward +y) and ``scale`` the turn and change of scale
-    about it (see `donutguide.Shift`); `motion` turns a row back into the map. Every
-    number is NaN for a file that could not be measured.
+    about it, whatever window was measured (see `donutguide.Shift`); `motion` turns a
+    row back into the map. Every number is NaN for a file that could not be measured.
     """
 
     file: str
@@ -57,23 +56,6 @@ def motion(row: Row, shape: tuple[int, int]) -> Similarity:
     return Similarity(row.x, row.y, row.rotation, row.scale, frame_centre(shape))
 
 
-def _at_frame_centre(reference: Reference, shift: Shift) -> Shift:
-    """``shift`` with its motion given at the frame's centre, not at its measured window's.
-
-    A `Reference` measures the pixels of its window (border, region, data section)
-    and gives the motion at that window's centre; a table of a series gives it at
-    the frame's.
-    """
-    window = reference.window
-    height, width = window.shape
-    at = (window.x0 + (width - 1) / 2, window.y0 + (height - 1) / 2)
-    centre = frame_centre(reference.shape)
-    if at == centre or not (math.isfinite(shift.x) and math.isfinite(shift.y)):
-        return shift
-    moved = Similarity.from_shift(shift, at).about(centre)
-    return replace(shift, x=moved.x, y=moved.y)
-
-
 def stacked_reference(members: list[Member], count: int, options: dict) -> np.ndarray:
     """Median of the first ``count`` frames, each moved onto the first (turn and scale too)."""
     hdu = options.get("hdu")
@@ -82,7 +64,7 @@ def stacked_reference(members: list[Member], count: int, options: dict) -> np.nd
     stack = [first]
     for member in members[1:count]:
         data = read_frame(member.path, hdu).data
-        shift = _at_frame_centre(reference, reference.measure(data))
+        shift = reference.measure(data)
         if shift.ok:
             moved = Similarity.from_shift(shift, frame_centre(data.shape))
             stack.append(aligned_pixels(data, moved))
@@ -105,7 +87,7 @@ def _measure(member: Member, label: str) -> Row:
     }
     reference = _worker["reference"]
     try:
-        shift = _at_frame_centre(reference, reference.measure(member.path))
+        shift = reference.measure(member.path)
     except InputError as error:
         return Row(**base, reason=str(error))
     return Row(

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from donutguide import Reference
+from donutguide import Reason, Reference
 from donutguide.sim import Detector, Gaussian, random_stars, render
 from tests.helpers import rendered_pair
 
@@ -92,8 +92,9 @@ def test_pure_noise_is_refused_with_a_reason():
     noise = rng.normal(1000.0, 10.0, reference.shape).astype(np.float32)
     measured = Reference(reference).measure(noise)
     assert not measured.ok
-    assert "correlation peak" in measured.reason
-    assert measured.significance_x < 5 or measured.significance_y < 5
+    # no clear peak in the projections, and none standing out in 2-D either
+    assert measured.code in (Reason.NO_PEAK, Reason.AMBIGUOUS), measured
+    assert "correlation peak" in measured.reason or "lines up almost as well" in measured.reason
 
 
 def test_a_frame_without_stars_is_refused():
@@ -114,7 +115,7 @@ def test_another_star_field_is_refused(seed):
     other = render(detector, random_stars(detector.shape, 150, rng), Gaussian(2.5), rng)
     measured = Reference(reference).measure(other)
     assert not measured.ok, measured
-    assert measured.similarity < 0.5
+    assert measured.code.another_field, measured
 
 
 @pytest.mark.parametrize(("size", "count"), [(512, 150), (256, 60), (200, 40)])

@@ -21,6 +21,7 @@ import numpy as np
 
 from donutguide.errors import InputError
 from donutguide.measure.background import MIN_STRIPS
+from donutguide.measure.coarse import coarse_match
 from donutguide.measure.correlate import AxisMatch, AxisReference
 from donutguide.measure.judge import Evidence, clear, judge
 from donutguide.measure.options import MeasureOptions
@@ -30,6 +31,7 @@ from donutguide.measure.projections import Projections, project
 from donutguide.measure.shift import Reason, Shift
 from donutguide.measure.stars import BrightPeaks, Stars, stars_in_place
 from donutguide.measure.subpixel import fourier_shift
+from donutguide.measure.tiles import clean_block
 from donutguide.measure.verify import strip_agreement
 
 __all__ = ["MIN_SIZE", "ProjectionReference"]
@@ -41,6 +43,7 @@ _REFINE_STEPS = 2
 _REFINE_TOLERANCE = 0.02  # px: a cut this far off changes the result by < 1e-3 px
 _INNER_LEAST = 32  # px: a frame less its edge band must keep at least this much
 # refusals that a turn or a change of scale, unseen by the projections, may explain
+_NEAR_COARSE = 1.0  # px: a refinement of the 2-D match is kept only this near it
 _A_TURN_MAY_EXPLAIN = (Reason.NOT_ALIGNED, Reason.STARS_MISSING, Reason.STARS_UNKNOWN)
 _PIXELS_AGREE = 2.0  # px: the pixels' answer is kept when within this of the projections'
 
@@ -110,6 +113,7 @@ class ProjectionReference:
         self._inner: tuple[int, ProjectionReference] | None = None
         self._peaks: BrightPeaks | None = None  # found at the first measurement
         self._pixels: PixelReference | None = None  # made at the first measurement
+        self._clean: np.ndarray | None = None  # cleaned pixels, made at the first 2-D match
 
     @property
     def projections(self) -> Projections:
@@ -152,6 +156,8 @@ class ProjectionReference:
             reduced = _Reduced.of(project(self._image, self.options, excluded), self.options)
             frame = project(image, self.options, excluded)
         shift = self._match(reduced, frame)
+        if not shift.ok and shift.code is not Reason.EMPTY:
+            shift = self._in_two_d(reduced, frame, shift)
         if shift.ok or not self._edges or not _edges_may_explain(shift):
             return shift
         return self._without_edges(image, shift)
@@ -219,6 +225,10 @@ class ProjectionReference:
                 code, words, evidence = self._judged(reduced, frame, evidence, pixel)
             else:
                 pixel = None
+        return self._shift(evidence, code, words, pixel, frame.defects)
+
+    def _shift(self, evidence: Evidence, code: Reason, words: str, pixel, defects: int) -> Shift:
+        """The `Shift` the judged ``evidence`` says, at the guide point."""
         along_x, along_y = evidence.x, evidence.y
         turn = (0.0, 1.0) if pixel is None else (pixel.rotation, pixel.scale)
         x, y = self._at_guide_point(along_x.shift, along_y.shift, pixel)
@@ -232,12 +242,53 @@ class ProjectionReference:
             significance_x=along_x.significance,
             significance_y=along_y.significance,
             flux_ratio=_flux_ratio(along_x, along_y),
-            similarity=similarity,
-            defects=frame.defects,
+            similarity=evidence.similarity,
+            defects=defects,
             rotation=turn[0],
             scale=turn[1],
             code=code,
         )
+
+    def _in_two_d(self, reduced: _Reduced, frame: Projections, refused: Shift) -> Shift:
+        """Match again from a coarse 2-D correlation (`coarse`), when the projections failed.
+
+        The answer replaces the refusal when trusted; when the projections found no
+        clear peak (the 2-D numbers are then the nearer the truth); and when they
+        found one too imprecise to trust and the 2-D match a clear one.
+        """
+        reference = reduced.projections
+        if reduced is self._reduced:
+            if self._clean is None:
+                self._clean = _cleaned(reference)
+            clean = self._clean
+        else:
+            clean = _cleaned(reference)
+        reach = self.options.max_shift or 0.5 * max(self.shape)
+        noise = (reference.sky.noise, frame.sky.noise)
+        coarse = coarse_match(clean, _cleaned(frame), reach, noise)
+        if coarse is None or not np.isfinite(coarse.x + coarse.y):
+            return refused
+        along_x, along_y = self._refine(reduced, frame, coarse.x, coarse.y)
+        # the projections of a faint frame wander from a good start: the 2-D match of
+        # unbinned frames is the better answer; a binned one is refined on the projections
+        # if they stay near it (else it stands, with no uncertainty to trust it by)
+        near = max(abs(along_x.shift - coarse.x), abs(along_y.shift - coarse.y)) <= _NEAR_COARSE
+        if math.isfinite(coarse.sigma_x + coarse.sigma_y) or not near:
+            along_x = replace(along_x, shift=coarse.x, sigma=coarse.sigma_x)
+            along_y = replace(along_y, shift=coarse.y, sigma=coarse.sigma_y)
+        evidence = Evidence(
+            replace(along_x, significance=coarse.significance),
+            replace(along_y, significance=coarse.significance),
+            _similarity(reference, frame, along_x.shift, along_y.shift),
+            distinct=coarse.distinct,
+        )
+        pixel = self._on_pixels(reduced, frame, along_x, along_y)
+        code, words, evidence = self._judged(reduced, frame, evidence, pixel)
+        shift = self._shift(evidence, code, words, pixel, frame.defects)
+        if shift.ok or refused.code is Reason.NO_PEAK:
+            return shift
+        clear = shift.code not in (Reason.NO_PEAK, Reason.AMBIGUOUS)
+        return shift if refused.code is Reason.UNCERTAIN and clear else refused
 
     @property
     def _refines(self) -> bool:
@@ -385,6 +436,12 @@ def _edges_may_explain(shift: Shift) -> bool:
     return shift.code in (Reason.NOT_ALIGNED, Reason.WRONG_MATCH, Reason.NOT_FINITE) or not (
         math.isfinite(shift.x) and math.isfinite(shift.y)
     )
+
+
+def _cleaned(projections: Projections) -> np.ndarray:
+    """The whole frame less its sky and fixed pattern, defects repaired."""
+    height, width = projections.pixels.shape
+    return clean_block(projections, slice(0, height), slice(0, width))
 
 
 def _flux_ratio(along_x: AxisMatch, along_y: AxisMatch) -> float:

@@ -39,6 +39,8 @@ class Evidence:
     turned : bool
         The pixels measured a turn or a change of scale: the strips, which see a
         plain shift, cannot judge it; the stars do, against the fitted motion.
+    distinct : float
+        The 2-D correlation peak's height over the next highest (inf: no 2-D match made).
     reference_stars : Stars
         The reference's brightest stars found in the frame.
     frame_stars : Stars
@@ -52,6 +54,7 @@ class Evidence:
     fallback: bool = False
     empty: bool = False
     turned: bool = False
+    distinct: float = math.inf
     reference_stars: Stars = field(default_factory=Stars)
     frame_stars: Stars = field(default_factory=Stars)
 
@@ -59,14 +62,18 @@ class Evidence:
 def judge(evidence: Evidence, options: MeasureOptions) -> tuple[Reason, str]:
     """The verdict on ``evidence``: ``(Reason.TRUSTED, "")`` or the first refusal and its words.
 
-    The checks, in order: an empty frame; each axis (a peak at the edge of the
-    search or none, its significance, its sign, its uncertainty); more light than
+    The checks, in order: an empty frame; a 2-D match standing clearly above the
+    next best place; each axis (a peak at the edge of the search or none, its
+    significance, its sign, its uncertainty); more light than
     the reference lining up only weakly; the strips' 2-D agreement (unless the
     pixels measured a turn); a finite shift; the reference's stars, then the
     frame's, where the motion puts them.
     """
     if evidence.empty:
         return Reason.EMPTY, "the frame is empty: all its pixels have the same value"
+    code, words = _distinct(evidence, options)
+    if code is not Reason.TRUSTED:
+        return code, words
     refused = [
         verdict
         for name, axis in (("x", evidence.x), ("y", evidence.y))
@@ -119,6 +126,17 @@ def _axis(name: str, axis: AxisMatch, options: MeasureOptions) -> tuple[Reason, 
         )
         return Reason.UNCERTAIN, f"{name}: {words}"
     return Reason.TRUSTED, ""
+
+
+def _distinct(evidence: Evidence, options: MeasureOptions) -> tuple[Reason, str]:
+    """A 2-D match must stand clearly above every other place the frame could be."""
+    if evidence.distinct >= options.min_distinct:
+        return Reason.TRUSTED, ""
+    shown = shown_against(evidence.distinct, options.min_distinct)
+    return Reason.AMBIGUOUS, (
+        f"another place lines up almost as well in 2-D (the best correlation peak is {shown}x "
+        f"the next, need {options.min_distinct:g}x): {_ANOTHER}"
+    )
 
 
 def _two_d(evidence: Evidence, options: MeasureOptions) -> tuple[Reason, str]:

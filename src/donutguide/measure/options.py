@@ -55,6 +55,9 @@ class MeasureOptions:
     min_found : float
         Share of each frame's brightest stars that the other must show where the
         measured motion puts them (from 0 to 1).
+    min_distinct : float
+        When the projections fail and the frame is matched in 2-D (faint or banded
+        fields), how many times higher than the next its correlation peak must be.
     min_stars : int
         Stars of a frame that must be found so in the other, when it has that many
         (1: a single star in common is enough, as for a guide box on one star).
@@ -95,6 +98,7 @@ class MeasureOptions:
     max_brighter: float = 2.0
     min_found: float = 0.8
     min_stars: int = 3
+    min_distinct: float = 2.0
     repair_defects: bool = True
     defect_threshold: float = 8.0
     defect_sharpness: float = 8.0
@@ -123,6 +127,7 @@ class MeasureOptions:
         for name in ("min_similarity", "clear_similarity", "min_found"):
             _check_number(name, getattr(self, name), "a number from 0 to 1", maximum=1.0)
         _check_number("max_brighter", self.max_brighter, "a positive number")
+        _check_number("min_distinct", self.min_distinct, "a number >= 1", minimum=1.0)
         if not isinstance(self.min_stars, (int, np.integer)) or isinstance(self.min_stars, bool):
             msg = f"min_stars must be a whole number >= 1, got {self.min_stars!r}"
             raise InputError(msg)

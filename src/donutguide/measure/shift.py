@@ -21,6 +21,7 @@ class Reason(str, enum.Enum):
     BEYOND_SEARCH = "beyond_search"  #: the peak lies at or past the edge of the search
     UNLIKE = "unlike"  #: the frame correlates negatively with the reference
     UNCERTAIN = "uncertain"  #: the uncertainty exceeds the largest trusted
+    AMBIGUOUS = "ambiguous"  #: another place lines up almost as well in 2-D
     WRONG_MATCH = "wrong_match"  #: more light than the reference, lining up only weakly
     NOT_ALIGNED = "not_aligned"  #: the strips do not line up in 2-D
     STARS_MISSING = "stars_missing"  #: the reference's stars are not where the motion puts them
@@ -41,6 +42,7 @@ _ANOTHER_FIELD = frozenset(
         Reason.NO_PEAK,
         Reason.BEYOND_SEARCH,
         Reason.UNLIKE,
+        Reason.AMBIGUOUS,
         Reason.WRONG_MATCH,
         Reason.NOT_ALIGNED,
         Reason.STARS_MISSING,

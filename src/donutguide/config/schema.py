@@ -72,13 +72,26 @@ _CONTROL_WHAT = {
     ),
 }
 _MEASURE_BOUNDS = dict.fromkeys(
-    ("min_significance", "max_sigma", "defect_threshold", "defect_sharpness", "lowpass"),
+    (
+        "min_significance",
+        "max_sigma",
+        "defect_threshold",
+        "defect_sharpness",
+        "lowpass",
+        "max_brighter",
+        "min_stars",
+    ),
     POSITIVE,
 )
 _MEASURE_WHAT = {
     "min_significance": "smallest correlation-peak significance that is trusted",
     "max_sigma": "px; largest one-sigma uncertainty that is trusted",
     "min_similarity": "smallest 2-D agreement with the reference, once shifted, that is trusted",
+    "clear_similarity": "the 2-D agreement a doubtful match (fallback lags, much brighter) needs",
+    "max_brighter": "frame starlight over the reference's beyond which it must line up clearly",
+    "min_found": "share of each frame's brightest stars the other must show in place (0-1)",
+    "min_stars": "stars found in place a match needs, where a frame has them (1: one star)",
+    "min_distinct": "how many times the next a 2-D correlation peak must be (faint frames)",
     "repair_defects": "remove cosmic rays and hot pixels from the projections",
     "defect_threshold": "noise sigmas above the sky that make a defect candidate",
     "defect_sharpness": "how much sharper than its neighbours a defect is (stars stay < 6.5)",

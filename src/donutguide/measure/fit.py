@@ -17,7 +17,8 @@ import numpy as np
 
 from donutguide.measure.projections import Projections
 from donutguide.measure.tiles import (
-    bad_pixels,
+    Patches,
+    bad_patches,
     clean_patches,
     margin,
     moved_each,
@@ -28,11 +29,13 @@ from donutguide.measure.tiles import (
 if TYPE_CHECKING:
     from donutguide.measure.pixels import PixelReference
 
-__all__ = ["FitState", "Model", "TileFit", "model_columns", "noise_normals"]
+__all__ = ["FitState", "Model", "TileFit", "information", "model_columns", "noise_normals"]
 
 _STEPS = 30
 _CONVERGED = 1e-3  # px: a step this small ends the fit (the next would be ~1e-4 of it)
 _REGATHER = 0.75  # px: a tile moved this far from its whole-pixel cut is cut again
+_INFORMATION = 0.995  # share of the information on each motion that the tiles kept hold
+_FEW_KEPT = 96  # tiles kept at least (all when there are fewer)
 
 
 @dataclass(frozen=True)
@@ -48,6 +51,21 @@ class Model:
     normals: np.ndarray  # (n, 7, 7)
     length: float
     noise: np.ndarray | None = None  # (n, 7, 7): what the reference's noise adds to them
+
+    def subset(self, keep: np.ndarray) -> Model:
+        """The model of the tiles where ``keep`` is True."""
+        noise = None if self.noise is None else self.noise[keep]
+        return Model(
+            self.base[keep],
+            self.gx[keep],
+            self.gy[keep],
+            self.u[keep],
+            self.v[keep],
+            self.local,
+            self.normals[keep],
+            self.length,
+            noise,
+        )
 
 
 def model_columns(model: Model, tiles: slice | np.ndarray) -> np.ndarray:
@@ -71,23 +89,57 @@ class FitState:
     residual: np.ndarray  # (tiles, tile, tile)
     converged: bool
     clusters: np.ndarray  # (tiles,): the block of 2x2 tiles of each
+    at: np.ndarray | None = None  # the motion the scores and residual were made at
+
+
+@dataclass(frozen=True)
+class _Cut:
+    """The frame's tiles cut at whole pixels, and what depends only on the cut."""
+
+    tiles: np.ndarray  # indices of the tiles cut
+    dx: np.ndarray  # (all tiles,): the whole-pixel motion each was cut at
+    dy: np.ndarray
+    seen: np.ndarray | None  # (tiles, patch, patch): the frame's cleaned patches
+    used: np.ndarray | None  # (tiles, tile, tile): pixels not bad (None: all)
+    normal: np.ndarray | None  # (7, 7): the normal matrix of these tiles' used pixels
 
 
 class TileFit:
-    """Gauss–Newton steps of one frame's tiles against the reference's model."""
+    """Gauss–Newton steps of one frame's tiles against the reference's model.
 
-    def __init__(self, reference: PixelReference, frame: Projections):
+    The last residual made is kept: a fit that starts where another stopped (a
+    turn fitted after the shift, a fit made again without outlying tiles) takes
+    its first step without moving the frame's tiles again.
+    """
+
+    def __init__(self, reference: PixelReference, frame: Projections, theta: np.ndarray):
         self.reference = reference
         self.frame = frame
-        self.bad = bad_pixels(frame)
         self.level = saturation(frame)
         self.dropped = np.zeros(reference.patches.rows.size, dtype=bool)
-        self._cut: tuple | None = None
+        self.dropped = ~informative(reference.information, self._inside(theta))
+        self._cut: _Cut | None = None
+        self._last: tuple[bytes, _Cut, np.ndarray] | None = None
 
     def drop(self, tiles: np.ndarray) -> None:
-        """Leave these tiles out from now on."""
+        """Leave these tiles out from now on (the residual made is kept for the rest)."""
         self.dropped[tiles] = True
-        self._cut = None
+        cut = self._cut
+        if cut is None:
+            return
+        keep = ~self.dropped[cut.tiles]
+        self._cut = self._subset(cut, keep)
+        if self._last is not None and self._last[1] is cut:
+            self._last = (self._last[0], self._cut, self._last[2][keep])
+
+    def _subset(self, cut: _Cut, keep: np.ndarray) -> _Cut:
+        """The cut of the tiles where ``keep`` is True."""
+        used = None if cut.used is None else cut.used[keep]
+        if used is not None and used.all():
+            used = None
+        tiles = cut.tiles[keep]
+        seen = None if cut.seen is None else cut.seen[keep]
+        return _Cut(tiles, cut.dx, cut.dy, seen, used, self._normal(tiles, used))
 
     def _motion(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The motion at every tile's centre (x, y)."""
@@ -95,30 +147,50 @@ class TileFit:
         u, v = model.u, model.v
         return theta[0] + theta[3] * u + theta[4] * v, theta[1] + theta[5] * u + theta[6] * v
 
-    def _gather(self, theta: np.ndarray):
+    def _whole(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The whole-pixel motion nearest each tile's (x, y)."""
+        motion_x, motion_y = self._motion(theta)
+        return np.rint(motion_x).astype(int), np.rint(motion_y).astype(int)
+
+    def _inside(self, theta: np.ndarray) -> np.ndarray:
+        """Which tiles, moved by ``theta``, lie within the frame."""
+        dx, dy = self._whole(theta)
+        p = self.reference.patches
+        height, width = self.reference.shape
+        inside = (p.rows + dy >= 0) & (p.cols + dx >= 0)
+        return inside & (p.rows + dy + p.size <= height) & (p.cols + dx + p.size <= width)
+
+    def _gather(self, theta: np.ndarray) -> _Cut:
         """Cut each tile of the frame at the whole pixels nearest its motion."""
         reference = self.reference
-        motion_x, motion_y = self._motion(theta)
-        dx, dy = np.rint(motion_x).astype(int), np.rint(motion_y).astype(int)
+        dx, dy = self._whole(theta)
         p = reference.patches
-        height, width = reference.shape
-        keep = ~self.dropped & (p.rows + dy >= 0) & (p.cols + dx >= 0)
-        keep &= (p.rows + dy + p.size <= height) & (p.cols + dx + p.size <= width)
+        keep = ~self.dropped & self._inside(theta)
         tiles = np.flatnonzero(keep)
         if tiles.size == 0:
-            self._cut = (tiles, dx, dy, None, None)
-            return
+            return _Cut(tiles, dx, dy, None, None, None)
         seen = clean_patches(self.frame, p.subset(keep), dy[keep], dx[keep])
-        used = None
-        if self.bad is not None:
-            edge = margin(reference.smoothing)
-            inner = p.subset(keep).of(self.bad, dy[keep], dx[keep])[:, edge:-edge, edge:-edge]
-            used = ~inner if inner.any() else None
         bright = seen.max(axis=(1, 2)) >= self.level
         if bright.any():
             self.dropped[tiles[bright]] = True
             return self._gather(theta)
-        self._cut = (tiles, dx, dy, seen, used)
+        edge = margin(reference.smoothing)
+        rows, cols = p.rows[keep] + dy[keep] + edge, p.cols[keep] + dx[keep] + edge
+        bad = bad_patches(self.frame, Patches(rows, cols, p.size - 2 * edge))
+        used = None if bad is None else ~bad
+        return _Cut(tiles, dx, dy, seen, used, self._normal(tiles, used))
+
+    def _residual_at(self, theta: np.ndarray, cut: _Cut) -> np.ndarray:
+        """The residual of the cut's tiles at ``theta``, made once."""
+        key = theta.tobytes()
+        if self._last is not None and self._last[0] == key and self._last[1] is cut:
+            return self._last[2]
+        motion_x, motion_y = self._motion(theta)
+        residual = self._residual(theta, cut.tiles, cut.seen, motion_x - cut.dx, motion_y - cut.dy)
+        if cut.used is not None:
+            residual *= cut.used
+        self._last = (key, cut, residual)
+        return residual
 
     def run(self, theta: np.ndarray, basis: np.ndarray) -> FitState | None:
         """Steps from ``theta`` on the combinations ``basis`` (None: the fit fails)."""
@@ -128,15 +200,13 @@ class TileFit:
         for _ in range(_STEPS):
             motion_x, motion_y = self._motion(theta)
             if self._cut is None or _moved_off(self._cut, motion_x, motion_y):
-                self._gather(theta)
-            tiles, dx, dy, seen, used = self._cut
-            if tiles.size == 0:
+                self._cut = self._gather(theta)
+            cut = self._cut
+            if cut.tiles.size == 0:
                 return None
-            residual = self._residual(theta, tiles, seen, motion_x - dx, motion_y - dy)
-            if used is not None:
-                residual *= used
-            scores = _scores(model, tiles, residual) @ basis
-            normal = basis.T @ self._normal(tiles, used) @ basis
+            residual = self._residual_at(theta, cut)
+            scores = _scores(model, cut.tiles, residual) @ basis
+            normal = basis.T @ cut.normal @ basis
             try:
                 step = basis @ np.linalg.solve(normal, scores.sum(axis=0))
             except np.linalg.LinAlgError:
@@ -145,14 +215,15 @@ class TileFit:
             if not (np.all(np.isfinite(step)) and amplitude > 0):
                 return None
             step[[0, 1, 3, 4, 5, 6]] /= amplitude  # the columns are of the scaled reference
+            at = theta.copy()
             theta += step
             if not theta[2] > 0:
                 return None
             if np.max(np.abs(step[[0, 1, 3, 4, 5, 6]])) < _CONVERGED:
                 converged = True
                 break
-        clusters = self.reference.clusters[tiles]
-        return FitState(theta, basis, tiles, scores, normal, residual, converged, clusters)
+        clusters = self.reference.clusters[cut.tiles]
+        return FitState(theta, basis, cut.tiles, scores, normal, residual, converged, clusters, at)
 
     def _residual(self, theta, tiles, seen, fraction_x, fraction_y) -> np.ndarray:
         """Frame tiles moved back less the reference, with the known motion in a tile."""
@@ -178,8 +249,38 @@ class TileFit:
         if used is None:
             return normal
         t, i, j = np.nonzero(~used)
-        columns = model_columns(model, tiles)[:, t, i, j]
+        with_bad, index = np.unique(t, return_inverse=True)  # only these tiles' columns
+        columns = model_columns(model, tiles[with_bad])[:, index, i, j]
         return normal - columns @ columns.T
+
+
+def information(model: Model, basis: np.ndarray) -> np.ndarray:
+    """Each tile's information on each combination of ``basis``: (tiles, k)."""
+    signal = model.normals if model.noise is None else model.normals - model.noise
+    return np.maximum(np.einsum("ak,tab,bk->tk", basis, signal, basis), 0.0)
+
+
+def informative(information: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+    """The candidate tiles that hold most of the information on each motion.
+
+    For each motion (a column of ``information``: a shift along x or y, a turn, a
+    change of scale ...) the candidates richest in it are kept until they hold
+    `_INFORMATION` of the information of all candidates (the share of the Fisher
+    information, hence of the precision's square, that a least-squares fit on
+    them keeps), and at least `_FEW_KEPT` of them: the few bright stars that
+    carry most fields' light are kept, the many faint ones that add little to
+    them are not touched. Returns booleans over all tiles.
+    """
+    keep = np.zeros(information.shape[0], dtype=bool)
+    index = np.flatnonzero(candidates)
+    for column in information[index].T:
+        ranked = np.argsort(column)[::-1]
+        share = np.cumsum(column[ranked])
+        enough = ranked.size
+        if share[-1] > 0:
+            enough = int(np.searchsorted(share, _INFORMATION * share[-1])) + 1
+        keep[index[ranked[: max(enough, _FEW_KEPT)]]] = True
+    return keep
 
 
 def noise_normals(model: Model, count: int, noise: float, smoothing: float) -> np.ndarray:
@@ -202,11 +303,11 @@ def noise_normals(model: Model, count: int, noise: float, smoothing: float) -> n
     return extra
 
 
-def _moved_off(cut, motion_x: np.ndarray, motion_y: np.ndarray) -> bool:
-    tiles, dx, dy = cut[0], cut[1], cut[2]
-    if tiles.size == 0:
+def _moved_off(cut: _Cut, motion_x: np.ndarray, motion_y: np.ndarray) -> bool:
+    """Whether a tile has moved so far from where it was cut that it must be cut again."""
+    if cut.tiles.size == 0:
         return False
-    far = np.maximum(np.abs(motion_x - dx), np.abs(motion_y - dy))[tiles]
+    far = np.maximum(np.abs(motion_x - cut.dx), np.abs(motion_y - cut.dy))[cut.tiles]
     return bool(np.max(far) > _REGATHER)
 
 

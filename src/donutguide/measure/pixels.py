@@ -24,13 +24,20 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from donutguide.measure.fit import FitState, Model, TileFit, model_columns, noise_normals
+from donutguide.measure.fit import (
+    FitState,
+    Model,
+    TileFit,
+    information,
+    model_columns,
+    noise_normals,
+)
 from donutguide.measure.projections import Projections
 from donutguide.measure.robust import MAD_TO_SIGMA
 from donutguide.measure.tiles import (
     TILE,
     Patches,
-    bad_pixels,
+    bad_patches,
     clean_block,
     find_tiles,
     margin,
@@ -133,7 +140,9 @@ class PixelReference:
         if not inside.any():
             return
         self.patches = Patches(rows[inside] - edge, cols[inside] - edge, tile + 2 * edge)
-        self._model = self._fit_model(self.patches.of(clean), bad_pixels(reference))
+        bad = bad_patches(reference, Patches(rows[inside], cols[inside], tile))
+        self._model = self._fit_model(self.patches.of(clean), bad)
+        self.information = information(self._model, _SIMILARITY)
         self.clusters = np.arange(int(inside.sum()))  # each tile its own block
 
     def _fit_model(self, patches: np.ndarray, bad: np.ndarray | None) -> Model:
@@ -142,7 +151,7 @@ class PixelReference:
         base = moved(patches, 0.0, 0.0, self.smoothing)
         gx, gy = smoothed_gradient(patches, self.smoothing)
         if bad is not None:
-            used = ~self.patches.of(bad)[:, edge:-edge, edge:-edge]
+            used = ~bad
             base, gx, gy = base * used, gx * used, gy * used
         height, width = self.shape
         length = 0.5 * max(height, width)
@@ -170,19 +179,19 @@ class PixelReference:
         x, y = float(start[0]), float(start[1])
         if self._model is None or not (np.isfinite(x) and np.isfinite(y)):
             return None
-        fit = TileFit(self, frame)
         theta = np.array([x, y, 1.0, 0.0, 0.0, 0.0, 0.0])
+        fit = TileFit(self, frame, theta)
         state = fit.run(theta, _SHIFT)
         plain = (math.nan, math.nan) if state is None else tuple(map(float, state.theta[:2]))
         if state is not None and self._spread() >= _MIN_SPAN:
-            turned = fit.run(state.theta, _SIMILARITY)
+            turned = fit.run(state.at, _SIMILARITY)  # its first step on the last residual
             if turned is not None and _turned(turned):
                 state = turned
         if state is not None:
             outliers = _outliers(state, self._model.normals[state.tiles])
             if outliers.any():
                 fit.drop(state.tiles[outliers])
-                state = fit.run(state.theta, state.basis)
+                state = fit.run(state.at, state.basis)
         if state is None:
             return None
         return replace(_match(state, self._model), plain=plain)

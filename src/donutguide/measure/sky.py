@@ -50,6 +50,21 @@ class Sky:
             for c, (a, b) in zip(self.coefficients, _POWERS, strict=False)
         ) + np.zeros_like(u)
 
+    def on_grids(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """The surface on grids: ``rows`` (n, a) by ``cols`` (n, b) gives (n, a, b).
+
+        Each term is a power of x times a power of y, so the surface on a grid is
+        a product of two small matrices: far cheaper than `at` on every pixel.
+        """
+        u = _scaled(np.asarray(cols, dtype=float), self.shape[1])
+        v = _scaled(np.asarray(rows, dtype=float), self.shape[0])
+        terms = np.zeros((3, 3))  # terms[power of y, power of x]
+        for c, (a, b) in zip(self.coefficients, _POWERS, strict=False):
+            terms[b, a] = c
+        powers_u = np.stack((np.ones_like(u), u, u * u), axis=-1)
+        powers_v = np.stack((np.ones_like(v), v, v * v), axis=-1)
+        return (powers_v @ terms) @ np.swapaxes(powers_u, -1, -2)
+
     def sums(self, axis: int, start: int = 0, stop: int | None = None) -> np.ndarray:
         """Sums of the surface over rows ``start:stop`` (axis 0) or columns (axis 1).
 

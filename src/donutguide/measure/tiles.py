@@ -17,7 +17,8 @@ from donutguide.measure.projections import Projections
 
 __all__ = [
     "Patches",
-    "bad_pixels",
+    "bad_patches",
+    "clean_block",
     "clean_patches",
     "find_tiles",
     "margin",
@@ -38,6 +39,8 @@ _BAD_REACH = 2  # px: pixels this close to a defect or a masked pixel are left o
 _PLATEAU = 3  # pixels at the frame's highest value that show it saturated
 _SATURATED_SIGMAS = 50.0  # and that highest value is this far above the sky, at least
 _LINEAR = 0.9  # of the saturation level above the sky: above it, a pixel is not trusted
+_DENSE = 64  # with more bad pixels than one in this many, they are found in a frame-sized image
+_CROSS = np.array([[[0, 1, 0], [1, 1, 1], [0, 1, 0]]], dtype=bool)  # one step, within a patch
 
 
 @dataclass(frozen=True)
@@ -109,22 +112,33 @@ def _kernels(shifts: np.ndarray, sigma: float) -> np.ndarray:
     return taps / taps.sum(axis=1, keepdims=True)
 
 
-def moved_each(patches: np.ndarray, shift_x: np.ndarray, shift_y: np.ndarray, sigma: float):
-    """As `moved`, each patch by its own (shift_x, shift_y)."""
-    edge = margin(sigma)
-    n, size, _ = patches.shape
-    inner = size - 2 * edge
-    taps_x, taps_y = _kernels(shift_x, sigma), _kernels(shift_y, sigma)
-    offset = edge - (taps_x.shape[1] // 2)
-    along = np.zeros((n, size, inner))
-    for k in range(taps_x.shape[1]):
-        start = offset + k
-        along += taps_x[:, k, None, None] * patches[:, :, start : start + inner]
-    out = np.zeros((n, inner, inner))
-    for k in range(taps_y.shape[1]):
-        start = offset + k
-        out += taps_y[:, k, None, None] * along[:, start : start + inner, :]
+def _banded(taps: np.ndarray, size: int, inner: int) -> np.ndarray:
+    """Matrices (n, inner, size) whose products with a line apply each row of ``taps``.
+
+    Row ``i`` of matrix ``t`` holds ``taps[t]`` from column ``i + offset`` on, the
+    offset centring the taps in the margin: ``matrix @ line`` is the line moved
+    and smoothed, less its margins.
+    """
+    n, count = taps.shape
+    offset = (size - inner) // 2 - count // 2
+    at = offset + np.arange(inner)[:, None] + np.arange(count)[None, :]  # (inner, taps)
+    out = np.zeros((n, inner, size))
+    out[:, np.arange(inner)[:, None], at] = taps[:, None, :]
     return out
+
+
+def moved_each(patches: np.ndarray, shift_x: np.ndarray, shift_y: np.ndarray, sigma: float):
+    """As `moved`, each patch by its own (shift_x, shift_y).
+
+    Moving a patch is two products with banded matrices (rows, then columns):
+    a few small matrix products per patch cost less than a multiply-add of the
+    whole stack per tap.
+    """
+    size = patches.shape[1]
+    inner = size - 2 * margin(sigma)
+    along_y = _banded(_kernels(np.asarray(shift_y, dtype=float), sigma), size, inner)
+    along_x = _banded(_kernels(np.asarray(shift_x, dtype=float), sigma), size, inner)
+    return along_y @ patches @ np.swapaxes(along_x, 1, 2)
 
 
 def smoothed_gradient(patches: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarray]:
@@ -183,39 +197,99 @@ def saturation(projections: Projections) -> float:
     return _LINEAR * (float(top) - sky.level)
 
 
-def bad_pixels(projections: Projections) -> np.ndarray | None:
-    """Pixels not to use, and those near them: defects, masked, NaN (None: none)."""
+def _inside(patches: Patches, rows: np.ndarray, cols: np.ndarray):
+    """Each (patch, point) pair where a pixel ``(rows, cols)`` lies in a patch.
+
+    Returns ``(patch, i, j, point)``: the patch's index, the pixel's row and
+    column in it, and the point's index. Patches may overlap, so one pixel may be
+    in several. The patches are sorted by their top row; each point is paired
+    with those whose rows hold it, then kept where their columns do too.
+    """
+    order = np.argsort(patches.rows, kind="stable")
+    tops = patches.rows[order]
+    first = np.searchsorted(tops, rows - patches.size, side="right")
+    counts = np.searchsorted(tops, rows, side="right") - first
+    point = np.repeat(np.arange(rows.size), counts)
+    within = np.arange(point.size) - np.repeat(np.cumsum(counts) - counts, counts)
+    patch = order[first[point] + within]
+    i, j = rows[point] - patches.rows[patch], cols[point] - patches.cols[patch]
+    keep = (j >= 0) & (j < patches.size)
+    return patch[keep], i[keep], j[keep], point[keep]
+
+
+def _dense(shape: tuple[int, int], points: int) -> bool:
+    """Whether so many points are better put in a frame-sized image than paired."""
+    return points * _DENSE > shape[0] * shape[1]
+
+
+def bad_patches(projections: Projections, patches: Patches) -> np.ndarray | None:
+    """Pixels of each patch not to use: defects, masked, NaN and those near them.
+
+    A pixel is bad within ``_BAD_REACH`` steps (along rows and columns) of a
+    defect, a masked or a NaN pixel, as a binary dilation of the frame's bad
+    pixels would make it. Returns (n, size, size) booleans, or None when no
+    patch holds a bad pixel.
+    """
     rows, cols, _ = projections.corrections
-    if rows.size == 0 and projections.invalid.size == 0:
+    if projections.invalid.size:
+        nan_rows, nan_cols = np.divmod(projections.invalid, projections.pixels.shape[1])
+        rows, cols = np.concatenate((rows, nan_rows)), np.concatenate((cols, nan_cols))
+    if rows.size == 0 or patches.rows.size == 0:
         return None
-    bad = np.zeros(projections.pixels.shape, dtype=bool)
-    bad[rows, cols] = True
-    bad.ravel()[projections.invalid] = True
-    return binary_dilation(bad, iterations=_BAD_REACH)
+    reach = _BAD_REACH
+    wide = Patches(patches.rows - reach, patches.cols - reach, patches.size + 2 * reach)
+    shape = projections.pixels.shape
+    if _dense(shape, rows.size):
+        frame = np.zeros((shape[0] + 2 * reach, shape[1] + 2 * reach), dtype=bool)
+        frame[rows + reach, cols + reach] = True
+        bad = wide.of(frame, reach, reach)
+    else:
+        patch, i, j, _ = _inside(wide, rows, cols)
+        if patch.size == 0:
+            return None
+        bad = np.zeros((patches.rows.size, wide.size, wide.size), dtype=bool)
+        bad[patch, i, j] = True
+    bad = binary_dilation(bad, structure=_CROSS, iterations=reach)[:, reach:-reach, reach:-reach]
+    return bad if bad.any() else None
 
 
 def clean_block(projections: Projections, rows: slice, cols: slice) -> np.ndarray:
     """Pixels of a block less the sky surface and the fixed pattern, defects repaired."""
-    block = projections.pixels[rows, cols].astype(np.float64)
     row_index, col_index = np.arange(rows.start, rows.stop), np.arange(cols.start, cols.stop)
-    block -= projections.sky.at(row_index[:, None], col_index[None, :])
-    block -= projections.level_x[cols][None, :] + projections.level_y[rows][:, None]
-    defect_rows, defect_cols, excess = projections.corrections
-    inside = (defect_rows >= rows.start) & (defect_rows < rows.stop)
-    inside &= (defect_cols >= cols.start) & (defect_cols < cols.stop)
-    if inside.any():
-        at = (defect_rows[inside] - rows.start, defect_cols[inside] - cols.start)
-        np.subtract.at(block, at, excess[inside])
-    return block
+    whole = Patches(np.array([rows.start]), np.array([cols.start]), 0)
+    block = _cleaned(projections, whole, row_index[None, :], col_index[None, :])
+    return block[0]
 
 
 def clean_patches(projections: Projections, patches: Patches, dy=0, dx=0) -> np.ndarray:
     """The patches of the frame's pixels moved by whole pixels (dx, dy), cleaned.
 
-    ``dx`` and ``dy`` are one offset for all patches or one for each.
+    ``dx`` and ``dy`` are one offset for all patches or one for each. Only the
+    patches' pixels are read.
     """
-    rows, cols = patches.rows + dy, patches.cols + dx
-    row0, col0 = int(rows.min()), int(cols.min())
-    row1, col1 = int(rows.max()) + patches.size, int(cols.max()) + patches.size
-    block = clean_block(projections, slice(row0, row1), slice(col0, col1))
-    return Patches(rows - row0, cols - col0, patches.size).of(block)
+    rows = np.broadcast_to(patches.rows + dy, patches.rows.shape)
+    cols = np.broadcast_to(patches.cols + dx, patches.cols.shape)
+    span = np.arange(patches.size)
+    moved = Patches(rows, cols, patches.size)
+    return _cleaned(projections, moved, rows[:, None] + span, cols[:, None] + span)
+
+
+def _cleaned(projections: Projections, patches: Patches, row_index, col_index) -> np.ndarray:
+    """Rectangles of pixels (rows ``row_index[k]`` by columns ``col_index[k]``), cleaned."""
+    block = projections.pixels[row_index[:, :, None], col_index[:, None, :]].astype(np.float64)
+    block -= projections.sky.on_grids(row_index, col_index)
+    block -= projections.level_x[col_index][:, None, :]
+    block -= projections.level_y[row_index][:, :, None]
+    defect_rows, defect_cols, excess = projections.corrections
+    shape = projections.pixels.shape
+    if _dense(shape, defect_rows.size):
+        flat = defect_rows * shape[1] + defect_cols
+        image = np.bincount(flat, excess, minlength=shape[0] * shape[1]).reshape(shape)
+        block -= image[row_index[:, :, None], col_index[:, None, :]]
+    elif defect_rows.size:
+        height, width = block.shape[1:]
+        tall = Patches(patches.rows, patches.cols, max(height, width))
+        patch, i, j, point = _inside(tall, defect_rows, defect_cols)
+        inside = (i < height) & (j < width)
+        np.subtract.at(block, (patch[inside], i[inside], j[inside]), excess[point[inside]])
+    return block

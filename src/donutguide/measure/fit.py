@@ -32,7 +32,10 @@ if TYPE_CHECKING:
 __all__ = ["FitState", "Model", "TileFit", "information", "model_columns", "noise_normals"]
 
 _STEPS = 30
-_CONVERGED = 1e-3  # px: a step this small ends the fit (the next would be ~1e-4 of it)
+# px: a step this small ends the fit. The steps shrink fast: the next would be ~1e-3 of it
+# for compact stars, ~3e-2 for faint broad donuts (the noise in their slopes), so the error
+# left is below 3e-4 px where the noise alone is 0.02 px, and far below elsewhere.
+_CONVERGED = 0.01
 _REGATHER = 0.75  # px: a tile moved this far from its whole-pixel cut is cut again
 _INFORMATION = 0.995  # share of the information on each motion that the tiles kept hold
 _FEW_KEPT = 96  # tiles kept at least (all when there are fewer)
@@ -101,25 +104,24 @@ class _Cut:
     dy: np.ndarray
     seen: np.ndarray | None  # (tiles, patch, patch): the frame's cleaned patches
     used: np.ndarray | None  # (tiles, tile, tile): pixels not bad (None: all)
-    normal: np.ndarray | None  # (7, 7): the normal matrix of these tiles' used pixels
+    normals: np.ndarray | None  # (tiles, 7, 7): the normal matrices of their used pixels
 
 
 class TileFit:
     """Gauss–Newton steps of one frame's tiles against the reference's model.
 
-    The last residual made is kept: a fit that starts where another stopped (a
-    turn fitted after the shift, a fit made again without outlying tiles) takes
-    its first step without moving the frame's tiles again.
+    The residuals made are kept: a fit that starts where another stopped (a turn
+    fitted after the shift, a fit made again without outlying tiles) takes its
+    first step without moving the frame's tiles again.
     """
 
     def __init__(self, reference: PixelReference, frame: Projections, theta: np.ndarray):
         self.reference = reference
         self.frame = frame
         self.level = saturation(frame)
-        self.dropped = np.zeros(reference.patches.rows.size, dtype=bool)
         self.dropped = ~informative(reference.information, self._inside(theta))
         self._cut: _Cut | None = None
-        self._last: tuple[bytes, _Cut, np.ndarray] | None = None
+        self._residuals: dict[bytes, tuple[_Cut, np.ndarray]] = {}  # by the motion made at
 
     def drop(self, tiles: np.ndarray) -> None:
         """Leave these tiles out from now on (the residual made is kept for the rest)."""
@@ -129,8 +131,34 @@ class TileFit:
             return
         keep = ~self.dropped[cut.tiles]
         self._cut = self._subset(cut, keep)
-        if self._last is not None and self._last[1] is cut:
-            self._last = (self._last[0], self._cut, self._last[2][keep])
+        self._residuals = {
+            key: (self._cut, residual[keep])
+            for key, (made, residual) in self._residuals.items()
+            if made is cut
+        }
+
+    def transmission(self, theta: np.ndarray) -> float:
+        """The frame's starlight in the tiles over the reference's, roughly (1: unknown).
+
+        A start for the fit's amplitude: the first steps of the motion are then of
+        the right length under cloud.
+        """
+        cut = self._cut_at(theta)
+        if cut.tiles.size == 0:
+            return 1.0
+        edge = margin(self.reference.smoothing)
+        frame = float(np.sum(cut.seen[:, edge:-edge, edge:-edge]))
+        reference = float(np.sum(self.reference._model.base[cut.tiles]))
+        ratio = frame / reference if reference > 0 else 1.0
+        return ratio if np.isfinite(ratio) and ratio > 0 else 1.0
+
+    def _cut_at(self, theta: np.ndarray) -> _Cut:
+        """The tiles cut where ``theta`` puts them, cut again if they moved off."""
+        motion_x, motion_y = self._motion(theta)
+        if self._cut is None or _moved_off(self._cut, motion_x, motion_y):
+            self._cut = self._gather(theta)
+            self._residuals.clear()
+        return self._cut
 
     def _subset(self, cut: _Cut, keep: np.ndarray) -> _Cut:
         """The cut of the tiles where ``keep`` is True."""
@@ -183,13 +211,14 @@ class TileFit:
     def _residual_at(self, theta: np.ndarray, cut: _Cut) -> np.ndarray:
         """The residual of the cut's tiles at ``theta``, made once."""
         key = theta.tobytes()
-        if self._last is not None and self._last[0] == key and self._last[1] is cut:
-            return self._last[2]
+        made, residual = self._residuals.get(key, (None, None))
+        if made is cut:
+            return residual
         motion_x, motion_y = self._motion(theta)
         residual = self._residual(theta, cut.tiles, cut.seen, motion_x - cut.dx, motion_y - cut.dy)
         if cut.used is not None:
             residual *= cut.used
-        self._last = (key, cut, residual)
+        self._residuals[key] = (cut, residual)
         return residual
 
     def run(self, theta: np.ndarray, basis: np.ndarray) -> FitState | None:
@@ -198,19 +227,18 @@ class TileFit:
         theta = theta.copy()
         converged = False
         for _ in range(_STEPS):
-            motion_x, motion_y = self._motion(theta)
-            if self._cut is None or _moved_off(self._cut, motion_x, motion_y):
-                self._cut = self._gather(theta)
-            cut = self._cut
+            cut = self._cut_at(theta)
             if cut.tiles.size == 0:
                 return None
             residual = self._residual_at(theta, cut)
             scores = _scores(model, cut.tiles, residual) @ basis
-            normal = basis.T @ cut.normal @ basis
+            normals = np.einsum("ak,tab,bl->tkl", basis, cut.normals, basis)
+            normal = normals.sum(axis=0)
             try:
-                step = basis @ np.linalg.solve(normal, scores.sum(axis=0))
+                solved = np.linalg.solve(normal, scores.sum(axis=0))
             except np.linalg.LinAlgError:
                 return None
+            step = basis @ solved
             amplitude = theta[2]
             if not (np.all(np.isfinite(step)) and amplitude > 0):
                 return None
@@ -222,6 +250,8 @@ class TileFit:
             if np.max(np.abs(step[[0, 1, 3, 4, 5, 6]])) < _CONVERGED:
                 converged = True
                 break
+        # the tiles' scores where the fit ends: the last step taken (their sum is then 0)
+        scores = scores - normals @ solved
         clusters = self.reference.clusters[cut.tiles]
         return FitState(theta, basis, cut.tiles, scores, normal, residual, converged, clusters, at)
 
@@ -240,18 +270,21 @@ class TileFit:
         return residual - residual.mean(axis=(1, 2), keepdims=True)
 
     def _normal(self, tiles: np.ndarray, used: np.ndarray | None) -> np.ndarray:
-        """The normal matrix of the tiles, less the frame's bad pixels."""
+        """Each tile's normal matrix, less the frame's bad pixels: (tiles, 7, 7)."""
         model = self.reference._model
-        normal = model.normals[tiles].sum(axis=0)
-        corrected = normal - model.noise[tiles].sum(axis=0)
-        if np.all(np.linalg.eigvalsh(corrected) > 0.1 * np.linalg.eigvalsh(normal)):
-            normal = corrected  # else too little signal to say: keep the plain one
+        normals = model.normals[tiles]
+        corrected = normals - model.noise[tiles]
+        plain, less = normals.sum(axis=0), corrected.sum(axis=0)
+        if np.all(np.linalg.eigvalsh(less) > 0.1 * np.linalg.eigvalsh(plain)):
+            normals = corrected  # else too little signal to say: keep the plain one
         if used is None:
-            return normal
+            return normals
         t, i, j = np.nonzero(~used)
         with_bad, index = np.unique(t, return_inverse=True)  # only these tiles' columns
         columns = model_columns(model, tiles[with_bad])[:, index, i, j]
-        return normal - columns @ columns.T
+        normals = normals.copy()
+        np.subtract.at(normals, with_bad[index], np.einsum("ap,bp->pab", columns, columns))
+        return normals
 
 
 def information(model: Model, basis: np.ndarray) -> np.ndarray:

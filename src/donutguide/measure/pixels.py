@@ -181,6 +181,7 @@ class PixelReference:
             return None
         theta = np.array([x, y, 1.0, 0.0, 0.0, 0.0, 0.0])
         fit = TileFit(self, frame, theta)
+        theta[2] = fit.transmission(theta)
         state = fit.run(theta, _SHIFT)
         plain = (math.nan, math.nan) if state is None else tuple(map(float, state.theta[:2]))
         if state is not None and self._spread() >= _MIN_SPAN:

@@ -136,10 +136,12 @@ class PixelReference:
             np.clip(_SMOOTHING_PER_WIDTH * rms_width(cores, noise), _MIN_SMOOTHING, _MAX_SMOOTHING)
         )
         edge = margin(self.smoothing)
-        inside = cores.max(axis=(1, 2)) < saturation(reference)
+        patches = Patches(rows - edge, cols - edge, tile + 2 * edge)
+        # a clipped star in a tile's margin spreads its light into the tile when smoothed
+        inside = patches.of(clean).max(axis=(1, 2)) < saturation(reference)
         if not inside.any():
             return
-        self.patches = Patches(rows[inside] - edge, cols[inside] - edge, tile + 2 * edge)
+        self.patches = patches.subset(inside)
         bad = bad_patches(reference, Patches(rows[inside], cols[inside], tile))
         self._model = self._fit_model(self.patches.of(clean), bad)
         self.information = information(self._model, _SIMILARITY)

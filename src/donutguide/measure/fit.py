@@ -10,7 +10,7 @@ steps. Used by `donutguide.measure.pixels`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -29,7 +29,15 @@ from donutguide.measure.tiles import (
 if TYPE_CHECKING:
     from donutguide.measure.pixels import PixelReference
 
-__all__ = ["FitState", "Model", "TileFit", "information", "model_columns", "noise_normals"]
+__all__ = [
+    "FitState",
+    "Model",
+    "TileFit",
+    "information",
+    "model_columns",
+    "noise_normals",
+    "with_normals",
+]
 
 _STEPS = 30
 # px: a step this small ends the fit. The steps shrink fast: the next would be ~1e-3 of it
@@ -54,10 +62,10 @@ class Model:
     normals: np.ndarray  # (n, 7, 7)
     length: float
     noise: np.ndarray | None = None  # (n, 7, 7): what the reference's noise adds to them
+    means: np.ndarray | None = None  # (n, 7): the tile means of the 7 model columns
 
     def subset(self, keep: np.ndarray) -> Model:
-        """The model of the tiles where ``keep`` is True."""
-        noise = None if self.noise is None else self.noise[keep]
+        """The model of the tiles ``keep`` (indices or booleans)."""
         return Model(
             self.base[keep],
             self.gx[keep],
@@ -67,17 +75,45 @@ class Model:
             self.local,
             self.normals[keep],
             self.length,
-            noise,
+            None if self.noise is None else self.noise[keep],
+            None if self.means is None else self.means[keep],
         )
+
+
+def _raw_columns(gx, gy, base, u, v) -> np.ndarray:
+    """The 7 model columns from slopes, values and positions (arrays of one shape)."""
+    return np.stack((-gx, -gy, base, -gx * u, -gx * v, -gy * u, -gy * v))
+
+
+def _columns_and_means(model: Model, tiles: slice | np.ndarray):
+    """The 7 model columns of some tiles less their tile means, (7, n, tile, tile); the means."""
+    u = model.u[tiles][:, None, None] + model.local[None, None, :]
+    v = model.v[tiles][:, None, None] + model.local[None, :, None]
+    columns = _raw_columns(model.gx[tiles], model.gy[tiles], model.base[tiles], u, v)
+    means = columns.mean(axis=(2, 3))
+    return columns - means[:, :, None, None], means
 
 
 def model_columns(model: Model, tiles: slice | np.ndarray) -> np.ndarray:
     """The 7 model columns of some tiles: (7, n, tile, tile), each less its tile mean."""
-    gx, gy, base = model.gx[tiles], model.gy[tiles], model.base[tiles]
-    u = model.u[tiles][:, None, None] + model.local[None, None, :]
-    v = model.v[tiles][:, None, None] + model.local[None, :, None]
-    columns = np.stack((-gx, -gy, base, -gx * u, -gx * v, -gy * u, -gy * v))
-    return columns - columns.mean(axis=(2, 3), keepdims=True)
+    return _columns_and_means(model, tiles)[0]
+
+
+def with_normals(model: Model, noise: np.ndarray) -> Model:
+    """``model`` with each tile's normal matrix, its columns' means and ``noise`` set."""
+    normals, means = [], []
+    for start in range(0, model.u.size, 256):  # a few tiles at a time: less memory
+        columns, mean = _columns_and_means(model, slice(start, start + 256))
+        normals.append(np.einsum("atij,btij->tab", columns, columns))
+        means.append(mean.T)
+    return replace(model, normals=np.concatenate(normals), noise=noise, means=np.concatenate(means))
+
+
+def _columns_at(model: Model, t: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """The 7 model columns at pixels (i, j) of tiles t, less their tile means: (7, points)."""
+    u, v = model.u[t] + model.local[j], model.v[t] + model.local[i]
+    columns = _raw_columns(model.gx[t, i, j], model.gy[t, i, j], model.base[t, i, j], u, v)
+    return columns - model.means[t].T
 
 
 @dataclass(frozen=True)
@@ -105,6 +141,7 @@ class _Cut:
     seen: np.ndarray | None  # (tiles, patch, patch): the frame's cleaned patches
     used: np.ndarray | None  # (tiles, tile, tile): pixels not bad (None: all)
     normals: np.ndarray | None  # (tiles, 7, 7): the normal matrices of their used pixels
+    model: Model | None  # the reference's model of these tiles
 
 
 class TileFit:
@@ -148,7 +185,7 @@ class TileFit:
             return 1.0
         edge = margin(self.reference.smoothing)
         frame = float(np.sum(cut.seen[:, edge:-edge, edge:-edge]))
-        reference = float(np.sum(self.reference._model.base[cut.tiles]))
+        reference = float(np.sum(cut.model.base))
         ratio = frame / reference if reference > 0 else 1.0
         return ratio if np.isfinite(ratio) and ratio > 0 else 1.0
 
@@ -165,9 +202,12 @@ class TileFit:
         used = None if cut.used is None else cut.used[keep]
         if used is not None and used.all():
             used = None
-        tiles = cut.tiles[keep]
-        seen = None if cut.seen is None else cut.seen[keep]
-        return _Cut(tiles, cut.dx, cut.dy, seen, used, self._normal(tiles, used))
+        return self._made(cut.tiles[keep], cut.dx, cut.dy, cut.seen[keep], used)
+
+    def _made(self, tiles, dx, dy, seen, used) -> _Cut:
+        """A cut of ``tiles``, with what depends only on it."""
+        model = self.reference._model.subset(tiles)
+        return _Cut(tiles, dx, dy, seen, used, _normals(model, used), model)
 
     def _motion(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The motion at every tile's centre (x, y)."""
@@ -196,7 +236,7 @@ class TileFit:
         keep = ~self.dropped & self._inside(theta)
         tiles = np.flatnonzero(keep)
         if tiles.size == 0:
-            return _Cut(tiles, dx, dy, None, None, None)
+            return _Cut(tiles, dx, dy, None, None, None, None)
         seen = clean_patches(self.frame, p.subset(keep), dy[keep], dx[keep])
         bright = seen.max(axis=(1, 2)) >= self.level
         if bright.any():
@@ -205,8 +245,7 @@ class TileFit:
         edge = margin(reference.smoothing)
         rows, cols = p.rows[keep] + dy[keep] + edge, p.cols[keep] + dx[keep] + edge
         bad = bad_patches(self.frame, Patches(rows, cols, p.size - 2 * edge))
-        used = None if bad is None else ~bad
-        return _Cut(tiles, dx, dy, seen, used, self._normal(tiles, used))
+        return self._made(tiles, dx, dy, seen, None if bad is None else ~bad)
 
     def _residual_at(self, theta: np.ndarray, cut: _Cut) -> np.ndarray:
         """The residual of the cut's tiles at ``theta``, made once."""
@@ -214,8 +253,7 @@ class TileFit:
         made, residual = self._residuals.get(key, (None, None))
         if made is cut:
             return residual
-        motion_x, motion_y = self._motion(theta)
-        residual = self._residual(theta, cut.tiles, cut.seen, motion_x - cut.dx, motion_y - cut.dy)
+        residual = self._residual(theta, cut)
         if cut.used is not None:
             residual *= cut.used
         self._residuals[key] = (cut, residual)
@@ -223,7 +261,6 @@ class TileFit:
 
     def run(self, theta: np.ndarray, basis: np.ndarray) -> FitState | None:
         """Steps from ``theta`` on the combinations ``basis`` (None: the fit fails)."""
-        model = self.reference._model
         theta = theta.copy()
         converged = False
         for _ in range(_STEPS):
@@ -231,7 +268,7 @@ class TileFit:
             if cut.tiles.size == 0:
                 return None
             residual = self._residual_at(theta, cut)
-            scores = _scores(model, cut.tiles, residual) @ basis
+            scores = _scores(cut.model, residual) @ basis
             normals = np.einsum("ak,tab,bl->tkl", basis, cut.normals, basis)
             normal = normals.sum(axis=0)
             try:
@@ -255,36 +292,38 @@ class TileFit:
         clusters = self.reference.clusters[cut.tiles]
         return FitState(theta, basis, cut.tiles, scores, normal, residual, converged, clusters, at)
 
-    def _residual(self, theta, tiles, seen, fraction_x, fraction_y) -> np.ndarray:
+    def _residual(self, theta: np.ndarray, cut: _Cut) -> np.ndarray:
         """Frame tiles moved back less the reference, with the known motion in a tile."""
-        model = self.reference._model
-        smoothing = self.reference.smoothing
+        model = cut.model
+        motion_x, motion_y = self._motion(theta)
+        fraction_x, fraction_y = (motion_x - cut.dx)[cut.tiles], (motion_y - cut.dy)[cut.tiles]
+        residual = moved_each(cut.seen, -fraction_x, -fraction_y, self.reference.smoothing)
         amplitude = theta[2]
-        back = moved_each(seen, -fraction_x[tiles], -fraction_y[tiles], smoothing)
-        residual = back - amplitude * model.base[tiles]
-        # the current transform moves a tile's pixels a little more than its centre
-        lu, lv = model.local[None, None, :], model.local[None, :, None]
-        within_x = theta[3] * lu + theta[4] * lv
-        within_y = theta[5] * lu + theta[6] * lv
-        residual += amplitude * (model.gx[tiles] * within_x + model.gy[tiles] * within_y)
-        return residual - residual.mean(axis=(1, 2), keepdims=True)
+        residual -= amplitude * model.base
+        if np.any(theta[3:]):
+            # the current transform moves a tile's pixels a little more than its centre
+            lu, lv = model.local[None, None, :], model.local[None, :, None]
+            within_x = amplitude * (theta[3] * lu + theta[4] * lv)
+            within_y = amplitude * (theta[5] * lu + theta[6] * lv)
+            residual += model.gx * within_x + model.gy * within_y
+        residual -= residual.mean(axis=(1, 2), keepdims=True)
+        return residual
 
-    def _normal(self, tiles: np.ndarray, used: np.ndarray | None) -> np.ndarray:
-        """Each tile's normal matrix, less the frame's bad pixels: (tiles, 7, 7)."""
-        model = self.reference._model
-        normals = model.normals[tiles]
-        corrected = normals - model.noise[tiles]
-        plain, less = normals.sum(axis=0), corrected.sum(axis=0)
-        if np.all(np.linalg.eigvalsh(less) > 0.1 * np.linalg.eigvalsh(plain)):
-            normals = corrected  # else too little signal to say: keep the plain one
-        if used is None:
-            return normals
-        t, i, j = np.nonzero(~used)
-        with_bad, index = np.unique(t, return_inverse=True)  # only these tiles' columns
-        columns = model_columns(model, tiles[with_bad])[:, index, i, j]
-        normals = normals.copy()
-        np.subtract.at(normals, with_bad[index], np.einsum("ap,bp->pab", columns, columns))
+
+def _normals(model: Model, used: np.ndarray | None) -> np.ndarray:
+    """Each tile's normal matrix, less the frame's bad pixels: (tiles, 7, 7)."""
+    normals = model.normals
+    corrected = normals - model.noise
+    plain, less = normals.sum(axis=0), corrected.sum(axis=0)
+    if np.all(np.linalg.eigvalsh(less) > 0.1 * np.linalg.eigvalsh(plain)):
+        normals = corrected  # else too little signal to say: keep the plain one
+    if used is None:
         return normals
+    t, i, j = np.nonzero(~used)
+    columns = _columns_at(model, t, i, j)
+    normals = normals.copy()
+    np.subtract.at(normals, t, np.einsum("ap,bp->pab", columns, columns))
+    return normals
 
 
 def information(model: Model, basis: np.ndarray) -> np.ndarray:
@@ -344,20 +383,18 @@ def _moved_off(cut: _Cut, motion_x: np.ndarray, motion_y: np.ndarray) -> bool:
     return bool(np.max(far) > _REGATHER)
 
 
-def _scores(model: Model, tiles: np.ndarray, residual: np.ndarray) -> np.ndarray:
+def _scores(model: Model, residual: np.ndarray) -> np.ndarray:
     """Each tile's products of the 7 model columns with the residual: (tiles, 7)."""
-    gx_r = np.einsum("tij,tij->tij", model.gx[tiles], residual)
-    gy_r = np.einsum("tij,tij->tij", model.gy[tiles], residual)
     local = model.local
     sums = []
-    for product in (gx_r, gy_r):
-        total = product.sum(axis=(1, 2))
-        along_u = np.einsum("tij,j->t", product, local)
-        along_v = np.einsum("tij,i->t", product, local)
-        sums.append((total, along_u, along_v))
+    for slope in (model.gx, model.gy):
+        product = slope * residual
+        along_rows = product.sum(axis=2)  # (tiles, i): summed over j
+        along_cols = product.sum(axis=1)  # (tiles, j): summed over i
+        sums.append((along_rows.sum(axis=1), along_cols @ local, along_rows @ local))
     (gx_sum, gx_u, gx_v), (gy_sum, gy_u, gy_v) = sums
-    u, v = model.u[tiles], model.v[tiles]
-    base = np.einsum("tij,tij->t", model.base[tiles], residual)
+    u, v = model.u, model.v
+    base = np.einsum("tij,tij->t", model.base, residual)
     return np.stack(
         (
             -gx_sum,

@@ -29,8 +29,8 @@ from donutguide.measure.fit import (
     Model,
     TileFit,
     information,
-    model_columns,
     noise_normals,
+    with_normals,
 )
 from donutguide.measure.projections import Projections
 from donutguide.measure.robust import MAD_TO_SIGMA
@@ -162,14 +162,8 @@ class PixelReference:
         v = (self.patches.rows + edge + half - 0.5 * (height - 1)) / length
         local = (np.arange(self.tile) - half) / length
         model = Model(base, gx, gy, u, v, local, np.empty(0), length)
-        normals = np.concatenate(
-            [
-                np.einsum("atij,btij->tab", c, c)
-                for c in (model_columns(model, slice(k, k + 256)) for k in range(0, u.size, 256))
-            ]
-        )
         noise = noise_normals(model, self.patches.rows.size, self.noise, self.smoothing)
-        return Model(base, gx, gy, u, v, local, normals, length, noise)
+        return with_normals(model, noise)
 
     def refine(self, frame: Projections, start) -> PixelMatch | None:
         """Refine ``start`` (x, y) on the pixels of ``frame``; None where it cannot.

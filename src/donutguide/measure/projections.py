@@ -56,6 +56,9 @@ class Projections:
         What was taken out of the sums at single pixels (defects, masked pixels).
     invalid : ndarray of int
         Flat indices of the NaN (or infinite) pixels.
+    brightest : (float, int) or None
+        The highest pixel value and how many pixels have it, when known from the
+        search for defects (see `donutguide.measure.sums.PixelSums`).
     """
 
     x: np.ndarray
@@ -73,6 +76,7 @@ class Projections:
     level_y: np.ndarray
     corrections: tuple[np.ndarray, np.ndarray, np.ndarray]
     invalid: np.ndarray
+    brightest: tuple[float, int] | None = None
 
 
 def _fill_nan(image: np.ndarray, sky: float) -> tuple[np.ndarray, np.ndarray]:
@@ -203,4 +207,5 @@ def project(
         level_y=level_y,
         corrections=corrections,
         invalid=invalid,
+        brightest=sums.brightest,
     )

@@ -44,6 +44,9 @@ class PixelSums:
     candidates : ndarray of int64
         Flat (C-order) indices of pixels above the threshold (those the screen
         kept, if one was given).
+    brightest : (float, int) or None
+        The highest pixel value above the threshold and how many pixels have it
+        (the threshold and 0 when no pixel is above it; None without a threshold).
     """
 
     strips: np.ndarray
@@ -53,6 +56,7 @@ class PixelSums:
     columns: np.ndarray
     rows: np.ndarray
     candidates: np.ndarray
+    brightest: tuple[float, int] | None = None
 
 
 def accumulator(dtype: np.dtype) -> np.dtype:
@@ -157,6 +161,7 @@ class _BrightPixels:
         self._screen = screen
         self._bands = list(itertools.pairwise(edges.tolist()))
         self._found = [None] * len(self._bands)
+        self._tops = [(float(threshold), 0)] * len(self._bands)
         self._taken = 0
         self._lock = threading.Lock()
 
@@ -169,7 +174,12 @@ class _BrightPixels:
         """Search the bands that no thread has taken yet."""
         while (band := self._take()) is not None:
             start, stop = self._bands[band]
-            found = _bright(self._image[start:stop], self._threshold)
+            pixels = self._image[start:stop]
+            found = _bright(pixels, self._threshold)
+            if found.size:  # the brightest, while they are in the cache
+                values = pixels[np.divmod(found, pixels.shape[1])]
+                top = values.max()
+                self._tops[band] = (float(top), int(np.count_nonzero(values == top)))
             found += start * self._image.shape[1]
             if self._screen is not None:
                 found = found[self._screen(self._image, found)]
@@ -178,6 +188,11 @@ class _BrightPixels:
     def candidates(self) -> np.ndarray:
         """Flat indices of the bright pixels, once every band has been searched."""
         return np.concatenate(self._found)
+
+    def brightest(self) -> tuple[float, int]:
+        """The highest value of the bright pixels and how many have it (see `PixelSums`)."""
+        top = max(value for value, _ in self._tops)
+        return top, sum(count for value, count in self._tops if value == top)
 
 
 def _strip_sums(image, strip_height: int, block_width: int, n_blocks: int, acc):
@@ -260,14 +275,16 @@ def pixel_sums(
     strips, rest_rows, blocks, rest_cols = _strip_sums(
         image, strip_height, block_width, n_blocks, acc
     )
-    candidates = np.empty(0, dtype=np.int64)
+    candidates, brightest = np.empty(0, dtype=np.int64), None
     if bright is not None:
         bright.search()
         if helper is not None:
             helper.result()  # the band it is on, and any error it met
-        candidates = bright.candidates()
+        candidates, brightest = bright.candidates(), bright.brightest()
     strips = strips.astype(np.float64)
     blocks = blocks.astype(np.float64)
     columns = strips.sum(axis=0) + rest_rows
     rows = np.einsum("rb->r", blocks) + rest_cols  # sum(axis=1) is slow over 16 columns
-    return PixelSums(strips, blocks, strip_height, block_width, columns, rows, candidates)
+    return PixelSums(
+        strips, blocks, strip_height, block_width, columns, rows, candidates, brightest
+    )

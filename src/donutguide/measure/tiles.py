@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import binary_dilation, correlate1d
+from scipy.ndimage import correlate1d
 
 from donutguide.measure.projections import Projections
 
@@ -40,7 +40,6 @@ _PLATEAU = 3  # pixels at the frame's highest value that show it saturated
 _SATURATED_SIGMAS = 50.0  # and that highest value is this far above the sky, at least
 _LINEAR = 0.9  # of the saturation level above the sky: above it, a pixel is not trusted
 _DENSE = 64  # with more bad pixels than one in this many, they are found in a frame-sized image
-_CROSS = np.array([[[0, 1, 0], [1, 1, 1], [0, 1, 0]]], dtype=bool)  # one step, within a patch
 
 
 @dataclass(frozen=True)
@@ -188,13 +187,26 @@ def saturation(projections: Projections) -> float:
     above the sky, as clipped pixels do; from 90 % of that level up, a detector is
     not trusted to be linear.
     """
-    pixels, sky = projections.pixels, projections.sky
+    sky = projections.sky
+    top, count = _highest(projections, sky.level + _SATURATED_SIGMAS * sky.noise)
+    if not top - sky.level > _SATURATED_SIGMAS * sky.noise or count < _PLATEAU:
+        return float("inf")
+    return _LINEAR * (top - sky.level)
+
+
+def _highest(projections: Projections, far: float) -> tuple[float, int]:
+    """The frame's highest pixel value and how many pixels have it.
+
+    Known from the search for defects when a pixel beat its threshold or when
+    that threshold is not above ``far`` (then no pixel is); else looked for.
+    """
+    if projections.brightest is not None:
+        top, count = projections.brightest
+        if count > 0 or not top > far:
+            return top, count
+    pixels = projections.pixels
     top = pixels.max()
-    if not float(top) - sky.level > _SATURATED_SIGMAS * sky.noise:
-        return float("inf")
-    if np.count_nonzero(pixels == top) < _PLATEAU:
-        return float("inf")
-    return _LINEAR * (float(top) - sky.level)
+    return float(top), int(np.count_nonzero(pixels == top))
 
 
 def _inside(patches: Patches, rows: np.ndarray, cols: np.ndarray):
@@ -249,8 +261,24 @@ def bad_patches(projections: Projections, patches: Patches) -> np.ndarray | None
             return None
         bad = np.zeros((patches.rows.size, wide.size, wide.size), dtype=bool)
         bad[patch, i, j] = True
-    bad = binary_dilation(bad, structure=_CROSS, iterations=reach)[:, reach:-reach, reach:-reach]
+    bad = _grown(bad, reach)[:, reach:-reach, reach:-reach]
     return bad if bad.any() else None
+
+
+def _grown(bad: np.ndarray, steps: int) -> np.ndarray:
+    """``bad`` (n, a, b) grown by ``steps`` along rows and columns, within each patch.
+
+    As a binary dilation by a cross ``steps`` times (a diamond), for a fraction of
+    its cost on small patches.
+    """
+    for _ in range(steps):
+        grown = bad.copy()
+        grown[:, 1:, :] |= bad[:, :-1, :]
+        grown[:, :-1, :] |= bad[:, 1:, :]
+        grown[:, :, 1:] |= bad[:, :, :-1]
+        grown[:, :, :-1] |= bad[:, :, 1:]
+        bad = grown
+    return bad
 
 
 def clean_block(projections: Projections, rows: slice, cols: slice) -> np.ndarray:

@@ -158,7 +158,8 @@ class TileFit:
         self.level = saturation(frame)
         self.dropped = ~informative(reference.information, self._inside(theta))
         self._cut: _Cut | None = None
-        self._residuals: dict[bytes, tuple[_Cut, np.ndarray]] = {}  # by the motion made at
+        # by the motion they were made at: the cut, the residual, the tiles' 7 scores
+        self._residuals: dict[bytes, tuple[_Cut, np.ndarray, np.ndarray]] = {}
 
     def drop(self, tiles: np.ndarray) -> None:
         """Leave these tiles out from now on (the residual made is kept for the rest)."""
@@ -169,8 +170,8 @@ class TileFit:
         keep = ~self.dropped[cut.tiles]
         self._cut = self._subset(cut, keep)
         self._residuals = {
-            key: (self._cut, residual[keep])
-            for key, (made, residual) in self._residuals.items()
+            key: (self._cut, residual[keep], scores[keep])
+            for key, (made, residual, scores) in self._residuals.items()
             if made is cut
         }
 
@@ -200,9 +201,8 @@ class TileFit:
     def _subset(self, cut: _Cut, keep: np.ndarray) -> _Cut:
         """The cut of the tiles where ``keep`` is True."""
         used = None if cut.used is None else cut.used[keep]
-        if used is not None and used.all():
-            used = None
-        return self._made(cut.tiles[keep], cut.dx, cut.dy, cut.seen[keep], used)
+        tiles, model = cut.tiles[keep], cut.model.subset(keep)
+        return _Cut(tiles, cut.dx, cut.dy, cut.seen[keep], used, cut.normals[keep], model)
 
     def _made(self, tiles, dx, dy, seen, used) -> _Cut:
         """A cut of ``tiles``, with what depends only on it."""
@@ -247,28 +247,29 @@ class TileFit:
         bad = bad_patches(self.frame, Patches(rows, cols, p.size - 2 * edge))
         return self._made(tiles, dx, dy, seen, None if bad is None else ~bad)
 
-    def _residual_at(self, theta: np.ndarray, cut: _Cut) -> np.ndarray:
-        """The residual of the cut's tiles at ``theta``, made once."""
+    def _residual_at(self, theta: np.ndarray, cut: _Cut) -> tuple[np.ndarray, np.ndarray]:
+        """The residual of the cut's tiles at ``theta`` and their 7 scores, made once."""
         key = theta.tobytes()
-        made, residual = self._residuals.get(key, (None, None))
+        made, residual, scores = self._residuals.get(key, (None, None, None))
         if made is cut:
-            return residual
+            return residual, scores
         residual = self._residual(theta, cut)
         if cut.used is not None:
             residual *= cut.used
-        self._residuals[key] = (cut, residual)
-        return residual
+        scores = _scores(cut.model, residual)
+        self._residuals[key] = (cut, residual, scores)
+        return residual, scores
 
-    def run(self, theta: np.ndarray, basis: np.ndarray) -> FitState | None:
+    def run(self, theta: np.ndarray, basis: np.ndarray, steps: int = _STEPS) -> FitState | None:
         """Steps from ``theta`` on the combinations ``basis`` (None: the fit fails)."""
         theta = theta.copy()
         converged = False
-        for _ in range(_STEPS):
+        for _ in range(steps):
             cut = self._cut_at(theta)
             if cut.tiles.size == 0:
                 return None
-            residual = self._residual_at(theta, cut)
-            scores = _scores(cut.model, residual) @ basis
+            residual, scores = self._residual_at(theta, cut)
+            scores = scores @ basis
             normals = np.einsum("ak,tab,bl->tkl", basis, cut.normals, basis)
             normal = normals.sum(axis=0)
             try:

@@ -181,7 +181,10 @@ class PixelReference:
         state = fit.run(theta, _SHIFT)
         plain = (math.nan, math.nan) if state is None else tuple(map(float, state.theta[:2]))
         if state is not None and self._spread() >= _MIN_SPAN:
-            turned = fit.run(state.at, _SIMILARITY)  # its first step on the last residual
+            # a first step on the last residual says whether the field turned
+            turned = fit.run(state.at, _SIMILARITY, steps=1)
+            if turned is not None and not turned.converged and _turned(turned):
+                turned = fit.run(turned.theta, _SIMILARITY)
             if turned is not None and _turned(turned):
                 state = turned
         if state is not None:

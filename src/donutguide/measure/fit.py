@@ -235,15 +235,15 @@ class TileFit:
         p = reference.patches
         keep = ~self.dropped & self._inside(theta)
         tiles = np.flatnonzero(keep)
+        seen = clean_patches(self.frame, p.subset(tiles), dy[tiles], dx[tiles])
+        bright = seen.max(axis=(1, 2), initial=-np.inf) >= self.level
+        if bright.any():  # saturated, or nearly so: not linear
+            self.dropped[tiles[bright]] = True
+            tiles, seen = tiles[~bright], seen[~bright]
         if tiles.size == 0:
             return _Cut(tiles, dx, dy, None, None, None, None)
-        seen = clean_patches(self.frame, p.subset(keep), dy[keep], dx[keep])
-        bright = seen.max(axis=(1, 2)) >= self.level
-        if bright.any():
-            self.dropped[tiles[bright]] = True
-            return self._gather(theta)
         edge = margin(reference.smoothing)
-        rows, cols = p.rows[keep] + dy[keep] + edge, p.cols[keep] + dx[keep] + edge
+        rows, cols = p.rows[tiles] + dy[tiles] + edge, p.cols[tiles] + dx[tiles] + edge
         bad = bad_patches(self.frame, Patches(rows, cols, p.size - 2 * edge))
         return self._made(tiles, dx, dy, seen, None if bad is None else ~bad)
 
@@ -270,7 +270,7 @@ class TileFit:
                 return None
             residual, scores = self._residual_at(theta, cut)
             scores = scores @ basis
-            normals = np.einsum("ak,tab,bl->tkl", basis, cut.normals, basis)
+            normals = basis.T @ cut.normals @ basis
             normal = normals.sum(axis=0)
             try:
                 solved = np.linalg.solve(normal, scores.sum(axis=0))
@@ -323,14 +323,14 @@ def _normals(model: Model, used: np.ndarray | None) -> np.ndarray:
     t, i, j = np.nonzero(~used)
     columns = _columns_at(model, t, i, j)
     normals = normals.copy()
-    np.subtract.at(normals, t, np.einsum("ap,bp->pab", columns, columns))
+    np.subtract.at(normals, t, columns.T[:, :, None] * columns.T[:, None, :])
     return normals
 
 
 def information(model: Model, basis: np.ndarray) -> np.ndarray:
     """Each tile's information on each combination of ``basis``: (tiles, k)."""
     signal = model.normals if model.noise is None else model.normals - model.noise
-    return np.maximum(np.einsum("ak,tab,bk->tk", basis, signal, basis), 0.0)
+    return np.maximum(np.diagonal(basis.T @ signal @ basis, axis1=1, axis2=2), 0.0)
 
 
 def informative(information: np.ndarray, candidates: np.ndarray) -> np.ndarray:

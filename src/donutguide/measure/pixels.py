@@ -205,7 +205,7 @@ class PixelReference:
 def _outliers(state: FitState, normals: np.ndarray) -> np.ndarray:
     """Tiles whose scores, in units of their own spread, stand far out of the rest."""
     basis = state.basis
-    own = np.einsum("ak,tab,bk->tk", basis, normals, basis)
+    own = np.diagonal(basis.T @ normals @ basis, axis1=1, axis2=2)
     z = np.abs(state.scores / np.sqrt(np.maximum(own, 1e-300)))
     spread = MAD_TO_SIGMA * np.median(z, axis=0)
     return np.any(z > _OUTLIER_SIGMAS * np.maximum(spread, 1e-300), axis=1)

@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 from scipy.ndimage import correlate1d
 
 from donutguide.measure.projections import Projections
@@ -50,13 +51,13 @@ class Patches:
     cols: np.ndarray
     size: int
 
-    def of(self, image: np.ndarray, dy: int = 0, dx: int = 0) -> np.ndarray:
-        """The patches of ``image`` moved by whole pixels (dx, dy): (n, size, size)."""
-        span = np.arange(self.size)
-        return image[
-            (self.rows + dy)[:, None, None] + span[None, :, None],
-            (self.cols + dx)[:, None, None] + span[None, None, :],
-        ]
+    def of(self, image: np.ndarray, dy=0, dx=0) -> np.ndarray:
+        """The patches of ``image`` moved by whole pixels (dx, dy): (n, size, size).
+
+        ``dx`` and ``dy`` are one offset for all patches or one for each.
+        """
+        windows = sliding_window_view(image, (self.size, self.size))
+        return windows[self.rows + dy, self.cols + dx]
 
     def subset(self, keep: np.ndarray) -> Patches:
         """The patches where ``keep`` is True."""
@@ -131,12 +132,15 @@ def moved_each(patches: np.ndarray, shift_x: np.ndarray, shift_y: np.ndarray, si
 
     Moving a patch is two products with banded matrices (rows, then columns):
     a few small matrix products per patch cost less than a multiply-add of the
-    whole stack per tap.
+    whole stack per tap. Patches that all move alike share one pair of matrices.
     """
     size = patches.shape[1]
     inner = size - 2 * margin(sigma)
-    along_y = _banded(_kernels(np.asarray(shift_y, dtype=float), sigma), size, inner)
-    along_x = _banded(_kernels(np.asarray(shift_x, dtype=float), sigma), size, inner)
+    shift_x, shift_y = np.asarray(shift_x, dtype=float), np.asarray(shift_y, dtype=float)
+    if shift_x.size and np.all(shift_x == shift_x[0]) and np.all(shift_y == shift_y[0]):
+        shift_x, shift_y = shift_x[:1], shift_y[:1]
+    along_y = _banded(_kernels(shift_y, sigma), size, inner)
+    along_x = _banded(_kernels(shift_x, sigma), size, inner)
     return along_y @ patches @ np.swapaxes(along_x, 1, 2)
 
 
@@ -284,9 +288,8 @@ def _grown(bad: np.ndarray, steps: int) -> np.ndarray:
 def clean_block(projections: Projections, rows: slice, cols: slice) -> np.ndarray:
     """Pixels of a block less the sky surface and the fixed pattern, defects repaired."""
     row_index, col_index = np.arange(rows.start, rows.stop), np.arange(cols.start, cols.stop)
-    whole = Patches(np.array([rows.start]), np.array([cols.start]), 0)
-    block = _cleaned(projections, whole, row_index[None, :], col_index[None, :])
-    return block[0]
+    block = projections.pixels[rows, cols][None].astype(np.float64)
+    return _cleaned(projections, block, row_index[None, :], col_index[None, :])[0]
 
 
 def clean_patches(projections: Projections, patches: Patches, dy=0, dx=0) -> np.ndarray:
@@ -295,16 +298,14 @@ def clean_patches(projections: Projections, patches: Patches, dy=0, dx=0) -> np.
     ``dx`` and ``dy`` are one offset for all patches or one for each. Only the
     patches' pixels are read.
     """
-    rows = np.broadcast_to(patches.rows + dy, patches.rows.shape)
-    cols = np.broadcast_to(patches.cols + dx, patches.cols.shape)
+    block = patches.of(projections.pixels, dy, dx).astype(np.float64)
     span = np.arange(patches.size)
-    moved = Patches(rows, cols, patches.size)
-    return _cleaned(projections, moved, rows[:, None] + span, cols[:, None] + span)
+    rows, cols = (patches.rows + dy)[:, None] + span, (patches.cols + dx)[:, None] + span
+    return _cleaned(projections, block, rows, cols)
 
 
-def _cleaned(projections: Projections, patches: Patches, row_index, col_index) -> np.ndarray:
-    """Rectangles of pixels (rows ``row_index[k]`` by columns ``col_index[k]``), cleaned."""
-    block = projections.pixels[row_index[:, :, None], col_index[:, None, :]].astype(np.float64)
+def _cleaned(projections: Projections, block, row_index, col_index) -> np.ndarray:
+    """``block`` (n, a, b), at rows ``row_index[k]`` by columns ``col_index[k]``, cleaned."""
     block -= projections.sky.on_grids(row_index, col_index)
     block -= projections.level_x[col_index][:, None, :]
     block -= projections.level_y[row_index][:, :, None]
@@ -316,7 +317,7 @@ def _cleaned(projections: Projections, patches: Patches, row_index, col_index) -
         block -= image[row_index[:, :, None], col_index[:, None, :]]
     elif defect_rows.size:
         height, width = block.shape[1:]
-        tall = Patches(patches.rows, patches.cols, max(height, width))
+        tall = Patches(row_index[:, 0], col_index[:, 0], max(height, width))
         patch, i, j, point = _inside(tall, defect_rows, defect_cols)
         inside = (i < height) & (j < width)
         np.subtract.at(block, (patch[inside], i[inside], j[inside]), excess[point[inside]])

@@ -137,25 +137,21 @@ def full_frame_speed(folder: Path, rng) -> list[str]:
     reference_path = write_fits(folder / "full-reference.fits", reference)
     frame_path = write_fits(folder / "full-frame.fits", frame)
     ours = Reference(reference)
-    rows = []
-    pixels = Reference(reference, refine="pixels")
-    on_pixels = timed(lambda: pixels.measure(frame), repeat=5)[0]
+    pixels = Reference(reference_path, refine="pixels")
     memory = timed(lambda: ours.measure(frame), repeat=15)[0]
     from_file = timed(lambda: ours.measure(frame_path), repeat=15)[0]
+    pixels_file = timed(lambda: pixels.measure(frame_path), repeat=15)[0]
     floor = timed(lambda: frame.copy(), repeat=30)[0]
     column_sum = timed(lambda: frame.sum(axis=0, dtype=np.float64), repeat=30)[0]
     astropy = timed(lambda: fits.getdata(frame_path), repeat=15)[0]
-    rows.append(
-        f"  donutguide, frame in memory     {memory * 1e3:8.2f} ms  {memory / floor:6.1f} x floor"
-    )
-    rows.append(f"  donutguide, FITS file to shift  {from_file * 1e3:8.2f} ms")
-    rows.append(
-        f"  donutguide pixels, in memory    {on_pixels * 1e3:8.2f} ms  "
-        f"{on_pixels / column_sum:6.1f} x sum(axis=0)"
-    )
-    rows.append(f"  one copy of the frame (floor)   {floor * 1e3:8.2f} ms")
-    rows.append(f"  one sum(axis=0) in float64      {column_sum * 1e3:8.2f} ms")
-    rows.append(f"  astropy reading the file        {astropy * 1e3:8.2f} ms")
+    rows = [
+        f"  donutguide, frame in memory     {memory * 1e3:8.2f} ms  {memory / floor:6.1f} x floor",
+        f"  donutguide, FITS file to shift  {from_file * 1e3:8.2f} ms",
+        f"  donutguide pixels, FITS file    {pixels_file * 1e3:8.2f} ms",
+        f"  one copy of the frame (floor)   {floor * 1e3:8.2f} ms",
+        f"  one sum(axis=0) in float64      {column_sum * 1e3:8.2f} ms",
+        f"  astropy reading the file        {astropy * 1e3:8.2f} ms",
+    ]
     donuts = donuts_peer()
     if donuts is not None:
         peer = donuts(reference_path)
@@ -163,8 +159,35 @@ def full_frame_speed(folder: Path, rng) -> list[str]:
         rows.append(
             f"  donuts 0.4.0, file to shift     {theirs * 1e3:8.2f} ms  "
             f"(donutguide {theirs / from_file:.0f}x faster from file, "
-            f"{theirs / memory:.0f}x in memory)"
+            f"{theirs / memory:.0f}x in memory; pixels {theirs / pixels_file:.0f}x from file)"
         )
+    return rows + _pixels_by_size(reference, frame, (2.3, -1.7))
+
+
+def _pixels_by_size(reference, frame, shift, sizes=(2048, 1024, 512, 256)) -> list[str]:
+    """The pixel refinement on crops of one field, against one sum(axis=0) of each crop."""
+    rows = [
+        "\nPixel refinement (refine='pixels'), uint16 in memory, crops of the same field",
+        f"  {'frame':>9} {'ms':>8} {'sum(axis=0)':>12} {'ratio':>7} {'error (px)':>12}",
+    ]
+    times = {}
+    for size in sizes:
+        crop, moved = reference[:size, :size], frame[:size, :size]
+        ours = Reference(crop, refine="pixels")
+        measured = ours.measure(moved)
+        times[size] = timed(lambda ours=ours, moved=moved: ours.measure(moved), repeat=9)[0]
+        column_sum = timed(lambda moved=moved: moved.sum(axis=0, dtype=np.float64), repeat=50)[0]
+        error = max(abs(measured.x - shift[0]), abs(measured.y - shift[1]))
+        trusted = "" if measured.ok else f"  not trusted: {measured.reason}"
+        rows.append(
+            f"  {f'{size}x{size}':>9} {times[size] * 1e3:8.2f} {column_sum * 1e3:9.3f} ms "
+            f"{times[size] / column_sum:7.1f} {error:12.4f}{trusted}"
+        )
+    small, large = min(sizes), max(sizes)
+    rows.append(
+        f"  {small}x{small} over {large}x{large}: {times[small] / times[large]:.3f} "
+        "(the issue's target: <= 0.1)"
+    )
     return rows
 
 

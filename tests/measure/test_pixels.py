@@ -281,3 +281,110 @@ def test_composed_motions_close_over_the_night(real):
     assert np.max(np.abs((composed - direct) @ centre)) < 0.05
     turn = math.degrees(math.atan2(composed[1, 0], composed[0, 0]))
     assert abs(turn - steps[10, 100].rotation) < 0.005
+
+
+def _pixel_parts(shape, seed, n_stars=120, **detector):
+    """A rendered pair's projections and the reference's tiles (the parts the fit uses)."""
+    from donutguide.measure.options import MeasureOptions
+    from donutguide.measure.pixels import PixelReference
+    from donutguide.measure.projections import project
+
+    rng = np.random.default_rng(seed)
+    camera = Detector(shape, read_noise=10.0, seed=seed, **detector)
+    stars = _field(shape, n_stars, rng)
+    options = MeasureOptions()
+    reference = project(render(camera, stars, Gaussian(3.0), rng, sky=SKY), options)
+    frame = project(
+        render(camera, stars.moved(3.4, -2.2), Gaussian(3.0), rng, sky=SKY, cosmic_rays=200),
+        options,
+    )
+    return reference, frame, PixelReference(reference)
+
+
+def test_the_tiles_kept_hold_nearly_all_the_information_of_each_motion():
+    """A fit touches only the tiles richest in information: fewer, losing < 0.5 % of it."""
+    from donutguide.measure.fit import TileFit
+
+    _, frame, pixels = _pixel_parts((1024, 1024), 3, n_stars=500)
+    theta = np.array([3.4, -2.2, 1.0, 0.0, 0.0, 0.0, 0.0])
+    kept = ~TileFit(pixels, frame, theta).dropped
+    information = pixels.information
+    assert 96 <= kept.sum() < 0.8 * kept.size, (kept.sum(), kept.size)
+    share = information[kept].sum(axis=0) / information.sum(axis=0)
+    assert np.all(share >= 0.995), share
+    # far off the frame's edge, only the tiles still inside are chosen from
+    far = np.array([-700.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0])
+    inside = ~TileFit(pixels, frame, far).dropped
+    assert inside.any() and np.all(pixels.patches.cols[inside] >= 700 - pixels.patches.size)
+
+
+def test_the_fit_on_the_chosen_tiles_is_as_precise_as_on_all():
+    """Leaving out the tiles poor in information costs no measurable precision."""
+    import donutguide.measure.fit as fit
+
+    errors = {}
+    for share in (1.0, fit._INFORMATION):
+        with pytest.MonkeyPatch.context() as patch:
+            patch.setattr(fit, "_INFORMATION", share)
+            found, _, bound, trusted = _trials(Gaussian(3.0), 150, trials=6, seed=9)
+        assert trusted == 6
+        errors[share] = np.sqrt(np.mean(found**2, axis=0)).max()
+    assert errors[fit._INFORMATION] < 1.1 * errors[1.0], errors
+    assert errors[fit._INFORMATION] < 2.0 * bound, (errors, bound)
+
+
+def test_patches_are_cleaned_and_masked_as_the_whole_frame_would_be():
+    """Cleaning and masking only the patches gives what the whole frame's would, cut."""
+    from scipy.ndimage import binary_dilation
+
+    from donutguide.measure.tiles import Patches, bad_patches, clean_block, clean_patches
+
+    _, frame, pixels = _pixel_parts((512, 512), 4, hot_columns=3, hot_pixels=200)
+    assert frame.corrections[0].size > 200  # hot columns, hot pixels and cosmic rays
+    patches = pixels.patches
+    dy, dx = np.full(patches.rows.size, 3), np.arange(patches.rows.size) % 3 - 1
+    whole = clean_block(frame, slice(0, 512), slice(0, 512))
+    cut = clean_patches(frame, patches, dy, dx)
+    assert np.allclose(cut, Patches(patches.rows, patches.cols, patches.size).of(whole, dy, dx))
+    bad = np.zeros((512, 512), dtype=bool)
+    bad[frame.corrections[0], frame.corrections[1]] = True
+    bad = binary_dilation(bad, iterations=2)
+    inner = Patches(patches.rows + 9, patches.cols + 9, patches.size - 18)
+    assert np.array_equal(bad_patches(frame, inner), inner.of(bad))
+
+
+def test_a_frame_saturates_where_its_brightest_pixels_say():
+    """The search for defects finds the brightest pixels; the whole frame agrees."""
+    from dataclasses import replace
+
+    from donutguide.measure.options import MeasureOptions
+    from donutguide.measure.projections import project
+    from donutguide.measure.tiles import saturation
+
+    rng = np.random.default_rng(6)
+    for brightest, clips in ((3e6, True), (1e5, False)):
+        camera = Detector((256, 256), read_noise=10.0, full_well=30000.0, seed=1)
+        stars = _field((256, 256), 30, rng, flux=(3e3, brightest))
+        image = render(camera, stars, Gaussian(3.0), rng, sky=SKY)
+        for threshold in (8.0, 80.0):  # below and above the 50 sigmas of a clipped star
+            frame = project(image, MeasureOptions(defect_threshold=threshold))
+            assert frame.brightest is not None
+            level = saturation(frame)
+            assert level == saturation(replace(frame, brightest=None)), (brightest, threshold)
+            assert np.isfinite(level) == clips
+
+
+def test_no_tile_of_the_reference_holds_a_clipped_star_even_in_its_margin():
+    """Smoothing would spread a clipped star's light from the margin into the tile."""
+    from donutguide.measure.options import MeasureOptions
+    from donutguide.measure.pixels import PixelReference
+    from donutguide.measure.projections import project
+
+    rng = np.random.default_rng(12)
+    detector = Detector((512, 512), read_noise=10.0, full_well=30000.0, seed=1)
+    image = render(detector, _field((512, 512), 150, rng, flux=(3e4, 3e6)), Gaussian(3.0), rng)
+    clipped = image == image.max()
+    assert np.count_nonzero(clipped) > 100
+    pixels = PixelReference(project(image, MeasureOptions()))
+    assert pixels.patches.rows.size > 50
+    assert not pixels.patches.of(clipped).any()

@@ -270,6 +270,9 @@ def test_the_tiles_kept_hold_nearly_all_the_information_of_each_motion():
     far = np.array([-700.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0])
     inside = ~TileFit(pixels, frame, far).dropped
     assert inside.any() and np.all(pixels.patches.cols[inside] >= 700 - pixels.patches.size)
+    beyond = np.array([-1100.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0])
+    assert TileFit(pixels, frame, beyond).dropped.all()
+    assert pixels.refine(frame, (-1100.0, 0.0)) is None
 
 
 def test_the_fit_on_the_chosen_tiles_is_as_precise_as_on_all():

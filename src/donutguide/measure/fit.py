@@ -346,6 +346,8 @@ def informative(information: np.ndarray, candidates: np.ndarray) -> np.ndarray:
     """
     keep = np.zeros(information.shape[0], dtype=bool)
     index = np.flatnonzero(candidates)
+    if index.size == 0:  # no tile lies within the frame where the motion puts it
+        return keep
     for column in information[index].T:
         ranked = np.argsort(column)[::-1]
         share = np.cumsum(column[ranked])

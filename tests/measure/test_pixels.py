@@ -290,14 +290,15 @@ def test_the_fit_on_the_chosen_tiles_is_as_precise_as_on_all():
     assert errors[fit._INFORMATION] < 2.0 * bound, (errors, bound)
 
 
-def test_patches_are_cleaned_and_masked_as_the_whole_frame_would_be():
+@pytest.mark.parametrize("hot_pixels", [200, 6000], ids=["few-defects", "many-defects"])
+def test_patches_are_cleaned_and_masked_as_the_whole_frame_would_be(hot_pixels):
     """Cleaning and masking only the patches gives what the whole frame's would, cut."""
     from scipy.ndimage import binary_dilation
 
     from donutguide.measure.tiles import Patches, bad_patches, clean_block, clean_patches
 
-    _, frame, pixels = _pixel_parts((512, 512), 4, hot_columns=3, hot_pixels=200)
-    assert frame.corrections[0].size > 200  # hot columns, hot pixels and cosmic rays
+    _, frame, pixels = _pixel_parts((512, 512), 4, hot_columns=3, hot_pixels=hot_pixels)
+    assert frame.corrections[0].size > 0.6 * hot_pixels  # hot pixels and cosmic rays
     patches = pixels.patches
     dy, dx = np.full(patches.rows.size, 3), np.arange(patches.rows.size) % 3 - 1
     whole = clean_block(frame, slice(0, 512), slice(0, 512))

@@ -6,11 +6,15 @@ field), and they see a field turn. The reference is cut into tiles and only thos
 that carry starlight are kept (`donutguide.measure.tiles`). Both frames are
 smoothed by a Gaussian of 1.5 to 2 px (broader for broad stars: noise in the slopes
 of faint broad stars would otherwise bias the fit); the reference's smoothed tiles
-and their exact slopes are made once. For each frame, each tile is moved back by
-the motion the current transform gives at its centre, and a Gauss–Newton
-(Lucas–Kanade) step fits the residual motion (a shift at the frame centre and a
-2x2 matrix: turn, scale, shear), the frame's transmission and a sky offset in each
-tile. The shift alone is fitted first, then the whole transform.
+and their exact slopes are made once. For each frame, only the tiles that hold
+99.5 % of the information on each motion are used (a few bright stars carry most
+of it), each is moved back by the motion the current transform gives at its
+centre, and a Gauss–Newton (Lucas–Kanade) step fits the residual motion (a shift
+at the frame centre and a 2x2 matrix: turn, scale, shear), the frame's
+transmission and a sky offset in each tile. The shift alone is fitted first; one
+step of the whole transform on the same residual then says whether the field
+turned, and only then is it fitted to the end. From the projections' start the
+shift takes one or two steps, so a frame's tiles are moved once or twice.
 
 The uncertainty comes from the scatter of the tiles' contributions to the fit (a
 cluster-robust sandwich), so it holds whatever the noise's correlation within a

@@ -301,7 +301,11 @@ def test_patches_are_cleaned_and_masked_as_the_whole_frame_would_be(hot_pixels):
     assert frame.corrections[0].size > 0.6 * hot_pixels  # hot pixels and cosmic rays
     patches = pixels.patches
     dy, dx = np.full(patches.rows.size, 3), np.arange(patches.rows.size) % 3 - 1
-    whole = clean_block(frame, slice(0, 512), slice(0, 512))
+    every = np.arange(512)
+    whole = frame.pixels - frame.sky.at(every[:, None], every[None, :])
+    whole -= frame.level_x[None, :] + frame.level_y[:, None]
+    np.subtract.at(whole, frame.corrections[:2], frame.corrections[2])
+    assert np.allclose(clean_block(frame, slice(0, 512), slice(0, 512)), whole)
     cut = clean_patches(frame, patches, dy, dx)
     assert np.allclose(cut, Patches(patches.rows, patches.cols, patches.size).of(whole, dy, dx))
     bad = np.zeros((512, 512), dtype=bool)

@@ -50,19 +50,24 @@ class Sky:
             for c, (a, b) in zip(self.coefficients, _POWERS, strict=False)
         ) + np.zeros_like(u)
 
-    def on_grids(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    def on_grids(self, rows: np.ndarray, cols: np.ndarray, along=None) -> np.ndarray:
         """The surface on grids: ``rows`` (n, a) by ``cols`` (n, b) gives (n, a, b).
 
         Each term is a power of x times a power of y, so the surface on a grid is
         a product of two small matrices: far cheaper than `at` on every pixel.
+        ``along``: values (n, a) and (n, b) to add along each row and each column
+        of the grids, in the same products.
         """
         u = _scaled(np.asarray(cols, dtype=float), self.shape[1])
         v = _scaled(np.asarray(rows, dtype=float), self.shape[0])
-        terms = np.zeros((3, 3))  # terms[power of y, power of x]
+        terms = np.zeros((5, 5))  # terms[power of y, power of x]; then the extra rows, columns
         for c, (a, b) in zip(self.coefficients, _POWERS, strict=False):
             terms[b, a] = c
-        powers_u = np.stack((np.ones_like(u), u, u * u), axis=-1)
-        powers_v = np.stack((np.ones_like(v), v, v * v), axis=-1)
+        terms[3, 3] = terms[4, 4] = 1.0
+        ones_u, ones_v = np.ones_like(u), np.ones_like(v)
+        by_row, by_col = (np.zeros_like(v), np.zeros_like(u)) if along is None else along
+        powers_u = np.stack((ones_u, u, u * u, ones_u, by_col), axis=-1)
+        powers_v = np.stack((ones_v, v, v * v, by_row, ones_v), axis=-1)
         return (powers_v @ terms) @ np.swapaxes(powers_u, -1, -2)
 
     def sums(self, axis: int, start: int = 0, stop: int | None = None) -> np.ndarray:

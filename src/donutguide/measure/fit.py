@@ -320,10 +320,11 @@ def _normals(model: Model, used: np.ndarray | None) -> np.ndarray:
         normals = corrected  # else too little signal to say: keep the plain one
     if used is None:
         return normals
-    t, i, j = np.nonzero(~used)
-    columns = _columns_at(model, t, i, j)
+    t, i, j = np.nonzero(~used)  # in order of the tiles
+    columns = _columns_at(model, t, i, j).T
+    tiles, first = np.unique(t, return_index=True)
     normals = normals.copy()
-    np.subtract.at(normals, t, columns.T[:, :, None] * columns.T[:, None, :])
+    normals[tiles] -= np.add.reduceat(columns[:, :, None] * columns[:, None, :], first)
     return normals
 
 

@@ -6,11 +6,15 @@ field), and they see a field turn. The reference is cut into tiles and only thos
 that carry starlight are kept (`donutguide.measure.tiles`). Both frames are
 smoothed by a Gaussian of 1.5 to 2 px (broader for broad stars: noise in the slopes
 of faint broad stars would otherwise bias the fit); the reference's smoothed tiles
-and their exact slopes are made once. For each frame, each tile is moved back by
-the motion the current transform gives at its centre, and a Gauss–Newton
-(Lucas–Kanade) step fits the residual motion (a shift at the frame centre and a
-2x2 matrix: turn, scale, shear), the frame's transmission and a sky offset in each
-tile. The shift alone is fitted first, then the whole transform.
+and their exact slopes are made once. For each frame, only the tiles that hold
+99.5 % of the information on each motion are used (a few bright stars carry most
+of it), each is moved back by the motion the current transform gives at its
+centre, and a Gauss–Newton (Lucas–Kanade) step fits the residual motion (a shift
+at the frame centre and a 2x2 matrix: turn, scale, shear), the frame's
+transmission and a sky offset in each tile. The shift alone is fitted first; one
+step of the whole transform on the same residual then says whether the field
+turned, and only then is it fitted to the end. From the projections' start the
+shift takes one or two steps, so a frame's tiles are moved once or twice.
 
 The uncertainty comes from the scatter of the tiles' contributions to the fit (a
 cluster-robust sandwich), so it holds whatever the noise's correlation within a
@@ -24,13 +28,20 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from donutguide.measure.fit import FitState, Model, TileFit, model_columns, noise_normals
+from donutguide.measure.fit import (
+    FitState,
+    Model,
+    TileFit,
+    information,
+    noise_normals,
+    with_normals,
+)
 from donutguide.measure.projections import Projections
 from donutguide.measure.robust import MAD_TO_SIGMA
 from donutguide.measure.tiles import (
     TILE,
     Patches,
-    bad_pixels,
+    bad_patches,
     clean_block,
     find_tiles,
     margin,
@@ -129,11 +140,15 @@ class PixelReference:
             np.clip(_SMOOTHING_PER_WIDTH * rms_width(cores, noise), _MIN_SMOOTHING, _MAX_SMOOTHING)
         )
         edge = margin(self.smoothing)
-        inside = cores.max(axis=(1, 2)) < saturation(reference)
+        patches = Patches(rows - edge, cols - edge, tile + 2 * edge)
+        # a clipped star in a tile's margin spreads its light into the tile when smoothed
+        inside = patches.of(clean).max(axis=(1, 2)) < saturation(reference)
         if not inside.any():
             return
-        self.patches = Patches(rows[inside] - edge, cols[inside] - edge, tile + 2 * edge)
-        self._model = self._fit_model(self.patches.of(clean), bad_pixels(reference))
+        self.patches = patches.subset(inside)
+        bad = bad_patches(reference, Patches(rows[inside], cols[inside], tile))
+        self._model = self._fit_model(self.patches.of(clean), bad)
+        self.information = information(self._model, _SIMILARITY)
         self.clusters = np.arange(int(inside.sum()))  # each tile its own block
 
     def _fit_model(self, patches: np.ndarray, bad: np.ndarray | None) -> Model:
@@ -142,7 +157,7 @@ class PixelReference:
         base = moved(patches, 0.0, 0.0, self.smoothing)
         gx, gy = smoothed_gradient(patches, self.smoothing)
         if bad is not None:
-            used = ~self.patches.of(bad)[:, edge:-edge, edge:-edge]
+            used = ~bad
             base, gx, gy = base * used, gx * used, gy * used
         height, width = self.shape
         length = 0.5 * max(height, width)
@@ -151,14 +166,8 @@ class PixelReference:
         v = (self.patches.rows + edge + half - 0.5 * (height - 1)) / length
         local = (np.arange(self.tile) - half) / length
         model = Model(base, gx, gy, u, v, local, np.empty(0), length)
-        normals = np.concatenate(
-            [
-                np.einsum("atij,btij->tab", c, c)
-                for c in (model_columns(model, slice(k, k + 256)) for k in range(0, u.size, 256))
-            ]
-        )
         noise = noise_normals(model, self.patches.rows.size, self.noise, self.smoothing)
-        return Model(base, gx, gy, u, v, local, normals, length, noise)
+        return with_normals(model, noise)
 
     def refine(self, frame: Projections, start) -> PixelMatch | None:
         """Refine ``start`` (x, y) on the pixels of ``frame``; None where it cannot.
@@ -170,19 +179,23 @@ class PixelReference:
         x, y = float(start[0]), float(start[1])
         if self._model is None or not (np.isfinite(x) and np.isfinite(y)):
             return None
-        fit = TileFit(self, frame)
         theta = np.array([x, y, 1.0, 0.0, 0.0, 0.0, 0.0])
+        fit = TileFit(self, frame, theta)
+        theta[2] = fit.transmission(theta)
         state = fit.run(theta, _SHIFT)
         plain = (math.nan, math.nan) if state is None else tuple(map(float, state.theta[:2]))
         if state is not None and self._spread() >= _MIN_SPAN:
-            turned = fit.run(state.theta, _SIMILARITY)
+            # a first step on the last residual says whether the field turned
+            turned = fit.run(state.at, _SIMILARITY, steps=1)
+            if turned is not None and not turned.converged and _turned(turned):
+                turned = fit.run(turned.theta, _SIMILARITY)
             if turned is not None and _turned(turned):
                 state = turned
         if state is not None:
             outliers = _outliers(state, self._model.normals[state.tiles])
             if outliers.any():
                 fit.drop(state.tiles[outliers])
-                state = fit.run(state.theta, state.basis)
+                state = fit.run(state.at, state.basis)
         if state is None:
             return None
         return replace(_match(state, self._model), plain=plain)
@@ -196,7 +209,7 @@ class PixelReference:
 def _outliers(state: FitState, normals: np.ndarray) -> np.ndarray:
     """Tiles whose scores, in units of their own spread, stand far out of the rest."""
     basis = state.basis
-    own = np.einsum("ak,tab,bk->tk", basis, normals, basis)
+    own = np.diagonal(basis.T @ normals @ basis, axis1=1, axis2=2)
     z = np.abs(state.scores / np.sqrt(np.maximum(own, 1e-300)))
     spread = MAD_TO_SIGMA * np.median(z, axis=0)
     return np.any(z > _OUTLIER_SIGMAS * np.maximum(spread, 1e-300), axis=1)

@@ -20,27 +20,21 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from donutguide.errors import InputError
-from donutguide.measure.background import MIN_STRIPS
 from donutguide.measure.coarse import coarse_match
 from donutguide.measure.correlate import AxisMatch, AxisReference
 from donutguide.measure.judge import Evidence, clear, judge
 from donutguide.measure.options import MeasureOptions
-from donutguide.measure.overlap import common_projections
+from donutguide.measure.overlap import refine_on_common_sky
 from donutguide.measure.pixels import PixelMatch, PixelReference
 from donutguide.measure.projections import Projections, project
 from donutguide.measure.shift import Reason, Shift
 from donutguide.measure.stars import BrightPeaks, Stars, stars_in_place
-from donutguide.measure.subpixel import fourier_shift
 from donutguide.measure.tiles import clean_block
-from donutguide.measure.verify import strip_agreement
+from donutguide.measure.verify import similarity
 
 __all__ = ["MIN_SIZE", "ProjectionReference"]
 
 MIN_SIZE = 4
-_REFINE_LAGS = 2
-_REFINE_EDGE = 8
-_REFINE_STEPS = 2
-_REFINE_TOLERANCE = 0.02  # px: a cut this far off changes the result by < 1e-3 px
 _INNER_LEAST = 32  # px: a frame less its edge band must keep at least this much
 # refusals that a turn or a change of scale, unseen by the projections, may explain
 _NEAR_COARSE = 1.0  # px: a refinement of the 2-D match is kept only this near it
@@ -212,7 +206,7 @@ class ProjectionReference:
             _first_guess(reduced.x, found_x, start_x, frame.noise_x),
             _first_guess(reduced.y, found_y, start_y, frame.noise_y),
         )
-        along_x, along_y = self._refine(reduced, frame, *first)
+        along_x, along_y = refine_on_common_sky(reduced.projections, frame, first, self.options)
         along_x = replace(along_x, significance=found_x.significance)
         along_y = replace(along_y, significance=found_y.significance)
         evidence = Evidence(along_x, along_y, similarity, fallback=fallback, empty=_is_empty(frame))
@@ -268,7 +262,9 @@ class ProjectionReference:
         coarse = coarse_match(clean, _cleaned(frame), reach, noise)
         if coarse is None or not np.isfinite(coarse.x + coarse.y):
             return refused
-        along_x, along_y = self._refine(reduced, frame, coarse.x, coarse.y)
+        along_x, along_y = refine_on_common_sky(
+            reference, frame, (coarse.x, coarse.y), self.options
+        )
         # the projections of a faint frame wander from a good start: the 2-D match of
         # unbinned frames is the better answer; a binned one is refined on the projections
         # if they stay near it (else it stands, with no uncertainty to trust it by)
@@ -279,7 +275,7 @@ class ProjectionReference:
         evidence = Evidence(
             replace(along_x, significance=coarse.significance),
             replace(along_y, significance=coarse.significance),
-            _similarity(reference, frame, along_x.shift, along_y.shift),
+            similarity(reference, frame, along_x.shift, along_y.shift),
             distinct=coarse.distinct,
         )
         pixel = self._on_pixels(reduced, frame, along_x, along_y)
@@ -313,47 +309,6 @@ class ProjectionReference:
             evidence = replace(evidence, **found)
             code, words = judge(evidence, self.options)
         return code, words, evidence
-
-    def _refine(self, reduced: _Reduced, frame: Projections, start_x: float, start_y: float):
-        """Sub-pixel shifts from the projections of the sky both frames cover.
-
-        Each round cuts both frames to their common sky at the current shift:
-        across each projection by weighting the boundary rows (columns), along
-        it by moving the frame's projection back by the sub-pixel part before
-        cutting at whole pixels. A star cut by the edge of the overlap is then
-        cut the same way in both. From a good first guess one round is enough;
-        a second is made when the first moved the shift by more than a little.
-        """
-        shift = [float(start_x), float(start_y)]
-        noise = (reduced.projections.sky.noise, frame.sky.noise)
-        matches = [None, None]
-        for _ in range(_REFINE_STEPS):
-            both = common_projections(reduced.projections, frame, *shift)
-            steps = []
-            for axis, (reference, projection, seen_reference, seen_frame) in enumerate(both):
-                other = both[1 - axis][2]
-                across = other.stop - other.start
-                whole = int(np.rint(shift[axis]))
-                if shift[axis] != whole:
-                    projection = fourier_shift(projection, whole - shift[axis])
-                cut = AxisReference(
-                    reference[seen_reference],
-                    noise[0] * np.sqrt(across),
-                    _REFINE_LAGS,
-                    self.options.estimator,
-                    self.options.lowpass,
-                    edge=_REFINE_EDGE,
-                    search=False,
-                )
-                match = cut.refine_near_zero(projection[seen_frame], noise[1] * np.sqrt(across))
-                if not np.isfinite(match.shift):
-                    return match, match
-                shift[axis] += match.shift
-                matches[axis] = match
-                steps.append(abs(match.shift))
-            if max(steps) < _REFINE_TOLERANCE:
-                break
-        return tuple(replace(m, shift=s) for m, s in zip(matches, shift, strict=True))
 
     def _at_guide_point(self, x: float, y: float, pixel: PixelMatch | None) -> tuple[float, float]:
         """The motion at the option's guide point, from that at the centre and the turn."""
@@ -396,14 +351,14 @@ class ProjectionReference:
         found that way (`MeasureOptions.clear_similarity`).
         """
         best = (int(xs[0]), int(ys[0]))
-        best_similarity = _similarity(reference, frame, *best)
+        best_similarity = similarity(reference, frame, *best)
         if not best_similarity < self.options.min_similarity:
             return (*best, best_similarity, False)
         for x in xs:
             for y in ys:
-                similarity = _similarity(reference, frame, float(x), float(y))
-                if similarity > best_similarity:
-                    best, best_similarity = (int(x), int(y)), similarity
+                agreement = similarity(reference, frame, float(x), float(y))
+                if agreement > best_similarity:
+                    best, best_similarity = (int(x), int(y)), agreement
         return (*best, best_similarity, True)
 
     @property
@@ -458,25 +413,3 @@ def _first_guess(axis: AxisReference, found, start: int, noise: float) -> float:
     """The sub-pixel peak of the whole-frame correlation, or ``start`` if it fails."""
     guess = axis.refine(found, start, noise).shift
     return guess if np.isfinite(guess) and abs(guess - start) <= 1.0 else float(start)
-
-
-def _similarity(reference: Projections, frame: Projections, x: float, y: float) -> float:
-    """The smaller strip agreement of the two axes (NaN for too few strips)."""
-    if min(reference.strips_x.shape[0], reference.strips_y.shape[0]) < MIN_STRIPS:
-        return float("nan")
-    agreements = []
-    for strips, along, across, width in (
-        ("strips_x", x, y, "strip_height"),
-        ("strips_y", y, x, "block_width"),
-    ):
-        strip = getattr(reference, width)
-        noise = (
-            reference.sky.noise * np.sqrt(strip),
-            frame.sky.noise * np.sqrt(getattr(frame, width)),
-        )
-        agreements.append(
-            strip_agreement(
-                getattr(reference, strips), getattr(frame, strips), along, across, strip, noise
-            )
-        )
-    return min(agreements)

@@ -10,13 +10,22 @@ small shifts cost little.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from functools import lru_cache
 
 import numpy as np
 
+from donutguide.measure.correlate import AxisMatch, AxisReference
+from donutguide.measure.options import MeasureOptions
 from donutguide.measure.projections import Projections
+from donutguide.measure.subpixel import fourier_shift
 
-__all__ = ["common_projections", "coverage", "overlap"]
+__all__ = ["common_projections", "coverage", "overlap", "refine_on_common_sky"]
+
+_REFINE_LAGS = 2
+_REFINE_EDGE = 8
+_REFINE_STEPS = 2
+_REFINE_TOLERANCE = 0.02  # px: a cut this far off changes the result by < 1e-3 px
 
 
 def overlap(length: int, shift: int) -> tuple[slice, slice]:
@@ -99,3 +108,47 @@ def common_projections(reference: Projections, frame: Projections, shift_x: floa
             )
         )
     return projections[0], projections[1]
+
+
+def refine_on_common_sky(
+    reference: Projections, frame: Projections, start, options: MeasureOptions
+) -> tuple[AxisMatch, AxisMatch]:
+    """Sub-pixel shifts (x, y) from the projections of the sky both frames cover.
+
+    Each round cuts both frames to their common sky at the current shift:
+    across each projection by weighting the boundary rows (columns), along
+    it by moving the frame's projection back by the sub-pixel part before
+    cutting at whole pixels. A star cut by the edge of the overlap is then
+    cut the same way in both. From a good first guess (``start``) one round is
+    enough; a second is made when the first moved the shift by more than a little.
+    """
+    shift = [float(start[0]), float(start[1])]
+    noise = (reference.sky.noise, frame.sky.noise)
+    matches = [None, None]
+    for _ in range(_REFINE_STEPS):
+        both = common_projections(reference, frame, *shift)
+        steps = []
+        for axis, (ours, projection, seen_reference, seen_frame) in enumerate(both):
+            other = both[1 - axis][2]
+            across = other.stop - other.start
+            whole = int(np.rint(shift[axis]))
+            if shift[axis] != whole:
+                projection = fourier_shift(projection, whole - shift[axis])
+            cut = AxisReference(
+                ours[seen_reference],
+                noise[0] * np.sqrt(across),
+                _REFINE_LAGS,
+                options.estimator,
+                options.lowpass,
+                edge=_REFINE_EDGE,
+                search=False,
+            )
+            match = cut.refine_near_zero(projection[seen_frame], noise[1] * np.sqrt(across))
+            if not np.isfinite(match.shift):
+                return match, match
+            shift[axis] += match.shift
+            matches[axis] = match
+            steps.append(abs(match.shift))
+        if max(steps) < _REFINE_TOLERANCE:
+            break
+    return tuple(replace(m, shift=s) for m, s in zip(matches, shift, strict=True))

@@ -11,7 +11,32 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["strip_agreement"]
+from donutguide.measure.background import MIN_STRIPS
+from donutguide.measure.projections import Projections
+
+__all__ = ["similarity", "strip_agreement"]
+
+
+def similarity(reference: Projections, frame: Projections, x: float, y: float) -> float:
+    """The smaller strip agreement of the two axes at the shift (x, y) (NaN: too few strips)."""
+    if min(reference.strips_x.shape[0], reference.strips_y.shape[0]) < MIN_STRIPS:
+        return float("nan")
+    agreements = []
+    for strips, along, across, width in (
+        ("strips_x", x, y, "strip_height"),
+        ("strips_y", y, x, "block_width"),
+    ):
+        strip = getattr(reference, width)
+        noise = (
+            reference.sky.noise * np.sqrt(strip),
+            frame.sky.noise * np.sqrt(getattr(frame, width)),
+        )
+        agreements.append(
+            strip_agreement(
+                getattr(reference, strips), getattr(frame, strips), along, across, strip, noise
+            )
+        )
+    return min(agreements)
 
 
 def strip_agreement(

@@ -295,7 +295,7 @@ def test_patches_are_cleaned_and_masked_as_the_whole_frame_would_be(hot_pixels):
     """Cleaning and masking only the patches gives what the whole frame's would, cut."""
     from scipy.ndimage import binary_dilation
 
-    from donutguide.measure.tiles import Patches, bad_patches, clean_block, clean_patches
+    from donutguide.measure.tiles import Patches, bad_patches, clean_frame, clean_patches
 
     _, frame, pixels = _pixel_parts((512, 512), 4, hot_columns=3, hot_pixels=hot_pixels)
     assert frame.corrections[0].size > 0.6 * hot_pixels  # hot pixels and cosmic rays
@@ -305,7 +305,7 @@ def test_patches_are_cleaned_and_masked_as_the_whole_frame_would_be(hot_pixels):
     whole = frame.pixels - frame.sky.at(every[:, None], every[None, :])
     whole -= frame.level_x[None, :] + frame.level_y[:, None]
     np.subtract.at(whole, frame.corrections[:2], frame.corrections[2])
-    assert np.allclose(clean_block(frame, slice(0, 512), slice(0, 512)), whole)
+    assert np.allclose(clean_frame(frame), whole)
     cut = clean_patches(frame, patches, dy, dx)
     assert np.allclose(cut, Patches(patches.rows, patches.cols, patches.size).of(whole, dy, dx))
     bad = np.zeros((512, 512), dtype=bool)

@@ -29,15 +29,15 @@ from donutguide.measure.pixels import PixelMatch, PixelReference
 from donutguide.measure.projections import Projections, project
 from donutguide.measure.shift import Reason, Shift
 from donutguide.measure.stars import BrightPeaks, Stars, stars_in_place
-from donutguide.measure.tiles import clean_block
+from donutguide.measure.tiles import clean_frame
 from donutguide.measure.verify import similarity
 
 __all__ = ["MIN_SIZE", "ProjectionReference"]
 
 MIN_SIZE = 4
 _INNER_LEAST = 32  # px: a frame less its edge band must keep at least this much
-# refusals that a turn or a change of scale, unseen by the projections, may explain
 _NEAR_COARSE = 1.0  # px: a refinement of the 2-D match is kept only this near it
+# refusals that a turn or a change of scale, unseen by the projections, may explain
 _A_TURN_MAY_EXPLAIN = (Reason.NOT_ALIGNED, Reason.STARS_MISSING, Reason.STARS_UNKNOWN)
 _PIXELS_AGREE = 2.0  # px: the pixels' answer is kept when within this of the projections'
 
@@ -215,7 +215,7 @@ class ProjectionReference:
         if code in _A_TURN_MAY_EXPLAIN and pixel is None and not self._refines:
             # the projections cannot see a turn: the pixels can, and judge against it
             pixel = self._on_pixels(reduced, frame, along_x, along_y)
-            if pixel is not None and (pixel.rotation, pixel.scale) != (0.0, 1.0):
+            if pixel is not None and pixel.turned:
                 code, words, evidence = self._judged(reduced, frame, evidence, pixel)
             else:
                 pixel = None
@@ -253,13 +253,13 @@ class ProjectionReference:
         reference = reduced.projections
         if reduced is self._reduced:
             if self._clean is None:
-                self._clean = _cleaned(reference)
+                self._clean = clean_frame(reference)
             clean = self._clean
         else:
-            clean = _cleaned(reference)
+            clean = clean_frame(reference)
         reach = self.options.max_shift or 0.5 * max(self.shape)
         noise = (reference.sky.noise, frame.sky.noise)
-        coarse = coarse_match(clean, _cleaned(frame), reach, noise)
+        coarse = coarse_match(clean, clean_frame(frame), reach, noise)
         if coarse is None or not np.isfinite(coarse.x + coarse.y):
             return refused
         along_x, along_y = refine_on_common_sky(
@@ -301,7 +301,7 @@ class ProjectionReference:
                 evidence,
                 x=replace(evidence.x, shift=pixel.x, sigma=pixel.sigma_x),
                 y=replace(evidence.y, shift=pixel.y, sigma=pixel.sigma_y),
-                turned=(pixel.rotation, pixel.scale) != (0.0, 1.0),
+                turned=pixel.turned,
             )
         code, words = judge(evidence, self.options)
         if code is Reason.TRUSTED:
@@ -326,9 +326,9 @@ class ProjectionReference:
         """The projections' shift refined on the pixels near stars, or None.
 
         None when no tile of the reference carries starlight where the frame has it, or
-        when the fit does not converge
-        within 2 px of the projections' answer (compared on the tiles' mean motion,
-        which is what the projections see): the projections' answer stands.
+        when the fit does not converge within 2 px of the projections' answer (compared
+        on the tiles' mean motion, which is what the projections see): the projections'
+        answer stands.
         """
         if reduced is self._reduced:
             if self._pixels is None:
@@ -391,12 +391,6 @@ def _edges_may_explain(shift: Shift) -> bool:
     return shift.code in (Reason.NOT_ALIGNED, Reason.WRONG_MATCH, Reason.NOT_FINITE) or not (
         math.isfinite(shift.x) and math.isfinite(shift.y)
     )
-
-
-def _cleaned(projections: Projections) -> np.ndarray:
-    """The whole frame less its sky and fixed pattern, defects repaired."""
-    height, width = projections.pixels.shape
-    return clean_block(projections, slice(0, height), slice(0, width))
 
 
 def _flux_ratio(along_x: AxisMatch, along_y: AxisMatch) -> float:

@@ -64,24 +64,12 @@ def judge(evidence: Evidence, options: MeasureOptions) -> tuple[Reason, str]:
 
     The checks, in order: an empty frame; a 2-D match standing clearly above the
     next best place; each axis (a peak at the edge of the search or none, its
-    significance, its sign, its uncertainty); more light than
-    the reference lining up only weakly; the strips' 2-D agreement (unless the
-    pixels measured a turn); a finite shift; the reference's stars, then the
-    frame's, where the motion puts them.
+    significance, its sign, its uncertainty); more light than the reference lining
+    up only weakly; the strips' 2-D agreement (unless the pixels measured a turn);
+    a finite shift; the reference's stars, then the frame's, where the motion puts
+    them.
     """
-    if evidence.empty:
-        return Reason.EMPTY, "the frame is empty: all its pixels have the same value"
-    code, words = _distinct(evidence, options)
-    if code is not Reason.TRUSTED:
-        return code, words
-    refused = [
-        verdict
-        for name, axis in (("x", evidence.x), ("y", evidence.y))
-        if (verdict := _axis(name, axis, options))[0] is not Reason.TRUSTED
-    ]
-    if refused:
-        return refused[0][0], "; ".join(words for _, words in refused)
-    for check in (_two_d, _finite, _stars):
+    for check in (_empty, _distinct, _axes, _two_d, _finite, _stars):
         code, words = check(evidence, options)
         if code is not Reason.TRUSTED:
             return code, words
@@ -97,6 +85,24 @@ def clear(shift: Shift, options: MeasureOptions) -> bool:
     """
     lines_up = shift.similarity >= options.clear_similarity or shift.rotation or shift.scale != 1
     return shift.ok and bool(lines_up) and shift.flux_ratio <= options.max_brighter
+
+
+def _empty(evidence: Evidence, options: MeasureOptions) -> tuple[Reason, str]:
+    if evidence.empty:
+        return Reason.EMPTY, "the frame is empty: all its pixels have the same value"
+    return Reason.TRUSTED, ""
+
+
+def _axes(evidence: Evidence, options: MeasureOptions) -> tuple[Reason, str]:
+    """Each axis's refusal, both said; the code is the first axis's refused."""
+    refused = [
+        verdict
+        for name, axis in (("x", evidence.x), ("y", evidence.y))
+        if (verdict := _axis(name, axis, options))[0] is not Reason.TRUSTED
+    ]
+    if not refused:
+        return Reason.TRUSTED, ""
+    return refused[0][0], "; ".join(words for _, words in refused)
 
 
 def _axis(name: str, axis: AxisMatch, options: MeasureOptions) -> tuple[Reason, str]:

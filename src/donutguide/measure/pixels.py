@@ -42,7 +42,7 @@ from donutguide.measure.tiles import (
     TILE,
     Patches,
     bad_patches,
-    clean_block,
+    clean_frame,
     find_tiles,
     margin,
     moved,
@@ -109,6 +109,11 @@ class PixelMatch:
     converged: bool
     plain: tuple[float, float] = (math.nan, math.nan)
 
+    @property
+    def turned(self) -> bool:
+        """Whether a turn or a change of scale was measured (not the plain shift alone)."""
+        return (self.rotation, self.scale) != (0.0, 1.0)
+
 
 class PixelReference:
     """The reference's tiles that carry starlight, ready to refine motions on.
@@ -130,7 +135,7 @@ class PixelReference:
         self._model: Model | None = None
         if tile < _MIN_BIN or not noise > 0:
             return
-        clean = clean_block(reference, slice(0, self.shape[0]), slice(0, self.shape[1]))
+        clean = clean_frame(reference)
         rows, cols = find_tiles(clean[start:-start, start:-start], noise, tile)
         if rows.size == 0:
             return

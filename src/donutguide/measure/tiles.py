@@ -19,7 +19,7 @@ from donutguide.measure.projections import Projections
 __all__ = [
     "Patches",
     "bad_patches",
-    "clean_block",
+    "clean_frame",
     "clean_patches",
     "find_tiles",
     "margin",
@@ -285,11 +285,11 @@ def _grown(bad: np.ndarray, steps: int) -> np.ndarray:
     return bad
 
 
-def clean_block(projections: Projections, rows: slice, cols: slice) -> np.ndarray:
-    """Pixels of a block less the sky surface and the fixed pattern, defects repaired."""
-    row_index, col_index = np.arange(rows.start, rows.stop), np.arange(cols.start, cols.stop)
-    block = projections.pixels[rows, cols][None].astype(np.float64)
-    return _cleaned(projections, block, row_index[None, :], col_index[None, :])[0]
+def clean_frame(projections: Projections) -> np.ndarray:
+    """The whole frame less the sky surface and the fixed pattern, defects repaired."""
+    height, width = projections.pixels.shape
+    block = projections.pixels[None].astype(np.float64)
+    return _cleaned(projections, block, np.arange(height)[None, :], np.arange(width)[None, :])[0]
 
 
 def clean_patches(projections: Projections, patches: Patches, dy=0, dx=0) -> np.ndarray:

@@ -127,11 +127,10 @@ class MeasureOptions:
         for name in ("min_similarity", "clear_similarity", "min_found"):
             _check_number(name, getattr(self, name), "a number from 0 to 1", maximum=1.0)
         _check_number("max_brighter", self.max_brighter, "a positive number")
-        _check_number("min_distinct", self.min_distinct, "a number >= 1", minimum=1.0)
-        if not isinstance(self.min_stars, (int, np.integer)) or isinstance(self.min_stars, bool):
-            msg = f"min_stars must be a whole number >= 1, got {self.min_stars!r}"
-            raise InputError(msg)
-        if self.min_stars < 1:
+        _check_number("min_distinct", self.min_distinct, "a number above 1", minimum=1.0)
+        stars = self.min_stars
+        whole = isinstance(stars, (int, np.integer)) and not isinstance(stars, (bool, np.bool_))
+        if not (whole and stars >= 1):
             msg = f"min_stars must be a whole number >= 1, got {self.min_stars!r}"
             raise InputError(msg)
         if self.lowpass is not None:

@@ -4,12 +4,22 @@ A faint field (a globular cluster at 5 s, one star at the limit of detection) or
 banded one holds too little starlight per row or column for its projections, yet
 plenty in its pixels taken together. Both frames, cleaned of sky, fixed pattern and
 defects, are binned to at most `_SIDE` px a side and cross-correlated in 2-D by FFT
-(zero-padded: no wrap-around). The highest peak within the search is the whole-bin
-motion, refined by a parabola on each axis; the engine refines it further on the
-projections of the common sky and on the pixels. Its significance is the peak's
-height over the spread of the correlation elsewhere, and its distinctness the
-peak's height over the next highest peak away from it: another field gives many
-peaks of about the same height.
+(zero-padded: no wrap-around). Structure broader than `_BROAD` px (a cluster's
+unresolved glow, what is left of the sky) is taken out first: it would make the
+peak a wide hump with no clear top.
+
+An uncalibrated detector adds its own pattern (warm and hot pixels, dark
+structure), the same at the same pixels in every frame. It correlates only at zero
+lag and only there: a spike one pixel wide, narrower than any star's correlation
+peak can be (`detector_spike`). When the correlation of the unbinned frames shows
+such a spike, its height is taken out of the binned correlation at zero lag; the
+stars' own peak, at zero lag or elsewhere, stays.
+
+The highest peak within the search is the whole-bin motion, refined by a parabola
+on each axis; the engine refines it further on the projections of the common sky
+and on the pixels. Its significance is the peak's height over the spread of the
+correlation elsewhere, and its distinctness the peak's height over the next
+highest peak away from it: another field gives many peaks of about the same height.
 """
 
 from __future__ import annotations
@@ -19,15 +29,19 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import fft
+from scipy.ndimage import gaussian_filter
 
 from donutguide.measure.robust import MAD_TO_SIGMA
 from donutguide.measure.subpixel import parabola_peak
+from donutguide.measure.unbinned import refine_unbinned
 
-__all__ = ["CoarseMatch", "coarse_match"]
+__all__ = ["CoarseMatch", "coarse_match", "detector_spike"]
 
 _SIDE = 256  # px: the binned frames are at most this long a side
 _APART = 2  # bins: peaks closer than this to the highest are part of it
 _FEWEST = 8  # bins: a binned frame shorter than this a side holds too little to match
+_BROAD = 16.0  # px: structure broader than this (Gaussian sigma) is taken out before matching
+_SPIKE = 2.0  # a zero-lag step this many times the next one is the detector's, not a star's
 
 
 @dataclass(frozen=True)
@@ -53,7 +67,58 @@ def _binned(image: np.ndarray, factor: int) -> np.ndarray:
     binned = blocks.sum(axis=(1, 3))
     # banding that differs from frame to frame: take out what each row and column shares
     binned -= np.median(binned, axis=1, keepdims=True)
-    return binned - np.median(binned, axis=0, keepdims=True)
+    binned -= np.median(binned, axis=0, keepdims=True)
+    return binned - gaussian_filter(binned, _broad(factor))
+
+
+def _broad(factor: int) -> float:
+    """Sigma, in bins, of the structure taken out of frames binned by ``factor``."""
+    return _BROAD / factor
+
+
+def _spike_gain(factor: int) -> float:
+    """What a white pattern's zero-lag correlation becomes once binned and `_broad` removed.
+
+    Binning sums it (its zero-lag correlation unchanged); taking out the broad
+    structure, ``b - g * b`` with ``g`` a Gaussian, scales it by the sum of the
+    squared taps of ``delta - g``.
+    """
+    sigma = _broad(factor)
+    half = int(math.ceil(4 * sigma))
+    impulse = np.zeros((2 * half + 1, 2 * half + 1))
+    impulse[half, half] = 1.0
+    taps = impulse - gaussian_filter(impulse, sigma, mode="constant")
+    return float(np.sum(taps**2))
+
+
+def _lagged(reference: np.ndarray, frame: np.ndarray, dy: int, dx: int) -> float:
+    """The correlation of the unbinned frames at one lag: sum of reference(p) frame(p + d)."""
+    height, width = reference.shape
+    ours = reference[max(0, -dy) : height + min(0, -dy), max(0, -dx) : width + min(0, -dx)]
+    theirs = frame[max(0, dy) : height + min(0, dy), max(0, dx) : width + min(0, dx)]
+    return float(np.vdot(ours, theirs))
+
+
+def detector_spike(reference: np.ndarray, frame: np.ndarray) -> float:
+    """The part of the frames' zero-lag correlation that is the detector's own pattern (or 0).
+
+    The correlation at lag 0 (``c0``), at the four lags one pixel away (mean
+    ``c1``) and the four two pixels away (``c2``). A star's correlation peak falls
+    smoothly: even an under-sampled star (FWHM 1.5 px) drops no more from lag 1 to
+    lag 0 than from lag 2 to lag 1. A pattern fixed at the same pixels of both
+    frames adds to lag 0 alone. When the step ``c0 - c1`` is more than `_SPIKE`
+    times ``|c1 - c2|``, the excess over the straight line through ``c2`` and ``c1``
+    (which a smooth peak's top lies above: the estimate leans low) is the detector's.
+    """
+    if min(reference.shape) < 5:
+        return 0.0
+    near = [(0, 1), (0, -1), (1, 0), (-1, 0)]
+    c0 = _lagged(reference, frame, 0, 0)
+    c1 = float(np.mean([_lagged(reference, frame, dy, dx) for dy, dx in near]))
+    c2 = float(np.mean([_lagged(reference, frame, 2 * dy, 2 * dx) for dy, dx in near]))
+    if not c0 - c1 > _SPIKE * abs(c1 - c2):
+        return 0.0
+    return c0 - (2 * c1 - c2)
 
 
 def coarse_match(
@@ -79,9 +144,16 @@ def coarse_match(
     most = int(min(reach / factor, height - 2, width - 2))
     lags = np.arange(-most, most + 1)
     spectrum = fft.rfft2(theirs, shape) * np.conj(fft.rfft2(ours, shape))
-    dx, dy, significance, distinct, peak = _peak(fft.irfft2(spectrum, shape), lags)
-    sigmas = (math.nan, math.nan) if factor > 1 else _sigmas(ours, peak, noise)
-    return CoarseMatch(dx * factor, dy * factor, significance, distinct, *sigmas)
+    correlation = fft.irfft2(spectrum, shape)
+    correlation[0, 0] -= detector_spike(reference, frame) * _spike_gain(factor)
+    dx, dy, significance, distinct, peak = _peak(correlation, lags)
+    if factor == 1:
+        return CoarseMatch(dx, dy, significance, distinct, *_sigmas(ours, peak, noise))
+    broad = [image - gaussian_filter(image, _BROAD) for image in (reference, frame)]
+    refined = refine_unbinned(*broad, (dx * factor, dy * factor), factor)
+    if refined is None:
+        return CoarseMatch(dx * factor, dy * factor, significance, distinct)
+    return CoarseMatch(refined[0], refined[1], significance, distinct, *refined[2:])
 
 
 def _peak(correlation: np.ndarray, lags: np.ndarray) -> tuple[float, ...]:

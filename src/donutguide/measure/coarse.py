@@ -8,12 +8,11 @@ defects, are binned to at most `_SIDE` px a side and cross-correlated in 2-D by 
 unresolved glow, what is left of the sky) is taken out first: it would make the
 peak a wide hump with no clear top.
 
-An uncalibrated detector adds its own pattern (warm and hot pixels, dark
-structure), the same at the same pixels in every frame. It correlates only at zero
-lag and only there: a spike one pixel wide, narrower than any star's correlation
-peak can be (`detector_spike`). When the correlation of the unbinned frames shows
-such a spike, its height is taken out of the binned correlation at zero lag; the
-stars' own peak, at zero lag or elsewhere, stays.
+An uncalibrated detector's own pattern, the same at the same pixels in every
+frame, correlates at zero lag alone: when the unbinned frames show that spike
+(`fixed`), its height is taken out of the binned correlation at zero lag; the
+stars' own peak, at zero lag or elsewhere, stays. A binned answer is then refined
+on the unbinned pixels (`unbinned`).
 
 The highest peak within the search is the whole-bin motion, refined by a parabola
 on each axis; the engine refines it further on the projections of the common sky
@@ -31,17 +30,17 @@ import numpy as np
 from scipy import fft
 from scipy.ndimage import gaussian_filter
 
+from donutguide.measure.fixed import detector_spike
 from donutguide.measure.robust import MAD_TO_SIGMA
 from donutguide.measure.subpixel import parabola_peak
 from donutguide.measure.unbinned import refine_unbinned
 
-__all__ = ["CoarseMatch", "coarse_match", "detector_spike"]
+__all__ = ["CoarseMatch", "coarse_match"]
 
 _SIDE = 256  # px: the binned frames are at most this long a side
 _APART = 2  # bins: peaks closer than this to the highest are part of it
 _FEWEST = 8  # bins: a binned frame shorter than this a side holds too little to match
 _BROAD = 16.0  # px: structure broader than this (Gaussian sigma) is taken out before matching
-_SPIKE = 2.0  # a zero-lag step this many times the next one is the detector's, not a star's
 
 
 @dataclass(frozen=True)
@@ -84,41 +83,11 @@ def _spike_gain(factor: int) -> float:
     squared taps of ``delta - g``.
     """
     sigma = _broad(factor)
-    half = int(math.ceil(4 * sigma))
+    half = math.ceil(4 * sigma)
     impulse = np.zeros((2 * half + 1, 2 * half + 1))
     impulse[half, half] = 1.0
     taps = impulse - gaussian_filter(impulse, sigma, mode="constant")
     return float(np.sum(taps**2))
-
-
-def _lagged(reference: np.ndarray, frame: np.ndarray, dy: int, dx: int) -> float:
-    """The correlation of the unbinned frames at one lag: sum of reference(p) frame(p + d)."""
-    height, width = reference.shape
-    ours = reference[max(0, -dy) : height + min(0, -dy), max(0, -dx) : width + min(0, -dx)]
-    theirs = frame[max(0, dy) : height + min(0, dy), max(0, dx) : width + min(0, dx)]
-    return float(np.vdot(ours, theirs))
-
-
-def detector_spike(reference: np.ndarray, frame: np.ndarray) -> float:
-    """The part of the frames' zero-lag correlation that is the detector's own pattern (or 0).
-
-    The correlation at lag 0 (``c0``), at the four lags one pixel away (mean
-    ``c1``) and the four two pixels away (``c2``). A star's correlation peak falls
-    smoothly: even an under-sampled star (FWHM 1.5 px) drops no more from lag 1 to
-    lag 0 than from lag 2 to lag 1. A pattern fixed at the same pixels of both
-    frames adds to lag 0 alone. When the step ``c0 - c1`` is more than `_SPIKE`
-    times ``|c1 - c2|``, the excess over the straight line through ``c2`` and ``c1``
-    (which a smooth peak's top lies above: the estimate leans low) is the detector's.
-    """
-    if min(reference.shape) < 5:
-        return 0.0
-    near = [(0, 1), (0, -1), (1, 0), (-1, 0)]
-    c0 = _lagged(reference, frame, 0, 0)
-    c1 = float(np.mean([_lagged(reference, frame, dy, dx) for dy, dx in near]))
-    c2 = float(np.mean([_lagged(reference, frame, 2 * dy, 2 * dx) for dy, dx in near]))
-    if not c0 - c1 > _SPIKE * abs(c1 - c2):
-        return 0.0
-    return c0 - (2 * c1 - c2)
 
 
 def coarse_match(

@@ -1,16 +1,18 @@
 """The binned 2-D match refined on the unbinned pixels, with an uncertainty from the tiles.
 
-The binned match (`coarse`) finds faint stars' motion to about a bin. Here both
-frames, their broad structure already taken out, are smoothed by a Gaussian of
-about a faint star's size (`_SMOOTHING`: the filter matched to it, which keeps its
-light and averages the noise away), cropped to the sky they share at the binned
-answer, and correlated within a bin of it; the highest peak, refined by a parabola,
-is the start of Gauss–Newton (Lucas–Kanade) steps on the smoothed pixels.
+The binned match (`coarse`) finds a faint field's motion to about a bin. Here the
+reference is cut into `_TILE` px tiles and each is correlated with the frame at
+the lags within a bin of that answer (one stacked FFT), so the correlation is a
+sum of the tiles' own. The detector's zero-lag spike (`detector_spike`) is taken
+out of each tile's correlation; the correlation is then smoothed by a Gaussian of
+`_SMOOTHING` px (the same as smoothing both frames by ``_SMOOTHING / sqrt(2)``:
+the filter matched to a faint star, which keeps its light and averages the noise
+away). One Newton step on the smoothed peak's top gives the sub-pixel motion.
 
-The uncertainty is not taken from a noise model: the frames' fixed pattern,
-banding and unresolved glow make their noise neither white nor known. Each 32 px
-tile's contribution to the last step is a sample of what the noise does to it; the
-scatter of those contributions (a cluster-robust sandwich) is the step's variance.
+The uncertainty does not come from a noise model: a frame's fixed pattern,
+banding and unresolved glow make its noise neither white nor known. Each tile's
+share of that Newton step is a sample of what the noise does to it; their
+scatter (a cluster-robust sandwich) is the step's variance.
 """
 
 from __future__ import annotations
@@ -19,68 +21,65 @@ import math
 
 import numpy as np
 from scipy import fft
-from scipy.ndimage import gaussian_filter, shift
+from scipy.ndimage import gaussian_filter
 
-from donutguide.measure.subpixel import parabola_peak
+from donutguide.measure.fixed import SPIKE_LAGS, spike_excess
 
 __all__ = ["refine_unbinned"]
 
-_SMOOTHING = 2.0  # px: Gaussian sigma both frames are smoothed by
-_TILE = 32  # px: the blocks whose scatter gives the uncertainty
-_STEPS = 3  # Gauss-Newton steps from the correlation peak
-_EDGE = 8  # px: left out at the cropped frames' edges, where the shifted reference is not known
+_TILE = 32  # px: each tile of the reference is correlated on its own
+_SMOOTHING = 2.8  # px: Gaussian sigma the correlation is smoothed by (2 px on each frame)
+_REACH = 4  # the smoothing reaches this many sigmas
 
 
-def _common(reference, frame, dx: int, dy: int):
-    """The reference and the frame cropped to the sky they share at a whole-pixel motion."""
+def _tiles(reference: np.ndarray, frame: np.ndarray, lag: tuple[int, int], half: int):
+    """The reference's tiles (n, T, T) and the frame around each at ``lag`` ± ``half``.
+
+    Only tiles whose frame window lies wholly in the frame are kept; also returned,
+    their top-left rows and columns.
+    """
     height, width = reference.shape
-    ours = reference[max(0, -dy) : height + min(0, -dy), max(0, -dx) : width + min(0, -dx)]
-    theirs = frame[max(0, dy) : height + min(0, dy), max(0, dx) : width + min(0, dx)]
-    return ours, theirs
+    dx, dy = lag
+    rows = np.arange(0, height - _TILE + 1, _TILE)
+    cols = np.arange(0, width - _TILE + 1, _TILE)
+    rows = rows[(rows + dy - half >= 0) & (rows + dy + half + _TILE <= height)]
+    cols = cols[(cols + dx - half >= 0) & (cols + dx + half + _TILE <= width)]
+    top, left = (grid.ravel() for grid in np.meshgrid(rows, cols, indexing="ij"))
+    span = np.arange(_TILE)
+    ours = reference[(top[:, None] + span)[:, :, None], (left[:, None] + span)[:, None, :]]
+    wide = np.arange(_TILE + 2 * half)
+    start_row, start_col = top + dy - half, left + dx - half
+    theirs = frame[(start_row[:, None] + wide)[:, :, None], (start_col[:, None] + wide)[:, None, :]]
+    return ours, theirs, top, left
 
 
-def _nearest_peak(ours: np.ndarray, theirs: np.ndarray, reach: int) -> tuple[float, float]:
-    """The correlation peak (x, y) within ``reach`` px of no motion, to sub-pixel."""
-    shape = tuple(fft.next_fast_len(side + 2 * reach) for side in ours.shape)
-    correlation = fft.irfft2(fft.rfft2(theirs, shape) * np.conj(fft.rfft2(ours, shape)), shape)
-    lags = np.arange(-reach, reach + 1)
-    window = correlation[np.ix_(lags % shape[0], lags % shape[1])]
-    row, col = np.unravel_index(int(np.argmax(window)), window.shape)
-    y, x = float(lags[row]), float(lags[col])
-    if 0 < row < window.shape[0] - 1:
-        y += parabola_peak(*window[row - 1 : row + 2, col])
-    if 0 < col < window.shape[1] - 1:
-        x += parabola_peak(*window[row, col - 1 : col + 2])
-    return x, y
+def _tile_correlations(ours: np.ndarray, theirs: np.ndarray, half: int) -> np.ndarray:
+    """Each tile's correlation at lags -half..half about the window's centre: (n, L, L)."""
+    size = fft.next_fast_len(theirs.shape[1])
+    shape = (size, size)
+    spectra = fft.rfft2(theirs, shape) * np.conj(fft.rfft2(ours, shape))
+    return fft.irfft2(spectra, shape)[:, : 2 * half + 1, : 2 * half + 1]
 
 
-def _tile_sums(values: np.ndarray) -> np.ndarray:
-    """``values`` (..., h, w) summed over `_TILE` x `_TILE` tiles (the ragged edge dropped)."""
-    height, width = (side // _TILE * _TILE for side in values.shape[-2:])
-    blocks = values[..., :height, :width]
-    blocks = blocks.reshape(*values.shape[:-2], height // _TILE, _TILE, width // _TILE, _TILE)
-    return blocks.sum(axis=(-3, -1)).reshape(*values.shape[:-2], -1)
-
-
-def _step(ours: np.ndarray, theirs: np.ndarray, motion: np.ndarray):
-    """One Gauss–Newton step of the motion, and the step's covariance from the tiles' scatter."""
-    moved = shift(ours, motion[::-1], order=3, mode="nearest")
-    inner = (slice(_EDGE, -_EDGE), slice(_EDGE, -_EDGE))
-    model, data = moved[inner], theirs[inner]
-    slopes = np.stack([np.gradient(moved, axis=1)[inner], np.gradient(moved, axis=0)[inner]])
-    amplitude = float(np.vdot(model, data) / max(np.vdot(model, model), 1e-300))
-    residual = data - amplitude * model
-    scores = _tile_sums(slopes * residual)  # (2, tiles)
-    normal = amplitude * np.einsum("ihw,jhw->ij", slopes, slopes)
-    if not (amplitude > 0 and np.linalg.det(normal) > 0):
-        return None
-    inverse = np.linalg.inv(normal)
-    # the frame is the reference moved: its residual is -amplitude * slopes . step
-    step = -(inverse @ scores.sum(axis=1))
-    centred = scores - scores.mean(axis=1, keepdims=True)
-    tiles = scores.shape[1]
-    meat = centred @ centred.T * tiles / max(tiles - 2, 1)
-    return step, inverse @ meat @ inverse.T
+def _without_spike(correlations, reference, frame, top, left, lag, half) -> None:
+    """Take the detector's spike out of each tile's correlation at zero lag (in place)."""
+    at = (-lag[1] + half, -lag[0] + half)  # where zero lag sits in the tiles' windows
+    if not all(0 <= index <= 2 * half for index in at):
+        return
+    span = np.arange(_TILE)
+    rows, cols = (top[:, None] + span)[:, :, None], (left[:, None] + span)[:, None, :]
+    ours = reference[rows, cols]
+    height, width = frame.shape
+    lagged = [
+        np.einsum(
+            "nij,nij->n",
+            ours,
+            frame[(rows + dy).clip(0, height - 1), (cols + dx).clip(0, width - 1)],
+        )
+        for dy, dx in SPIKE_LAGS
+    ]
+    excess = spike_excess(np.array(lagged))
+    correlations[:, at[0], at[1]] -= excess
 
 
 def refine_unbinned(
@@ -100,22 +99,49 @@ def refine_unbinned(
     Returns
     -------
     (x, y, sigma_x, sigma_y) or None
-        None when the shared sky is too small or the steps fail.
+        None when too few tiles share sky, or the smoothed peak has no clear top
+        within ``reach``.
     """
-    dx, dy = round(start[0]), round(start[1])
-    ours, theirs = _common(reference, frame, dx, dy)
-    if min(ours.shape) < 2 * _EDGE + 2 * _TILE:
+    lag = (round(start[0]), round(start[1]))
+    half = reach + math.ceil(_REACH * _SMOOTHING)
+    ours, theirs, top, left = _tiles(reference, frame, lag, half)
+    if top.size < 3:
         return None
-    ours, theirs = gaussian_filter(ours, _SMOOTHING), gaussian_filter(theirs, _SMOOTHING)
-    motion = np.array(_nearest_peak(ours, theirs, reach))
-    covariance = None
-    for _ in range(_STEPS):
-        stepped = _step(ours, theirs, motion)
-        if stepped is None:
-            return None
-        step, covariance = stepped
-        motion = motion + step
-        if not np.all(np.abs(motion) <= reach + 1.0):
-            return None
-    sigma_x, sigma_y = (math.sqrt(max(float(v), 0.0)) for v in np.diag(covariance))
-    return dx + float(motion[0]), dy + float(motion[1]), sigma_x, sigma_y
+    correlations = _tile_correlations(ours, theirs, half)
+    _without_spike(correlations, reference, frame, top, left, lag, half)
+    smoothed = gaussian_filter(correlations, (0, _SMOOTHING, _SMOOTHING), mode="constant")
+    total = smoothed.sum(axis=0)
+    inner = slice(half - reach, half + reach + 1)
+    window = total[inner, inner]
+    row, col = np.unravel_index(int(np.argmax(window)), window.shape)
+    if not (0 < row < window.shape[0] - 1 and 0 < col < window.shape[1] - 1):
+        return None
+    row, col = row + half - reach, col + half - reach
+    gradients, hessians = _derivatives(smoothed, row, col)
+    hessian = hessians.sum(axis=0)
+    if not (hessian[0, 0] < 0 and np.linalg.det(hessian) > 0):
+        return None
+    inverse = np.linalg.inv(hessian)
+    step = -(inverse @ gradients.sum(axis=0))
+    if not np.all(np.abs(step) <= 1.0):
+        return None
+    scores = gradients + hessians @ step  # each tile's score where the peak is (they sum to 0)
+    count = scores.shape[0]
+    meat = scores.T @ scores * count / (count - 2)
+    covariance = inverse @ meat @ inverse.T
+    x = lag[0] + col - half + float(step[0])
+    y = lag[1] + row - half + float(step[1])
+    return x, y, math.sqrt(covariance[0, 0]), math.sqrt(covariance[1, 1])
+
+
+def _derivatives(smoothed: np.ndarray, row: int, col: int) -> tuple[np.ndarray, np.ndarray]:
+    """Each tile's gradient (n, 2) and Hessian (n, 2, 2) of its smoothed correlation, (x, y)."""
+    patch = smoothed[:, row - 1 : row + 2, col - 1 : col + 2]
+    gx = 0.5 * (patch[:, 1, 2] - patch[:, 1, 0])
+    gy = 0.5 * (patch[:, 2, 1] - patch[:, 0, 1])
+    hxx = patch[:, 1, 2] - 2 * patch[:, 1, 1] + patch[:, 1, 0]
+    hyy = patch[:, 2, 1] - 2 * patch[:, 1, 1] + patch[:, 0, 1]
+    hxy = 0.25 * (patch[:, 2, 2] - patch[:, 2, 0] - patch[:, 0, 2] + patch[:, 0, 0])
+    gradients = np.stack([gx, gy], axis=1)
+    hessians = np.stack([np.stack([hxx, hxy], axis=1), np.stack([hxy, hyy], axis=1)], axis=1)
+    return gradients, hessians

@@ -24,12 +24,13 @@ highest peak away from it: another field gives many peaks of about the same heig
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy import fft
 from scipy.ndimage import gaussian_filter
 
+from donutguide.measure.correlate import AxisMatch
 from donutguide.measure.fixed import detector_spike
 from donutguide.measure.robust import MAD_TO_SIGMA
 from donutguide.measure.subpixel import parabola_peak
@@ -39,6 +40,7 @@ __all__ = ["CoarseMatch", "coarse_match"]
 
 _SIDE = 256  # px: the binned frames are at most this long a side
 _APART = 2  # bins: peaks closer than this to the highest are part of it
+_NEAR = 1.0  # px: the projections' refinement of a match is kept only this near it
 _FEWEST = 8  # bins: a binned frame shorter than this a side holds too little to match
 _BROAD = 16.0  # px: structure broader than this (Gaussian sigma) is taken out before matching
 
@@ -47,8 +49,10 @@ _BROAD = 16.0  # px: structure broader than this (Gaussian sigma) is taken out b
 class CoarseMatch:
     """The 2-D match: star motion (x, y) in pixels, its significance and distinctness.
 
-    ``sigma_x``, ``sigma_y``: the one-sigma uncertainty of a match made on unbinned
-    frames (NaN when binned: the engine refines it then).
+    ``sigma_x``, ``sigma_y``: its one-sigma uncertainty (NaN when not known: the
+    engine refines it then). ``flux_ratio``: the frame's starlight over the
+    reference's (NaN: not measured). ``pattern``: the frames share a detector
+    pattern, which any other comparison of their pixels would take for stars.
     """
 
     x: float
@@ -57,6 +61,31 @@ class CoarseMatch:
     distinct: float
     sigma_x: float = math.nan
     sigma_y: float = math.nan
+    flux_ratio: float = math.nan
+    pattern: bool = False
+
+    def axes(self, along_x: AxisMatch, along_y: AxisMatch) -> tuple[AxisMatch, AxisMatch]:
+        """The axes to judge, from the projections' refinement of this match (``along_*``).
+
+        The projections of a faint frame wander from a good start: a match that
+        knows its uncertainty (refined on the unbinned pixels) is the better answer;
+        one that does not is refined on the projections if they stay within `_NEAR`
+        px of it (else it stands, with no uncertainty to trust it by). The
+        significance is the 2-D match's, and so is the flux ratio when measured.
+        """
+        near = max(abs(along_x.shift - self.x), abs(along_y.shift - self.y)) <= _NEAR
+        known = math.isfinite(self.sigma_x + self.sigma_y)
+        axes = []
+        for along, shift, sigma in (
+            (along_x, self.x, self.sigma_x),
+            (along_y, self.y, self.sigma_y),
+        ):
+            if known or not near:
+                along = replace(along, shift=shift, sigma=sigma)
+            if math.isfinite(self.flux_ratio):
+                along = replace(along, amplitude=self.flux_ratio)
+            axes.append(replace(along, significance=self.significance))
+        return axes[0], axes[1]
 
 
 def _binned(image: np.ndarray, factor: int) -> np.ndarray:
@@ -114,15 +143,25 @@ def coarse_match(
     lags = np.arange(-most, most + 1)
     spectrum = fft.rfft2(theirs, shape) * np.conj(fft.rfft2(ours, shape))
     correlation = fft.irfft2(spectrum, shape)
-    correlation[0, 0] -= detector_spike(reference, frame) * _spike_gain(factor)
+    spike = detector_spike(reference, frame)
+    correlation[0, 0] -= spike * _spike_gain(factor)
     dx, dy, significance, distinct, peak = _peak(correlation, lags)
+    found = {"significance": significance, "distinct": distinct, "pattern": spike > 0}
     if factor == 1:
-        return CoarseMatch(dx, dy, significance, distinct, *_sigmas(ours, peak, noise))
+        sigma_x, sigma_y = _sigmas(ours, peak, noise)
+        return CoarseMatch(dx, dy, sigma_x=sigma_x, sigma_y=sigma_y, **found)
     broad = [image - gaussian_filter(image, _BROAD) for image in (reference, frame)]
     refined = refine_unbinned(*broad, (dx * factor, dy * factor), factor)
     if refined is None:
-        return CoarseMatch(dx * factor, dy * factor, significance, distinct)
-    return CoarseMatch(refined[0], refined[1], significance, distinct, *refined[2:])
+        return CoarseMatch(dx * factor, dy * factor, **found)
+    return CoarseMatch(
+        refined.x,
+        refined.y,
+        sigma_x=refined.sigma_x,
+        sigma_y=refined.sigma_y,
+        flux_ratio=refined.flux_ratio,
+        **found,
+    )
 
 
 def _peak(correlation: np.ndarray, lags: np.ndarray) -> tuple[float, ...]:

@@ -36,7 +36,6 @@ __all__ = ["MIN_SIZE", "ProjectionReference"]
 
 MIN_SIZE = 4
 _INNER_LEAST = 32  # px: a frame less its edge band must keep at least this much
-_NEAR_COARSE = 1.0  # px: a refinement of the 2-D match is kept only this near it
 # refusals that a turn or a change of scale, unseen by the projections, may explain
 _A_TURN_MAY_EXPLAIN = (Reason.NOT_ALIGNED, Reason.STARS_MISSING, Reason.STARS_UNKNOWN)
 _PIXELS_AGREE = 2.0  # px: the pixels' answer is kept when within this of the projections'
@@ -262,23 +261,16 @@ class ProjectionReference:
         coarse = coarse_match(clean, clean_frame(frame), reach, noise)
         if coarse is None or not np.isfinite(coarse.x + coarse.y):
             return refused
-        along_x, along_y = refine_on_common_sky(
-            reference, frame, (coarse.x, coarse.y), self.options
-        )
-        # the projections of a faint frame wander from a good start: the 2-D match of
-        # unbinned frames is the better answer; a binned one is refined on the projections
-        # if they stay near it (else it stands, with no uncertainty to trust it by)
-        near = max(abs(along_x.shift - coarse.x), abs(along_y.shift - coarse.y)) <= _NEAR_COARSE
-        if math.isfinite(coarse.sigma_x + coarse.sigma_y) or not near:
-            along_x = replace(along_x, shift=coarse.x, sigma=coarse.sigma_x)
-            along_y = replace(along_y, shift=coarse.y, sigma=coarse.sigma_y)
+        along = refine_on_common_sky(reference, frame, (coarse.x, coarse.y), self.options)
+        along_x, along_y = coarse.axes(*along)
         evidence = Evidence(
-            replace(along_x, significance=coarse.significance),
-            replace(along_y, significance=coarse.significance),
+            along_x,
+            along_y,
             similarity(reference, frame, along_x.shift, along_y.shift),
             distinct=coarse.distinct,
         )
-        pixel = self._on_pixels(reduced, frame, along_x, along_y)
+        # the pixels' fit would take a detector pattern both frames share for starlight
+        pixel = None if coarse.pattern else self._on_pixels(reduced, frame, along_x, along_y)
         code, words, evidence = self._judged(reduced, frame, evidence, pixel)
         shift = self._shift(evidence, code, words, pixel, frame.defects)
         if shift.ok or refused.code is Reason.NO_PEAK:

@@ -7,7 +7,10 @@ sum of the tiles' own. The detector's zero-lag spike (`detector_spike`) is taken
 out of each tile's correlation; the correlation is then smoothed by a Gaussian of
 `_SMOOTHING` px (the same as smoothing both frames by ``_SMOOTHING / sqrt(2)``:
 the filter matched to a faint star, which keeps its light and averages the noise
-away). One Newton step on the smoothed peak's top gives the sub-pixel motion.
+away). One Newton step on the smoothed peak's top gives the sub-pixel motion, and
+the peak's height over the reference's own smoothed correlation at zero lag (its
+white part, noise and fixed pattern, taken out the same way) the frame's starlight
+over the reference's.
 
 The uncertainty does not come from a noise model: a frame's fixed pattern,
 banding and unresolved glow make its noise neither white nor known. Each tile's
@@ -18,6 +21,7 @@ scatter (a cluster-robust sandwich) is the step's variance.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from scipy import fft
@@ -25,11 +29,23 @@ from scipy.ndimage import gaussian_filter
 
 from donutguide.measure.fixed import SPIKE_LAGS, spike_excess
 
-__all__ = ["refine_unbinned"]
+__all__ = ["Refined", "refine_unbinned"]
 
 _TILE = 32  # px: each tile of the reference is correlated on its own
 _SMOOTHING = 2.8  # px: Gaussian sigma the correlation is smoothed by (2 px on each frame)
 _REACH = 4  # the smoothing reaches this many sigmas
+
+
+@dataclass(frozen=True)
+class Refined:
+    """The refined motion (x, y), its one-sigma uncertainty, and the frame's starlight
+    over the reference's (``flux_ratio``, NaN when the reference shows none)."""
+
+    x: float
+    y: float
+    sigma_x: float
+    sigma_y: float
+    flux_ratio: float
 
 
 def _tiles(reference: np.ndarray, frame: np.ndarray, lag: tuple[int, int], half: int):
@@ -61,11 +77,8 @@ def _tile_correlations(ours: np.ndarray, theirs: np.ndarray, half: int) -> np.nd
     return fft.irfft2(spectra, shape)[:, : 2 * half + 1, : 2 * half + 1]
 
 
-def _without_spike(correlations, reference, frame, top, left, lag, half) -> None:
-    """Take the detector's spike out of each tile's correlation at zero lag (in place)."""
-    at = (-lag[1] + half, -lag[0] + half)  # where zero lag sits in the tiles' windows
-    if not all(0 <= index <= 2 * half for index in at):
-        return
+def _spikes(reference, frame, top, left) -> np.ndarray:
+    """The detector's spike in each tile's zero-lag correlation of ``reference`` and ``frame``."""
     span = np.arange(_TILE)
     rows, cols = (top[:, None] + span)[:, :, None], (left[:, None] + span)[:, None, :]
     ours = reference[rows, cols]
@@ -78,13 +91,12 @@ def _without_spike(correlations, reference, frame, top, left, lag, half) -> None
         )
         for dy, dx in SPIKE_LAGS
     ]
-    excess = spike_excess(np.array(lagged))
-    correlations[:, at[0], at[1]] -= excess
+    return spike_excess(np.array(lagged))
 
 
 def refine_unbinned(
     reference: np.ndarray, frame: np.ndarray, start: tuple[float, float], reach: int
-) -> tuple[float, float, float, float] | None:
+) -> Refined | None:
     """The motion (x, y) of ``frame`` near ``start`` and its uncertainty (sigma_x, sigma_y).
 
     Parameters
@@ -98,7 +110,7 @@ def refine_unbinned(
 
     Returns
     -------
-    (x, y, sigma_x, sigma_y) or None
+    Refined or None
         None when too few tiles share sky, or the smoothed peak has no clear top
         within ``reach``.
     """
@@ -108,7 +120,9 @@ def refine_unbinned(
     if top.size < 3:
         return None
     correlations = _tile_correlations(ours, theirs, half)
-    _without_spike(correlations, reference, frame, top, left, lag, half)
+    at = (-lag[1] + half, -lag[0] + half)  # where zero lag sits in the tiles' windows
+    if all(0 <= index <= 2 * half for index in at):
+        correlations[:, at[0], at[1]] -= _spikes(reference, frame, top, left)
     smoothed = gaussian_filter(correlations, (0, _SMOOTHING, _SMOOTHING), mode="constant")
     total = smoothed.sum(axis=0)
     inner = slice(half - reach, half + reach + 1)
@@ -131,7 +145,27 @@ def refine_unbinned(
     covariance = inverse @ meat @ inverse.T
     x = lag[0] + col - half + float(step[0])
     y = lag[1] + row - half + float(step[1])
-    return x, y, math.sqrt(covariance[0, 0]), math.sqrt(covariance[1, 1])
+    own = _own_peak(reference, top, left)
+    flux_ratio = float(total[row, col]) / own if own > 0 else math.nan
+    return Refined(x, y, math.sqrt(covariance[0, 0]), math.sqrt(covariance[1, 1]), flux_ratio)
+
+
+def _own_peak(reference: np.ndarray, top: np.ndarray, left: np.ndarray) -> float:
+    """The tiles' smoothed correlation with the reference itself at zero lag, less its white part.
+
+    The same sum as the frame's correlation, over the same tiles: each pixel times
+    the reference smoothed as the correlation is, less the smoothing kernel's
+    weight at zero lag times the white spike (noise and fixed pattern) there.
+    """
+    blurred = gaussian_filter(reference, _SMOOTHING, mode="constant")
+    span = np.arange(_TILE)
+    rows, cols = (top[:, None] + span)[:, :, None], (left[:, None] + span)[:, None, :]
+    total = float(np.einsum("nij,nij->", reference[rows, cols], blurred[rows, cols]))
+    half = math.ceil(_REACH * _SMOOTHING)
+    impulse = np.zeros((2 * half + 1, 2 * half + 1))
+    impulse[half, half] = 1.0
+    weight = float(gaussian_filter(impulse, _SMOOTHING, mode="constant")[half, half])
+    return total - weight * float(_spikes(reference, reference, top, left).sum())
 
 
 def _derivatives(smoothed: np.ndarray, row: int, col: int) -> tuple[np.ndarray, np.ndarray]:

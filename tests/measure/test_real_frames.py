@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from astropy.io import fits
 
-from donutguide import Reference, measure_shift
+from donutguide import Reason, Reference, measure_shift
 from donutguide.io import read_frame
 from tests.helpers import similarity_of_stars, stars_of
 
@@ -100,17 +100,36 @@ def test_every_frame_of_the_turning_microobservatory_night_is_trusted(real):
 
 @pytest.mark.realdata
 def test_m13_drift_is_found_despite_the_banding(real):
-    """Faint unguided frames drifting ~-12 px per frame; a naive correlation says 0."""
+    """Faint unguided frames drifting ~-12 px per frame, on an uncalibrated detector.
+
+    A plain 2-D correlation after removing row medians peaks at (-11, +1) px for
+    1->2, (-14, +2) for 2->3 and (-25, +4) for 1->3 (whole pixels: +-0.5 px from the
+    rounding alone; the same correlation on frames smoothed by 1 to 3 px peaks at x =
+    -12 or -13 for 2->3); the detector's own pattern, the same in every frame, pins a
+    naive correlation at 0. The frames hold starlight for about 0.3 px: measured,
+    trusted once the user accepts that (``max_sigma``), and refused as too
+    uncertain, not as unlike, under the default limit of 0.15 px.
+    """
     paths = sorted((real / "m13-banding").glob("*.fits"))
-    pairs = [(0, 1), (1, 2), (0, 2)]
-    shifts = {pair: measure_shift(paths[pair[0]], paths[pair[1]]) for pair in pairs}
-    steps = np.array([j - i for i, j in pairs], dtype=float)
-    x = np.array([shifts[p].x for p in pairs])
-    assert np.all(np.abs(x) > 3), x  # not locked onto the fixed pattern
-    drift = np.dot(steps, x) / np.dot(steps, steps)
-    assert abs(drift + 12) < 3, (x, drift)
-    # the frames are faint: the measurement says so rather than claiming precision
-    assert all(s.sigma_x > 0.1 for s in shifts.values())
+    answers = {(0, 1): (-11.0, 1.0), (1, 2): (-14.0, 2.0), (0, 2): (-25.0, 4.0)}
+    shifts = {
+        pair: measure_shift(paths[pair[0]], paths[pair[1]], max_sigma=0.5) for pair in answers
+    }
+    for pair, (x, y) in answers.items():
+        shift = shifts[pair]
+        assert shift.ok, (pair, shift.reason)
+        assert abs(shift.x - x) < 1.25 and abs(shift.y - y) < 1.25, (pair, shift)
+        # faint frames: the uncertainty says so rather than claiming precision
+        assert 0.1 < shift.sigma_x < 0.5 and 0.1 < shift.sigma_y < 0.5, (pair, shift)
+    closure = [shifts[0, 1].x + shifts[1, 2].x - shifts[0, 2].x]
+    closure.append(shifts[0, 1].y + shifts[1, 2].y - shifts[0, 2].y)
+    assert max(map(abs, closure)) < 1.0, closure
+    for axis, error in zip("xy", closure, strict=True):
+        spread = np.sqrt(sum(getattr(s, f"sigma_{axis}") ** 2 for s in shifts.values()))
+        assert abs(error) < 3 * spread, (axis, error, spread)
+    default = measure_shift(paths[0], paths[1])
+    assert not default.ok and default.code is Reason.UNCERTAIN, default.reason
+    assert abs(default.x - shifts[0, 1].x) < 1e-9 and abs(default.y - shifts[0, 1].y) < 1e-9
 
 
 @pytest.mark.realdata

@@ -28,7 +28,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy import fft
-from scipy.ndimage import gaussian_filter
+from scipy.ndimage import uniform_filter1d
 
 from donutguide.measure.correlate import AxisMatch
 from donutguide.measure.fixed import detector_spike
@@ -96,7 +96,22 @@ def _binned(image: np.ndarray, factor: int) -> np.ndarray:
     # banding that differs from frame to frame: take out what each row and column shares
     binned -= np.median(binned, axis=1, keepdims=True)
     binned -= np.median(binned, axis=0, keepdims=True)
-    return binned - gaussian_filter(binned, _broad(factor))
+    return _without_broad(binned, _broad(factor))
+
+
+def _without_broad(image: np.ndarray, sigma: float) -> np.ndarray:
+    """``image`` less its structure broader than ``sigma`` px.
+
+    The broad structure is the image smoothed three times by a box of about
+    ``2 sigma`` a side on each axis, close to a Gaussian of ``sigma`` and as cheap
+    for any ``sigma``.
+    """
+    width = max(1, round(2.0 * sigma)) | 1  # odd: centred
+    smooth = image
+    for axis in (0, 1):
+        for _ in range(3):
+            smooth = uniform_filter1d(smooth, width, axis=axis, mode="nearest")
+    return image - smooth
 
 
 def _broad(factor: int) -> float:
@@ -108,15 +123,14 @@ def _spike_gain(factor: int) -> float:
     """What a white pattern's zero-lag correlation becomes once binned and `_broad` removed.
 
     Binning sums it (its zero-lag correlation unchanged); taking out the broad
-    structure, ``b - g * b`` with ``g`` a Gaussian, scales it by the sum of the
+    structure, ``b - g * b`` with ``g`` the smoothing, scales it by the sum of the
     squared taps of ``delta - g``.
     """
     sigma = _broad(factor)
     half = math.ceil(4 * sigma)
     impulse = np.zeros((2 * half + 1, 2 * half + 1))
     impulse[half, half] = 1.0
-    taps = impulse - gaussian_filter(impulse, sigma, mode="constant")
-    return float(np.sum(taps**2))
+    return float(np.sum(_without_broad(impulse, sigma) ** 2))
 
 
 def coarse_match(
@@ -150,7 +164,7 @@ def coarse_match(
     if factor == 1:
         sigma_x, sigma_y = _sigmas(ours, peak, noise)
         return CoarseMatch(dx, dy, sigma_x=sigma_x, sigma_y=sigma_y, **found)
-    broad = [image - gaussian_filter(image, _BROAD) for image in (reference, frame)]
+    broad = [_without_broad(image, _BROAD) for image in (reference, frame)]
     refined = refine_unbinned(*broad, (dx * factor, dy * factor), factor)
     if refined is None:
         return CoarseMatch(dx * factor, dy * factor, **found)

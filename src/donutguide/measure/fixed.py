@@ -12,6 +12,8 @@ smooth peak.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 __all__ = ["SPIKE_LAGS", "detector_spike", "spike_excess"]
@@ -19,9 +21,10 @@ __all__ = ["SPIKE_LAGS", "detector_spike", "spike_excess"]
 # (dy, dx): zero lag, the four lags one pixel away, the four two pixels away
 SPIKE_LAGS = ((0, 0), (0, 1), (0, -1), (1, 0), (-1, 0), (0, 2), (0, -2), (2, 0), (-2, 0))
 _SPIKE = 2.0  # a step up to zero lag this many times the one before it is the detector's
+_SIGNIFICANT = 8.0  # and the spike this many times the noise of one lag's correlation
 
 
-def spike_excess(lagged: np.ndarray) -> np.ndarray:
+def spike_excess(lagged: np.ndarray, noise: float) -> np.ndarray:
     """The detector's share of the zero-lag correlation, from the correlations at `SPIKE_LAGS`.
 
     Parameters
@@ -29,6 +32,11 @@ def spike_excess(lagged: np.ndarray) -> np.ndarray:
     lagged : ndarray, shape (9, n)
         The correlation of ``n`` parts of the frames (tiles, or the whole frame) at
         each of `SPIKE_LAGS`.
+    noise : float
+        The noise of the parts' summed correlation at one lag: the square root of
+        the sum of ``reference**2 * frame**2`` over their pixels (for frames whose
+        noise is independent). The spike must stand `_SIGNIFICANT` times above it:
+        between independent frames with nothing in common, the steps are noise.
 
     Returns
     -------
@@ -41,7 +49,9 @@ def spike_excess(lagged: np.ndarray) -> np.ndarray:
     lagged = np.asarray(lagged, dtype=float)
     c0, c1, c2 = lagged[0], lagged[1:5].mean(axis=0), lagged[5:9].mean(axis=0)
     total0, total1, total2 = c0.sum(), c1.sum(), c2.sum()
-    if not total0 - total1 > _SPIKE * abs(total1 - total2):
+    excess = total0 - (2 * total1 - total2)
+    sharp = total0 - total1 > _SPIKE * abs(total1 - total2)
+    if not (sharp and excess > _SIGNIFICANT * noise):
         return np.zeros_like(c0)
     return c0 - (2 * c1 - c2)
 
@@ -59,4 +69,5 @@ def detector_spike(reference: np.ndarray, frame: np.ndarray) -> float:
     if min(reference.shape) < 5:
         return 0.0
     lagged = [[_lagged(reference, frame, dy, dx)] for dy, dx in SPIKE_LAGS]
-    return float(spike_excess(np.array(lagged))[0])
+    noise = math.sqrt(float(np.vdot(reference**2, frame**2)))
+    return float(spike_excess(np.array(lagged), noise)[0])

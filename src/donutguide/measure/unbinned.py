@@ -34,6 +34,7 @@ __all__ = ["Refined", "refine_unbinned"]
 _TILE = 32  # px: each tile of the reference is correlated on its own
 _SMOOTHING = 2.8  # px: Gaussian sigma the correlation is smoothed by (2 px on each frame)
 _REACH = 4  # the smoothing reaches this many sigmas
+_WHITE_DOUBT = 0.25  # the reference's starlight must be this much of its white part, at least
 
 
 @dataclass(frozen=True)
@@ -91,7 +92,8 @@ def _spikes(reference, frame, top, left) -> np.ndarray:
         )
         for dy, dx in SPIKE_LAGS
     ]
-    return spike_excess(np.array(lagged))
+    noise = math.sqrt(float(np.vdot(ours**2, frame[rows, cols] ** 2)))
+    return spike_excess(np.array(lagged), noise)
 
 
 def refine_unbinned(
@@ -123,15 +125,47 @@ def refine_unbinned(
     at = (-lag[1] + half, -lag[0] + half)  # where zero lag sits in the tiles' windows
     if all(0 <= index <= 2 * half for index in at):
         correlations[:, at[0], at[1]] -= _spikes(reference, frame, top, left)
-    smoothed = gaussian_filter(correlations, (0, _SMOOTHING, _SMOOTHING), mode="constant")
-    total = smoothed.sum(axis=0)
+    taps = _taps(2 * half + 1)
+    total = taps @ correlations.sum(axis=0) @ taps.T  # smoothed
     inner = slice(half - reach, half + reach + 1)
-    window = total[inner, inner]
-    row, col = np.unravel_index(int(np.argmax(window)), window.shape)
-    if not (0 < row < window.shape[0] - 1 and 0 < col < window.shape[1] - 1):
+    row, col = np.unravel_index(int(np.argmax(total[inner, inner])), total[inner, inner].shape)
+    if not (0 < row < 2 * reach and 0 < col < 2 * reach):
         return None
     row, col = row + half - reach, col + half - reach
-    gradients, hessians = _derivatives(smoothed, row, col)
+    # each tile's smoothed correlation at the 3 x 3 lags around the peak
+    patches = np.einsum(
+        "nij,ai,bj->nab", correlations, taps[row - 1 : row + 2], taps[col - 1 : col + 2]
+    )
+    stepped = _newton(patches)
+    if stepped is None:
+        return None
+    step, covariance = stepped
+    x = lag[0] + col - half + float(step[0])
+    y = lag[1] + row - half + float(step[1])
+    own = _own_peak(reference, top, left)
+    flux_ratio = float(total[row, col]) / own
+    return Refined(x, y, math.sqrt(covariance[0, 0]), math.sqrt(covariance[1, 1]), flux_ratio)
+
+
+def _taps(length: int) -> np.ndarray:
+    """The smoothing as a matrix (length, length): row ``i`` holds the Gaussian about ``i``.
+
+    Sampled, cut at `_REACH` sigmas and normalised to a sum of 1 (as
+    ``scipy.ndimage.gaussian_filter`` does, with zeros beyond the ends).
+    """
+    offsets = np.arange(length)[None, :] - np.arange(length)[:, None]
+    radius = int(_REACH * _SMOOTHING + 0.5)
+    weights = np.exp(-0.5 * (offsets / _SMOOTHING) ** 2) * (np.abs(offsets) <= radius)
+    full = np.exp(-0.5 * (np.arange(-radius, radius + 1) / _SMOOTHING) ** 2).sum()
+    return weights / full
+
+
+def _newton(patches: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """One Newton step to the top of the tiles' summed 3 x 3 ``patches``, and its covariance.
+
+    None when the sum has no top there (not concave) or the step leaves the patch.
+    """
+    gradients, hessians = _derivatives(patches)
     hessian = hessians.sum(axis=0)
     if not (hessian[0, 0] < 0 and np.linalg.det(hessian) > 0):
         return None
@@ -142,12 +176,7 @@ def refine_unbinned(
     scores = gradients + hessians @ step  # each tile's score where the peak is (they sum to 0)
     count = scores.shape[0]
     meat = scores.T @ scores * count / (count - 2)
-    covariance = inverse @ meat @ inverse.T
-    x = lag[0] + col - half + float(step[0])
-    y = lag[1] + row - half + float(step[1])
-    own = _own_peak(reference, top, left)
-    flux_ratio = float(total[row, col]) / own if own > 0 else math.nan
-    return Refined(x, y, math.sqrt(covariance[0, 0]), math.sqrt(covariance[1, 1]), flux_ratio)
+    return step, inverse @ meat @ inverse.T
 
 
 def _own_peak(reference: np.ndarray, top: np.ndarray, left: np.ndarray) -> float:
@@ -155,22 +184,24 @@ def _own_peak(reference: np.ndarray, top: np.ndarray, left: np.ndarray) -> float
 
     The same sum as the frame's correlation, over the same tiles: each pixel times
     the reference smoothed as the correlation is, less the smoothing kernel's
-    weight at zero lag times the white spike (noise and fixed pattern) there.
+    weight at zero lag times the white spike (noise and fixed pattern) there. NaN
+    when what is left is less than `_WHITE_DOUBT` of the white part taken out: noise
+    correlated between neighbouring pixels (readout can make it) moves that estimate
+    by a few per cent, and a faint field's starlight is then lost in it.
     """
-    blurred = gaussian_filter(reference, _SMOOTHING, mode="constant")
+    blurred = gaussian_filter(reference, _SMOOTHING, mode="constant", truncate=_REACH)
     span = np.arange(_TILE)
     rows, cols = (top[:, None] + span)[:, :, None], (left[:, None] + span)[:, None, :]
     total = float(np.einsum("nij,nij->", reference[rows, cols], blurred[rows, cols]))
-    half = math.ceil(_REACH * _SMOOTHING)
-    impulse = np.zeros((2 * half + 1, 2 * half + 1))
-    impulse[half, half] = 1.0
-    weight = float(gaussian_filter(impulse, _SMOOTHING, mode="constant")[half, half])
-    return total - weight * float(_spikes(reference, reference, top, left).sum())
+    middle = _taps(1)[0, 0]  # the kernel's weight at its middle, on each axis
+    weight = float(middle * middle)
+    white = weight * float(_spikes(reference, reference, top, left).sum())
+    own = total - white
+    return own if own > _WHITE_DOUBT * white else math.nan
 
 
-def _derivatives(smoothed: np.ndarray, row: int, col: int) -> tuple[np.ndarray, np.ndarray]:
-    """Each tile's gradient (n, 2) and Hessian (n, 2, 2) of its smoothed correlation, (x, y)."""
-    patch = smoothed[:, row - 1 : row + 2, col - 1 : col + 2]
+def _derivatives(patch: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each tile's gradient (n, 2) and Hessian (n, 2, 2) at the middle of its 3 x 3 patch (x, y)."""
     gx = 0.5 * (patch[:, 1, 2] - patch[:, 1, 0])
     gy = 0.5 * (patch[:, 2, 1] - patch[:, 0, 1])
     hxx = patch[:, 1, 2] - 2 * patch[:, 1, 1] + patch[:, 1, 0]

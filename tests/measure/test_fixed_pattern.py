@@ -109,6 +109,8 @@ def test_the_detector_spike_is_the_fixed_pattern_and_never_a_star():
     pattern = rng.normal(0.0, 10.0, (300, 300))
     first, second = (pattern + rng.normal(0.0, 20.0, pattern.shape) for _ in range(2))
     assert detector_spike(first, second) == pytest.approx(np.sum(pattern**2), rel=0.05)
+    # frames with nothing in common: their correlation's steps are noise
+    assert detector_spike(*(rng.normal(0.0, 20.0, pattern.shape) for _ in range(2))) == 0.0
     # under-sampled stars that did not move, with fresh noise: a smooth peak, no spike
     detector = Detector((300, 300), read_noise=10.0)
     stars = Stars(rng.uniform(0, 300, 200), rng.uniform(0, 300, 200), np.full(200, 3e4))

@@ -99,8 +99,8 @@ _MEASURE_WHAT = {
     "estimator": "sub-pixel peak estimator",
     "lowpass": "cycles per px; low-pass cut-off of the correlation",
     "refine": (
-        '"pixels": refine on the stars\' pixels (most precise; measures rotation and scale), '
-        '"projections": the X and Y projections only (the paper\'s, fastest)'
+        '"pixels" (the default): refine on the stars\' pixels (most precise; measures rotation '
+        'and scale), "projections": the X and Y projections only (the paper\'s, fastest)'
     ),
     "guide_point": (
         "the pixel whose motion is guided, e.g. the science target's (left out: the frame "

@@ -105,7 +105,7 @@ class MeasureOptions:
     fixed_pattern: bool = True
     estimator: str = "fourier"
     lowpass: float | None = 0.2
-    refine: str = "projections"
+    refine: str = "pixels"
     guide_point: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:

@@ -1,9 +1,9 @@
 """Gauss–Newton steps of a frame's tiles against the reference's model of them.
 
 The reference's side (`Model`): its smoothed tiles, their exact slopes, where they
-lie, and the normal matrices of the seven parameters of the motion (a shift at the
-frame centre, the frame's transmission, a 2x2 matrix about the centre), less what
-the reference's own noise adds to them. The frame's side (`TileFit`): its tiles cut
+lie, and the normal matrices of the eight parameters of the fit (a shift at the
+frame centre, the frame's transmission, a 2x2 matrix about the centre, a change of
+seeing), less what the reference's own noise adds to them. The frame's side (`TileFit`): its tiles cut
 at the whole pixels nearest the current motion, moved back by the rest, and the
 steps. Used by `donutguide.measure.pixels`.
 """
@@ -47,6 +47,8 @@ _CONVERGED = 0.01
 _REGATHER = 0.75  # px: a tile moved this far from its whole-pixel cut is cut again
 _INFORMATION = 0.995  # share of the information on each motion that the tiles kept hold
 _FEW_KEPT = 96  # tiles kept at least (all when there are fewer)
+_MOTION = [0, 1, 3, 4, 5, 6]  # the parameters of the motion, in pixels (per `length`)
+_SCALED = [*_MOTION, 7]  # those whose columns are made of the reference scaled by the amplitude
 
 
 @dataclass(frozen=True)
@@ -56,13 +58,14 @@ class Model:
     base: np.ndarray  # (n, tile, tile): the smoothed reference
     gx: np.ndarray  # its slopes
     gy: np.ndarray
+    curvature: np.ndarray  # its Laplacian
     u: np.ndarray  # (n,): tile centres from the frame centre, in units of `length`
     v: np.ndarray
     local: np.ndarray  # (tile,): pixel offsets in a tile from its centre, same units
-    normals: np.ndarray  # (n, 7, 7)
+    normals: np.ndarray  # (n, 8, 8)
     length: float
-    noise: np.ndarray | None = None  # (n, 7, 7): what the reference's noise adds to them
-    means: np.ndarray | None = None  # (n, 7): the tile means of the 7 model columns
+    noise: np.ndarray | None = None  # (n, 8, 8): what the reference's noise adds to them
+    means: np.ndarray | None = None  # (n, 8): the tile means of the 8 model columns
 
     def subset(self, keep: np.ndarray) -> Model:
         """The model of the tiles ``keep`` (indices or booleans)."""
@@ -70,6 +73,7 @@ class Model:
             self.base[keep],
             self.gx[keep],
             self.gy[keep],
+            self.curvature[keep],
             self.u[keep],
             self.v[keep],
             self.local,
@@ -80,22 +84,24 @@ class Model:
         )
 
 
-def _raw_columns(gx, gy, base, u, v) -> np.ndarray:
-    """The 7 model columns from slopes, values and positions (arrays of one shape)."""
-    return np.stack((-gx, -gy, base, -gx * u, -gx * v, -gy * u, -gy * v))
+def _raw_columns(gx, gy, base, curvature, u, v) -> np.ndarray:
+    """The 8 model columns from slopes, values, curvature, positions (arrays of one shape)."""
+    return np.stack((-gx, -gy, base, -gx * u, -gx * v, -gy * u, -gy * v, curvature))
 
 
 def _columns_and_means(model: Model, tiles: slice | np.ndarray):
-    """The 7 model columns of some tiles less their tile means, (7, n, tile, tile); the means."""
+    """The 8 model columns of some tiles less their tile means, (8, n, tile, tile); the means."""
     u = model.u[tiles][:, None, None] + model.local[None, None, :]
     v = model.v[tiles][:, None, None] + model.local[None, :, None]
-    columns = _raw_columns(model.gx[tiles], model.gy[tiles], model.base[tiles], u, v)
+    columns = _raw_columns(
+        model.gx[tiles], model.gy[tiles], model.base[tiles], model.curvature[tiles], u, v
+    )
     means = columns.mean(axis=(2, 3))
     return columns - means[:, :, None, None], means
 
 
 def model_columns(model: Model, tiles: slice | np.ndarray) -> np.ndarray:
-    """The 7 model columns of some tiles: (7, n, tile, tile), each less its tile mean."""
+    """The 8 model columns of some tiles: (8, n, tile, tile), each less its tile mean."""
     return _columns_and_means(model, tiles)[0]
 
 
@@ -110,9 +116,12 @@ def with_normals(model: Model, noise: np.ndarray) -> Model:
 
 
 def _columns_at(model: Model, t: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
-    """The 7 model columns at pixels (i, j) of tiles t, less their tile means: (7, points)."""
+    """The 8 model columns at pixels (i, j) of tiles t, less their tile means: (8, points)."""
     u, v = model.u[t] + model.local[j], model.v[t] + model.local[i]
-    columns = _raw_columns(model.gx[t, i, j], model.gy[t, i, j], model.base[t, i, j], u, v)
+    at = (t, i, j)
+    columns = _raw_columns(
+        model.gx[at], model.gy[at], model.base[at], model.curvature[at], u, v
+    )
     return columns - model.means[t].T
 
 
@@ -120,10 +129,10 @@ def _columns_at(model: Model, t: np.ndarray, i: np.ndarray, j: np.ndarray) -> np
 class FitState:
     """Where a fit ended."""
 
-    theta: np.ndarray  # t_x, t_y, amplitude, m11, m12, m21, m22 (per `length`)
-    basis: np.ndarray  # (7, k): the combinations of them fitted
+    theta: np.ndarray  # t_x, t_y, amplitude, m11, m12, m21, m22 (per `length`), blur (px^2)
+    basis: np.ndarray  # (8, k): the combinations of them fitted
     tiles: np.ndarray  # indices of the tiles used
-    scores: np.ndarray  # (tiles, 7)
+    scores: np.ndarray  # (tiles, 8)
     normal: np.ndarray  # (free, free)
     residual: np.ndarray  # (tiles, tile, tile)
     converged: bool
@@ -140,7 +149,7 @@ class _Cut:
     dy: np.ndarray
     seen: np.ndarray | None  # (tiles, patch, patch): the frame's cleaned patches
     used: np.ndarray | None  # (tiles, tile, tile): pixels not bad (None: all)
-    normals: np.ndarray | None  # (tiles, 7, 7): the normal matrices of their used pixels
+    normals: np.ndarray | None  # (tiles, 8, 8): the normal matrices of their used pixels
     model: Model | None  # the reference's model of these tiles
 
 
@@ -158,7 +167,7 @@ class TileFit:
         self.level = saturation(frame)
         self.dropped = ~informative(reference.information, self._inside(theta))
         self._cut: _Cut | None = None
-        # by the motion they were made at: the cut, the residual, the tiles' 7 scores
+        # by the motion they were made at: the cut, the residual, the tiles' 8 scores
         self._residuals: dict[bytes, tuple[_Cut, np.ndarray, np.ndarray]] = {}
 
     def drop(self, tiles: np.ndarray) -> None:
@@ -248,7 +257,7 @@ class TileFit:
         return self._made(tiles, dx, dy, seen, None if bad is None else ~bad)
 
     def _residual_at(self, theta: np.ndarray, cut: _Cut) -> tuple[np.ndarray, np.ndarray]:
-        """The residual of the cut's tiles at ``theta`` and their 7 scores, made once."""
+        """The residual of the cut's tiles at ``theta`` and their 8 scores, made once."""
         key = theta.tobytes()
         made, residual, scores = self._residuals.get(key, (None, None, None))
         if made is cut:
@@ -280,12 +289,12 @@ class TileFit:
             amplitude = theta[2]
             if not (np.all(np.isfinite(step)) and amplitude > 0):
                 return None
-            step[[0, 1, 3, 4, 5, 6]] /= amplitude  # the columns are of the scaled reference
+            step[_SCALED] /= amplitude  # the columns are of the scaled reference
             at = theta.copy()
             theta += step
             if not theta[2] > 0:
                 return None
-            if np.max(np.abs(step[[0, 1, 3, 4, 5, 6]])) < _CONVERGED:
+            if np.max(np.abs(step[_MOTION])) < _CONVERGED:
                 converged = True
                 break
         # the tiles' scores where the fit ends: the last step taken (their sum is then 0)
@@ -294,13 +303,16 @@ class TileFit:
         return FitState(theta, basis, cut.tiles, scores, normal, residual, converged, clusters, at)
 
     def _residual(self, theta: np.ndarray, cut: _Cut) -> np.ndarray:
-        """Frame tiles moved back less the reference, with the known motion in a tile."""
+        """Frame tiles moved back less the reference, with the known motion in a tile
+        and the known change of seeing."""
         model = cut.model
         motion_x, motion_y = self._motion(theta)
         fraction_x, fraction_y = (motion_x - cut.dx)[cut.tiles], (motion_y - cut.dy)[cut.tiles]
         residual = moved_each(cut.seen, -fraction_x, -fraction_y, self.reference.smoothing)
         amplitude = theta[2]
         residual -= amplitude * model.base
+        if theta[7]:
+            residual -= (amplitude * theta[7]) * model.curvature
         if np.any(theta[3:]):
             # the current transform moves a tile's pixels a little more than its centre
             lu, lv = model.local[None, None, :], model.local[None, :, None]
@@ -312,7 +324,7 @@ class TileFit:
 
 
 def _normals(model: Model, used: np.ndarray | None) -> np.ndarray:
-    """Each tile's normal matrix, less the frame's bad pixels: (tiles, 7, 7)."""
+    """Each tile's normal matrix, less the frame's bad pixels: (tiles, 8, 8)."""
     normals = model.normals
     corrected = normals - model.noise
     plain, less = normals.sum(axis=0), corrected.sum(axis=0)
@@ -366,16 +378,18 @@ def noise_normals(model: Model, count: int, noise: float, smoothing: float) -> n
     noise's energy besides the signal's. Left in, it makes the fit's steps too short
     and, worse, its uncertainty too small (by two on faint broad donuts).
     """
-    smooth, slope = noise_gains(smoothing)
+    smooth, slope, curvature, cross = noise_gains(smoothing)
     lu, lv = np.meshgrid(model.local, model.local)  # offsets within a tile (x, y)
-    extra = np.zeros((count, 7, 7))
+    extra = np.zeros((count, 8, 8))
     for t in range(count):
         u, v = (model.u[t] + lu).ravel(), (model.v[t] + lv).ravel()
         weights = np.stack((np.ones_like(u), u, v))
         moments = weights @ weights.T * noise**2 * slope
         for group in ((0, 3, 4), (1, 5, 6)):
             extra[t][np.ix_(group, group)] = moments
-        extra[t, 2, 2] = u.size * noise**2 * smooth
+        extra[t][np.ix_((2, 7), (2, 7))] = u.size * noise**2 * np.array(
+            [[smooth, cross], [cross, curvature]]
+        )
     return extra
 
 
@@ -388,7 +402,7 @@ def _moved_off(cut: _Cut, motion_x: np.ndarray, motion_y: np.ndarray) -> bool:
 
 
 def _scores(model: Model, residual: np.ndarray) -> np.ndarray:
-    """Each tile's products of the 7 model columns with the residual: (tiles, 7)."""
+    """Each tile's products of the 8 model columns with the residual: (tiles, 8)."""
     local = model.local
     sums = []
     for slope in (model.gx, model.gy):
@@ -399,6 +413,7 @@ def _scores(model: Model, residual: np.ndarray) -> np.ndarray:
     (gx_sum, gx_u, gx_v), (gy_sum, gy_u, gy_v) = sums
     u, v = model.u, model.v
     base = np.einsum("tij,tij->t", model.base, residual)
+    curvature = np.einsum("tij,tij->t", model.curvature, residual)
     return np.stack(
         (
             -gx_sum,
@@ -408,6 +423,7 @@ def _scores(model: Model, residual: np.ndarray) -> np.ndarray:
             -(v * gx_sum + gx_v),
             -(u * gy_sum + gy_u),
             -(v * gy_sum + gy_v),
+            curvature,
         ),
         axis=1,
     )

@@ -49,6 +49,7 @@ from donutguide.measure.tiles import (
     rms_width,
     saturation,
     smoothed_gradient,
+    smoothed_laplacian,
 )
 
 __all__ = ["PixelMatch", "PixelReference"]
@@ -60,14 +61,17 @@ _MIN_BIN = 4
 _FEW_TILES = 12  # with fewer, the scatter of the tiles is not trusted alone
 _OUTLIER_SIGMAS = 8.0  # a tile's score this far out of the others' spread is left out
 _MIN_SPAN = 0.25  # the tiles must spread over this share of the frame to fit a turn
-# the motions fitted, as combinations of the 7 parameters (t_x, t_y, amplitude, m11, m12,
-# m21, m22): a shift, or a shift with a turn and a change of scale (m11 = m22, m12 = -m21)
-_SHIFT = np.eye(7)[:, :3]
-_SIMILARITY = np.zeros((7, 5))
-_SIMILARITY[[0, 1, 2], [0, 1, 2]] = 1.0
-_SIMILARITY[[3, 6], 3] = 1.0
-_SIMILARITY[[5, 4], 4] = [1.0, -1.0]
+# the motions fitted, as combinations of the 8 parameters (t_x, t_y, amplitude, m11, m12,
+# m21, m22, blur): a shift, or a shift with a turn and a change of scale (m11 = m22,
+# m12 = -m21); each with the frame's transmission and its change of seeing
+_SHIFT = np.eye(8)[:, :3]
+_TURN = np.zeros((8, 2))
+_TURN[[3, 6], 0] = 1.0
+_TURN[[5, 4], 1] = [1.0, -1.0]
+_SIMILARITY = np.hstack((_SHIFT, _TURN))
+_BLUR = np.eye(8)[:, 7:]  # the frame's stars blurred (or sharpened) from the reference's
 _TURN_SIGMAS = 5.0  # a turn and scale change kept when this many sigmas from none (jointly)
+_BLUR_SIGMAS = 5.0  # and a change of seeing
 
 
 @dataclass(frozen=True)
@@ -161,16 +165,17 @@ class PixelReference:
         edge = margin(self.smoothing)
         base = moved(patches, 0.0, 0.0, self.smoothing)
         gx, gy = smoothed_gradient(patches, self.smoothing)
+        curvature = smoothed_laplacian(patches, self.smoothing)
         if bad is not None:
             used = ~bad
-            base, gx, gy = base * used, gx * used, gy * used
+            base, gx, gy, curvature = base * used, gx * used, gy * used, curvature * used
         height, width = self.shape
         length = 0.5 * max(height, width)
         half = 0.5 * (self.tile - 1)
         u = (self.patches.cols + edge + half - 0.5 * (width - 1)) / length
         v = (self.patches.rows + edge + half - 0.5 * (height - 1)) / length
         local = (np.arange(self.tile) - half) / length
-        model = Model(base, gx, gy, u, v, local, np.empty(0), length)
+        model = Model(base, gx, gy, curvature, u, v, local, np.empty(0), length)
         noise = noise_normals(model, self.patches.rows.size, self.noise, self.smoothing)
         return with_normals(model, noise)
 
@@ -184,18 +189,14 @@ class PixelReference:
         x, y = float(start[0]), float(start[1])
         if self._model is None or not (np.isfinite(x) and np.isfinite(y)):
             return None
-        theta = np.array([x, y, 1.0, 0.0, 0.0, 0.0, 0.0])
+        theta = np.array([x, y, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0])
         fit = TileFit(self, frame, theta)
         theta[2] = fit.transmission(theta)
         state = fit.run(theta, _SHIFT)
+        state = _widened(fit, state, _BLUR, _BLUR_SIGMAS)  # did the seeing change?
         plain = (math.nan, math.nan) if state is None else tuple(map(float, state.theta[:2]))
-        if state is not None and self._spread() >= _MIN_SPAN:
-            # a first step on the last residual says whether the field turned
-            turned = fit.run(state.at, _SIMILARITY, steps=1)
-            if turned is not None and not turned.converged and _turned(turned):
-                turned = fit.run(turned.theta, _SIMILARITY)
-            if turned is not None and _turned(turned):
-                state = turned
+        if self._spread() >= _MIN_SPAN:
+            state = _widened(fit, state, _TURN, _TURN_SIGMAS)  # did the field turn?
         if state is not None:
             outliers = _outliers(state, self._model.normals[state.tiles])
             if outliers.any():
@@ -242,20 +243,37 @@ def _match(state: FitState, model: Model) -> PixelMatch:
     )
 
 
-def _turned(state: FitState) -> bool:
-    """Whether the fitted turn and change of scale stand clearly apart from none.
+def _widened(fit: TileFit, state: FitState | None, extra: np.ndarray, sigmas: float):
+    """``state``, or the fit with the combinations ``extra`` added where they are needed.
+
+    A first step on the last residual says whether they stand clearly apart from none;
+    only then is the wider fit taken to its end, and kept if they still do.
+    """
+    if state is None:
+        return None
+    basis = np.hstack((state.basis, extra))
+    wider = fit.run(state.at, basis, steps=1)
+    if wider is not None and not wider.converged and _needed(wider, extra, sigmas):
+        wider = fit.run(wider.theta, basis)
+    return wider if wider is not None and _needed(wider, extra, sigmas) else state
+
+
+def _needed(state: FitState, extra: np.ndarray, sigmas: float) -> bool:
+    """Whether the fitted combinations ``extra`` (the basis's last) stand ``sigmas`` from none.
 
     The bar is high: with the few bright stars that carry most fields' light, the
-    tiles' scatter says only roughly how well the turn is known (a field that did
-    not turn gives up to ~3 sigmas; turns of 0.05 degrees or more, tens to hundreds).
+    tiles' scatter says only roughly how well a turn is known (a field that did not
+    turn gives up to ~3 sigmas; turns of 0.05 degrees or more, tens to hundreds).
     """
-    covariance = _covariance(state)[3:5, 3:5]
-    change = state.theta[[3, 5]] * state.theta[2]  # as fitted: scaled by the amplitude
+    count = extra.shape[1]
+    covariance = _covariance(state)[-count:, -count:]
+    # as fitted: the combinations' coefficients, scaled by the amplitude
+    change = (extra.T @ state.theta) / np.sum(extra**2, axis=0) * state.theta[2]
     try:
         distance = float(change @ np.linalg.solve(covariance, change))
     except np.linalg.LinAlgError:
         return False
-    return distance > _TURN_SIGMAS**2
+    return distance > sigmas**2
 
 
 def _covariance(state: FitState) -> np.ndarray:

@@ -29,6 +29,7 @@ __all__ = [
     "rms_width",
     "saturation",
     "smoothed_gradient",
+    "smoothed_laplacian",
 ]
 
 TILE = 32  # px: tile side
@@ -69,30 +70,39 @@ def margin(sigma: float) -> int:
     return int(np.ceil(_REACH * sigma)) + 2
 
 
-def _kernel(shift: float, sigma: float, derivative: bool = False) -> np.ndarray:
+def _kernel(shift: float, sigma: float, derivative: int = 0) -> np.ndarray:
     """Taps ``h[j]`` such that ``sum_j h[j] x[i + j]`` is ``x`` smoothed, at ``i - shift``.
 
     A Gaussian of ``sigma`` >= 1.5 px sampled about the shift: its spectrum is
     below 2e-5 at the Nyquist frequency, so sampling it moves the smoothed image
     exactly (an interpolating kernel without smoothing leaves errors of ~0.2 % of
     a star's peak, enough to bias the shift by several thousandths of a pixel).
-    With ``derivative``, the taps give the slope of the smoothed image instead.
+    With ``derivative`` 1 (or 2), the taps give the slope (or the curvature) of the
+    smoothed image instead.
     """
     half = margin(sigma) - 2
     u = np.arange(-half, half + 1) + shift
     taps = np.exp(-0.5 * (u / sigma) ** 2)
     total = taps.sum()
-    if derivative:
+    if derivative == 1:
         # d/di of sum_j G(j + shift) x[i + j] = -sum_j G'(u) x[i + j], G'(u) = -u G / s^2
         return (u / sigma**2) * taps / total
+    if derivative == 2:  # d2/di2 of it: sum_j G''(u) x[i + j], G''(u) = (u^2 / s^2 - 1) G / s^2
+        return ((u / sigma) ** 2 - 1.0) / sigma**2 * taps / total
     return taps / total
 
 
-def noise_gains(sigma: float) -> tuple[float, float]:
-    """Variance of white noise of unit variance after smoothing, and in each slope."""
-    smooth = float(np.sum(_kernel(0.0, sigma) ** 2))
-    slope = float(np.sum(_kernel(0.0, sigma, derivative=True) ** 2))
-    return smooth * smooth, slope * smooth
+def noise_gains(sigma: float) -> tuple[float, float, float, float]:
+    """What white noise of unit variance becomes in the smoothed patches and their slopes.
+
+    Returns the variance of a smoothed pixel, of each slope, of the Laplacian, and the
+    covariance of a smoothed pixel with the Laplacian at it (the slopes are
+    uncorrelated with both).
+    """
+    g, slope, curve = (_kernel(0.0, sigma, derivative=k) for k in (0, 1, 2))
+    smooth, cross = float(g @ g), float(g @ curve)
+    laplacian = 2.0 * float(curve @ curve) * smooth + 2.0 * cross**2
+    return smooth * smooth, float(slope @ slope) * smooth, laplacian, 2.0 * cross * smooth
 
 
 def moved(patches: np.ndarray, shift_x: float, shift_y: float, sigma: float) -> np.ndarray:
@@ -148,12 +158,27 @@ def smoothed_gradient(patches: np.ndarray, sigma: float) -> tuple[np.ndarray, np
     """Exact x and y slopes of the smoothed patches, less their margins."""
     edge = margin(sigma)
     inner = slice(edge, patches.shape[1] - edge)
-    smooth, slope = _kernel(0.0, sigma), _kernel(0.0, sigma, derivative=True)
+    smooth, slope = _kernel(0.0, sigma), _kernel(0.0, sigma, derivative=1)
     along_x = correlate1d(patches, slope, axis=2, mode="nearest")[:, :, inner]
     gx = correlate1d(along_x, smooth, axis=1, mode="nearest")[:, inner, :]
     along_y = correlate1d(patches, smooth, axis=2, mode="nearest")[:, :, inner]
     gy = correlate1d(along_y, slope, axis=1, mode="nearest")[:, inner, :]
     return gx, gy
+
+
+def smoothed_laplacian(patches: np.ndarray, sigma: float) -> np.ndarray:
+    """Exact Laplacian of the smoothed patches, less their margins.
+
+    Half the change a slight blur makes: a patch smoothed further by a Gaussian of
+    variance ``2 b`` is, to first order in ``b``, the patch plus ``b`` times this.
+    """
+    edge = margin(sigma)
+    inner = slice(edge, patches.shape[1] - edge)
+    smooth, curve = _kernel(0.0, sigma), _kernel(0.0, sigma, derivative=2)
+    along_x = correlate1d(patches, curve, axis=2, mode="nearest")[:, :, inner]
+    out = correlate1d(along_x, smooth, axis=1, mode="nearest")[:, inner, :]
+    along_y = correlate1d(patches, smooth, axis=2, mode="nearest")[:, :, inner]
+    return out + correlate1d(along_y, curve, axis=1, mode="nearest")[:, inner, :]
 
 
 def find_tiles(clean: np.ndarray, noise: float, tile: int) -> tuple[np.ndarray, np.ndarray]:

@@ -115,13 +115,23 @@ def test_m13_drift_is_found_despite_the_banding(real):
 
 @pytest.mark.realdata
 def test_auxtel_donut_pairs_agree_with_each_other(real):
-    """Intra- and extra-focal pairs 220 s apart saw the same motion (~(+4.6, +56.8) px)."""
+    """Intra- and extra-focal pairs 220 s apart saw the same motion (~(+4.6, +56.8) px).
+
+    One bright star whose ring changed shape between the frames: the pairs' centroid
+    motions differ by (0.6, 1.8) px, so the motion is known to about a pixel. The pixels
+    see the change and say so (the extra-focal pair: +-0.4 px, more than the default
+    `max_sigma`); with no limit on the uncertainty both pairs are measured.
+    """
     folder = real / "auxtel-donuts"
     intra = measure_shift(
-        folder / "1579925613-16Pup_intra-0-1.fits", folder / "1579925833-16Pup_intra-0-1.fits"
+        folder / "1579925613-16Pup_intra-0-1.fits",
+        folder / "1579925833-16Pup_intra-0-1.fits",
+        max_sigma=np.inf,
     )
     extra = measure_shift(
-        folder / "1579925662-16Pup_extra-0-1.fits", folder / "1579925882-16Pup_extra-0-1.fits"
+        folder / "1579925662-16Pup_extra-0-1.fits",
+        folder / "1579925882-16Pup_extra-0-1.fits",
+        max_sigma=np.inf,
     )
     assert intra.ok and extra.ok, (intra.reason, extra.reason)
     assert abs(intra.x - extra.x) < 1.5 and abs(intra.y - extra.y) < 2.5

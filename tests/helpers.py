@@ -62,18 +62,24 @@ def run_cli(*args, **environment):
 
 
 def stars_of(image: np.ndarray) -> np.ndarray:
-    """Centroids (x, y) of the clear, isolated stars of a frame (the test's own finder)."""
+    """Centroids (x, y) of the clear stars of a frame (the test's own finder).
+
+    Each 7x7 box less the median of the ring of pixels around it: a sky that is not
+    flat, left in, pulls every centroid toward its brighter side, the same way in
+    each frame, and makes a turning field seem to turn less.
+    """
     image = image.astype(float)
     level = np.median(image)
     noise = 1.4826 * np.median(np.abs(image - level))
     peaks = (image == maximum_filter(image, size=7)) & (image > level + 15 * noise)
     rows, cols = np.nonzero(peaks)
-    inside = (rows >= 4) & (rows < image.shape[0] - 4) & (cols >= 4) & (cols < image.shape[1] - 4)
+    inside = (rows >= 8) & (rows < image.shape[0] - 8) & (cols >= 8) & (cols < image.shape[1] - 8)
     found = []
     offsets = np.arange(-3, 4)
     for row, col in zip(rows[inside], cols[inside], strict=True):
-        box = image[row - 3 : row + 4, col - 3 : col + 4] - level
-        box = np.clip(box, 0, None)
+        around = image[row - 7 : row + 8, col - 7 : col + 8].copy()
+        around[3:12, 3:12] = np.nan  # the ring: 3 to 7 px from the peak
+        box = np.clip(image[row - 3 : row + 4, col - 3 : col + 4] - np.nanmedian(around), 0, None)
         total = box.sum()
         found.append(
             (col + (box.sum(axis=0) @ offsets) / total, row + (box.sum(axis=1) @ offsets) / total)

@@ -83,7 +83,7 @@ def test_microobservatory_night_drift_comes_out(real):
         stars_of(first), stars_of(last), first.shape, (shift.x, shift.y)
     )
     assert matched > 20
-    assert abs(shift.rotation - rotation) < 0.02, (shift.rotation, rotation)
+    assert abs(shift.rotation - rotation) < 0.01, (shift.rotation, rotation)
     assert abs(shift.x - centre[0]) < 0.2 and abs(shift.y - centre[1]) < 0.2
 
 

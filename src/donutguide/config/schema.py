@@ -68,7 +68,7 @@ _CONTROL_WHAT = {
     "dither_amount": "px; the largest dither offset along each mount axis",
     "max_rotation": (
         "deg the field may turn since the reference before it is said (polar misalignment, "
-        'a rotator, a flip; needs measure.refine = "pixels"; 0 = never)'
+        'a rotator, a flip; measured with measure.refine = "pixels", the default; 0 = never)'
     ),
 }
 _MEASURE_BOUNDS = dict.fromkeys(

@@ -3,9 +3,9 @@
 The reference's side (`Model`): its smoothed tiles, their exact slopes, where they
 lie, and the normal matrices of the eight parameters of the fit (a shift at the
 frame centre, the frame's transmission, a 2x2 matrix about the centre, a change of
-seeing), less what the reference's own noise adds to them. The frame's side (`TileFit`): its tiles cut
-at the whole pixels nearest the current motion, moved back by the rest, and the
-steps. Used by `donutguide.measure.pixels`.
+seeing), less what the reference's own noise adds to them. The frame's side
+(`TileFit`): its tiles cut at the whole pixels nearest the current motion, moved
+back by the rest, and the steps. Used by `donutguide.measure.pixels`.
 """
 
 from __future__ import annotations
@@ -119,9 +119,7 @@ def _columns_at(model: Model, t: np.ndarray, i: np.ndarray, j: np.ndarray) -> np
     """The 8 model columns at pixels (i, j) of tiles t, less their tile means: (8, points)."""
     u, v = model.u[t] + model.local[j], model.v[t] + model.local[i]
     at = (t, i, j)
-    columns = _raw_columns(
-        model.gx[at], model.gy[at], model.base[at], model.curvature[at], u, v
-    )
+    columns = _raw_columns(model.gx[at], model.gy[at], model.base[at], model.curvature[at], u, v)
     return columns - model.means[t].T
 
 
@@ -387,8 +385,8 @@ def noise_normals(model: Model, count: int, noise: float, smoothing: float) -> n
         moments = weights @ weights.T * noise**2 * slope
         for group in ((0, 3, 4), (1, 5, 6)):
             extra[t][np.ix_(group, group)] = moments
-        extra[t][np.ix_((2, 7), (2, 7))] = u.size * noise**2 * np.array(
-            [[smooth, cross], [cross, curvature]]
+        extra[t][np.ix_((2, 7), (2, 7))] = (
+            u.size * noise**2 * np.array([[smooth, cross], [cross, curvature]])
         )
     return extra
 

@@ -81,9 +81,11 @@ class MeasureOptions:
         Gaussian low-pass applied to the correlation of the projections, as the
         frequency (cycles per pixel) where its weight falls to 1/e; None: none.
     refine : str
-        ``"projections"``: the sub-pixel shift from the projections alone;
-        ``"pixels"``: refined on the pixels near the stars (most precise, and it
-        measures `Shift.rotation` and `Shift.scale`).
+        ``"pixels"`` (the default): refined on the pixels near the stars (most
+        precise; it measures `Shift.rotation` and `Shift.scale` and allows for a
+        change of seeing); ``"projections"``: the sub-pixel shift from the
+        projections alone (the paper's method, faster; a turn is measured only
+        when it explains a refusal).
     guide_point : (float, float) or None
         The pixel (x, y) whose motion `Shift.x` and `Shift.y` report, the science
         target's, in the whole frame's pixels; None: the frame centre. It differs

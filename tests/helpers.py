@@ -9,7 +9,13 @@ from scipy.ndimage import maximum_filter
 
 from donutguide.sim import Detector, Gaussian, random_stars, render
 
-__all__ = ["rendered_pair", "similarity_of_stars", "stars_of"]
+__all__ = ["NITES_002", "rendered_pair", "similarity_of_stars", "stars_of"]
+
+# NITES frame 2's motion from frame 1 (px): the median of its 30 brightest stars, each cut
+# out and cross-correlated alone (they range over +0.70 ... +1.0, -2.2 ... -2.5: the field
+# does not move as one). The original package's published (+0.73, -2.29) is its brightest
+# star's; a measurement of the field lies within ~0.15 px of the median.
+NITES_002 = (0.85, -2.39)
 
 
 def rendered_pair(

@@ -8,6 +8,8 @@ import re
 import subprocess
 import sys
 
+from tests.helpers import NITES_002
+
 
 def _run(*args: str) -> subprocess.CompletedProcess:
     environment = {**os.environ, "COLUMNS": "250"}  # a wide terminal: one line per row
@@ -25,8 +27,7 @@ def test_measure_prints_a_table_of_shifts(data):
     assert result.returncode == 0, result.stderr
     row = next(line for line in result.stdout.splitlines() if "002" in line)
     x, y = (float(v) for v in re.findall(r"[+-]\d+\.\d+", row))
-    # NITES's stars disagree by ~0.1 px (tests/measure/test_real_frames.py)
-    assert abs(x - 0.73) < 0.15 and abs(y + 2.29) < 0.15
+    assert abs(x - NITES_002[0]) < 0.15 and abs(y - NITES_002[1]) < 0.15
     assert "yes" in row
 
 

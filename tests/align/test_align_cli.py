@@ -13,6 +13,7 @@ from astropy.table import Table
 
 from donutguide import Reference, measure_shift
 from donutguide.align.motion import Similarity, frame_centre
+from tests.helpers import NITES_002
 
 
 def _motion(row: dict, shape) -> Similarity:
@@ -65,8 +66,7 @@ def test_a_mixed_folder_is_sorted_into_two_groups(real, tmp_path):
     assert len(set(table["group"])) == 2
     assert result.stderr.count("group ") >= 2
     nites = table[[name.endswith("002.fit") for name in table["file"]]][0]
-    # NITES's stars disagree by ~0.1 px (tests/measure/test_real_frames.py)
-    assert abs(nites["x"] - 0.73) < 0.15 and abs(nites["y"] + 2.29) < 0.15
+    assert abs(nites["x"] - NITES_002[0]) < 0.15 and abs(nites["y"] - NITES_002[1]) < 0.15
 
 
 def test_corrupt_and_truncated_files_are_rows_not_crashes(data, tmp_path):
@@ -115,7 +115,7 @@ def test_a_stacked_reference_and_table_formats(data, tmp_path):
     assert str(table["x"].unit) == "pix"
     # the stack is aligned on the first frame, and is less noisy than one frame
     assert abs(table["x"][0]) < 0.05 and abs(table["y"][0]) < 0.05
-    assert abs(table["x"][1] - 0.73) < 0.15 and abs(table["y"][1] + 2.29) < 0.15
+    assert abs(table["x"][1] - NITES_002[0]) < 0.15 and abs(table["y"][1] - NITES_002[1]) < 0.15
     assert table["sigma_x"][1] < single["sigma_x"][1]
     result = _align(tmp_path, "-o", tmp_path / "s.txt", "--jobs", "1")
     assert result.returncode != 0 and ".ecsv, .csv or .json" in (result.stderr + result.stdout)

@@ -79,6 +79,34 @@ def test_the_projections_alone_are_several_times_less_precise():
     assert errors["projections"] > 3 * errors["pixels"], errors
 
 
+@pytest.mark.parametrize(("wider", "cautious"), [(1.5, 0.5), (2.0, 0.3)])
+def test_frames_in_worse_seeing_are_measured_and_say_how_well(wider, cautious):
+    """The reference at FWHM 3, the frames at 4.5 or 6: the fit allows for the blur.
+
+    Without it, each star's misfit (a ring the reference's stars do not have) left the
+    shift near the truth but its uncertainty many times too large: frames refused.
+    The blur is fitted to first order: at twice the FWHM what is left of the misfit
+    makes the uncertainty cautious (error / sigma ~0.5), never too small.
+    """
+    shape = (512, 512)
+    rng = np.random.default_rng(9)
+    detector = Detector(shape, read_noise=10.0, seed=1)
+    stars = _field(shape, 80, rng)
+    errors, sigmas = [], []
+    for shift in rng.uniform(-20, 20, (8, 2)):
+        reference = Reference(render(detector, stars, Gaussian(3.0), rng, sky=SKY))
+        frame = render(detector, stars.moved(*shift), Gaussian(3.0 * wider), rng, sky=SKY)
+        measured = reference.measure(frame)
+        assert measured.ok, measured.reason
+        errors.append((measured.x - shift[0], measured.y - shift[1]))
+        sigmas.append((measured.sigma_x, measured.sigma_y))
+    errors, sigmas = np.array(errors), np.array(sigmas)
+    bound = max(cramer_rao(detector, stars, Gaussian(3.0 * wider), SKY))
+    assert np.all(np.sqrt(np.mean(errors**2, axis=0)) <= 3.0 * bound), (errors, bound)
+    pull = np.sqrt(np.mean((errors / sigmas) ** 2, axis=0))
+    assert np.all((pull > cautious) & (pull < 2.0)), pull
+
+
 def _turned(stars: Stars, shape, degrees: float, scale: float, shift) -> Stars:
     """The stars turned and scaled about the frame centre, then moved by ``shift``."""
     cx, cy = 0.5 * (shape[1] - 1), 0.5 * (shape[0] - 1)

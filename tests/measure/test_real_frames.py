@@ -8,22 +8,22 @@ from astropy.io import fits
 
 from donutguide import Reference, measure_shift
 from donutguide.io import read_frame
-from tests.helpers import similarity_of_stars, stars_of
+from tests.helpers import NITES_002, similarity_of_stars, stars_of
 
 
-def test_nites_frames_reproduce_the_published_donuts_values(data):
+def test_nites_frames_give_the_fields_motion(data):
     """The original package's tests expect corrections (-0.73, +2.29) and (-2.25, +2.62).
 
     NITES's stars do not move as one: cut out one by one and cross-correlated, the 30
     brightest moved by (+0.70 ... +1.0, -2.2 ... -2.5) px from frame 1 to frame 2, median
     (+0.85, -2.39); the published values are its brightest star's motion (a whole-frame
-    correlation weights each star by its flux squared, and that star has four times the
-    next one's light). The four quadrants' shifts differ by ~0.1 px with either
-    refinement. So the field's motion is known to ~0.15 px, and an uncertainty below
-    ~0.05 px is all a measurement can honestly claim of it.
+    correlation of the projections weights each star by its flux squared, and that star
+    has four times the next one's light). The four quadrants' shifts differ by ~0.1 px
+    with either refinement. So the field's motion is known to ~0.15 px, and an
+    uncertainty below ~0.05 px is all a measurement can honestly claim of it.
     """
     reference = Reference(data / "J17490840-001.fit.gz")
-    expected = {"002": (0.73, -2.29), "003": (2.25, -2.62)}
+    expected = {"002": NITES_002, "003": (2.25, -2.62)}
     for name, (x, y) in expected.items():
         shift = reference.measure(data / f"J17490840-{name}.fit.gz")
         assert shift.ok, shift.reason

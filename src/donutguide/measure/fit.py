@@ -47,8 +47,9 @@ _CONVERGED = 0.01
 _REGATHER = 0.75  # px: a tile moved this far from its whole-pixel cut is cut again
 _INFORMATION = 0.995  # share of the information on each motion that the tiles kept hold
 _FEW_KEPT = 96  # tiles kept at least (all when there are fewer)
-_MOTION = [0, 1, 3, 4, 5, 6]  # the parameters of the motion, in pixels (per `length`)
-_SCALED = [*_MOTION, 7]  # those whose columns are made of the reference scaled by the amplitude
+# the parameters whose columns are made of the reference scaled by the amplitude: the
+# motion, in pixels (per `length`), and the blur
+_SCALED = [0, 1, 3, 4, 5, 6, 7]
 
 
 @dataclass(frozen=True)
@@ -59,6 +60,8 @@ class Model:
     gx: np.ndarray  # its slopes
     gy: np.ndarray
     curvature: np.ndarray  # its Laplacian
+    curvature_x: np.ndarray  # the Laplacian's slopes
+    curvature_y: np.ndarray
     u: np.ndarray  # (n,): tile centres from the frame centre, in units of `length`
     v: np.ndarray
     local: np.ndarray  # (tile,): pixel offsets in a tile from its centre, same units
@@ -74,6 +77,8 @@ class Model:
             self.gx[keep],
             self.gy[keep],
             self.curvature[keep],
+            self.curvature_x[keep],
+            self.curvature_y[keep],
             self.u[keep],
             self.v[keep],
             self.local,
@@ -89,13 +94,19 @@ def _raw_columns(gx, gy, base, curvature, u, v) -> np.ndarray:
     return np.stack((-gx, -gy, base, -gx * u, -gx * v, -gy * u, -gy * v, curvature))
 
 
-def _columns_and_means(model: Model, tiles: slice | np.ndarray):
-    """The 8 model columns of some tiles less their tile means, (8, n, tile, tile); the means."""
+def _columns_and_means(model: Model, tiles: slice | np.ndarray, blurred: bool = False):
+    """The 8 model columns of some tiles less their tile means, (8, n, tile, tile); the means.
+
+    With ``blurred``, their derivatives with the blur instead (the last one left 0).
+    """
     u = model.u[tiles][:, None, None] + model.local[None, None, :]
     v = model.v[tiles][:, None, None] + model.local[None, :, None]
-    columns = _raw_columns(
-        model.gx[tiles], model.gy[tiles], model.base[tiles], model.curvature[tiles], u, v
-    )
+    if blurred:
+        values = model.curvature_x, model.curvature_y, model.curvature, None
+    else:
+        values = model.gx, model.gy, model.base, model.curvature
+    gx, gy, base, curvature = (None if a is None else a[tiles] for a in values)
+    columns = _raw_columns(gx, gy, base, np.zeros_like(base) if blurred else curvature, u, v)
     means = columns.mean(axis=(2, 3))
     return columns - means[:, :, None, None], means
 
@@ -136,6 +147,10 @@ class FitState:
     converged: bool
     clusters: np.ndarray  # (tiles,): the block of 2x2 tiles of each
     at: np.ndarray | None = None  # the motion the scores and residual were made at
+    normals: np.ndarray | None = None  # (tiles, k, k): each tile's share of ``normal``
+    # (k, k): how the scores change with the parameters, where the blur makes it differ
+    # from ``normal`` (the columns are the reference's, the frame's stars are broader)
+    jacobian: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -172,7 +187,7 @@ class TileFit:
         """Leave these tiles out from now on (the residual made is kept for the rest)."""
         self.dropped[tiles] = True
         cut = self._cut
-        if cut is None:
+        if cut is None or cut.model is None:  # none cut yet, or none left
             return
         keep = ~self.dropped[cut.tiles]
         self._cut = self._subset(cut, keep)
@@ -292,13 +307,28 @@ class TileFit:
             theta += step
             if not theta[2] > 0:
                 return None
-            if np.max(np.abs(step[_MOTION])) < _CONVERGED:
+            if np.max(np.abs(step[_SCALED])) < _CONVERGED:  # the blur too, in px^2
                 converged = True
                 break
         # the tiles' scores where the fit ends: the last step taken (their sum is then 0)
         scores = scores - normals @ solved
         clusters = self.reference.clusters[cut.tiles]
-        return FitState(theta, basis, cut.tiles, scores, normal, residual, converged, clusters, at)
+        jacobian = None
+        if theta[7]:
+            jacobian = normal + basis.T @ _blur_normals(cut.model, theta[7], cut.used) @ basis
+        return FitState(
+            theta,
+            basis,
+            cut.tiles,
+            scores,
+            normal,
+            residual,
+            converged,
+            clusters,
+            at,
+            normals,
+            jacobian,
+        )
 
     def _residual(self, theta: np.ndarray, cut: _Cut) -> np.ndarray:
         """Frame tiles moved back less the reference, with the known motion in a tile
@@ -319,6 +349,23 @@ class TileFit:
             residual += model.gx * within_x + model.gy * within_y
         residual -= residual.mean(axis=(1, 2), keepdims=True)
         return residual
+
+
+def _blur_normals(model: Model, blur: float, used: np.ndarray | None) -> np.ndarray:
+    """What the blur adds to the tiles' normal matrices, summed: (8, 8).
+
+    The frame's stars are the reference's blurred by ``blur``: a shift of the frame
+    changes the residual by the blurred model's slopes, not by the reference's.
+    """
+    total = np.zeros((8, 8))
+    for start in range(0, model.u.size, 256):  # a few tiles at a time: less memory
+        tiles = slice(start, start + 256)
+        columns, _ = _columns_and_means(model, tiles)
+        change, _ = _columns_and_means(model, tiles, blurred=True)
+        if used is not None:
+            columns = columns * used[tiles]
+        total += np.einsum("atij,btij->ab", columns, change)
+    return blur * total
 
 
 def _normals(model: Model, used: np.ndarray | None) -> np.ndarray:

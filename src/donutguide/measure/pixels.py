@@ -59,6 +59,7 @@ _SMOOTHING_PER_WIDTH = 0.5  # smoothing sigma per unit of the stars' rms width
 _MIN_SMOOTHING = 1.5  # px: and at least (below, sampling the kernel would alias)
 _MIN_BIN = 4
 _FEW_TILES = 12  # with fewer, the scatter of the tiles is not trusted alone
+_MOST_LEVERAGE = 0.8  # a block's share of the information counted at most (its score x5)
 _OUTLIER_SIGMAS = 8.0  # a tile's score this far out of the others' spread is left out
 _MIN_SPAN = 0.25  # the tiles must spread over this share of the frame to fit a turn
 # the motions fitted, as combinations of the 8 parameters (t_x, t_y, amplitude, m11, m12,
@@ -166,16 +167,17 @@ class PixelReference:
         base = moved(patches, 0.0, 0.0, self.smoothing)
         gx, gy = smoothed_gradient(patches, self.smoothing)
         curvature = smoothed_laplacian(patches, self.smoothing)
+        curvature_x, curvature_y = smoothed_laplacian(patches, self.smoothing, slopes=True)
+        values = base, gx, gy, curvature, curvature_x, curvature_y
         if bad is not None:
-            used = ~bad
-            base, gx, gy, curvature = base * used, gx * used, gy * used, curvature * used
+            values = tuple(a * ~bad for a in values)
         height, width = self.shape
         length = 0.5 * max(height, width)
         half = 0.5 * (self.tile - 1)
         u = (self.patches.cols + edge + half - 0.5 * (width - 1)) / length
         v = (self.patches.rows + edge + half - 0.5 * (height - 1)) / length
         local = (np.arange(self.tile) - half) / length
-        model = Model(base, gx, gy, curvature, u, v, local, np.empty(0), length)
+        model = Model(*values, u, v, local, np.empty(0), length)
         noise = noise_normals(model, self.patches.rows.size, self.noise, self.smoothing)
         return with_normals(model, noise)
 
@@ -282,13 +284,22 @@ def _covariance(state: FitState) -> np.ndarray:
     The tiles' scores are summed over blocks of 2x2 tiles first: the pieces of one
     star cut by tile edges misfit together (a change of seeing, a donut that
     changed shape), and their scores often cancel in the fit as they should in the
-    error.
+    error. A block that holds much of the information pulls the fit toward itself,
+    and its score left at the fit's end is smaller than its error by the share it
+    holds (its leverage): each is scaled back up by it (the jackknife's correction),
+    or the few bright stars that carry most fields' light would be trusted too much.
     """
     scores = _blocks(state.scores, state.clusters)
     n, k = scores.shape
     inverse = np.linalg.inv(state.normal)
+    if state.normals is not None:
+        shares = _blocks(state.normals.reshape(-1, k * k), state.clusters).reshape(n, k, k)
+        leverage = np.diagonal(shares @ inverse, axis1=1, axis2=2)
+        scores = scores / (1.0 - np.clip(leverage, 0.0, _MOST_LEVERAGE))
+    if state.jacobian is not None:
+        inverse = np.linalg.inv(state.jacobian)
     centred = scores - scores.mean(axis=0)
-    return inverse @ (centred.T @ centred * (n / max(n - k, 1))) @ inverse
+    return inverse @ (centred.T @ centred * (n / max(n - k, 1))) @ inverse.T
 
 
 def _effective_blocks(state: FitState, normals: np.ndarray) -> float:

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
+from numpy.polynomial.hermite_e import hermeval
 from scipy.ndimage import correlate1d
 
 from donutguide.measure.projections import Projections
@@ -77,19 +78,16 @@ def _kernel(shift: float, sigma: float, derivative: int = 0) -> np.ndarray:
     below 2e-5 at the Nyquist frequency, so sampling it moves the smoothed image
     exactly (an interpolating kernel without smoothing leaves errors of ~0.2 % of
     a star's peak, enough to bias the shift by several thousandths of a pixel).
-    With ``derivative`` 1 (or 2), the taps give the slope (or the curvature) of the
-    smoothed image instead.
+    With ``derivative`` n, the taps give the n-th derivative of the smoothed image
+    instead: ``(-1)^n G^(n)(u)``, that is ``He_n(u / s) G / s^n`` (Hermite polynomials).
     """
     half = margin(sigma) - 2
     u = np.arange(-half, half + 1) + shift
     taps = np.exp(-0.5 * (u / sigma) ** 2)
-    total = taps.sum()
-    if derivative == 1:
-        # d/di of sum_j G(j + shift) x[i + j] = -sum_j G'(u) x[i + j], G'(u) = -u G / s^2
-        return (u / sigma**2) * taps / total
-    if derivative == 2:  # d2/di2 of it: sum_j G''(u) x[i + j], G''(u) = (u^2 / s^2 - 1) G / s^2
-        return ((u / sigma) ** 2 - 1.0) / sigma**2 * taps / total
-    return taps / total
+    taps /= taps.sum()
+    if derivative:
+        taps *= hermeval(u / sigma, [0.0] * derivative + [1.0]) / sigma**derivative
+    return taps
 
 
 def noise_gains(sigma: float) -> tuple[float, float, float, float]:
@@ -154,31 +152,33 @@ def moved_each(patches: np.ndarray, shift_x: np.ndarray, shift_y: np.ndarray, si
     return along_y @ patches @ np.swapaxes(along_x, 1, 2)
 
 
+def smoothed_derivative(patches: np.ndarray, sigma: float, along_x: int, along_y: int):
+    """Exact derivative of the smoothed patches, ``along_x`` times in x and ``along_y`` in y,
+    less their margins."""
+    edge = margin(sigma)
+    inner = slice(edge, patches.shape[1] - edge)
+    out = correlate1d(patches, _kernel(0.0, sigma, along_x), axis=2, mode="nearest")
+    return correlate1d(out[:, :, inner], _kernel(0.0, sigma, along_y), axis=1, mode="nearest")[
+        :, inner, :
+    ]
+
+
 def smoothed_gradient(patches: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact x and y slopes of the smoothed patches, less their margins."""
-    edge = margin(sigma)
-    inner = slice(edge, patches.shape[1] - edge)
-    smooth, slope = _kernel(0.0, sigma), _kernel(0.0, sigma, derivative=1)
-    along_x = correlate1d(patches, slope, axis=2, mode="nearest")[:, :, inner]
-    gx = correlate1d(along_x, smooth, axis=1, mode="nearest")[:, inner, :]
-    along_y = correlate1d(patches, smooth, axis=2, mode="nearest")[:, :, inner]
-    gy = correlate1d(along_y, slope, axis=1, mode="nearest")[:, inner, :]
-    return gx, gy
+    return smoothed_derivative(patches, sigma, 1, 0), smoothed_derivative(patches, sigma, 0, 1)
 
 
-def smoothed_laplacian(patches: np.ndarray, sigma: float) -> np.ndarray:
-    """Exact Laplacian of the smoothed patches, less their margins.
+def smoothed_laplacian(patches: np.ndarray, sigma: float, slopes: bool = False):
+    """Exact Laplacian of the smoothed patches, less their margins (or, with ``slopes``,
+    its x and y slopes).
 
-    Half the change a slight blur makes: a patch smoothed further by a Gaussian of
-    variance ``2 b`` is, to first order in ``b``, the patch plus ``b`` times this.
+    What a slight blur does: a patch smoothed further by a Gaussian of variance
+    ``2 b`` is, to first order in ``b``, the patch plus ``b`` times this.
     """
-    edge = margin(sigma)
-    inner = slice(edge, patches.shape[1] - edge)
-    smooth, curve = _kernel(0.0, sigma), _kernel(0.0, sigma, derivative=2)
-    along_x = correlate1d(patches, curve, axis=2, mode="nearest")[:, :, inner]
-    out = correlate1d(along_x, smooth, axis=1, mode="nearest")[:, inner, :]
-    along_y = correlate1d(patches, smooth, axis=2, mode="nearest")[:, :, inner]
-    return out + correlate1d(along_y, curve, axis=1, mode="nearest")[:, inner, :]
+    if slopes:
+        terms = (((3, 0), (1, 2)), ((2, 1), (0, 3)))  # d/dx and d/dy of d2/dx2 + d2/dy2
+        return tuple(sum(smoothed_derivative(patches, sigma, *t) for t in pair) for pair in terms)
+    return smoothed_derivative(patches, sigma, 2, 0) + smoothed_derivative(patches, sigma, 0, 2)
 
 
 def find_tiles(clean: np.ndarray, noise: float, tile: int) -> tuple[np.ndarray, np.ndarray]:

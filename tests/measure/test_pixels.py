@@ -288,34 +288,34 @@ def test_the_tiles_kept_hold_nearly_all_the_information_of_each_motion():
     from donutguide.measure.fit import TileFit
 
     _, frame, pixels = _pixel_parts((1024, 1024), 3, n_stars=500)
-    theta = np.array([3.4, -2.2, 1.0, 0.0, 0.0, 0.0, 0.0])
+    theta = np.array([3.4, -2.2, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     kept = ~TileFit(pixels, frame, theta).dropped
     information = pixels.information
     assert 96 <= kept.sum() < 0.8 * kept.size, (kept.sum(), kept.size)
     share = information[kept].sum(axis=0) / information.sum(axis=0)
     assert np.all(share >= 0.995), share
     # far off the frame's edge, only the tiles still inside are chosen from
-    far = np.array([-700.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0])
+    far = np.array([-700.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     inside = ~TileFit(pixels, frame, far).dropped
     assert inside.any() and np.all(pixels.patches.cols[inside] >= 700 - pixels.patches.size)
-    beyond = np.array([-1100.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0])
+    beyond = np.array([-1100.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     assert TileFit(pixels, frame, beyond).dropped.all()
     assert pixels.refine(frame, (-1100.0, 0.0)) is None
 
 
 def test_the_fit_on_the_chosen_tiles_is_as_precise_as_on_all():
     """Leaving out the tiles poor in information costs no measurable precision."""
-    import donutguide.measure.fit as fit
+    import donutguide.measure.model as model
 
     errors = {}
-    for share in (1.0, fit._INFORMATION):
+    for share in (1.0, model._INFORMATION):
         with pytest.MonkeyPatch.context() as patch:
-            patch.setattr(fit, "_INFORMATION", share)
+            patch.setattr(model, "_INFORMATION", share)
             found, _, bound, trusted = _trials(Gaussian(3.0), 150, trials=6, seed=9)
         assert trusted == 6
         errors[share] = np.sqrt(np.mean(found**2, axis=0)).max()
-    assert errors[fit._INFORMATION] < 1.1 * errors[1.0], errors
-    assert errors[fit._INFORMATION] < 2.0 * bound, (errors, bound)
+    assert errors[model._INFORMATION] < 1.1 * errors[1.0], errors
+    assert errors[model._INFORMATION] < 2.0 * bound, (errors, bound)
 
 
 @pytest.mark.parametrize("hot_pixels", [200, 6000], ids=["few-defects", "many-defects"])

@@ -11,14 +11,18 @@ and their exact slopes are made once. For each frame, only the tiles that hold
 of it), each is moved back by the motion the current transform gives at its
 centre, and a Gauss–Newton (Lucas–Kanade) step fits the residual motion (a shift
 at the frame centre and a 2x2 matrix: turn, scale, shear), the frame's
-transmission and a sky offset in each tile. The shift alone is fitted first; one
-step of the whole transform on the same residual then says whether the field
-turned, and only then is it fitted to the end. From the projections' start the
-shift takes one or two steps, so a frame's tiles are moved once or twice.
+transmission, a change of seeing (the reference's Laplacian: the frame's stars
+blurred or sharpened) and a sky offset in each tile. The shift alone is fitted
+first; one step with the change of seeing on the same residual says whether the
+seeing changed, one of the whole transform whether the field turned, and only then
+is each fitted to the end. From the projections' start the shift takes one or two
+steps, so a frame's tiles are moved once or twice (three or four times when the
+seeing changed).
 
 The uncertainty comes from the scatter of the tiles' contributions to the fit (a
-cluster-robust sandwich), so it holds whatever the noise's correlation within a
-tile and grows when the model misfits.
+cluster-robust sandwich, each block's contribution scaled up by its leverage), so
+it holds whatever the noise's correlation within a tile and grows when the model
+misfits.
 """
 
 from __future__ import annotations
@@ -28,14 +32,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from donutguide.measure.fit import (
-    FitState,
-    Model,
-    TileFit,
-    information,
-    noise_normals,
-    with_normals,
-)
+from donutguide.measure.fit import FitState, TileFit
+from donutguide.measure.model import Model, information, noise_normals, with_normals
 from donutguide.measure.projections import Projections
 from donutguide.measure.robust import MAD_TO_SIGMA
 from donutguide.measure.tiles import (

@@ -79,6 +79,34 @@ def test_the_projections_alone_are_several_times_less_precise():
     assert errors["projections"] > 3 * errors["pixels"], errors
 
 
+@pytest.mark.parametrize(("wider", "cautious"), [(1.5, 0.5), (2.0, 0.3)])
+def test_frames_in_worse_seeing_are_measured_and_say_how_well(wider, cautious):
+    """The reference at FWHM 3, the frames at 4.5 or 6: the fit allows for the blur.
+
+    Without it, each star's misfit (a ring the reference's stars do not have) left the
+    shift near the truth but its uncertainty many times too large: frames refused.
+    The blur is fitted to first order: at twice the FWHM what is left of the misfit
+    makes the uncertainty cautious (error / sigma ~0.5), never too small.
+    """
+    shape = (512, 512)
+    rng = np.random.default_rng(9)
+    detector = Detector(shape, read_noise=10.0, seed=1)
+    stars = _field(shape, 80, rng)
+    errors, sigmas = [], []
+    for shift in rng.uniform(-20, 20, (8, 2)):
+        reference = Reference(render(detector, stars, Gaussian(3.0), rng, sky=SKY))
+        frame = render(detector, stars.moved(*shift), Gaussian(3.0 * wider), rng, sky=SKY)
+        measured = reference.measure(frame)
+        assert measured.ok, measured.reason
+        errors.append((measured.x - shift[0], measured.y - shift[1]))
+        sigmas.append((measured.sigma_x, measured.sigma_y))
+    errors, sigmas = np.array(errors), np.array(sigmas)
+    bound = max(cramer_rao(detector, stars, Gaussian(3.0 * wider), SKY))
+    assert np.all(np.sqrt(np.mean(errors**2, axis=0)) <= 3.0 * bound), (errors, bound)
+    pull = np.sqrt(np.mean((errors / sigmas) ** 2, axis=0))
+    assert np.all((pull > cautious) & (pull < 2.0)), pull
+
+
 def _turned(stars: Stars, shape, degrees: float, scale: float, shift) -> Stars:
     """The stars turned and scaled about the frame centre, then moved by ``shift``."""
     cx, cy = 0.5 * (shape[1] - 1), 0.5 * (shape[0] - 1)
@@ -260,34 +288,34 @@ def test_the_tiles_kept_hold_nearly_all_the_information_of_each_motion():
     from donutguide.measure.fit import TileFit
 
     _, frame, pixels = _pixel_parts((1024, 1024), 3, n_stars=500)
-    theta = np.array([3.4, -2.2, 1.0, 0.0, 0.0, 0.0, 0.0])
+    theta = np.array([3.4, -2.2, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     kept = ~TileFit(pixels, frame, theta).dropped
     information = pixels.information
     assert 96 <= kept.sum() < 0.8 * kept.size, (kept.sum(), kept.size)
     share = information[kept].sum(axis=0) / information.sum(axis=0)
     assert np.all(share >= 0.995), share
     # far off the frame's edge, only the tiles still inside are chosen from
-    far = np.array([-700.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0])
+    far = np.array([-700.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     inside = ~TileFit(pixels, frame, far).dropped
     assert inside.any() and np.all(pixels.patches.cols[inside] >= 700 - pixels.patches.size)
-    beyond = np.array([-1100.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0])
+    beyond = np.array([-1100.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     assert TileFit(pixels, frame, beyond).dropped.all()
     assert pixels.refine(frame, (-1100.0, 0.0)) is None
 
 
 def test_the_fit_on_the_chosen_tiles_is_as_precise_as_on_all():
     """Leaving out the tiles poor in information costs no measurable precision."""
-    import donutguide.measure.fit as fit
+    import donutguide.measure.model as model
 
     errors = {}
-    for share in (1.0, fit._INFORMATION):
+    for share in (1.0, model._INFORMATION):
         with pytest.MonkeyPatch.context() as patch:
-            patch.setattr(fit, "_INFORMATION", share)
+            patch.setattr(model, "_INFORMATION", share)
             found, _, bound, trusted = _trials(Gaussian(3.0), 150, trials=6, seed=9)
         assert trusted == 6
         errors[share] = np.sqrt(np.mean(found**2, axis=0)).max()
-    assert errors[fit._INFORMATION] < 1.1 * errors[1.0], errors
-    assert errors[fit._INFORMATION] < 2.0 * bound, (errors, bound)
+    assert errors[model._INFORMATION] < 1.1 * errors[1.0], errors
+    assert errors[model._INFORMATION] < 2.0 * bound, (errors, bound)
 
 
 @pytest.mark.parametrize("hot_pixels", [200, 6000], ids=["few-defects", "many-defects"])

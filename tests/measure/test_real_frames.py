@@ -8,22 +8,22 @@ from astropy.io import fits
 
 from donutguide import Reason, Reference, measure_shift
 from donutguide.io import read_frame
-from tests.helpers import similarity_of_stars, stars_of
+from tests.helpers import NITES_002, similarity_of_stars, stars_of
 
 
-def test_nites_frames_reproduce_the_published_donuts_values(data):
+def test_nites_frames_give_the_fields_motion(data):
     """The original package's tests expect corrections (-0.73, +2.29) and (-2.25, +2.62).
 
     NITES's stars do not move as one: cut out one by one and cross-correlated, the 30
     brightest moved by (+0.70 ... +1.0, -2.2 ... -2.5) px from frame 1 to frame 2, median
     (+0.85, -2.39); the published values are its brightest star's motion (a whole-frame
-    correlation weights each star by its flux squared, and that star has four times the
-    next one's light). The four quadrants' shifts differ by ~0.1 px with either
-    refinement. So the field's motion is known to ~0.15 px, and an uncertainty below
-    ~0.05 px is all a measurement can honestly claim of it.
+    correlation of the projections weights each star by its flux squared, and that star
+    has four times the next one's light). The four quadrants' shifts differ by ~0.1 px
+    with either refinement. So the field's motion is known to ~0.15 px, and an
+    uncertainty below ~0.05 px is all a measurement can honestly claim of it.
     """
     reference = Reference(data / "J17490840-001.fit.gz")
-    expected = {"002": (0.73, -2.29), "003": (2.25, -2.62)}
+    expected = {"002": NITES_002, "003": (2.25, -2.62)}
     for name, (x, y) in expected.items():
         shift = reference.measure(data / f"J17490840-{name}.fit.gz")
         assert shift.ok, shift.reason
@@ -83,7 +83,7 @@ def test_microobservatory_night_drift_comes_out(real):
         stars_of(first), stars_of(last), first.shape, (shift.x, shift.y)
     )
     assert matched > 20
-    assert abs(shift.rotation - rotation) < 0.02, (shift.rotation, rotation)
+    assert abs(shift.rotation - rotation) < 0.01, (shift.rotation, rotation)
     assert abs(shift.x - centre[0]) < 0.2 and abs(shift.y - centre[1]) < 0.2
 
 
@@ -134,13 +134,23 @@ def test_m13_drift_is_found_despite_the_banding(real):
 
 @pytest.mark.realdata
 def test_auxtel_donut_pairs_agree_with_each_other(real):
-    """Intra- and extra-focal pairs 220 s apart saw the same motion (~(+4.6, +56.8) px)."""
+    """Intra- and extra-focal pairs 220 s apart saw the same motion (~(+4.6, +56.8) px).
+
+    One bright star whose ring changed shape between the frames: the pairs' centroid
+    motions differ by (0.6, 1.8) px, so the motion is known to about a pixel. The pixels
+    see the change and say so (the extra-focal pair: +-0.4 px, more than the default
+    `max_sigma`); with no limit on the uncertainty both pairs are measured.
+    """
     folder = real / "auxtel-donuts"
     intra = measure_shift(
-        folder / "1579925613-16Pup_intra-0-1.fits", folder / "1579925833-16Pup_intra-0-1.fits"
+        folder / "1579925613-16Pup_intra-0-1.fits",
+        folder / "1579925833-16Pup_intra-0-1.fits",
+        max_sigma=np.inf,
     )
     extra = measure_shift(
-        folder / "1579925662-16Pup_extra-0-1.fits", folder / "1579925882-16Pup_extra-0-1.fits"
+        folder / "1579925662-16Pup_extra-0-1.fits",
+        folder / "1579925882-16Pup_extra-0-1.fits",
+        max_sigma=np.inf,
     )
     assert intra.ok and extra.ok, (intra.reason, extra.reason)
     assert abs(intra.x - extra.x) < 1.5 and abs(intra.y - extra.y) < 2.5

@@ -68,7 +68,7 @@ _CONTROL_WHAT = {
     "dither_amount": "px; the largest dither offset along each mount axis",
     "max_rotation": (
         "deg the field may turn since the reference before it is said (polar misalignment, "
-        'a rotator, a flip; needs measure.refine = "pixels"; 0 = never)'
+        'a rotator, a flip; measured with measure.refine = "pixels", the default; 0 = never)'
     ),
 }
 _MEASURE_BOUNDS = dict.fromkeys(
@@ -99,8 +99,8 @@ _MEASURE_WHAT = {
     "estimator": "sub-pixel peak estimator",
     "lowpass": "cycles per px; low-pass cut-off of the correlation",
     "refine": (
-        '"pixels": refine on the stars\' pixels (most precise; measures rotation and scale), '
-        '"projections": the X and Y projections only (the paper\'s, fastest)'
+        '"pixels" (the default): refine on the stars\' pixels (most precise; measures rotation '
+        'and scale), "projections": the X and Y projections only (the paper\'s, fastest)'
     ),
     "guide_point": (
         "the pixel whose motion is guided, e.g. the science target's (left out: the frame "

@@ -1,20 +1,20 @@
 """Gauss–Newton steps of a frame's tiles against the reference's model of them.
 
-The reference's side (`Model`): its smoothed tiles, their exact slopes, where they
-lie, and the normal matrices of the seven parameters of the motion (a shift at the
-frame centre, the frame's transmission, a 2x2 matrix about the centre), less what
-the reference's own noise adds to them. The frame's side (`TileFit`): its tiles cut
-at the whole pixels nearest the current motion, moved back by the rest, and the
-steps. Used by `donutguide.measure.pixels`.
+The reference's side is its `donutguide.measure.model.Model`. The frame's side
+(`TileFit`): its tiles cut at the whole pixels nearest the current motion, moved
+back by the rest, and the steps of the eight parameters (a shift at the frame
+centre, the frame's transmission, a 2x2 matrix about the centre, a change of
+seeing). Used by `donutguide.measure.pixels`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from donutguide.measure.model import Model, blur_normals, frame_normals, informative
 from donutguide.measure.projections import Projections
 from donutguide.measure.tiles import (
     Patches,
@@ -22,22 +22,13 @@ from donutguide.measure.tiles import (
     clean_patches,
     margin,
     moved_each,
-    noise_gains,
     saturation,
 )
 
 if TYPE_CHECKING:
     from donutguide.measure.pixels import PixelReference
 
-__all__ = [
-    "FitState",
-    "Model",
-    "TileFit",
-    "information",
-    "model_columns",
-    "noise_normals",
-    "with_normals",
-]
+__all__ = ["FitState", "TileFit"]
 
 _STEPS = 30
 # px: a step this small ends the fit. The steps shrink fast: the next would be ~1e-3 of it
@@ -45,90 +36,28 @@ _STEPS = 30
 # left is below 3e-4 px where the noise alone is 0.02 px, and far below elsewhere.
 _CONVERGED = 0.01
 _REGATHER = 0.75  # px: a tile moved this far from its whole-pixel cut is cut again
-_INFORMATION = 0.995  # share of the information on each motion that the tiles kept hold
-_FEW_KEPT = 96  # tiles kept at least (all when there are fewer)
-
-
-@dataclass(frozen=True)
-class Model:
-    """The reference's side of the fit, per tile."""
-
-    base: np.ndarray  # (n, tile, tile): the smoothed reference
-    gx: np.ndarray  # its slopes
-    gy: np.ndarray
-    u: np.ndarray  # (n,): tile centres from the frame centre, in units of `length`
-    v: np.ndarray
-    local: np.ndarray  # (tile,): pixel offsets in a tile from its centre, same units
-    normals: np.ndarray  # (n, 7, 7)
-    length: float
-    noise: np.ndarray | None = None  # (n, 7, 7): what the reference's noise adds to them
-    means: np.ndarray | None = None  # (n, 7): the tile means of the 7 model columns
-
-    def subset(self, keep: np.ndarray) -> Model:
-        """The model of the tiles ``keep`` (indices or booleans)."""
-        return Model(
-            self.base[keep],
-            self.gx[keep],
-            self.gy[keep],
-            self.u[keep],
-            self.v[keep],
-            self.local,
-            self.normals[keep],
-            self.length,
-            None if self.noise is None else self.noise[keep],
-            None if self.means is None else self.means[keep],
-        )
-
-
-def _raw_columns(gx, gy, base, u, v) -> np.ndarray:
-    """The 7 model columns from slopes, values and positions (arrays of one shape)."""
-    return np.stack((-gx, -gy, base, -gx * u, -gx * v, -gy * u, -gy * v))
-
-
-def _columns_and_means(model: Model, tiles: slice | np.ndarray):
-    """The 7 model columns of some tiles less their tile means, (7, n, tile, tile); the means."""
-    u = model.u[tiles][:, None, None] + model.local[None, None, :]
-    v = model.v[tiles][:, None, None] + model.local[None, :, None]
-    columns = _raw_columns(model.gx[tiles], model.gy[tiles], model.base[tiles], u, v)
-    means = columns.mean(axis=(2, 3))
-    return columns - means[:, :, None, None], means
-
-
-def model_columns(model: Model, tiles: slice | np.ndarray) -> np.ndarray:
-    """The 7 model columns of some tiles: (7, n, tile, tile), each less its tile mean."""
-    return _columns_and_means(model, tiles)[0]
-
-
-def with_normals(model: Model, noise: np.ndarray) -> Model:
-    """``model`` with each tile's normal matrix, its columns' means and ``noise`` set."""
-    normals, means = [], []
-    for start in range(0, model.u.size, 256):  # a few tiles at a time: less memory
-        columns, mean = _columns_and_means(model, slice(start, start + 256))
-        normals.append(np.einsum("atij,btij->tab", columns, columns))
-        means.append(mean.T)
-    return replace(model, normals=np.concatenate(normals), noise=noise, means=np.concatenate(means))
-
-
-def _columns_at(model: Model, t: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
-    """The 7 model columns at pixels (i, j) of tiles t, less their tile means: (7, points)."""
-    u, v = model.u[t] + model.local[j], model.v[t] + model.local[i]
-    columns = _raw_columns(model.gx[t, i, j], model.gy[t, i, j], model.base[t, i, j], u, v)
-    return columns - model.means[t].T
+# the parameters whose columns are made of the reference scaled by the amplitude: the
+# motion, in pixels (per `length`), and the blur
+_SCALED = [0, 1, 3, 4, 5, 6, 7]
 
 
 @dataclass(frozen=True)
 class FitState:
     """Where a fit ended."""
 
-    theta: np.ndarray  # t_x, t_y, amplitude, m11, m12, m21, m22 (per `length`)
-    basis: np.ndarray  # (7, k): the combinations of them fitted
+    theta: np.ndarray  # t_x, t_y, amplitude, m11, m12, m21, m22 (per `length`), blur (px^2)
+    basis: np.ndarray  # (8, k): the combinations of them fitted
     tiles: np.ndarray  # indices of the tiles used
-    scores: np.ndarray  # (tiles, 7)
+    scores: np.ndarray  # (tiles, 8)
     normal: np.ndarray  # (free, free)
     residual: np.ndarray  # (tiles, tile, tile)
     converged: bool
     clusters: np.ndarray  # (tiles,): the block of 2x2 tiles of each
     at: np.ndarray | None = None  # the motion the scores and residual were made at
+    normals: np.ndarray | None = None  # (tiles, k, k): each tile's share of ``normal``
+    # (k, k): how the scores change with the parameters, where the blur makes it differ
+    # from ``normal`` (the columns are the reference's, the frame's stars are broader)
+    jacobian: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -140,7 +69,7 @@ class _Cut:
     dy: np.ndarray
     seen: np.ndarray | None  # (tiles, patch, patch): the frame's cleaned patches
     used: np.ndarray | None  # (tiles, tile, tile): pixels not bad (None: all)
-    normals: np.ndarray | None  # (tiles, 7, 7): the normal matrices of their used pixels
+    normals: np.ndarray | None  # (tiles, 8, 8): the normal matrices of their used pixels
     model: Model | None  # the reference's model of these tiles
 
 
@@ -158,14 +87,14 @@ class TileFit:
         self.level = saturation(frame)
         self.dropped = ~informative(reference.information, self._inside(theta))
         self._cut: _Cut | None = None
-        # by the motion they were made at: the cut, the residual, the tiles' 7 scores
+        # by the motion they were made at: the cut, the residual, the tiles' 8 scores
         self._residuals: dict[bytes, tuple[_Cut, np.ndarray, np.ndarray]] = {}
 
     def drop(self, tiles: np.ndarray) -> None:
         """Leave these tiles out from now on (the residual made is kept for the rest)."""
         self.dropped[tiles] = True
         cut = self._cut
-        if cut is None:
+        if cut is None or cut.model is None:  # none cut yet, or none left
             return
         keep = ~self.dropped[cut.tiles]
         self._cut = self._subset(cut, keep)
@@ -207,7 +136,7 @@ class TileFit:
     def _made(self, tiles, dx, dy, seen, used) -> _Cut:
         """A cut of ``tiles``, with what depends only on it."""
         model = self.reference._model.subset(tiles)
-        return _Cut(tiles, dx, dy, seen, used, _normals(model, used), model)
+        return _Cut(tiles, dx, dy, seen, used, frame_normals(model, used), model)
 
     def _motion(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The motion at every tile's centre (x, y)."""
@@ -248,7 +177,7 @@ class TileFit:
         return self._made(tiles, dx, dy, seen, None if bad is None else ~bad)
 
     def _residual_at(self, theta: np.ndarray, cut: _Cut) -> tuple[np.ndarray, np.ndarray]:
-        """The residual of the cut's tiles at ``theta`` and their 7 scores, made once."""
+        """The residual of the cut's tiles at ``theta`` and their 8 scores, made once."""
         key = theta.tobytes()
         made, residual, scores = self._residuals.get(key, (None, None, None))
         if made is cut:
@@ -280,27 +209,45 @@ class TileFit:
             amplitude = theta[2]
             if not (np.all(np.isfinite(step)) and amplitude > 0):
                 return None
-            step[[0, 1, 3, 4, 5, 6]] /= amplitude  # the columns are of the scaled reference
+            step[_SCALED] /= amplitude  # the columns are of the scaled reference
             at = theta.copy()
             theta += step
             if not theta[2] > 0:
                 return None
-            if np.max(np.abs(step[[0, 1, 3, 4, 5, 6]])) < _CONVERGED:
+            if np.max(np.abs(step[_SCALED])) < _CONVERGED:  # the blur too, in px^2
                 converged = True
                 break
         # the tiles' scores where the fit ends: the last step taken (their sum is then 0)
         scores = scores - normals @ solved
         clusters = self.reference.clusters[cut.tiles]
-        return FitState(theta, basis, cut.tiles, scores, normal, residual, converged, clusters, at)
+        jacobian = None
+        if theta[7]:
+            jacobian = normal + basis.T @ blur_normals(cut.model, theta[7], cut.used) @ basis
+        return FitState(
+            theta,
+            basis,
+            cut.tiles,
+            scores,
+            normal,
+            residual,
+            converged,
+            clusters,
+            at,
+            normals,
+            jacobian,
+        )
 
     def _residual(self, theta: np.ndarray, cut: _Cut) -> np.ndarray:
-        """Frame tiles moved back less the reference, with the known motion in a tile."""
+        """Frame tiles moved back less the reference, with the known motion in a tile
+        and the known change of seeing."""
         model = cut.model
         motion_x, motion_y = self._motion(theta)
         fraction_x, fraction_y = (motion_x - cut.dx)[cut.tiles], (motion_y - cut.dy)[cut.tiles]
         residual = moved_each(cut.seen, -fraction_x, -fraction_y, self.reference.smoothing)
         amplitude = theta[2]
         residual -= amplitude * model.base
+        if theta[7]:
+            residual -= (amplitude * theta[7]) * model.curvature
         if np.any(theta[3:]):
             # the current transform moves a tile's pixels a little more than its centre
             lu, lv = model.local[None, None, :], model.local[None, :, None]
@@ -309,74 +256,6 @@ class TileFit:
             residual += model.gx * within_x + model.gy * within_y
         residual -= residual.mean(axis=(1, 2), keepdims=True)
         return residual
-
-
-def _normals(model: Model, used: np.ndarray | None) -> np.ndarray:
-    """Each tile's normal matrix, less the frame's bad pixels: (tiles, 7, 7)."""
-    normals = model.normals
-    corrected = normals - model.noise
-    plain, less = normals.sum(axis=0), corrected.sum(axis=0)
-    if np.all(np.linalg.eigvalsh(less) > 0.1 * np.linalg.eigvalsh(plain)):
-        normals = corrected  # else too little signal to say: keep the plain one
-    if used is None:
-        return normals
-    t, i, j = np.nonzero(~used)  # in order of the tiles
-    columns = _columns_at(model, t, i, j).T
-    tiles, first = np.unique(t, return_index=True)
-    normals = normals.copy()
-    normals[tiles] -= np.add.reduceat(columns[:, :, None] * columns[:, None, :], first)
-    return normals
-
-
-def information(model: Model, basis: np.ndarray) -> np.ndarray:
-    """Each tile's information on each combination of ``basis``: (tiles, k)."""
-    signal = model.normals if model.noise is None else model.normals - model.noise
-    return np.maximum(np.diagonal(basis.T @ signal @ basis, axis1=1, axis2=2), 0.0)
-
-
-def informative(information: np.ndarray, candidates: np.ndarray) -> np.ndarray:
-    """The candidate tiles that hold most of the information on each motion.
-
-    For each motion (a column of ``information``: a shift along x or y, a turn, a
-    change of scale ...) the candidates richest in it are kept until they hold
-    `_INFORMATION` of the information of all candidates (the share of the Fisher
-    information, hence of the precision's square, that a least-squares fit on
-    them keeps), and at least `_FEW_KEPT` of them: the few bright stars that
-    carry most fields' light are kept, the many faint ones that add little to
-    them are not touched. Returns booleans over all tiles.
-    """
-    keep = np.zeros(information.shape[0], dtype=bool)
-    index = np.flatnonzero(candidates)
-    if index.size == 0:  # no tile lies within the frame where the motion puts it
-        return keep
-    for column in information[index].T:
-        ranked = np.argsort(column)[::-1]
-        share = np.cumsum(column[ranked])
-        enough = ranked.size
-        if share[-1] > 0:
-            enough = int(np.searchsorted(share, _INFORMATION * share[-1])) + 1
-        keep[index[ranked[: max(enough, _FEW_KEPT)]]] = True
-    return keep
-
-
-def noise_normals(model: Model, count: int, noise: float, smoothing: float) -> np.ndarray:
-    """What the reference's own noise adds, on average, to each tile's normal matrix.
-
-    The model columns are made from the noisy reference: their squares hold its
-    noise's energy besides the signal's. Left in, it makes the fit's steps too short
-    and, worse, its uncertainty too small (by two on faint broad donuts).
-    """
-    smooth, slope = noise_gains(smoothing)
-    lu, lv = np.meshgrid(model.local, model.local)  # offsets within a tile (x, y)
-    extra = np.zeros((count, 7, 7))
-    for t in range(count):
-        u, v = (model.u[t] + lu).ravel(), (model.v[t] + lv).ravel()
-        weights = np.stack((np.ones_like(u), u, v))
-        moments = weights @ weights.T * noise**2 * slope
-        for group in ((0, 3, 4), (1, 5, 6)):
-            extra[t][np.ix_(group, group)] = moments
-        extra[t, 2, 2] = u.size * noise**2 * smooth
-    return extra
 
 
 def _moved_off(cut: _Cut, motion_x: np.ndarray, motion_y: np.ndarray) -> bool:
@@ -388,7 +267,7 @@ def _moved_off(cut: _Cut, motion_x: np.ndarray, motion_y: np.ndarray) -> bool:
 
 
 def _scores(model: Model, residual: np.ndarray) -> np.ndarray:
-    """Each tile's products of the 7 model columns with the residual: (tiles, 7)."""
+    """Each tile's products of the 8 model columns with the residual: (tiles, 8)."""
     local = model.local
     sums = []
     for slope in (model.gx, model.gy):
@@ -399,6 +278,7 @@ def _scores(model: Model, residual: np.ndarray) -> np.ndarray:
     (gx_sum, gx_u, gx_v), (gy_sum, gy_u, gy_v) = sums
     u, v = model.u, model.v
     base = np.einsum("tij,tij->t", model.base, residual)
+    curvature = np.einsum("tij,tij->t", model.curvature, residual)
     return np.stack(
         (
             -gx_sum,
@@ -408,6 +288,7 @@ def _scores(model: Model, residual: np.ndarray) -> np.ndarray:
             -(v * gx_sum + gx_v),
             -(u * gy_sum + gy_u),
             -(v * gy_sum + gy_v),
+            curvature,
         ),
         axis=1,
     )

@@ -11,14 +11,18 @@ and their exact slopes are made once. For each frame, only the tiles that hold
 of it), each is moved back by the motion the current transform gives at its
 centre, and a Gauss–Newton (Lucas–Kanade) step fits the residual motion (a shift
 at the frame centre and a 2x2 matrix: turn, scale, shear), the frame's
-transmission and a sky offset in each tile. The shift alone is fitted first; one
-step of the whole transform on the same residual then says whether the field
-turned, and only then is it fitted to the end. From the projections' start the
-shift takes one or two steps, so a frame's tiles are moved once or twice.
+transmission, a change of seeing (the reference's Laplacian: the frame's stars
+blurred or sharpened) and a sky offset in each tile. The shift alone is fitted
+first; one step with the change of seeing on the same residual says whether the
+seeing changed, one of the whole transform whether the field turned, and only then
+is each fitted to the end. From the projections' start the shift takes one or two
+steps, so a frame's tiles are moved once or twice (three or four times when the
+seeing changed).
 
 The uncertainty comes from the scatter of the tiles' contributions to the fit (a
-cluster-robust sandwich), so it holds whatever the noise's correlation within a
-tile and grows when the model misfits.
+cluster-robust sandwich, each block's contribution scaled up by its leverage), so
+it holds whatever the noise's correlation within a tile and grows when the model
+misfits.
 """
 
 from __future__ import annotations
@@ -28,14 +32,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from donutguide.measure.fit import (
-    FitState,
-    Model,
-    TileFit,
-    information,
-    noise_normals,
-    with_normals,
-)
+from donutguide.measure.fit import FitState, TileFit
+from donutguide.measure.model import Model, information, noise_normals, with_normals
 from donutguide.measure.projections import Projections
 from donutguide.measure.robust import MAD_TO_SIGMA
 from donutguide.measure.tiles import (
@@ -49,6 +47,7 @@ from donutguide.measure.tiles import (
     rms_width,
     saturation,
     smoothed_gradient,
+    smoothed_laplacian,
 )
 
 __all__ = ["PixelMatch", "PixelReference"]
@@ -58,16 +57,20 @@ _SMOOTHING_PER_WIDTH = 0.5  # smoothing sigma per unit of the stars' rms width
 _MIN_SMOOTHING = 1.5  # px: and at least (below, sampling the kernel would alias)
 _MIN_BIN = 4
 _FEW_TILES = 12  # with fewer, the scatter of the tiles is not trusted alone
+_MOST_LEVERAGE = 0.8  # a block's share of the information counted at most (its score x5)
 _OUTLIER_SIGMAS = 8.0  # a tile's score this far out of the others' spread is left out
 _MIN_SPAN = 0.25  # the tiles must spread over this share of the frame to fit a turn
-# the motions fitted, as combinations of the 7 parameters (t_x, t_y, amplitude, m11, m12,
-# m21, m22): a shift, or a shift with a turn and a change of scale (m11 = m22, m12 = -m21)
-_SHIFT = np.eye(7)[:, :3]
-_SIMILARITY = np.zeros((7, 5))
-_SIMILARITY[[0, 1, 2], [0, 1, 2]] = 1.0
-_SIMILARITY[[3, 6], 3] = 1.0
-_SIMILARITY[[5, 4], 4] = [1.0, -1.0]
+# the motions fitted, as combinations of the 8 parameters (t_x, t_y, amplitude, m11, m12,
+# m21, m22, blur): a shift, or a shift with a turn and a change of scale (m11 = m22,
+# m12 = -m21); each with the frame's transmission and its change of seeing
+_SHIFT = np.eye(8)[:, :3]
+_TURN = np.zeros((8, 2))
+_TURN[[3, 6], 0] = 1.0
+_TURN[[5, 4], 1] = [1.0, -1.0]
+_SIMILARITY = np.hstack((_SHIFT, _TURN))
+_BLUR = np.eye(8)[:, 7:]  # the frame's stars blurred (or sharpened) from the reference's
 _TURN_SIGMAS = 5.0  # a turn and scale change kept when this many sigmas from none (jointly)
+_BLUR_SIGMAS = 5.0  # and a change of seeing
 
 
 @dataclass(frozen=True)
@@ -161,16 +164,18 @@ class PixelReference:
         edge = margin(self.smoothing)
         base = moved(patches, 0.0, 0.0, self.smoothing)
         gx, gy = smoothed_gradient(patches, self.smoothing)
+        curvature = smoothed_laplacian(patches, self.smoothing)
+        curvature_x, curvature_y = smoothed_laplacian(patches, self.smoothing, slopes=True)
+        values = base, gx, gy, curvature, curvature_x, curvature_y
         if bad is not None:
-            used = ~bad
-            base, gx, gy = base * used, gx * used, gy * used
+            values = tuple(a * ~bad for a in values)
         height, width = self.shape
         length = 0.5 * max(height, width)
         half = 0.5 * (self.tile - 1)
         u = (self.patches.cols + edge + half - 0.5 * (width - 1)) / length
         v = (self.patches.rows + edge + half - 0.5 * (height - 1)) / length
         local = (np.arange(self.tile) - half) / length
-        model = Model(base, gx, gy, u, v, local, np.empty(0), length)
+        model = Model(*values, u, v, local, np.empty(0), length)
         noise = noise_normals(model, self.patches.rows.size, self.noise, self.smoothing)
         return with_normals(model, noise)
 
@@ -184,18 +189,14 @@ class PixelReference:
         x, y = float(start[0]), float(start[1])
         if self._model is None or not (np.isfinite(x) and np.isfinite(y)):
             return None
-        theta = np.array([x, y, 1.0, 0.0, 0.0, 0.0, 0.0])
+        theta = np.array([x, y, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0])
         fit = TileFit(self, frame, theta)
         theta[2] = fit.transmission(theta)
         state = fit.run(theta, _SHIFT)
+        state = _widened(fit, state, _BLUR, _BLUR_SIGMAS)  # did the seeing change?
         plain = (math.nan, math.nan) if state is None else tuple(map(float, state.theta[:2]))
-        if state is not None and self._spread() >= _MIN_SPAN:
-            # a first step on the last residual says whether the field turned
-            turned = fit.run(state.at, _SIMILARITY, steps=1)
-            if turned is not None and not turned.converged and _turned(turned):
-                turned = fit.run(turned.theta, _SIMILARITY)
-            if turned is not None and _turned(turned):
-                state = turned
+        if self._spread() >= _MIN_SPAN:
+            state = _widened(fit, state, _TURN, _TURN_SIGMAS)  # did the field turn?
         if state is not None:
             outliers = _outliers(state, self._model.normals[state.tiles])
             if outliers.any():
@@ -242,20 +243,37 @@ def _match(state: FitState, model: Model) -> PixelMatch:
     )
 
 
-def _turned(state: FitState) -> bool:
-    """Whether the fitted turn and change of scale stand clearly apart from none.
+def _widened(fit: TileFit, state: FitState | None, extra: np.ndarray, sigmas: float):
+    """``state``, or the fit with the combinations ``extra`` added where they are needed.
+
+    A first step on the last residual says whether they stand clearly apart from none;
+    only then is the wider fit taken to its end, and kept if they still do.
+    """
+    if state is None:
+        return None
+    basis = np.hstack((state.basis, extra))
+    wider = fit.run(state.at, basis, steps=1)
+    if wider is not None and not wider.converged and _needed(wider, extra, sigmas):
+        wider = fit.run(wider.theta, basis)
+    return wider if wider is not None and _needed(wider, extra, sigmas) else state
+
+
+def _needed(state: FitState, extra: np.ndarray, sigmas: float) -> bool:
+    """Whether the fitted combinations ``extra`` (the basis's last) stand ``sigmas`` from none.
 
     The bar is high: with the few bright stars that carry most fields' light, the
-    tiles' scatter says only roughly how well the turn is known (a field that did
-    not turn gives up to ~3 sigmas; turns of 0.05 degrees or more, tens to hundreds).
+    tiles' scatter says only roughly how well a turn is known (a field that did not
+    turn gives up to ~3 sigmas; turns of 0.05 degrees or more, tens to hundreds).
     """
-    covariance = _covariance(state)[3:5, 3:5]
-    change = state.theta[[3, 5]] * state.theta[2]  # as fitted: scaled by the amplitude
+    count = extra.shape[1]
+    covariance = _covariance(state)[-count:, -count:]
+    # as fitted: the combinations' coefficients, scaled by the amplitude
+    change = (extra.T @ state.theta) / np.sum(extra**2, axis=0) * state.theta[2]
     try:
         distance = float(change @ np.linalg.solve(covariance, change))
     except np.linalg.LinAlgError:
         return False
-    return distance > _TURN_SIGMAS**2
+    return distance > sigmas**2
 
 
 def _covariance(state: FitState) -> np.ndarray:
@@ -264,13 +282,22 @@ def _covariance(state: FitState) -> np.ndarray:
     The tiles' scores are summed over blocks of 2x2 tiles first: the pieces of one
     star cut by tile edges misfit together (a change of seeing, a donut that
     changed shape), and their scores often cancel in the fit as they should in the
-    error.
+    error. A block that holds much of the information pulls the fit toward itself,
+    and its score left at the fit's end is smaller than its error by the share it
+    holds (its leverage): each is scaled back up by it (the jackknife's correction),
+    or the few bright stars that carry most fields' light would be trusted too much.
     """
     scores = _blocks(state.scores, state.clusters)
     n, k = scores.shape
     inverse = np.linalg.inv(state.normal)
+    if state.normals is not None:
+        shares = _blocks(state.normals.reshape(-1, k * k), state.clusters).reshape(n, k, k)
+        leverage = np.diagonal(shares @ inverse, axis1=1, axis2=2)
+        scores = scores / (1.0 - np.clip(leverage, 0.0, _MOST_LEVERAGE))
+    if state.jacobian is not None:
+        inverse = np.linalg.inv(state.jacobian)
     centred = scores - scores.mean(axis=0)
-    return inverse @ (centred.T @ centred * (n / max(n - k, 1))) @ inverse
+    return inverse @ (centred.T @ centred * (n / max(n - k, 1))) @ inverse.T
 
 
 def _effective_blocks(state: FitState, normals: np.ndarray) -> float:

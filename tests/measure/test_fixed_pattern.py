@@ -73,6 +73,22 @@ def test_a_faint_field_on_a_fixed_pattern_is_trusted_at_its_true_motion(shift):
     assert abs(error[0]) < 4 * measured.sigma_x and abs(error[1]) < 4 * measured.sigma_y
 
 
+def test_a_small_motion_is_not_pulled_toward_zero_by_the_pattern():
+    """A pattern both frames share pulls a fit of their pixels toward no motion.
+
+    Where the projections alone find such a frame too faint, the 2-D match, which
+    takes the pattern out, measures it instead of the pixels' fit.
+    """
+    rng = np.random.default_rng(7)
+    for _ in range(6):
+        shift = rng.uniform(-5, 5, 2)
+        measured = measure_shift(*_pair(rng, shift))
+        assert measured.ok, measured.reason
+        error = (measured.x - shift[0], measured.y - shift[1])
+        assert max(map(abs, error)) < 0.3, (measured, shift)
+        assert abs(error[0]) < 4 * measured.sigma_x and abs(error[1]) < 4 * measured.sigma_y
+
+
 def test_a_faint_field_that_did_not_move_is_trusted_at_zero():
     """Removing the detector's spike keeps the stars' own peak at zero lag."""
     rng = np.random.default_rng(17)

@@ -20,7 +20,6 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from donutguide.errors import InputError
-from donutguide.measure.coarse import coarse_match
 from donutguide.measure.correlate import AxisMatch, AxisReference
 from donutguide.measure.judge import Evidence, clear, judge
 from donutguide.measure.options import MeasureOptions
@@ -30,6 +29,7 @@ from donutguide.measure.projections import Projections, project
 from donutguide.measure.shift import Reason, Shift
 from donutguide.measure.stars import BrightPeaks, Stars, stars_in_place
 from donutguide.measure.tiles import clean_frame
+from donutguide.measure.two_d import pattern_may_pull, two_d_evidence
 from donutguide.measure.verify import similarity
 
 __all__ = ["MIN_SIZE", "ProjectionReference"]
@@ -210,6 +210,10 @@ class ProjectionReference:
         along_y = replace(along_y, significance=found_y.significance)
         evidence = Evidence(along_x, along_y, similarity, fallback=fallback, empty=_is_empty(frame))
         pixel = self._on_pixels(reduced, frame, along_x, along_y) if self._refines else None
+        if pixel is not None and pattern_may_pull(
+            evidence, self._clean_of(reduced), frame, self.options
+        ):
+            pixel = None  # the 2-D match, which takes the detector's pattern out, takes over
         code, words, evidence = self._judged(reduced, frame, evidence, pixel)
         if code in _A_TURN_MAY_EXPLAIN and pixel is None and not self._refines:
             # the projections cannot see a turn: the pixels can, and judge against it
@@ -249,34 +253,27 @@ class ProjectionReference:
         clear peak (the 2-D numbers are then the nearer the truth); and when they
         found one too imprecise to trust and the 2-D match a clear one.
         """
-        reference = reduced.projections
-        if reduced is self._reduced:
-            if self._clean is None:
-                self._clean = clean_frame(reference)
-            clean = self._clean
-        else:
-            clean = clean_frame(reference)
-        reach = self.options.max_shift or 0.5 * max(self.shape)
-        noise = (reference.sky.noise, frame.sky.noise)
-        coarse = coarse_match(clean, clean_frame(frame), reach, noise)
-        if coarse is None or not np.isfinite(coarse.x + coarse.y):
+        found = two_d_evidence(reduced.projections, frame, self._clean_of(reduced), self.options)
+        if found is None:
             return refused
-        along = refine_on_common_sky(reference, frame, (coarse.x, coarse.y), self.options)
-        along_x, along_y = coarse.axes(*along)
-        evidence = Evidence(
-            along_x,
-            along_y,
-            similarity(reference, frame, along_x.shift, along_y.shift),
-            distinct=coarse.distinct,
-        )
+        evidence, pattern = found
+        along_x, along_y = evidence.x, evidence.y
         # the pixels' fit would take a detector pattern both frames share for starlight
-        pixel = None if coarse.pattern else self._on_pixels(reduced, frame, along_x, along_y)
+        pixel = None if pattern else self._on_pixels(reduced, frame, along_x, along_y)
         code, words, evidence = self._judged(reduced, frame, evidence, pixel)
         shift = self._shift(evidence, code, words, pixel, frame.defects)
         if shift.ok or refused.code is Reason.NO_PEAK:
             return shift
         clear = shift.code not in (Reason.NO_PEAK, Reason.AMBIGUOUS)
         return shift if refused.code is Reason.UNCERTAIN and clear else refused
+
+    def _clean_of(self, reduced: _Reduced) -> np.ndarray:
+        """The reference's pixels cleaned (`clean_frame`; the whole reference's made once)."""
+        if reduced is not self._reduced:
+            return clean_frame(reduced.projections)
+        if self._clean is None:
+            self._clean = clean_frame(reduced.projections)
+        return self._clean
 
     @property
     def _refines(self) -> bool:

@@ -55,9 +55,6 @@ class FitState:
     clusters: np.ndarray  # (tiles,): the block of 2x2 tiles of each
     at: np.ndarray | None = None  # the motion the scores and residual were made at
     normals: np.ndarray | None = None  # (tiles, k, k): each tile's share of ``normal``
-    # (k, k): how the scores change with the parameters, where the blur makes it differ
-    # from ``normal`` (the columns are the reference's, the frame's stars are broader)
-    jacobian: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -220,22 +217,22 @@ class TileFit:
         # the tiles' scores where the fit ends: the last step taken (their sum is then 0)
         scores = scores - normals @ solved
         clusters = self.reference.clusters[cut.tiles]
-        jacobian = None
-        if theta[7]:
-            jacobian = normal + basis.T @ blur_normals(cut.model, theta[7], cut.used) @ basis
         return FitState(
-            theta,
-            basis,
-            cut.tiles,
-            scores,
-            normal,
-            residual,
-            converged,
-            clusters,
-            at,
-            normals,
-            jacobian,
+            theta, basis, cut.tiles, scores, normal, residual, converged, clusters, at, normals
         )
+
+    def jacobian(self, state: FitState) -> np.ndarray:
+        """How the scores of the fit that ended in ``state`` change with its combinations.
+
+        The normal matrix, unless the frame's stars are the reference's blurred: a shift
+        of the frame then changes the residual by the blurred model's slopes, not by the
+        reference's, and less (the uncertainty is larger than the normal matrix says).
+        """
+        cut, blur = self._cut, state.theta[7]
+        if not blur or cut is None or not np.array_equal(cut.tiles, state.tiles):
+            return state.normal
+        change = blur_normals(cut.model, blur, cut.used)
+        return state.normal + state.basis.T @ change @ state.basis
 
     def _residual(self, theta: np.ndarray, cut: _Cut) -> np.ndarray:
         """Frame tiles moved back less the reference, with the known motion in a tile

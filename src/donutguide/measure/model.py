@@ -126,7 +126,7 @@ def blur_normals(model: Model, blur: float, used: np.ndarray | None) -> np.ndarr
         change, _ = _columns_and_means(model, tiles, blurred=True)
         if used is not None:
             columns = columns * used[tiles]
-        total += np.einsum("atij,btij->ab", columns, change)
+        total += columns.reshape(8, -1) @ change.reshape(8, -1).T
     return blur * total
 
 

@@ -204,7 +204,7 @@ class PixelReference:
                 state = fit.run(state.at, state.basis)
         if state is None:
             return None
-        return replace(_match(state, self._model), plain=plain)
+        return replace(_match(state, self._model, fit.jacobian(state)), plain=plain)
 
     def _spread(self) -> float:
         """How far the tiles spread across the frame (0 to ~1)."""
@@ -221,11 +221,12 @@ def _outliers(state: FitState, normals: np.ndarray) -> np.ndarray:
     return np.any(z > _OUTLIER_SIGMAS * np.maximum(spread, 1e-300), axis=1)
 
 
-def _match(state: FitState, model: Model) -> PixelMatch:
-    """The result of a fit, in pixels and degrees."""
+def _match(state: FitState, model: Model, jacobian: np.ndarray) -> PixelMatch:
+    """The result of a fit, in pixels and degrees (``jacobian``: see `TileFit.jacobian`)."""
     theta = state.theta
     amplitude = theta[2]
-    sigma = _sandwich(state, _effective_blocks(state, model.normals)) / abs(amplitude)
+    blocks = _effective_blocks(state, model.normals)
+    sigma = _sandwich(state, blocks, jacobian) / abs(amplitude)
     matrix = np.eye(2) + np.array([[theta[3], theta[4]], [theta[5], theta[6]]]) / model.length
     cosine = 0.5 * (matrix[0, 0] + matrix[1, 1])
     sine = 0.5 * (matrix[1, 0] - matrix[0, 1])
@@ -276,7 +277,7 @@ def _needed(state: FitState, extra: np.ndarray, sigmas: float) -> bool:
     return distance > sigmas**2
 
 
-def _covariance(state: FitState) -> np.ndarray:
+def _covariance(state: FitState, jacobian: np.ndarray | None = None) -> np.ndarray:
     """Sandwich covariance of the fitted combinations (amplitude-scaled).
 
     The tiles' scores are summed over blocks of 2x2 tiles first: the pieces of one
@@ -294,8 +295,8 @@ def _covariance(state: FitState) -> np.ndarray:
         shares = _blocks(state.normals.reshape(-1, k * k), state.clusters).reshape(n, k, k)
         leverage = np.diagonal(shares @ inverse, axis1=1, axis2=2)
         scores = scores / (1.0 - np.clip(leverage, 0.0, _MOST_LEVERAGE))
-    if state.jacobian is not None:
-        inverse = np.linalg.inv(state.jacobian)
+    if jacobian is not None:
+        inverse = np.linalg.inv(jacobian)
     centred = scores - scores.mean(axis=0)
     return inverse @ (centred.T @ centred * (n / max(n - k, 1))) @ inverse.T
 
@@ -314,7 +315,7 @@ def _blocks(scores: np.ndarray, clusters: np.ndarray) -> np.ndarray:
     return np.stack([np.bincount(index, scores[:, k]) for k in range(scores.shape[1])], axis=1)
 
 
-def _sandwich(state: FitState, blocks: float) -> np.ndarray:
+def _sandwich(state: FitState, blocks: float, jacobian: np.ndarray) -> np.ndarray:
     """One-sigma errors of the fitted (amplitude-scaled) shift, from the tiles' scores.
 
     The scores of the tiles scatter by the noise of their pixels, whatever its
@@ -322,7 +323,7 @@ def _sandwich(state: FitState, blocks: float) -> np.ndarray:
     model leaves. With few tiles that scatter is poorly known, and the error is not
     taken below what the residuals' spread gives.
     """
-    variance = np.diag(_covariance(state))[:2]
+    variance = np.diag(_covariance(state, jacobian))[:2]
     if blocks < _FEW_TILES:
         inverse = np.linalg.inv(state.normal)
         spread = float(np.mean(state.residual**2))

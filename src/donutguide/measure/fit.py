@@ -68,6 +68,7 @@ class _Cut:
     used: np.ndarray | None  # (tiles, tile, tile): pixels not bad (None: all)
     normals: np.ndarray | None  # (tiles, 8, 8): the normal matrices of their used pixels
     model: Model | None  # the reference's model of these tiles
+    noise: np.ndarray | None = None  # (tiles, 8, 8): what the reference's noise adds to them
 
 
 class TileFit:
@@ -128,12 +129,14 @@ class TileFit:
         """The cut of the tiles where ``keep`` is True."""
         used = None if cut.used is None else cut.used[keep]
         tiles, model = cut.tiles[keep], cut.model.subset(keep)
-        return _Cut(tiles, cut.dx, cut.dy, cut.seen[keep], used, cut.normals[keep], model)
+        noise = None if cut.noise is None else cut.noise[keep]
+        return _Cut(tiles, cut.dx, cut.dy, cut.seen[keep], used, cut.normals[keep], model, noise)
 
     def _made(self, tiles, dx, dy, seen, used) -> _Cut:
         """A cut of ``tiles``, with what depends only on it."""
         model = self.reference._model.subset(tiles)
-        return _Cut(tiles, dx, dy, seen, used, frame_normals(model, used), model)
+        normals, noise = frame_normals(model, used)
+        return _Cut(tiles, dx, dy, seen, used, normals, model, noise)
 
     def _motion(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The motion at every tile's centre (x, y)."""
@@ -183,6 +186,12 @@ class TileFit:
         if cut.used is not None:
             residual *= cut.used
         scores = _scores(cut.model, residual)
+        if cut.noise is not None:
+            # the residual holds the reference's noise, as the blur's column does: their
+            # products hold its energy, which would seem a blur (the normal matrices have
+            # been cleared of it); the slopes' columns are odd, their products hold none
+            noise = cut.noise[:, 7]
+            scores[:, 7] += theta[2] * (noise[:, 2] + theta[7] * noise[:, 7])
         self._residuals[key] = (cut, residual, scores)
         return residual, scores
 

@@ -130,21 +130,22 @@ def blur_normals(model: Model, blur: float, used: np.ndarray | None) -> np.ndarr
     return blur * total
 
 
-def frame_normals(model: Model, used: np.ndarray | None) -> np.ndarray:
-    """Each tile's normal matrix, less the frame's bad pixels: (tiles, 8, 8)."""
-    normals = model.normals
+def frame_normals(model: Model, used: np.ndarray | None):
+    """Each tile's normal matrix, less the frame's bad pixels: (tiles, 8, 8); and what the
+    reference's noise was taken to add to them (None: nothing, too little signal to say)."""
+    normals, noise = model.normals, None
     corrected = normals - model.noise
     plain, less = normals.sum(axis=0), corrected.sum(axis=0)
     if np.all(np.linalg.eigvalsh(less) > 0.1 * np.linalg.eigvalsh(plain)):
-        normals = corrected  # else too little signal to say: keep the plain one
+        normals, noise = corrected, model.noise  # else keep the plain one
     if used is None:
-        return normals
+        return normals, noise
     t, i, j = np.nonzero(~used)  # in order of the tiles
     columns = _columns_at(model, t, i, j).T
     tiles, first = np.unique(t, return_index=True)
     normals = normals.copy()
     normals[tiles] -= np.add.reduceat(columns[:, :, None] * columns[:, None, :], first)
-    return normals
+    return normals, noise
 
 
 def information(model: Model, basis: np.ndarray) -> np.ndarray:

@@ -55,9 +55,6 @@ class FitState:
     clusters: np.ndarray  # (tiles,): the block of 2x2 tiles of each
     at: np.ndarray | None = None  # the motion the scores and residual were made at
     normals: np.ndarray | None = None  # (tiles, k, k): each tile's share of ``normal``
-    # (k, k): how the scores change with the parameters, where the blur makes it differ
-    # from ``normal`` (the columns are the reference's, the frame's stars are broader)
-    jacobian: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -71,6 +68,7 @@ class _Cut:
     used: np.ndarray | None  # (tiles, tile, tile): pixels not bad (None: all)
     normals: np.ndarray | None  # (tiles, 8, 8): the normal matrices of their used pixels
     model: Model | None  # the reference's model of these tiles
+    noise: np.ndarray | None = None  # (tiles, 8, 8): what the reference's noise adds to them
 
 
 class TileFit:
@@ -131,12 +129,14 @@ class TileFit:
         """The cut of the tiles where ``keep`` is True."""
         used = None if cut.used is None else cut.used[keep]
         tiles, model = cut.tiles[keep], cut.model.subset(keep)
-        return _Cut(tiles, cut.dx, cut.dy, cut.seen[keep], used, cut.normals[keep], model)
+        noise = None if cut.noise is None else cut.noise[keep]
+        return _Cut(tiles, cut.dx, cut.dy, cut.seen[keep], used, cut.normals[keep], model, noise)
 
     def _made(self, tiles, dx, dy, seen, used) -> _Cut:
         """A cut of ``tiles``, with what depends only on it."""
         model = self.reference._model.subset(tiles)
-        return _Cut(tiles, dx, dy, seen, used, frame_normals(model, used), model)
+        normals, noise = frame_normals(model, used)
+        return _Cut(tiles, dx, dy, seen, used, normals, model, noise)
 
     def _motion(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The motion at every tile's centre (x, y)."""
@@ -186,6 +186,12 @@ class TileFit:
         if cut.used is not None:
             residual *= cut.used
         scores = _scores(cut.model, residual)
+        if cut.noise is not None:
+            # the residual holds the reference's noise, as the blur's column does: their
+            # products hold its energy, which would seem a blur (the normal matrices have
+            # been cleared of it); the slopes' columns are odd, their products hold none
+            noise = cut.noise[:, 7]
+            scores[:, 7] += theta[2] * (noise[:, 2] + theta[7] * noise[:, 7])
         self._residuals[key] = (cut, residual, scores)
         return residual, scores
 
@@ -220,22 +226,22 @@ class TileFit:
         # the tiles' scores where the fit ends: the last step taken (their sum is then 0)
         scores = scores - normals @ solved
         clusters = self.reference.clusters[cut.tiles]
-        jacobian = None
-        if theta[7]:
-            jacobian = normal + basis.T @ blur_normals(cut.model, theta[7], cut.used) @ basis
         return FitState(
-            theta,
-            basis,
-            cut.tiles,
-            scores,
-            normal,
-            residual,
-            converged,
-            clusters,
-            at,
-            normals,
-            jacobian,
+            theta, basis, cut.tiles, scores, normal, residual, converged, clusters, at, normals
         )
+
+    def jacobian(self, state: FitState) -> np.ndarray:
+        """How the scores of the fit that ended in ``state`` change with its combinations.
+
+        The normal matrix, unless the frame's stars are the reference's blurred: a shift
+        of the frame then changes the residual by the blurred model's slopes, not by the
+        reference's, and less (the uncertainty is larger than the normal matrix says).
+        """
+        cut, blur = self._cut, state.theta[7]
+        if not blur or cut is None or not np.array_equal(cut.tiles, state.tiles):
+            return state.normal
+        change = blur_normals(cut.model, blur, cut.used)
+        return state.normal + state.basis.T @ change @ state.basis
 
     def _residual(self, theta: np.ndarray, cut: _Cut) -> np.ndarray:
         """Frame tiles moved back less the reference, with the known motion in a tile

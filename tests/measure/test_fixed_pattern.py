@@ -48,16 +48,21 @@ def _pair(rng, shift, seed: int = 3) -> tuple[np.ndarray, np.ndarray]:
     )
 
 
+def _assert_found(measured, shift) -> None:
+    """Trusted, within 0.3 px of the true motion and within 4 sigma of it on each axis."""
+    assert measured.ok, measured.reason
+    error = (measured.x - shift[0], measured.y - shift[1])
+    assert max(map(abs, error)) < 0.3, (measured, shift)
+    assert abs(error[0]) < 4 * measured.sigma_x and abs(error[1]) < 4 * measured.sigma_y
+
+
 @pytest.mark.parametrize("shift", [(-14.2, 3.6), (-3.3, 1.7), (9.8, -17.4)])
 def test_the_2d_match_finds_a_faint_field_on_a_fixed_pattern(shift):
     """The projections alone refuse these frames; the 2-D match measures them."""
     rng = np.random.default_rng(int(100 * abs(shift[0])))
     reference, frame = _pair(rng, shift)
     measured = measure_shift(reference, frame, refine="projections")
-    assert measured.ok, measured.reason
-    error = (measured.x - shift[0], measured.y - shift[1])
-    assert max(map(abs, error)) < 0.3, (measured, shift)
-    assert abs(error[0]) < 4 * measured.sigma_x and abs(error[1]) < 4 * measured.sigma_y
+    _assert_found(measured, shift)
     # it was the 2-D match that found it: asked to be far more distinct, it refuses
     strict = measure_shift(reference, frame, refine="projections", min_distinct=1e6)
     assert not strict.ok, strict
@@ -67,10 +72,7 @@ def test_the_2d_match_finds_a_faint_field_on_a_fixed_pattern(shift):
 def test_a_faint_field_on_a_fixed_pattern_is_trusted_at_its_true_motion(shift):
     rng = np.random.default_rng(int(100 * abs(shift[0])))
     measured = measure_shift(*_pair(rng, shift))
-    assert measured.ok, measured.reason
-    error = (measured.x - shift[0], measured.y - shift[1])
-    assert max(map(abs, error)) < 0.3, (measured, shift)
-    assert abs(error[0]) < 4 * measured.sigma_x and abs(error[1]) < 4 * measured.sigma_y
+    _assert_found(measured, shift)
 
 
 def test_a_small_motion_is_not_pulled_toward_zero_by_the_pattern():
@@ -83,10 +85,7 @@ def test_a_small_motion_is_not_pulled_toward_zero_by_the_pattern():
     for _ in range(6):
         shift = rng.uniform(-5, 5, 2)
         measured = measure_shift(*_pair(rng, shift))
-        assert measured.ok, measured.reason
-        error = (measured.x - shift[0], measured.y - shift[1])
-        assert max(map(abs, error)) < 0.3, (measured, shift)
-        assert abs(error[0]) < 4 * measured.sigma_x and abs(error[1]) < 4 * measured.sigma_y
+        _assert_found(measured, shift)
 
 
 def test_a_faint_field_that_did_not_move_is_trusted_at_zero():

@@ -7,7 +7,10 @@ sees the sky, its gradients and whatever runs the whole length of the column: a 
 dead column, bias banding. It splits into a smooth part (sky and gradients,
 always removed) and sharp features well above its noise (fixed pattern, removed
 where significant, so that the noise of the estimate is not added elsewhere).
-Where the pattern is everywhere (banding), all of it is removed.
+Where the pattern is everywhere (banding), all of it is removed. In a crowded field
+every strip holds stars and the quartile holds their light: what the odd and the
+even strips do not both see is the stars', and the pixels' fit, which would be
+pulled by it, takes out only the shared part.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ _QUANTILE = 0.25
 _QUARTILE_SPREAD = 1.36
 _FEATURE_SIGMAS = 4.0
 _PATTERNED = 1.2
+_SHARED = 0.5  # share of the correlation banding would give two halves of the strips, at least
 
 
 def _low_quantile(values: np.ndarray) -> np.ndarray:
@@ -63,7 +67,7 @@ def smooth_profile(level: np.ndarray, block: int) -> np.ndarray:
 
 
 def axis_background(
-    strips: np.ndarray, strip_length: int, noise: float, fixed_pattern: bool
+    strips: np.ndarray, strip_length: int, noise: float, fixed_pattern: bool, shared: bool = False
 ) -> np.ndarray:
     """Return the sky left over, and the fixed pattern, of one pixel along a projection.
 
@@ -79,6 +83,9 @@ def axis_background(
         out of the noise of the quartile estimate, however common it is.
     fixed_pattern : bool
         Whether to remove sharp patterns as well as the smooth sky.
+    shared : bool
+        Whether to keep only the pattern that the odd and the even strips both
+        see (see `_shared`): what is certainly the detector's, not the stars'.
     """
     n = strips.shape[1]
     if strips.shape[0] < MIN_STRIPS:
@@ -89,8 +96,42 @@ def axis_background(
         residual = level - smooth
         spread = _QUARTILE_SPREAD * noise / np.sqrt(strip_length * strips.shape[0])
         typical = robust_spread(residual)
-        if typical > _PATTERNED * spread:  # banding everywhere: take all of it
-            return level
         significant = np.abs(residual) > _FEATURE_SIGMAS * spread
+        if shared:
+            halves = _halves(strips, smooth * strip_length) / strip_length
+            patterned = typical > _PATTERNED * spread and _shared(*halves, typical, spread)
+            # features seen alike by both halves (within 2 sigmas of the sky's noise, each
+            # half's quartile twice as noisy, and a tenth of the feature for its own):
+            # a column's defect, not its stars
+            significant &= np.abs(halves[0] - halves[1]) < 4.0 * spread + np.abs(residual) / 10
+        else:
+            patterned = typical > _PATTERNED * spread
+        if patterned:  # banding everywhere: take all of it
+            return level
         smooth = smooth + np.where(significant, residual, 0.0)
     return smooth
+
+
+def _halves(strips: np.ndarray, smooth: np.ndarray) -> np.ndarray:
+    """What is left over ``smooth`` in the lower quartiles of the odd and the even strips:
+    (2, n); the whole's twice when there are too few strips to split."""
+    if strips.shape[0] < 2 * MIN_STRIPS:
+        return np.stack([_low_quantile(strips) - smooth] * 2)
+    return np.stack([_low_quantile(strips[k::2]) - smooth for k in (0, 1)])
+
+
+def _shared(a: np.ndarray, b: np.ndarray, typical: float, spread: float) -> bool:
+    """Whether two halves of the strips see the same pattern.
+
+    Banding runs the whole length of a row or column: the odd strips and the even
+    ones see the same pattern, their correlation that of a pattern of rms
+    ``sqrt(typical^2 - spread^2)`` in each half's noise (``sqrt(2)`` times the
+    whole's ``spread``); at least `_SHARED` of it is asked. In a crowded field every
+    strip holds some stars and the quartile is their light, which differs from strip
+    to strip (~0 correlation) and moves with the stars.
+    """
+    pattern = typical**2 - spread**2
+    expected = pattern / (pattern + 2.0 * spread**2)
+    a, b = a - a.mean(), b - b.mean()
+    scale = float(np.sqrt(np.sum(a * a) * np.sum(b * b)))
+    return scale > 0 and float(np.sum(a * b)) / scale > _SHARED * expected

@@ -8,7 +8,7 @@ found from the strip sums are subtracted. The frame itself is never modified.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import partial
+from functools import cached_property, partial
 
 import numpy as np
 
@@ -52,6 +52,8 @@ class Projections:
     level_x, level_y : ndarray
         Background beyond the sky surface (fixed pattern, residual sky) of one
         pixel along x and along y.
+    fixed_pattern : bool
+        Whether sharp patterns were taken out of ``level_x`` and ``level_y``.
     corrections : (rows, cols, excess)
         What was taken out of the sums at single pixels (defects, masked pixels).
     invalid : ndarray of int
@@ -77,6 +79,19 @@ class Projections:
     corrections: tuple[np.ndarray, np.ndarray, np.ndarray]
     invalid: np.ndarray
     brightest: tuple[float, int] | None = None
+    fixed_pattern: bool = True
+
+    @cached_property
+    def shared_levels(self) -> tuple[np.ndarray, np.ndarray]:
+        """``level_x`` and ``level_y`` less what the strips do not all see (the stars' light
+        in a crowded field's quartiles): the detector's pattern, for the pixels' fit."""
+        noise, pattern = self.sky.noise, self.fixed_pattern
+        x = self.strips_x + self.level_x * self.strip_height
+        y = self.strips_y + self.level_y * self.block_width
+        return (
+            axis_background(x, self.strip_height, noise, pattern, shared=True),
+            axis_background(y, self.block_width, noise, pattern, shared=True),
+        )
 
 
 def _fill_nan(image: np.ndarray, sky: float) -> tuple[np.ndarray, np.ndarray]:
@@ -208,4 +223,5 @@ def project(
         corrections=corrections,
         invalid=invalid,
         brightest=sums.brightest,
+        fixed_pattern=options.fixed_pattern,
     )

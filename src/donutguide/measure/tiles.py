@@ -331,7 +331,8 @@ def clean_patches(projections: Projections, patches: Patches, dy=0, dx=0) -> np.
 
 def _cleaned(projections: Projections, block, row_index, col_index) -> np.ndarray:
     """``block`` (n, a, b), at rows ``row_index[k]`` by columns ``col_index[k]``, cleaned."""
-    levels = (projections.level_y[row_index], projections.level_x[col_index])
+    level_x, level_y = projections.shared_levels
+    levels = (level_y[row_index], level_x[col_index])
     block -= projections.sky.on_grids(row_index, col_index, levels)
     defect_rows, defect_cols, excess = projections.corrections
     shape = projections.pixels.shape

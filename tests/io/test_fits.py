@@ -63,3 +63,32 @@ def test_sections_are_fits_order_and_one_based():
     assert parse_section("[17:528,1:520]") == (slice(0, 520), slice(16, 528))
     with pytest.raises(InputError, match="x1:x2,y1:y2"):
         parse_section("17:528")
+
+
+@pytest.mark.parametrize("dtype", ["u1", "i2", "u2", "i4", "i8", "f4", "f8"])
+@pytest.mark.parametrize("name", ["frame.fits", "frame.fits.gz"])
+def test_every_pixel_type_reads_as_astropy_stores_it_in_native_order(tmp_path, dtype, name):
+    rng = np.random.default_rng(7)
+    info = np.iinfo(dtype) if dtype[0] in "iu" else None
+    if info is None:
+        pixels = rng.normal(1000.0, 300.0, (301, 257)).astype(dtype)
+        pixels[5, 7] = np.nan
+    else:  # the whole range, so that every byte of a value matters
+        pixels = rng.integers(info.min, info.max, (301, 257), dtype=dtype, endpoint=True)
+    path = tmp_path / name
+    fits.PrimaryHDU(pixels).writeto(path)
+    frame = read_frame(path)
+    with fits.open(path, do_not_scale_image_data=True) as hdus:
+        stored = hdus[0].data
+    assert frame.data.dtype.isnative
+    assert frame.data.dtype == stored.dtype.newbyteorder("=")
+    np.testing.assert_array_equal(frame.data, stored)
+
+
+def test_a_plain_file_cut_short_says_how_much_is_missing(tmp_path):
+    path = tmp_path / "short.fits"
+    fits.PrimaryHDU(np.ones((600, 700), dtype=np.float32)).writeto(path)
+    content = path.read_bytes()
+    path.write_bytes(content[: len(content) // 2])
+    with pytest.raises(InputError, match=r"short.fits is truncated: .*700×600 image"):
+        read_frame(path)

@@ -1,8 +1,11 @@
 """The fast way in: a plain or gzip FITS file whose primary HDU is a 2-D image.
 
-The header is parsed by astropy; the pixels are read straight from the file
-into native byte order, unscaled, in one copy. Anything else (compression,
-extensions, a BSCALE other than 1) is left to astropy.
+The header is parsed by astropy; the pixels are read from the file a quarter
+megabyte at a time and each piece is turned into native byte order as it is
+copied into the frame, unscaled: one pass over the pixels, with no second buffer
+and no in-place byte swap (numpy's swap in place is three times slower than its
+cast). Anything else (compression, extensions, a BSCALE other than 1) is left to
+astropy.
 """
 
 from __future__ import annotations
@@ -19,7 +22,8 @@ from donutguide.io.limits import check_cards, check_declared_size
 __all__ = ["read_plain_primary"]
 
 _BLOCK = 2880
-_CHUNK = 1 << 20
+_CHUNK = 1 << 20  # bytes of a gzip stream read at a time
+_PIECE = 1 << 18  # bytes of pixels cast at a time: small enough to stay in the cache
 _MAX_HEADER = 1000 * _BLOCK
 _TYPES = {8: ">u1", 16: ">i2", 32: ">i4", 64: ">i8", -32: ">f4", -64: ">f8"}
 
@@ -59,12 +63,42 @@ def _truncated(path: str, shape, needed: int, available: int) -> InputError:
     return InputError(msg)
 
 
-def _native(data: np.ndarray) -> np.ndarray:
-    if data.dtype.isnative:
-        return data
-    if data.flags.writeable:  # swap in place: one buffer, no second copy
-        return data.byteswap(inplace=True).view(data.dtype.newbyteorder("="))
-    return data.astype(data.dtype.newbyteorder("="))
+def _fill(stream, shape: tuple[int, int], stored: np.dtype) -> tuple[np.ndarray, int]:
+    """A native-order image of ``shape`` read from ``stream``'s ``stored`` (big-endian)
+    values, and the bytes the stream gave (fewer than the image's when it ended early)."""
+    data = np.empty(shape, dtype=stored.newbyteorder("="))
+    flat = data.reshape(-1)
+    if stored.isnative:  # bytes: no order to change
+        return data, stream.read_into(memoryview(flat.view(np.uint8)))
+    size = stored.itemsize
+    piece = bytearray(_PIECE - _PIECE % size)
+    view = memoryview(piece)
+    done = 0
+    while done < flat.size:
+        count = min(len(piece) // size, flat.size - done)
+        got = stream.read_into(view[: count * size])
+        flat[done : done + got // size] = np.frombuffer(piece, dtype=stored, count=got // size)
+        if got < count * size:
+            return data, done * size + got
+        done += count
+    return data, data.nbytes
+
+
+class _File:
+    """A plain file read from where its pixels start, never more than asked for."""
+
+    def __init__(self, handle) -> None:
+        self._handle = handle
+
+    def read_into(self, target: memoryview) -> int:
+        """Fill ``target`` from the file; return the bytes written (fewer at its end)."""
+        filled = 0
+        while filled < len(target):
+            got = self._handle.readinto(target[filled:])
+            if not got:
+                break
+            filled += got
+        return filled
 
 
 def read_plain_primary(path: str):
@@ -88,15 +122,19 @@ def read_plain_primary(path: str):
         except Exception:
             return None
         offset = -(-handle.tell() // _BLOCK) * _BLOCK
-    layout = _parse(header, path)
-    if layout is None:
-        return None
-    shape, dtype = layout
-    needed = offset + shape[0] * shape[1] * dtype.itemsize
-    if os.path.getsize(path) < needed:
-        raise _truncated(path, shape, needed, os.path.getsize(path))
-    data = np.fromfile(path, dtype=dtype, count=shape[0] * shape[1], offset=offset)
-    return _native(data.reshape(shape)), header
+        layout = _parse(header, path)
+        if layout is None:
+            return None
+        shape, dtype = layout
+        needed = offset + shape[0] * shape[1] * dtype.itemsize
+        available = os.fstat(handle.fileno()).st_size
+        if available < needed:
+            raise _truncated(path, shape, needed, available)
+        handle.seek(offset)
+        data, filled = _fill(_File(handle), shape, dtype)
+    if offset + filled < needed:  # the file shrank while it was read
+        raise _truncated(path, shape, needed, offset + filled)
+    return data, header
 
 
 class _Inflater:
@@ -152,10 +190,9 @@ def _read_gzip(path: str, stream: _Inflater):
         if layout is None:
             return None
         shape, dtype = layout
-        data = np.empty(shape, dtype=dtype)
-        filled = stream.read_into(memoryview(data.reshape(-1).view(np.uint8)))
+        data, filled = _fill(stream, shape, dtype)
     except zlib.error:
         return None  # a damaged stream: astropy will say what is wrong
     if filled < data.nbytes:
         raise _truncated(path, shape, offset + data.nbytes, offset + filled)
-    return _native(data), header
+    return data, header

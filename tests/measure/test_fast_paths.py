@@ -45,7 +45,9 @@ def _pixels(dtype, shape, seed: int) -> np.ndarray:
 
 
 @pytest.mark.parametrize("dtype", DTYPES)
-@pytest.mark.parametrize("shape", [(2048, 2048), (1001, 999), (77, 130), (10, 7), (300, 4000)])
+@pytest.mark.parametrize(
+    "shape", [(2048, 2048), (1001, 999), (513, 511), (77, 130), (10, 7), (300, 4000)]
+)
 def test_pixel_sums_match_plain_sums(dtype, shape):
     image = _pixels(dtype, shape, 1)[1:, 2:]  # a strided view, as a window gives
     threshold = float(np.quantile(image[::7, ::7], 0.99))

@@ -151,16 +151,17 @@ def _samples(shape: tuple[int, int]):
     return step, design
 
 
-def _least_squares(design: np.ndarray, values: np.ndarray) -> np.ndarray:
-    """Least-squares coefficients, from the normal equations.
+def _least_squares(design: np.ndarray, values: np.ndarray, keep=None) -> np.ndarray:
+    """Least-squares coefficients, from the normal equations, of the rows ``keep`` (all).
 
     ``np.linalg.lstsq`` on the tall design costs three times as much and
     starts OpenBLAS threads; the design of a few smooth terms on [-1, 1] is
     well conditioned, and ``lstsq`` on the small normal equations still gives
     the minimum-norm answer when it is degenerate (a frame a few rows high).
+    The rows left out are weighted by zero rather than copied out.
     """
-    normal = design.T @ design
-    coefficients, *_ = np.linalg.lstsq(normal, design.T @ values, rcond=None)
+    weighted = design.T if keep is None else design.T * keep
+    coefficients, *_ = np.linalg.lstsq(weighted @ design, weighted @ values, rcond=None)
     return coefficients
 
 
@@ -168,23 +169,24 @@ def fit_sky(image: np.ndarray) -> Sky:
     """Fit the sky surface of ``image`` (NaN pixels ignored)."""
     step, design = _samples(image.shape)
     values = np.asarray(image[::step, ::step], dtype=np.float64).ravel()
-    finite = np.isfinite(values)
-    if not finite.all():
-        values, design = values[finite], design[finite]
+    if image.dtype.kind == "f":
+        finite = np.isfinite(values)
+        if not finite.all():
+            values, design = values[finite], design[finite]
     if values.size == 0:
         return Sky(image.shape, np.array([np.nan]), float("nan"), float("nan"))
     level = median(values)
     terms = len(_POWERS) if values.size >= _MIN_FOR_SURFACE else 1
     design = design[:, :terms]
-    keep = np.ones(values.size, dtype=bool)
+    keep = None  # every sample, then those within the clip
     for _ in range(_ROUNDS):  # at least one: sets coefficients and spread
-        coefficients = _least_squares(design[keep], values[keep])
+        coefficients = _least_squares(design, values, keep)
         residual = values - design @ coefficients
-        spread = robust_spread(residual[keep])
+        spread = robust_spread(residual if keep is None else residual[keep])
         if spread == 0.0:
             break
         keep = np.abs(residual) < _CLIP * spread
-        if keep.sum() < terms * 4:
+        if np.count_nonzero(keep) < terms * 4:
             break
     if spread == 0.0:  # a noise-free or flat image: the quantum of its values
         spread = 0.3 if image.dtype.kind in "uib" else 1e-9 * max(1.0, abs(level))

@@ -27,6 +27,7 @@ __all__ = ["PixelSums", "accumulator", "pixel_sums"]
 
 _THREADED_PIXELS = 1 << 20
 _BAND_PIXELS = 1 << 20  # bright pixels are searched in bands of about this many pixels
+_AT_ONCE_PIXELS = 1 << 18  # frames up to this size fit the cache: summed in a few calls
 
 
 @dataclass(frozen=True)
@@ -195,6 +196,24 @@ class _BrightPixels:
         return top, sum(count for value, count in self._tops if value == top)
 
 
+def _sums_at_once(image, strip_height: int, block_width: int, n_blocks: int):
+    """`_strip_sums` of a small frame from one float32 copy of it, in a few calls.
+
+    A small frame stays in the cache, so strip by strip gains nothing, while the
+    calls per strip are what a small frame costs; the sums are the same exact
+    integers (see `_float32_is_exact`).
+    """
+    height, width = image.shape
+    n_strips = height // strip_height
+    values = image.astype(np.float32)
+    full = values[: n_strips * strip_height].reshape(n_strips, strip_height, width)
+    strips = np.einsum("shw->sw", full)
+    rest_rows = values[n_strips * strip_height :].sum(axis=0, dtype=np.float64)
+    cut = values[:, : n_blocks * block_width].reshape(height, n_blocks, block_width)
+    rest_cols = values[:, n_blocks * block_width :].sum(axis=1, dtype=np.float64)
+    return strips, rest_rows, np.einsum("rbc->rb", cut), rest_cols
+
+
 def _strip_sums(image, strip_height: int, block_width: int, n_blocks: int, acc):
     """Column sums of each full strip, of the rows left over, and block row sums.
 
@@ -205,6 +224,8 @@ def _strip_sums(image, strip_height: int, block_width: int, n_blocks: int, acc):
     height, width = image.shape
     n_strips = height // strip_height
     fast = _float32_is_exact(image.dtype, max(strip_height, block_width))
+    if fast and image.size <= _AT_ONCE_PIXELS:
+        return _sums_at_once(image, strip_height, block_width, n_blocks)
     strips = np.empty((n_strips, width), dtype=np.float32 if fast else acc)
     buffer = np.empty((strip_height, width), dtype=np.float32) if fast else None
     blocks = []

@@ -6,7 +6,8 @@ against its reference at random known shifts (stars rendered at the shifted
 positions); the table gives bias and RMS against truth, the photon-noise
 (Cramer-Rao) bound, and the time per frame with its ratio to donuts and to the
 one-pass floor (one copy of the frame). A second table times full 2048x2048
-frames, in memory and from FITS files.
+frames, in memory and from uint16 and float32 FITS files, and the pixel
+refinement on crops of 2048 down to 256 px.
 """
 
 from __future__ import annotations
@@ -128,39 +129,51 @@ def run_scenario(scenario: Scenario, trials: int, shape, folder: Path, rng) -> l
 
 
 def full_frame_speed(folder: Path, rng) -> list[str]:
-    """Time 2048x2048 uint16 frames in memory and from uncompressed FITS files."""
+    """Time 2048x2048 frames in memory and from uncompressed uint16 and float32 FITS files.
+
+    Each refinement is timed in memory (against one ``sum(axis=0)`` in float64) and
+    from each file (against the original donuts reading the same file), in one run.
+    """
     shape = (2048, 2048)
     detector = Detector(shape, hot_pixels=500, seed=2)
     stars = random_stars(shape, 600, rng)
     reference = render(detector, stars, Gaussian(3.0), rng, cosmic_rays=100)
     frame = render(detector, stars.moved(2.3, -1.7), Gaussian(3.0), rng, cosmic_rays=300)
-    reference_path = write_fits(folder / "full-reference.fits", reference)
-    frame_path = write_fits(folder / "full-frame.fits", frame)
-    ours = Reference(reference)
-    pixels = Reference(reference_path, refine="pixels")
-    memory = timed(lambda: ours.measure(frame), repeat=15)[0]
-    from_file = timed(lambda: ours.measure(frame_path), repeat=15)[0]
-    pixels_file = timed(lambda: pixels.measure(frame_path), repeat=15)[0]
+    files = {}
+    for kind, dtype in (("uint16", np.uint16), ("float32", np.float32)):
+        files[kind] = (
+            write_fits(folder / f"full-reference-{kind}.fits", reference.astype(dtype)),
+            write_fits(folder / f"full-frame-{kind}.fits", frame.astype(dtype)),
+        )
     floor = timed(lambda: frame.copy(), repeat=30)[0]
     column_sum = timed(lambda: frame.sum(axis=0, dtype=np.float64), repeat=30)[0]
-    astropy = timed(lambda: fits.getdata(frame_path), repeat=15)[0]
     rows = [
-        f"  donutguide, frame in memory     {memory * 1e3:8.2f} ms  {memory / floor:6.1f} x floor",
-        f"  donutguide, FITS file to shift  {from_file * 1e3:8.2f} ms",
-        f"  donutguide pixels, FITS file    {pixels_file * 1e3:8.2f} ms",
-        f"  one copy of the frame (floor)   {floor * 1e3:8.2f} ms",
-        f"  one sum(axis=0) in float64      {column_sum * 1e3:8.2f} ms",
-        f"  astropy reading the file        {astropy * 1e3:8.2f} ms",
+        f"  one copy of the frame (floor)      {floor * 1e3:8.2f} ms",
+        f"  one sum(axis=0) in float64         {column_sum * 1e3:8.2f} ms",
     ]
-    donuts = donuts_peer()
-    if donuts is not None:
-        peer = donuts(reference_path)
-        theirs = timed(lambda: peer.measure(frame_path), repeat=3)[0]
+    donuts, theirs = donuts_peer(), {}
+    for kind, (reference_path, frame_path) in files.items():
+        astropy = timed(lambda path=frame_path: fits.getdata(path), repeat=15)[0]
+        rows.append(f"  astropy reading the {kind:7s} file  {astropy * 1e3:8.2f} ms")
+        if donuts is not None:
+            peer = donuts(reference_path)
+            theirs[kind] = timed(lambda p=peer, f=frame_path: p.measure(f), repeat=3)[0]
+            rows.append(f"  donuts 0.4.0, {kind:7s} file        {theirs[kind] * 1e3:8.2f} ms")
+    for name, refine in ENGINES.items():
+        ours = Reference(reference, refine=refine)
+        memory = timed(lambda ours=ours: ours.measure(frame), repeat=15)[0]
         rows.append(
-            f"  donuts 0.4.0, file to shift     {theirs * 1e3:8.2f} ms  "
-            f"(donutguide {theirs / from_file:.0f}x faster from file, "
-            f"{theirs / memory:.0f}x in memory; pixels {theirs / pixels_file:.0f}x from file)"
+            f"  {name + ', in memory':33s}  {memory * 1e3:8.2f} ms  "
+            f"{memory / column_sum:5.1f} x sum(axis=0) (target <= 4)"
         )
+        for kind, (reference_path, frame_path) in files.items():
+            ours = Reference(reference_path, refine=refine)
+            from_file = timed(lambda o=ours, f=frame_path: o.measure(f), repeat=15)[0]
+            faster = f"{theirs[kind] / from_file:5.1f} x faster than donuts" if theirs else ""
+            rows.append(
+                f"  {f'{name}, {kind} file':33s}  {from_file * 1e3:8.2f} ms  {faster}"
+                + (" (target >= 25)" if faster else "")
+            )
     return rows + _pixels_by_size(reference, frame, (2.3, -1.7))
 
 
@@ -202,7 +215,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         if args.speed_only:
-            print("Full 2048x2048 uint16 frame, 600 stars, 500 hot pixels, 300 cosmic rays")
+            print("Full 2048x2048 frame, 600 stars, 500 hot pixels, 300 cosmic rays")
             print("\n".join(full_frame_speed(folder, rng)))
             return
         print(
@@ -217,7 +230,7 @@ def main() -> None:
         for scenario in (s for s in SCENARIOS if args.only.lower() in s.name.lower()):
             for line in run_scenario(scenario, args.trials, (args.size, args.size), folder, rng):
                 print(line, flush=True)
-        print("\nFull 2048x2048 uint16 frame, 600 stars, 500 hot pixels, 300 cosmic rays")
+        print("\nFull 2048x2048 frame, 600 stars, 500 hot pixels, 300 cosmic rays")
         for line in full_frame_speed(folder, rng):
             print(line, flush=True)
 

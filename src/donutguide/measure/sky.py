@@ -24,6 +24,8 @@ _CLIP = 3.0
 _ROUNDS = 3
 # powers of (x, y) in each term of the surface
 _POWERS = ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2))
+# for each axis summed over, the power of the coordinate across it in each term
+_ACROSS = tuple(np.array([powers[1 - axis] for powers in _POWERS], dtype=float) for axis in (0, 1))
 
 
 def _scaled(index: np.ndarray, length: int) -> np.ndarray:
@@ -82,15 +84,14 @@ class Sky:
     def line_sums(self, axis: int, lines: np.ndarray) -> np.ndarray:
         """The surface along each of the rows (axis 0) or columns (axis 1) ``lines``."""
         inner = _scaled(np.asarray(lines, dtype=float), self.shape[axis])
-        weights = np.stack([inner ** powers[1 - axis] for powers in _POWERS], axis=1)
-        return self._sums(axis, weights)
+        return self._sums(axis, inner[:, None] ** _ACROSS[axis])
 
     def weighted_line_sums(self, axis: int, lines: np.ndarray, weights: np.ndarray) -> np.ndarray:
         """``weights @ line_sums(axis, lines)``, without making each line."""
         inner = _scaled(np.asarray(lines, dtype=float), self.shape[axis])
         terms = self.coefficients.size
         along = self.shape[1 - axis]
-        per_term = np.array([weights @ inner ** powers[1 - axis] for powers in _POWERS[:terms]])
+        per_term = weights @ inner[:, None] ** _ACROSS[axis][:terms]
         return (per_term * self.coefficients) @ _outer_powers(along, axis, terms)
 
     def strip_sums(self, axis: int, strip: int, n_strips: int) -> np.ndarray:

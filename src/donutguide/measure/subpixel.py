@@ -45,24 +45,26 @@ class FourierSeries:
 
     The series is ``c(s) = sum(weight * Re(spectrum * exp(1j * omega * s)))``
     with ``omega[k] = k * omega[1]`` (the frequencies of a real FFT); `at` gives its
-    value and derivatives by recurrence, without an exponential per term.
+    value and derivatives without an exponential per term: with ``k = 64 q + r``,
+    ``exp(1j * omega[k] * s)`` is a coarse phase (of ``q``) times a fine one (of
+    ``r``), so the three sums are two small matrix products, accurate to rounding.
     """
 
     def __init__(self, spectrum: np.ndarray, omega: np.ndarray, weight: np.ndarray):
-        self._count = spectrum.size
-        self._step = float(omega[1]) if spectrum.size > 1 else 0.0
+        step = float(omega[1]) if spectrum.size > 1 else 0.0
+        coarse = -(-spectrum.size // _FINE)
         weighted = spectrum * weight
-        self._value = weighted
-        self._slope = weighted * omega  # the slope is minus the imaginary part
-        self._curvature = self._slope * omega  # the curvature minus the real part
+        slope = weighted * omega  # the slope is minus the imaginary part
+        terms = np.zeros((3, coarse * _FINE), dtype=complex)
+        terms[:, : spectrum.size] = (weighted, slope, slope * omega)  # curvature: minus real
+        self._terms = terms.reshape(3, coarse, _FINE)
+        self._fine = 1j * step * np.arange(_FINE)
+        self._coarse = 1j * step * _FINE * np.arange(coarse)
 
     def at(self, lag: float) -> tuple[float, float, float]:
         """Value, first and second derivative of the series at ``lag``."""
-        phases = _phases(self._step, self._count, lag)
-        value = np.dot(self._value, phases).real
-        slope = -np.dot(self._slope, phases).imag
-        curvature = -np.dot(self._curvature, phases).real
-        return float(value), float(slope), float(curvature)
+        sums = (self._terms @ np.exp(lag * self._fine)) @ np.exp(lag * self._coarse)
+        return float(sums[0].real), float(-sums[1].imag), float(-sums[2].real)
 
 
 def fourier_peak(

@@ -95,14 +95,16 @@ def _fill_nan(image: np.ndarray, sky: float) -> tuple[np.ndarray, np.ndarray]:
     bad = ~np.isfinite(image)
     if not bad.any():
         return image, none
-    finite = image.size - int(bad.sum())
+    finite = image.size - np.count_nonzero(bad)
     if finite < _MIN_FINITE * image.size:
         msg = (
             f"only {finite} of the {image.size} pixels are finite (the rest NaN or inf): "
             f"at least {_MIN_FINITE:.0%} must be"
         )
         raise InputError(msg)
-    return np.where(bad, sky, image), np.flatnonzero(bad)
+    filled = image.copy()  # half what np.where costs when few pixels are bad
+    filled[bad] = sky
+    return filled, np.flatnonzero(bad)
 
 
 def _subtract_at(target: np.ndarray, rows, cols, values) -> None:

@@ -11,14 +11,18 @@ and their exact slopes are made once. For each frame, only the tiles that hold
 of it), each is moved back by the motion the current transform gives at its
 centre, and a Gauss–Newton (Lucas–Kanade) step fits the residual motion (a shift
 at the frame centre and a 2x2 matrix: turn, scale, shear), the frame's
-transmission and a sky offset in each tile. The shift alone is fitted first; one
-step of the whole transform on the same residual then says whether the field
-turned, and only then is it fitted to the end. From the projections' start the
-shift takes one or two steps, so a frame's tiles are moved once or twice.
+transmission, a change of seeing (the reference's Laplacian: the frame's stars
+blurred or sharpened) and a sky offset in each tile. The shift alone is fitted
+first; one step with the change of seeing on the same residual says whether the
+seeing changed, one of the whole transform whether the field turned, and only then
+is each fitted to the end. From the projections' start the shift takes one or two
+steps, so a frame's tiles are moved once or twice (three or four times when the
+seeing changed).
 
 The uncertainty comes from the scatter of the tiles' contributions to the fit (a
-cluster-robust sandwich), so it holds whatever the noise's correlation within a
-tile and grows when the model misfits.
+cluster-robust sandwich, each block's contribution scaled up by its leverage), so
+it holds whatever the noise's correlation within a tile and grows when the model
+misfits.
 """
 
 from __future__ import annotations
@@ -28,14 +32,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from donutguide.measure.fit import (
-    FitState,
-    Model,
-    TileFit,
-    information,
-    noise_normals,
-    with_normals,
-)
+from donutguide.measure.fit import FitState, TileFit
+from donutguide.measure.model import Model, information, noise_normals, with_normals
 from donutguide.measure.projections import Projections
 from donutguide.measure.robust import MAD_TO_SIGMA
 from donutguide.measure.tiles import (
@@ -59,6 +57,7 @@ _SMOOTHING_PER_WIDTH = 0.5  # smoothing sigma per unit of the stars' rms width
 _MIN_SMOOTHING = 1.5  # px: and at least (below, sampling the kernel would alias)
 _MIN_BIN = 4
 _FEW_TILES = 12  # with fewer, the scatter of the tiles is not trusted alone
+_MOST_LEVERAGE = 0.8  # a block's share of the information counted at most (its score x5)
 _OUTLIER_SIGMAS = 8.0  # a tile's score this far out of the others' spread is left out
 _MIN_SPAN = 0.25  # the tiles must spread over this share of the frame to fit a turn
 # the motions fitted, as combinations of the 8 parameters (t_x, t_y, amplitude, m11, m12,
@@ -166,16 +165,17 @@ class PixelReference:
         base = moved(patches, 0.0, 0.0, self.smoothing)
         gx, gy = smoothed_gradient(patches, self.smoothing)
         curvature = smoothed_laplacian(patches, self.smoothing)
+        curvature_x, curvature_y = smoothed_laplacian(patches, self.smoothing, slopes=True)
+        values = base, gx, gy, curvature, curvature_x, curvature_y
         if bad is not None:
-            used = ~bad
-            base, gx, gy, curvature = base * used, gx * used, gy * used, curvature * used
+            values = tuple(a * ~bad for a in values)
         height, width = self.shape
         length = 0.5 * max(height, width)
         half = 0.5 * (self.tile - 1)
         u = (self.patches.cols + edge + half - 0.5 * (width - 1)) / length
         v = (self.patches.rows + edge + half - 0.5 * (height - 1)) / length
         local = (np.arange(self.tile) - half) / length
-        model = Model(base, gx, gy, curvature, u, v, local, np.empty(0), length)
+        model = Model(*values, u, v, local, np.empty(0), length)
         noise = noise_normals(model, self.patches.rows.size, self.noise, self.smoothing)
         return with_normals(model, noise)
 
@@ -204,7 +204,7 @@ class PixelReference:
                 state = fit.run(state.at, state.basis)
         if state is None:
             return None
-        return replace(_match(state, self._model), plain=plain)
+        return replace(_match(state, self._model, fit.jacobian(state)), plain=plain)
 
     def _spread(self) -> float:
         """How far the tiles spread across the frame (0 to ~1)."""
@@ -221,11 +221,12 @@ def _outliers(state: FitState, normals: np.ndarray) -> np.ndarray:
     return np.any(z > _OUTLIER_SIGMAS * np.maximum(spread, 1e-300), axis=1)
 
 
-def _match(state: FitState, model: Model) -> PixelMatch:
-    """The result of a fit, in pixels and degrees."""
+def _match(state: FitState, model: Model, jacobian: np.ndarray) -> PixelMatch:
+    """The result of a fit, in pixels and degrees (``jacobian``: see `TileFit.jacobian`)."""
     theta = state.theta
     amplitude = theta[2]
-    sigma = _sandwich(state, _effective_blocks(state, model.normals)) / abs(amplitude)
+    blocks = _effective_blocks(state, model.normals)
+    sigma = _sandwich(state, blocks, jacobian) / abs(amplitude)
     matrix = np.eye(2) + np.array([[theta[3], theta[4]], [theta[5], theta[6]]]) / model.length
     cosine = 0.5 * (matrix[0, 0] + matrix[1, 1])
     sine = 0.5 * (matrix[1, 0] - matrix[0, 1])
@@ -276,19 +277,28 @@ def _needed(state: FitState, extra: np.ndarray, sigmas: float) -> bool:
     return distance > sigmas**2
 
 
-def _covariance(state: FitState) -> np.ndarray:
+def _covariance(state: FitState, jacobian: np.ndarray | None = None) -> np.ndarray:
     """Sandwich covariance of the fitted combinations (amplitude-scaled).
 
     The tiles' scores are summed over blocks of 2x2 tiles first: the pieces of one
     star cut by tile edges misfit together (a change of seeing, a donut that
     changed shape), and their scores often cancel in the fit as they should in the
-    error.
+    error. A block that holds much of the information pulls the fit toward itself,
+    and its score left at the fit's end is smaller than its error by the share it
+    holds (its leverage): each is scaled back up by it (the jackknife's correction),
+    or the few bright stars that carry most fields' light would be trusted too much.
     """
     scores = _blocks(state.scores, state.clusters)
     n, k = scores.shape
     inverse = np.linalg.inv(state.normal)
+    if state.normals is not None:
+        shares = _blocks(state.normals.reshape(-1, k * k), state.clusters).reshape(n, k, k)
+        leverage = np.diagonal(shares @ inverse, axis1=1, axis2=2)
+        scores = scores / (1.0 - np.clip(leverage, 0.0, _MOST_LEVERAGE))
+    if jacobian is not None:
+        inverse = np.linalg.inv(jacobian)
     centred = scores - scores.mean(axis=0)
-    return inverse @ (centred.T @ centred * (n / max(n - k, 1))) @ inverse
+    return inverse @ (centred.T @ centred * (n / max(n - k, 1))) @ inverse.T
 
 
 def _effective_blocks(state: FitState, normals: np.ndarray) -> float:
@@ -305,7 +315,7 @@ def _blocks(scores: np.ndarray, clusters: np.ndarray) -> np.ndarray:
     return np.stack([np.bincount(index, scores[:, k]) for k in range(scores.shape[1])], axis=1)
 
 
-def _sandwich(state: FitState, blocks: float) -> np.ndarray:
+def _sandwich(state: FitState, blocks: float, jacobian: np.ndarray) -> np.ndarray:
     """One-sigma errors of the fitted (amplitude-scaled) shift, from the tiles' scores.
 
     The scores of the tiles scatter by the noise of their pixels, whatever its
@@ -313,7 +323,7 @@ def _sandwich(state: FitState, blocks: float) -> np.ndarray:
     model leaves. With few tiles that scatter is poorly known, and the error is not
     taken below what the residuals' spread gives.
     """
-    variance = np.diag(_covariance(state))[:2]
+    variance = np.diag(_covariance(state, jacobian))[:2]
     if blocks < _FEW_TILES:
         inverse = np.linalg.inv(state.normal)
         spread = float(np.mean(state.residual**2))

@@ -240,7 +240,7 @@ class TileFit:
         cut, blur = self._cut, state.theta[7]
         if not blur or cut is None or not np.array_equal(cut.tiles, state.tiles):
             return state.normal
-        change = blur_normals(cut.model, blur, cut.used)
+        change = blur_normals(self.reference._model.subset(cut.tiles, blurred=True), blur, cut.used)
         return state.normal + state.basis.T @ change @ state.basis
 
     def _residual(self, theta: np.ndarray, cut: _Cut) -> np.ndarray:

@@ -39,8 +39,8 @@ class Model:
     gx: np.ndarray  # its slopes
     gy: np.ndarray
     curvature: np.ndarray  # its Laplacian
-    curvature_x: np.ndarray  # the Laplacian's slopes
-    curvature_y: np.ndarray
+    curvature_x: np.ndarray | None  # the Laplacian's slopes (None: left out of a subset)
+    curvature_y: np.ndarray | None
     u: np.ndarray  # (n,): tile centres from the frame centre, in units of `length`
     v: np.ndarray
     local: np.ndarray  # (tile,): pixel offsets in a tile from its centre, same units
@@ -49,15 +49,17 @@ class Model:
     noise: np.ndarray | None = None  # (n, 8, 8): what the reference's noise adds to them
     means: np.ndarray | None = None  # (n, 8): the tile means of the 8 model columns
 
-    def subset(self, keep: np.ndarray) -> Model:
-        """The model of the tiles ``keep`` (indices or booleans)."""
+    def subset(self, keep: np.ndarray, blurred: bool = False) -> Model:
+        """The model of the tiles ``keep`` (indices or booleans); the Laplacian's slopes,
+        needed only for a frame whose stars are blurred, with ``blurred``."""
+        slopes = blurred and self.curvature_x is not None
         return Model(
             self.base[keep],
             self.gx[keep],
             self.gy[keep],
             self.curvature[keep],
-            self.curvature_x[keep],
-            self.curvature_y[keep],
+            self.curvature_x[keep] if slopes else None,
+            self.curvature_y[keep] if slopes else None,
             self.u[keep],
             self.v[keep],
             self.local,

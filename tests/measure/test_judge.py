@@ -197,3 +197,20 @@ def test_the_thresholds_are_the_options_not_constants():
     assert judge(evidence, MeasureOptions(max_sigma=0.25, min_similarity=0.6))[0] is (
         Reason.NOT_ALIGNED
     )
+
+
+def test_one_tile_of_a_small_frame_does_not_vouch_for_itself():
+    """On 64x64 frames of one field the pixels' fit may rest on one tile: a star that
+    came in at its edge then pulled it 0.46 px with sigma 0.03 claimed. The
+    projections must confirm such an answer; every trusted one is near the truth."""
+    from benchmarks.bench_trust import _pairs
+
+    rng = np.random.default_rng(2026)  # the benchmark's pairs, in its order
+    for size in (40, 64):
+        for kind in ("another field", "flipped", "transposed", "same field"):
+            for reference, frame, truth in _pairs(kind, (size, size), 40, rng):
+                if (size, kind) != (64, "same field"):
+                    continue
+                shift = Reference(reference).measure(frame)
+                if shift.ok:
+                    assert max(abs(shift.x - truth[0]), abs(shift.y - truth[1])) < 0.1, shift

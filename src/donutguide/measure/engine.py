@@ -39,6 +39,7 @@ _INNER_LEAST = 32  # px: a frame less its edge band must keep at least this much
 # refusals that a turn or a change of scale, unseen by the projections, may explain
 _A_TURN_MAY_EXPLAIN = (Reason.NOT_ALIGNED, Reason.STARS_MISSING, Reason.STARS_UNKNOWN)
 _PIXELS_AGREE = 2.0  # px: the pixels' answer is kept when within this of the projections'
+_CONFIRMED = 4.0  # and, resting on few tiles, within this many sigmas of it
 
 
 def _check_pixels(image: np.ndarray, what: str) -> None:
@@ -316,7 +317,8 @@ class ProjectionReference:
 
         None when no tile of the reference carries starlight where the frame has it, or
         when the fit does not converge within 2 px of the projections' answer (compared
-        on the tiles' mean motion, which is what the projections see): the projections'
+        on the tiles' mean motion, which is what the projections see), or, resting on
+        too few tiles to vouch for itself, not within 4 sigmas of it: the projections'
         answer stands.
         """
         if reduced is self._reduced:
@@ -329,8 +331,15 @@ class ProjectionReference:
         if match is None or not match.converged:
             return None
         plain_x, plain_y = match.plain  # the mean motion, as the projections see it
-        moved = max(abs(plain_x - along_x.shift), abs(plain_y - along_y.shift))
-        return match if moved <= _PIXELS_AGREE else None
+        apart = (abs(plain_x - along_x.shift), abs(plain_y - along_y.shift))
+        if not match.vouched:  # too few tiles to vouch for it: the projections must agree
+            sigmas = (
+                np.hypot(match.sigma_x, along_x.sigma),
+                np.hypot(match.sigma_y, along_y.sigma),
+            )
+            if any(d > _CONFIRMED * s for d, s in zip(apart, sigmas, strict=True)):
+                return None
+        return match if max(apart) <= _PIXELS_AGREE else None
 
     def _choose(self, reference: Projections, frame: Projections, xs, ys):
         """The pair of candidate lags whose 2-D check agrees best, and whether it was a fallback.

@@ -57,6 +57,7 @@ _SMOOTHING_PER_WIDTH = 0.5  # smoothing sigma per unit of the stars' rms width
 _MIN_SMOOTHING = 1.5  # px: and at least (below, sampling the kernel would alias)
 _MIN_BIN = 4
 _FEW_TILES = 12  # with fewer, the scatter of the tiles is not trusted alone
+_VOUCHING = 2.0  # with fewer, in effect one block: it cannot vouch for itself at all
 _MOST_LEVERAGE = 0.8  # a block's share of the information counted at most (its score x5)
 _OUTLIER_SIGMAS = 8.0  # a tile's score this far out of the others' spread is left out
 _MIN_SPAN = 0.25  # the tiles must spread over this share of the frame to fit a turn
@@ -95,6 +96,10 @@ class PixelMatch:
         Tiles used.
     converged : bool
         Whether the fit converged within the allowed steps.
+    vouched : bool
+        Whether more than one block of tiles carries the motion in effect; one alone
+        (a small frame, one star) cannot show its own misfit (a star that came in at
+        its edge), and another measurement must confirm it.
     plain : (float, float)
         The shift alone fitted first (no turn): the mean motion of the tiles, which is
         what the projections measure.
@@ -110,6 +115,7 @@ class PixelMatch:
     amplitude: float
     tiles: int
     converged: bool
+    vouched: bool = True
     plain: tuple[float, float] = (math.nan, math.nan)
 
     @property
@@ -240,6 +246,7 @@ def _match(state: FitState, model: Model, jacobian: np.ndarray) -> PixelMatch:
         matrix=matrix,
         amplitude=float(amplitude),
         tiles=int(state.tiles.size),
+        vouched=blocks >= _VOUCHING,
         converged=state.converged,
     )
 

@@ -212,7 +212,7 @@ class ProjectionReference:
         evidence = Evidence(along_x, along_y, similarity, fallback=fallback, empty=_is_empty(frame))
         pixel = self._on_pixels(reduced, frame, along_x, along_y) if self._refines else None
         if pixel is not None and pattern_may_pull(
-            evidence, self._clean_of(reduced), frame, self.options
+            evidence, lambda: self._clean_of(reduced), frame, self.options
         ):
             pixel = None  # the 2-D match, which takes the detector's pattern out, takes over
         code, words, evidence = self._judged(reduced, frame, evidence, pixel)

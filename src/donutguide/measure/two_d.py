@@ -9,6 +9,8 @@ share a detector pattern (`pattern_may_pull`).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from donutguide.measure.coarse import coarse_match
@@ -54,15 +56,19 @@ def two_d_evidence(
 
 
 def pattern_may_pull(
-    evidence: Evidence, clean: np.ndarray, frame: Projections, options: MeasureOptions
+    evidence: Evidence,
+    clean: Callable[[], np.ndarray],
+    frame: Projections,
+    options: MeasureOptions,
 ) -> bool:
     """Whether a detector pattern both frames share may have pulled the pixels' fit.
 
     Asked only of a frame the projections alone (``evidence``) find too faint to
     trust: the pixels' fit then rests on little starlight, and a pattern fixed at the
-    same pixels of both frames (`fixed`) pulls it toward no motion. ``clean`` is the
-    reference's pixels cleaned.
+    same pixels of both frames (`fixed`) pulls it toward no motion. ``clean`` gives
+    the reference's pixels cleaned, called only for such a frame (it cleans the whole
+    frame, which the other frames need not pay for).
     """
     if judge(evidence, options)[0] not in (Reason.UNCERTAIN, Reason.NO_PEAK):
         return False
-    return detector_spike(clean, clean_frame(frame)) > 0
+    return detector_spike(clean(), clean_frame(frame)) > 0

@@ -69,11 +69,11 @@ def _peer_shift(peer, reference: np.ndarray, frame: np.ndarray, folder: Path):
         return None
 
 
-def _row(kind: str, shape, trials: int, rng, folder: Path, peer) -> str:
+def _row(kind: str, shape, trials: int, rng, folder: Path, peer, options: dict) -> str:
     ours_wrong = ours_refused = peer_wrong = 0
     ours_errors, peer_errors = [], []
     for reference, frame, truth in _pairs(kind, shape, trials, rng):
-        shift = Reference(reference).measure(frame)
+        shift = Reference(reference, **options).measure(frame)
         theirs = None if peer is None else _peer_shift(peer, reference, frame, folder)
         if truth is None:
             ours_wrong += shift.ok
@@ -100,7 +100,9 @@ def _row(kind: str, shape, trials: int, rng, folder: Path, peer) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trials", type=int, default=40, help="pairs per case")
+    parser.add_argument("--max-sigma", type=float, help="measure.max_sigma (default: its own)")
     args = parser.parse_args()
+    options = {} if args.max_sigma is None else {"max_sigma": args.max_sigma}
     rng = np.random.default_rng(2026)
     peer = donuts_peer()
     print(
@@ -109,9 +111,14 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for size in (40, 64, 96, 128):
             for kind in ("another field", "flipped", "transposed", "same field"):
-                print(_row(kind, (size, size), args.trials, rng, Path(tmp), peer), flush=True)
+                print(
+                    _row(kind, (size, size), args.trials, rng, Path(tmp), peer, options), flush=True
+                )
         for shape in ((5, 5000), (5000, 5)):
-            print(_row("another field", shape, args.trials // 2, rng, Path(tmp), peer), flush=True)
+            print(
+                _row("another field", shape, args.trials // 2, rng, Path(tmp), peer, options),
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

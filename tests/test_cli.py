@@ -26,9 +26,10 @@ def test_measure_prints_a_table_of_shifts(data):
     result = _run("measure", str(data / "J17490840-001.fit.gz"), str(data / "J17490840-002.fit.gz"))
     assert result.returncode == 0, result.stderr
     row = next(line for line in result.stdout.splitlines() if "002" in line)
-    x, y = (float(v) for v in re.findall(r"[+-]\d+\.\d+", row))
+    x, y, turn = (float(v) for v in re.findall(r"[+-]\d+\.\d+", row))
     assert abs(x - NITES_002[0]) < 0.15 and abs(y - NITES_002[1]) < 0.15
-    assert "yes" in row
+    assert abs(turn) < 0.05  # degrees: the night's field barely turns
+    assert "yes" in row and "turn (°)" in result.stdout and "scale" in result.stdout
 
 
 def test_measure_json_and_a_bad_frame_among_good_ones(data, tmp_path):

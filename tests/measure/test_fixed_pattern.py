@@ -58,14 +58,19 @@ def _assert_found(measured, shift) -> None:
 
 @pytest.mark.parametrize("shift", [(-14.2, 3.6), (-3.3, 1.7), (9.8, -17.4)])
 def test_the_2d_match_finds_a_faint_field_on_a_fixed_pattern(shift):
-    """The projections alone refuse these frames; the 2-D match measures them."""
+    """The projections alone refuse these frames or measure them only roughly; the 2-D
+    match measures them."""
     rng = np.random.default_rng(int(100 * abs(shift[0])))
     reference, frame = _pair(rng, shift)
     measured = measure_shift(reference, frame, refine="projections")
     _assert_found(measured, shift)
-    # it was the 2-D match that found it: asked to be far more distinct, it refuses
+    # it was the 2-D match that found it: asked to be far more distinct, it refuses, and
+    # the projections' answer stands: refused, or trusted as no better than 0.15 px
     strict = measure_shift(reference, frame, refine="projections", min_distinct=1e6)
-    assert not strict.ok, strict
+    assert max(strict.sigma_x, strict.sigma_y) > 0.15, strict
+    if strict.ok:  # and then honest about it
+        assert abs(strict.x - shift[0]) < 3 * strict.sigma_x, strict
+        assert abs(strict.y - shift[1]) < 3 * strict.sigma_y, strict
 
 
 @pytest.mark.parametrize("shift", [(-14.2, 3.6), (9.8, -17.4)])

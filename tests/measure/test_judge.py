@@ -176,7 +176,7 @@ def _axis(**given) -> AxisMatch:
         (Evidence(_axis(at_edge=True, reach=12), _axis(), 0.9), Reason.BEYOND_SEARCH),
         (Evidence(_axis(significance=3.0), _axis(), 0.9), Reason.NO_PEAK),
         (Evidence(_axis(), _axis(amplitude=-0.2), 0.9), Reason.UNLIKE),
-        (Evidence(_axis(), _axis(sigma=0.3), 0.9), Reason.UNCERTAIN),
+        (Evidence(_axis(), _axis(sigma=0.6), 0.9), Reason.UNCERTAIN),
         (Evidence(_axis(amplitude=3.0), _axis(amplitude=3.0), 0.6), Reason.WRONG_MATCH),
         (Evidence(_axis(), _axis(), 0.6, fallback=True), Reason.NOT_ALIGNED),
         (Evidence(_axis(), _axis(), 0.3), Reason.NOT_ALIGNED),
@@ -190,13 +190,20 @@ def test_each_refusal_has_its_code_and_words_from_the_named_thresholds(evidence,
     assert bool(words) == (code is not Reason.TRUSTED)
 
 
+def test_an_unsettled_fit_is_refused_for_what_it_is_not_for_faint_stars():
+    evidence = Evidence(_axis(sigma=1.8), _axis(), 0.9, unsettled=True)
+    code, words = judge(evidence, MeasureOptions())
+    assert code is Reason.UNCERTAIN
+    assert "changed shape" in words and "starlight" not in words
+    code, words = judge(Evidence(_axis(sigma=1.8), _axis(), 0.9), MeasureOptions())
+    assert code is Reason.UNCERTAIN and "starlight" in words
+
+
 def test_the_thresholds_are_the_options_not_constants():
     evidence = Evidence(_axis(), _axis(sigma=0.2), 0.55)
-    assert judge(evidence, MeasureOptions())[0] is Reason.UNCERTAIN
-    assert judge(evidence, MeasureOptions(max_sigma=0.25))[0] is Reason.TRUSTED
-    assert judge(evidence, MeasureOptions(max_sigma=0.25, min_similarity=0.6))[0] is (
-        Reason.NOT_ALIGNED
-    )
+    assert judge(evidence, MeasureOptions())[0] is Reason.TRUSTED
+    assert judge(evidence, MeasureOptions(max_sigma=0.15))[0] is Reason.UNCERTAIN
+    assert judge(evidence, MeasureOptions(min_similarity=0.6))[0] is (Reason.NOT_ALIGNED)
 
 
 def test_one_tile_of_a_small_frame_does_not_vouch_for_itself():

@@ -106,15 +106,13 @@ def test_m13_drift_is_found_despite_the_banding(real):
     1->2, (-14, +2) for 2->3 and (-25, +4) for 1->3 (whole pixels: +-0.5 px from the
     rounding alone; the same correlation on frames smoothed by 1 to 3 px peaks at x =
     -12 or -13 for 2->3); the detector's own pattern, the same in every frame, pins a
-    naive correlation at 0. The frames hold starlight for about 0.3 px: measured,
-    trusted once the user accepts that (``max_sigma``), and refused as too
-    uncertain, not as unlike, under the default limit of 0.15 px.
+    naive correlation at 0. The frames hold starlight for about 0.3 px: measured and
+    trusted under the default limit (``max_sigma`` 0.5 px), and refused as too
+    uncertain, not as unlike, by an observer who asks for 0.15 px.
     """
     paths = sorted((real / "m13-banding").glob("*.fits"))
     answers = {(0, 1): (-11.0, 1.0), (1, 2): (-14.0, 2.0), (0, 2): (-25.0, 4.0)}
-    shifts = {
-        pair: measure_shift(paths[pair[0]], paths[pair[1]], max_sigma=0.5) for pair in answers
-    }
+    shifts = {pair: measure_shift(paths[pair[0]], paths[pair[1]]) for pair in answers}
     for pair, (x, y) in answers.items():
         shift = shifts[pair]
         assert shift.ok, (pair, shift.reason)
@@ -127,9 +125,9 @@ def test_m13_drift_is_found_despite_the_banding(real):
     for axis, error in zip("xy", closure, strict=True):
         spread = np.sqrt(sum(getattr(s, f"sigma_{axis}") ** 2 for s in shifts.values()))
         assert abs(error) < 3 * spread, (axis, error, spread)
-    default = measure_shift(paths[0], paths[1])
-    assert not default.ok and default.code is Reason.UNCERTAIN, default.reason
-    assert abs(default.x - shifts[0, 1].x) < 1e-9 and abs(default.y - shifts[0, 1].y) < 1e-9
+    strict = measure_shift(paths[0], paths[1], max_sigma=0.15)
+    assert not strict.ok and strict.code is Reason.UNCERTAIN, strict.reason
+    assert abs(strict.x - shifts[0, 1].x) < 1e-9 and abs(strict.y - shifts[0, 1].y) < 1e-9
 
 
 @pytest.mark.realdata
@@ -138,8 +136,10 @@ def test_auxtel_donut_pairs_agree_with_each_other(real):
 
     One bright star whose ring changed shape between the frames: the pairs' centroid
     motions differ by (0.6, 1.8) px, so the motion is known to about a pixel. The pixels
-    see the change and say so (the extra-focal pair: +-0.4 px, more than the default
-    `max_sigma`); with no limit on the uncertainty both pairs are measured.
+    see the change and say so: on the extra-focal pair +-0.6 px; on the intra-focal pair
+    their fit does not settle, and the projections' answer is known no better than where
+    it went (+-1.8 px), not to the 0.001 px of their correlation peak. Both are more
+    than the default `max_sigma`; with no limit on the uncertainty both are measured.
     """
     folder = real / "auxtel-donuts"
     intra = measure_shift(
@@ -156,6 +156,13 @@ def test_auxtel_donut_pairs_agree_with_each_other(real):
     assert abs(intra.x - extra.x) < 1.5 and abs(intra.y - extra.y) < 2.5
     assert abs(intra.x - 4.9) < 1.0 and abs(intra.y - 55.9) < 1.0
     assert abs(extra.x - 4.3) < 1.0 and abs(extra.y - 57.7) < 1.0
+    for shift in (intra, extra):  # the uncertainty says the motion is known to ~a pixel
+        assert max(shift.sigma_x, shift.sigma_y) > 0.5, shift
+    refused = measure_shift(
+        folder / "1579925613-16Pup_intra-0-1.fits", folder / "1579925833-16Pup_intra-0-1.fits"
+    )
+    assert not refused.ok and refused.code is Reason.UNCERTAIN, refused
+    assert "changed shape" in refused.reason, refused.reason
 
 
 @pytest.mark.realdata

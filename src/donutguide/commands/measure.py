@@ -36,8 +36,8 @@ def _json_value(value):
     return None if isinstance(value, float) and not math.isfinite(value) else value
 
 
-def _number(value: float, sign: str = "+") -> str:
-    return f"{value:{sign}.3f}" if math.isfinite(value) else "—"
+def _number(value: float, sign: str = "+", digits: int = 3) -> str:
+    return f"{value:{sign}.{digits}f}" if math.isfinite(value) else "—"
 
 
 def _print_table(rows: list[dict]) -> None:
@@ -47,7 +47,7 @@ def _print_table(rows: list[dict]) -> None:
         title="Star motion relative to the reference (pixels)", caption=f"files in {folder}"
     )
     table.add_column("file", no_wrap=True)
-    for name in ("x", "σx", "y", "σy"):
+    for name in ("x", "σx", "y", "σy", "turn (°)", "scale"):
         table.add_column(name, justify="right", no_wrap=True)
     table.add_column("ok", no_wrap=True)
     table.add_column("reason", overflow="fold", ratio=1)
@@ -58,6 +58,8 @@ def _print_table(rows: list[dict]) -> None:
             _number(row["sigma_x"], ""),
             _number(row["y"]),
             _number(row["sigma_y"], ""),
+            _number(row.get("rotation", math.nan), "+", 4),
+            _number(row.get("scale", math.nan), "", 5),
             "yes" if row["ok"] else "no",
             row["reason"],
         )
@@ -79,7 +81,9 @@ def measure(
     """Measure how far the stars moved in each FRAME relative to REFERENCE.
 
     x is along columns and y along rows; positive means the stars moved to
-    higher pixel numbers. The guide correction is the opposite. Exit status:
+    higher pixel numbers (the motion of the frame centre). The guide correction
+    is the opposite. turn: degrees the stars turned about the centre, positive
+    from +x toward +y; scale: star separations over the reference's. Exit status:
     0 when every frame was measured and trusted, 1 when some were not, 2 when
     the reference or an option cannot be used.
     """

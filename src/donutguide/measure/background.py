@@ -21,7 +21,7 @@ import numpy as np
 
 from donutguide.measure.robust import median, robust_spread, row_medians
 
-__all__ = ["MIN_STRIPS", "axis_background", "smooth_profile"]
+__all__ = ["MIN_STRIPS", "axis_background", "axis_levels", "smooth_profile"]
 
 MIN_STRIPS = 5
 _QUANTILE = 0.25
@@ -66,6 +66,15 @@ def smooth_profile(level: np.ndarray, block: int) -> np.ndarray:
     return np.interp(np.arange(n), centres, medians)
 
 
+def axis_levels(
+    strips: np.ndarray, strip_length: int, noise: float, fixed_pattern: bool
+) -> tuple[np.ndarray, bool]:
+    """`axis_background` (all of the pattern), and whether the part that both halves of
+    the strips see may differ from it (a sharp feature or banding was taken out): when
+    not, the shared background is the same and need not be made."""
+    return _background(strips, strip_length, noise, fixed_pattern, False)
+
+
 def axis_background(
     strips: np.ndarray, strip_length: int, noise: float, fixed_pattern: bool, shared: bool = False
 ) -> np.ndarray:
@@ -87,9 +96,16 @@ def axis_background(
         Whether to keep only the pattern that the odd and the even strips both
         see (see `_shared`): what is certainly the detector's, not the stars'.
     """
+    return _background(strips, strip_length, noise, fixed_pattern, shared)[0]
+
+
+def _background(
+    strips: np.ndarray, strip_length: int, noise: float, fixed_pattern: bool, shared: bool
+) -> tuple[np.ndarray, bool]:
+    """`axis_background`, and whether a sharp feature or banding was taken out."""
     n = strips.shape[1]
     if strips.shape[0] < MIN_STRIPS:
-        return np.zeros(n)
+        return np.zeros(n), False
     level = _low_quantile(strips) / strip_length
     smooth = smooth_profile(level, max(8, n // 32))
     if fixed_pattern:
@@ -107,9 +123,9 @@ def axis_background(
         else:
             patterned = typical > _PATTERNED * spread
         if patterned:  # banding everywhere: take all of it
-            return level
-        smooth = smooth + np.where(significant, residual, 0.0)
-    return smooth
+            return level, True
+        return smooth + np.where(significant, residual, 0.0), bool(significant.any())
+    return smooth, False
 
 
 def _halves(strips: np.ndarray, smooth: np.ndarray) -> np.ndarray:

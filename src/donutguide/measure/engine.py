@@ -29,7 +29,7 @@ from donutguide.measure.projections import Projections, project
 from donutguide.measure.shift import Reason, Shift
 from donutguide.measure.stars import BrightPeaks, Stars, stars_in_place
 from donutguide.measure.tiles import clean_frame
-from donutguide.measure.two_d import pattern_may_pull, two_d_evidence
+from donutguide.measure.two_d import FAINT, pattern_may_pull, two_d_evidence
 from donutguide.measure.verify import similarity
 
 __all__ = ["MIN_SIZE", "ProjectionReference"]
@@ -150,7 +150,7 @@ class ProjectionReference:
             reduced = _Reduced.of(project(self._image, self.options, excluded), self.options)
             frame = project(image, self.options, excluded)
         shift = self._match(reduced, frame)
-        if not shift.ok and shift.code is not Reason.EMPTY:
+        if shift.code is not Reason.EMPTY and (not shift.ok or _imprecise(shift)):
             shift = self._in_two_d(reduced, frame, shift)
         if shift.ok or not self._edges or not _edges_may_explain(shift):
             return shift
@@ -210,7 +210,9 @@ class ProjectionReference:
         along_x = replace(along_x, significance=found_x.significance)
         along_y = replace(along_y, significance=found_y.significance)
         evidence = Evidence(along_x, along_y, similarity, fallback=fallback, empty=_is_empty(frame))
-        pixel = self._on_pixels(reduced, frame, along_x, along_y) if self._refines else None
+        pixel = None
+        if self._refines:
+            pixel, evidence = self._on_pixels(reduced, frame, evidence)
         if pixel is not None and pattern_may_pull(
             evidence, lambda: self._clean_of(reduced), frame, self.options
         ):
@@ -218,7 +220,7 @@ class ProjectionReference:
         code, words, evidence = self._judged(reduced, frame, evidence, pixel)
         if code in _A_TURN_MAY_EXPLAIN and pixel is None and not self._refines:
             # the projections cannot see a turn: the pixels can, and judge against it
-            pixel = self._on_pixels(reduced, frame, along_x, along_y)
+            pixel, _ = self._on_pixels(reduced, frame, evidence)
             if pixel is not None and pixel.turned:
                 code, words, evidence = self._judged(reduced, frame, evidence, pixel)
             else:
@@ -248,21 +250,26 @@ class ProjectionReference:
         )
 
     def _in_two_d(self, reduced: _Reduced, frame: Projections, refused: Shift) -> Shift:
-        """Match again from a coarse 2-D correlation (`coarse`), when the projections failed.
+        """Match again from a coarse 2-D correlation (`coarse`), when the projections failed
+        or were trusted only as imprecise.
 
-        The answer replaces the refusal when trusted; when the projections found no
+        The answer replaces a refusal when trusted; when the projections found no
         clear peak (the 2-D numbers are then the nearer the truth); and when they
-        found one too imprecise to trust and the 2-D match a clear one.
+        found one too imprecise to trust and the 2-D match a clear one. It replaces
+        an imprecise trusted answer when trusted and more precise.
         """
         found = two_d_evidence(reduced.projections, frame, self._clean_of(reduced), self.options)
         if found is None:
             return refused
         evidence, pattern = found
-        along_x, along_y = evidence.x, evidence.y
         # the pixels' fit would take a detector pattern both frames share for starlight
-        pixel = None if pattern else self._on_pixels(reduced, frame, along_x, along_y)
+        pixel = None
+        if not pattern:
+            pixel, evidence = self._on_pixels(reduced, frame, evidence)
         code, words, evidence = self._judged(reduced, frame, evidence, pixel)
         shift = self._shift(evidence, code, words, pixel, frame.defects)
+        if refused.ok:
+            return shift if shift.ok and _worst_sigma(shift) < _worst_sigma(refused) else refused
         if shift.ok or refused.code is Reason.NO_PEAK:
             return shift
         clear = shift.code not in (Reason.NO_PEAK, Reason.AMBIGUOUS)
@@ -311,15 +318,18 @@ class ProjectionReference:
         return x + float(extra[0]), y + float(extra[1])
 
     def _on_pixels(
-        self, reduced: _Reduced, frame: Projections, along_x: AxisMatch, along_y: AxisMatch
-    ) -> PixelMatch | None:
-        """The projections' shift refined on the pixels near stars, or None.
+        self, reduced: _Reduced, frame: Projections, evidence: Evidence
+    ) -> tuple[PixelMatch | None, Evidence]:
+        """The projections' shift refined on the pixels near stars (or None), and ``evidence``.
 
         None when no tile of the reference carries starlight where the frame has it, or
         when the fit does not converge within 2 px of the projections' answer (compared
         on the tiles' mean motion, which is what the projections see), or, resting on
         too few tiles to vouch for itself, not within 4 sigmas of it: the projections'
-        answer stands.
+        answer stands. A fit that does not settle says the frame's stars are not the
+        reference's moved (a donut that changed shape): the projections' answer is
+        then known no better than where the fit's mean motion went, and its
+        uncertainty in ``evidence`` is widened to that.
         """
         if reduced is self._reduced:
             if self._pixels is None:
@@ -327,19 +337,27 @@ class ProjectionReference:
             pixels = self._pixels
         else:  # NaN pixels that differ from the reference's: made for this frame
             pixels = PixelReference(reduced.projections)
+        along_x, along_y = evidence.x, evidence.y
         match = pixels.refine(frame, (along_x.shift, along_y.shift))  # at the centre
-        if match is None or not match.converged:
-            return None
+        if match is None:
+            return None, evidence
         plain_x, plain_y = match.plain  # the mean motion, as the projections see it
         apart = (abs(plain_x - along_x.shift), abs(plain_y - along_y.shift))
+        if not match.converged:
+            return None, replace(
+                evidence,
+                x=replace(along_x, sigma=float(np.fmax(along_x.sigma, apart[0]))),
+                y=replace(along_y, sigma=float(np.fmax(along_y.sigma, apart[1]))),
+                unsettled=True,
+            )
         if not match.vouched:  # too few tiles to vouch for it: the projections must agree
             sigmas = (
                 np.hypot(match.sigma_x, along_x.sigma),
                 np.hypot(match.sigma_y, along_y.sigma),
             )
             if any(d > _CONFIRMED * s for d, s in zip(apart, sigmas, strict=True)):
-                return None
-        return match if max(apart) <= _PIXELS_AGREE else None
+                return None, evidence
+        return (match if max(apart) <= _PIXELS_AGREE else None), evidence
 
     def _choose(self, reference: Projections, frame: Projections, xs, ys):
         """The pair of candidate lags whose 2-D check agrees best, and whether it was a fallback.
@@ -389,6 +407,15 @@ def _edges_may_explain(shift: Shift) -> bool:
     return shift.code in (Reason.NOT_ALIGNED, Reason.WRONG_MATCH, Reason.NOT_FINITE) or not (
         math.isfinite(shift.x) and math.isfinite(shift.y)
     )
+
+
+def _worst_sigma(shift: Shift) -> float:
+    return max(shift.sigma_x, shift.sigma_y)
+
+
+def _imprecise(shift: Shift) -> bool:
+    """Whether a trusted answer is so uncertain that a 2-D match may do better (faint frames)."""
+    return shift.ok and not _worst_sigma(shift) <= FAINT
 
 
 def _flux_ratio(along_x: AxisMatch, along_y: AxisMatch) -> float:

@@ -134,8 +134,8 @@ class TileFit:
 
     def _made(self, tiles, dx, dy, seen, used) -> _Cut:
         """A cut of ``tiles``, with what depends only on it."""
-        model = self.reference._model.subset(tiles)
-        normals, noise = frame_normals(model, used)
+        model, signal = self.reference.subset(tiles)
+        normals, noise = frame_normals(model, used, signal)
         return _Cut(tiles, dx, dy, seen, used, normals, model, noise)
 
     def _motion(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -41,6 +41,9 @@ class Evidence:
         plain shift, cannot judge it; the stars do, against the fitted motion.
     distinct : float
         The 2-D correlation peak's height over the next highest (inf: no 2-D match made).
+    unsettled : bool
+        The pixels' fit did not settle (the stars changed shape): the axes'
+        uncertainties were widened to where it went.
     reference_stars : Stars
         The reference's brightest stars found in the frame.
     frame_stars : Stars
@@ -55,6 +58,7 @@ class Evidence:
     empty: bool = False
     turned: bool = False
     distinct: float = math.inf
+    unsettled: bool = False
     reference_stars: Stars = field(default_factory=Stars)
     frame_stars: Stars = field(default_factory=Stars)
 
@@ -98,14 +102,16 @@ def _axes(evidence: Evidence, options: MeasureOptions) -> tuple[Reason, str]:
     refused = [
         verdict
         for name, axis in (("x", evidence.x), ("y", evidence.y))
-        if (verdict := _axis(name, axis, options))[0] is not Reason.TRUSTED
+        if (verdict := _axis(name, axis, options, evidence.unsettled))[0] is not Reason.TRUSTED
     ]
     if not refused:
         return Reason.TRUSTED, ""
     return refused[0][0], "; ".join(words for _, words in refused)
 
 
-def _axis(name: str, axis: AxisMatch, options: MeasureOptions) -> tuple[Reason, str]:
+def _axis(
+    name: str, axis: AxisMatch, options: MeasureOptions, unsettled: bool = False
+) -> tuple[Reason, str]:
     if axis.at_edge:
         words = f"the correlation peaks at the edge of the search range (±{axis.reach} px)"
         return Reason.BEYOND_SEARCH, f"{name}: {words}"
@@ -126,10 +132,10 @@ def _axis(name: str, axis: AxisMatch, options: MeasureOptions) -> tuple[Reason, 
         return Reason.UNLIKE, f"{name}: the frame does not resemble the reference"
     if not axis.sigma <= options.max_sigma:
         shown = shown_against(axis.sigma, options.max_sigma)
-        words = (
-            f"too uncertain (±{shown} px, limit {options.max_sigma:g} px): too little starlight"
-            f" (flux ratio {axis.amplitude:.2f})"
-        )
+        why = f"too little starlight (flux ratio {axis.amplitude:.2f})"
+        if unsettled:
+            why = "the stars changed shape (the fit on the pixels did not settle)"
+        words = f"too uncertain (±{shown} px, limit {options.max_sigma:g} px): {why}"
         return Reason.UNCERTAIN, f"{name}: {words}"
     return Reason.TRUSTED, ""
 

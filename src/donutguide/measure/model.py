@@ -24,6 +24,7 @@ __all__ = [
     "informative",
     "model_columns",
     "noise_normals",
+    "signal_normals",
     "with_normals",
 ]
 
@@ -132,14 +133,22 @@ def blur_normals(model: Model, blur: float, used: np.ndarray | None) -> np.ndarr
     return blur * total
 
 
-def frame_normals(model: Model, used: np.ndarray | None):
-    """Each tile's normal matrix, less the frame's bad pixels: (tiles, 8, 8); and what the
-    reference's noise was taken to add to them (None: nothing, too little signal to say)."""
-    normals, noise = model.normals, None
+def signal_normals(model: Model) -> tuple[np.ndarray, np.ndarray | None]:
+    """Each tile's normal matrix less what the reference's noise adds, and that (or, when
+    too little signal is left to say, the plain ones and None)."""
+    normals = model.normals
     corrected = normals - model.noise
     plain, less = normals.sum(axis=0), corrected.sum(axis=0)
     if np.all(np.linalg.eigvalsh(less) > 0.1 * np.linalg.eigvalsh(plain)):
-        normals, noise = corrected, model.noise  # else keep the plain one
+        return corrected, model.noise
+    return normals, None
+
+
+def frame_normals(model: Model, used: np.ndarray | None, signal=None):
+    """Each tile's normal matrix, less the frame's bad pixels: (tiles, 8, 8); and what the
+    reference's noise was taken to add to them (see `signal_normals`, or ``signal`` when
+    given: that function's answer for ``model``, made before)."""
+    normals, noise = signal_normals(model) if signal is None else signal
     if used is None:
         return normals, noise
     t, i, j = np.nonzero(~used)  # in order of the tiles

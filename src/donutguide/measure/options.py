@@ -39,7 +39,10 @@ class MeasureOptions:
     min_significance : float
         Smallest correlation-peak significance (see `Shift`) that is trusted.
     max_sigma : float
-        Largest one-sigma uncertainty, in pixels, that is trusted.
+        Largest one-sigma uncertainty, in pixels, that is trusted. The default,
+        half a pixel, trusts faint fields measured to a few tenths of a pixel (they
+        still steer the mount the right way); an answer less precise than 0.15 px
+        is matched in 2-D too, and the more precise one kept.
     min_similarity : float
         Smallest 2-D agreement of the frame's strips with the reference's once
         shifted (see `Shift.similarity`) that is trusted; it rejects another
@@ -94,7 +97,7 @@ class MeasureOptions:
 
     max_shift: float | None = None
     min_significance: float = 5.0
-    max_sigma: float = 0.15
+    max_sigma: float = 0.5
     min_similarity: float = 0.5
     clear_similarity: float = 0.7
     max_brighter: float = 2.0

@@ -33,7 +33,13 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from donutguide.measure.fit import FitState, TileFit
-from donutguide.measure.model import Model, information, noise_normals, with_normals
+from donutguide.measure.model import (
+    Model,
+    information,
+    noise_normals,
+    signal_normals,
+    with_normals,
+)
 from donutguide.measure.projections import Projections
 from donutguide.measure.robust import MAD_TO_SIGMA
 from donutguide.measure.tiles import (
@@ -142,6 +148,7 @@ class PixelReference:
         self.smoothing = _MIN_SMOOTHING
         self.patches = Patches(np.empty(0, int), np.empty(0, int), max(tile, 0))
         self._model: Model | None = None
+        self._subset: tuple | None = None  # the last `subset` made: key, model, normals
         if tile < _MIN_BIN or not noise > 0:
             return
         clean = clean_frame(reference)
@@ -211,6 +218,15 @@ class PixelReference:
         if state is None:
             return None
         return replace(_match(state, self._model, fit.jacobian(state)), plain=plain)
+
+    def subset(self, tiles: np.ndarray) -> tuple[Model, tuple]:
+        """The model of ``tiles`` and its `signal_normals`; the last made is kept (most
+        frames of a night use the same tiles)."""
+        key = tiles.tobytes()
+        if self._subset is None or self._subset[0] != key:
+            model = self._model.subset(tiles)
+            self._subset = (key, model, signal_normals(model))
+        return self._subset[1], self._subset[2]
 
     def _spread(self) -> float:
         """How far the tiles spread across the frame (0 to ~1)."""

@@ -13,7 +13,7 @@ from functools import cached_property, partial
 import numpy as np
 
 from donutguide.errors import InputError
-from donutguide.measure.background import axis_background
+from donutguide.measure.background import axis_background, axis_levels
 from donutguide.measure.defects import Defects, find_defects, screen_candidates
 from donutguide.measure.options import MeasureOptions
 from donutguide.measure.sky import Sky, fit_sky
@@ -54,6 +54,9 @@ class Projections:
         pixel along x and along y.
     fixed_pattern : bool
         Whether sharp patterns were taken out of ``level_x`` and ``level_y``.
+    sharp : (bool, bool)
+        Whether a sharp feature or banding was taken out of ``level_x`` and of
+        ``level_y`` (only then may `shared_levels` differ from them).
     corrections : (rows, cols, excess)
         What was taken out of the sums at single pixels (defects, masked pixels).
     invalid : ndarray of int
@@ -80,18 +83,22 @@ class Projections:
     invalid: np.ndarray
     brightest: tuple[float, int] | None = None
     fixed_pattern: bool = True
+    sharp: tuple[bool, bool] = (True, True)
 
     @cached_property
     def shared_levels(self) -> tuple[np.ndarray, np.ndarray]:
         """``level_x`` and ``level_y`` less what the strips do not all see (the stars' light
         in a crowded field's quartiles): the detector's pattern, for the pixels' fit."""
         noise, pattern = self.sky.noise, self.fixed_pattern
-        x = self.strips_x + self.level_x * self.strip_height
-        y = self.strips_y + self.level_y * self.block_width
-        return (
-            axis_background(x, self.strip_height, noise, pattern, shared=True),
-            axis_background(y, self.block_width, noise, pattern, shared=True),
-        )
+        levels = []
+        for level, strips, length, sharp in (
+            (self.level_x, self.strips_x, self.strip_height, self.sharp[0]),
+            (self.level_y, self.strips_y, self.block_width, self.sharp[1]),
+        ):
+            if sharp:  # else the strips' halves can only agree with the whole
+                level = axis_background(strips + level * length, length, noise, pattern, True)
+            levels.append(level)
+        return levels[0], levels[1]
 
 
 def _fill_nan(image: np.ndarray, sky: float) -> tuple[np.ndarray, np.ndarray]:
@@ -206,8 +213,8 @@ def project(
     _remove(sums, *corrections)
     strips_x = sums.strips - sky.strip_sums(0, sums.strip_height, sums.strips.shape[0])
     strips_y = sums.blocks.T - sky.strip_sums(1, sums.block_width, sums.blocks.shape[1])
-    level_x = axis_background(strips_x, sums.strip_height, sky.noise, options.fixed_pattern)
-    level_y = axis_background(strips_y, sums.block_width, sky.noise, options.fixed_pattern)
+    level_x, sharp_x = axis_levels(strips_x, sums.strip_height, sky.noise, options.fixed_pattern)
+    level_y, sharp_y = axis_levels(strips_y, sums.block_width, sky.noise, options.fixed_pattern)
     return Projections(
         x=sums.columns - sky.sums(0) - level_x * height,
         y=sums.rows - sky.sums(1) - level_y * width,
@@ -226,4 +233,5 @@ def project(
         invalid=invalid,
         brightest=sums.brightest,
         fixed_pattern=options.fixed_pattern,
+        sharp=(sharp_x, sharp_y),
     )

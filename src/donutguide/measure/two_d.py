@@ -1,15 +1,16 @@
-"""The evidence of a 2-D match, for frames whose projections find no trustworthy peak.
+"""The evidence of a 2-D match, for frames whose projections find no precise peak.
 
 The cleaned frames are matched in 2-D (`coarse`); the projections of the sky both
 frames cover refine that match where they can (`CoarseMatch.axes`), and the
 strips' agreement is taken at it. A faint frame that the pixels' fit would
-trust, where the projections alone do not, is sent here too when the frames
+measure precisely, where the projections alone do not, is sent here too when the frames
 share a detector pattern (`pattern_may_pull`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 
 import numpy as np
 
@@ -23,7 +24,9 @@ from donutguide.measure.shift import Reason
 from donutguide.measure.tiles import clean_frame
 from donutguide.measure.verify import similarity
 
-__all__ = ["pattern_may_pull", "two_d_evidence"]
+__all__ = ["FAINT", "faint", "pattern_may_pull", "two_d_evidence"]
+
+FAINT = 0.15  # px: projections no more precise than this find a frame faint (see `faint`)
 
 
 def two_d_evidence(
@@ -63,12 +66,18 @@ def pattern_may_pull(
 ) -> bool:
     """Whether a detector pattern both frames share may have pulled the pixels' fit.
 
-    Asked only of a frame the projections alone (``evidence``) find too faint to
-    trust: the pixels' fit then rests on little starlight, and a pattern fixed at the
+    Asked only of a frame the projections alone (``evidence``) find faint (`faint`):
+    the pixels' fit then rests on little starlight, and a pattern fixed at the
     same pixels of both frames (`fixed`) pulls it toward no motion. ``clean`` gives
     the reference's pixels cleaned, called only for such a frame (it cleans the whole
     frame, which the other frames need not pay for).
     """
-    if judge(evidence, options)[0] not in (Reason.UNCERTAIN, Reason.NO_PEAK):
+    if not faint(evidence, options):
         return False
     return detector_spike(clean(), clean_frame(frame)) > 0
+
+
+def faint(evidence: Evidence, options: MeasureOptions) -> bool:
+    """Whether the projections find no clear peak, or one no more precise than `FAINT`."""
+    strict = replace(options, max_sigma=min(options.max_sigma, FAINT))
+    return judge(evidence, strict)[0] in (Reason.UNCERTAIN, Reason.NO_PEAK)

@@ -17,7 +17,8 @@ __all__ = ["PAPER", "limit", "run"]
 
 PAPER = 9.0  # "surpassed when the SNR ... reached SNR ~ 9"
 _MAX_SHIFT = 15  # px searched: the shifts are within +-10
-TRUST = (0.15, 0.3)  # max_sigma: donutguide's default, and the paper's 0.3 px criterion
+# max_sigma: a stricter limit an observer may set, the paper's 0.3 px criterion, the default
+TRUST = (0.15, 0.3, 0.5)
 
 
 def _flux_for(target: float, sky: float, read_noise: float) -> float:
@@ -130,9 +131,8 @@ def run(out: Path, quick: bool) -> Section:
     notes = [
         "the residuals count every answer, trusted or not, as the paper's do; donutguide "
         "trusts an answer only when its own one-sigma uncertainty is below measure.max_sigma "
-        "(default 0.15 px, half the paper's 0.3 px criterion), so on one faint star it "
-        "refuses frames the paper would use: with max_sigma 0.3 it trusts from the SNR in "
-        "the last row",
+        "(default 0.5 px; the rows give the SNR from which it trusts at each limit, the "
+        "paper's 0.3 px criterion among them)",
         "plain projections: the bare method of the paper's section 2 on the same stamps "
         "(sums less their median, correlated, a parabola through the peak; nothing cleaned "
         "or weighted), to tell what the method costs from what an implementation adds",

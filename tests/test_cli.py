@@ -8,6 +8,8 @@ import re
 import subprocess
 import sys
 
+import pytest
+
 from tests.helpers import NITES_002
 
 
@@ -26,10 +28,22 @@ def test_measure_prints_a_table_of_shifts(data):
     result = _run("measure", str(data / "J17490840-001.fit.gz"), str(data / "J17490840-002.fit.gz"))
     assert result.returncode == 0, result.stderr
     row = next(line for line in result.stdout.splitlines() if "002" in line)
-    x, y, turn = (float(v) for v in re.findall(r"[+-]\d+\.\d+", row))
+    x, y = (float(v) for v in re.findall(r"[+-]\d+\.\d+", row))
     assert abs(x - NITES_002[0]) < 0.15 and abs(y - NITES_002[1]) < 0.15
-    assert abs(turn) < 0.05  # degrees: the night's field barely turns
-    assert "yes" in row and "turn (°)" in result.stdout and "scale" in result.stdout
+    assert "yes" in row
+    assert "turn" not in result.stdout  # the field did not turn: no columns for it
+
+
+@pytest.mark.realdata
+def test_measure_shows_the_turn_of_a_field_that_turned(real):
+    """The MicroObservatory night turns by -0.57 degrees from its first frame to its last."""
+    frames = sorted((real / "microobservatory-hatp32").glob("*.FITS.gz"))
+    result = _run("measure", str(frames[0]), str(frames[-1]))
+    assert result.returncode == 0, result.stderr
+    assert "turn (°)" in result.stdout and "scale" in result.stdout
+    row = next(line for line in result.stdout.splitlines() if frames[-1].name in line)
+    turn = float(re.findall(r"[+-]\d+\.\d+", row)[2])  # after x and y
+    assert abs(turn + 0.57) < 0.01, row
 
 
 def test_measure_json_and_a_bad_frame_among_good_ones(data, tmp_path):

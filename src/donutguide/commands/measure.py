@@ -40,6 +40,12 @@ def _number(value: float, sign: str = "+", digits: int = 3) -> str:
     return f"{value:{sign}.{digits}f}" if math.isfinite(value) else "—"
 
 
+def _turned(row: dict) -> bool:
+    """Whether a frame's field was measured to turn or change scale."""
+    rotation, scale = row.get("rotation", math.nan), row.get("scale", math.nan)
+    return (math.isfinite(rotation) and rotation != 0) or (math.isfinite(scale) and scale != 1)
+
+
 def _print_table(rows: list[dict]) -> None:
     folder = os.path.commonpath([os.path.abspath(row["file"]) for row in rows])
     folder = folder if os.path.isdir(folder) else os.path.dirname(folder)
@@ -47,19 +53,27 @@ def _print_table(rows: list[dict]) -> None:
         title="Star motion relative to the reference (pixels)", caption=f"files in {folder}"
     )
     table.add_column("file", no_wrap=True)
-    for name in ("x", "σx", "y", "σy", "turn (°)", "scale"):
+    turned = any(_turned(row) for row in rows)  # else the columns would say nothing
+    for name in ("x", "σx", "y", "σy", *(("turn (°)", "scale") if turned else ())):
         table.add_column(name, justify="right", no_wrap=True)
     table.add_column("ok", no_wrap=True)
     table.add_column("reason", overflow="fold", ratio=1)
     for row in rows:
+        turn = (
+            (
+                _number(row.get("rotation", math.nan), "+", 4),
+                _number(row.get("scale", math.nan), "", 5),
+            )
+            if turned
+            else ()
+        )
         table.add_row(
             os.path.relpath(os.path.abspath(row["file"]), folder),
             _number(row["x"]),
             _number(row["sigma_x"], ""),
             _number(row["y"]),
             _number(row["sigma_y"], ""),
-            _number(row.get("rotation", math.nan), "+", 4),
-            _number(row.get("scale", math.nan), "", 5),
+            *turn,
             "yes" if row["ok"] else "no",
             row["reason"],
         )
@@ -82,8 +96,9 @@ def measure(
 
     x is along columns and y along rows; positive means the stars moved to
     higher pixel numbers (the motion of the frame centre). The guide correction
-    is the opposite. turn: degrees the stars turned about the centre, positive
-    from +x toward +y; scale: star separations over the reference's. Exit status:
+    is the opposite. Where the field turned, turn is the degrees the stars turned
+    about the centre (positive from +x toward +y) and scale their separations over
+    the reference's. Exit status:
     0 when every frame was measured and trusted, 1 when some were not, 2 when
     the reference or an option cannot be used.
     """

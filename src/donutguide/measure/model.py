@@ -28,7 +28,7 @@ __all__ = [
     "with_normals",
 ]
 
-_INFORMATION = 0.995  # share of the information on each motion that the tiles kept hold
+_INFORMATION = 0.99  # share of the information on each motion that the tiles kept hold
 _FEW_KEPT = 96  # tiles kept at least (all when there are fewer)
 
 

@@ -7,7 +7,7 @@ that carry starlight are kept (`donutguide.measure.tiles`). Both frames are
 smoothed by a Gaussian of 1.5 to 2 px (broader for broad stars: noise in the slopes
 of faint broad stars would otherwise bias the fit); the reference's smoothed tiles
 and their exact slopes are made once. For each frame, only the tiles that hold
-99.5 % of the information on each motion are used (a few bright stars carry most
+99 % of the information on each motion are used (a few bright stars carry most
 of it), each is moved back by the motion the current transform gives at its
 centre, and a Gauss–Newton (Lucas–Kanade) step fits the residual motion (a shift
 at the frame centre and a 2x2 matrix: turn, scale, shear), the frame's

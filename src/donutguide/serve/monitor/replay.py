@@ -69,6 +69,9 @@ def _axes(settings: dict):
     return along
 
 
+_MEASURED = ("x", "y", "sigma_x", "sigma_y", "rotation", "scale")
+
+
 def _logged(row: sqlite3.Row, column: str) -> float:
     """A frame row's ``column``, NaN where the log (older than it) or the frame lacks it."""
     value = row[column] if column in row.keys() else None
@@ -77,14 +80,16 @@ def _logged(row: sqlite3.Row, column: str) -> float:
 
 def _frame_event(row: sqlite3.Row, corrections: list[sqlite3.Row], number: int, along) -> Event:
     shift = None
-    if row["x"] is not None and row["y"] is not None:
+    # a frame measured, even where its shift is not a number (its row holds NULL there,
+    # as the live monitor shows it)
+    if any(column in row.keys() and row[column] is not None for column in _MEASURED):
         shift = Shift(
-            row["x"],
-            row["y"],
+            _logged(row, "x"),
+            _logged(row, "y"),
             ok=bool(row["ok"]),
             reason=row["reason"] or "",
-            sigma_x=row["sigma_x"] if row["sigma_x"] is not None else math.nan,
-            sigma_y=row["sigma_y"] if row["sigma_y"] is not None else math.nan,
+            sigma_x=_logged(row, "sigma_x"),
+            sigma_y=_logged(row, "sigma_y"),
             rotation=_logged(row, "rotation"),
             scale=_logged(row, "scale"),
         )

@@ -59,14 +59,8 @@ def _print_table(rows: list[dict]) -> None:
     table.add_column("ok", no_wrap=True)
     table.add_column("reason", overflow="fold", ratio=1)
     for row in rows:
-        turn = (
-            (
-                _number(row.get("rotation", math.nan), "+", 4),
-                _number(row.get("scale", math.nan), "", 5),
-            )
-            if turned
-            else ()
-        )
+        rotation, scale = row.get("rotation", math.nan), row.get("scale", math.nan)
+        turn = (_number(rotation, "+", 4), _number(scale, "", 5)) if turned else ()
         table.add_row(
             os.path.relpath(os.path.abspath(row["file"]), folder),
             _number(row["x"]),

@@ -132,9 +132,11 @@ def _axis(
         return Reason.UNLIKE, f"{name}: the frame does not resemble the reference"
     if not axis.sigma <= options.max_sigma:
         shown = shown_against(axis.sigma, options.max_sigma)
-        why = f"too little starlight (flux ratio {axis.amplitude:.2f})"
-        if unsettled:
-            why = "the stars changed shape (the fit on the pixels did not settle)"
+        why = (
+            "the stars changed shape (the fit on the pixels did not settle)"
+            if unsettled
+            else f"too little starlight (flux ratio {axis.amplitude:.2f})"
+        )
         words = f"too uncertain (±{shown} px, limit {options.max_sigma:g} px): {why}"
         return Reason.UNCERTAIN, f"{name}: {words}"
     return Reason.TRUSTED, ""

@@ -144,11 +144,11 @@ def signal_normals(model: Model) -> tuple[np.ndarray, np.ndarray | None]:
     return normals, None
 
 
-def frame_normals(model: Model, used: np.ndarray | None, signal=None):
+def frame_normals(model: Model, used: np.ndarray | None, signal: tuple):
     """Each tile's normal matrix, less the frame's bad pixels: (tiles, 8, 8); and what the
-    reference's noise was taken to add to them (see `signal_normals`, or ``signal`` when
-    given: that function's answer for ``model``, made before)."""
-    normals, noise = signal_normals(model) if signal is None else signal
+    reference's noise was taken to add to them. ``signal`` is `signal_normals` of
+    ``model`` (made once for the frames that use the same tiles)."""
+    normals, noise = signal
     if used is None:
         return normals, noise
     t, i, j = np.nonzero(~used)  # in order of the tiles

@@ -101,8 +101,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trials", type=int, default=40, help="pairs per case")
     parser.add_argument("--max-sigma", type=float, help="measure.max_sigma (default: its own)")
+    parser.add_argument(
+        "--refine", choices=("pixels", "projections"), default="pixels", help="measure.refine"
+    )
     args = parser.parse_args()
-    options = {} if args.max_sigma is None else {"max_sigma": args.max_sigma}
+    options = {"refine": args.refine}
+    if args.max_sigma is not None:
+        options["max_sigma"] = args.max_sigma
     rng = np.random.default_rng(2026)
     peer = donuts_peer()
     print(

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from donutguide import Reference
-from donutguide.sim import Detector, Donut, Gaussian, Moffat
+from donutguide.sim import Detector, Donut, Gaussian, Moffat, Stars, render
 from tests.helpers import rendered_pair
 
 PSFS = {
@@ -143,3 +143,33 @@ def test_large_shift_with_little_overlap_is_found():
     assert measured.ok, measured.reason
     assert abs(measured.x - shift[0]) < 0.05
     assert abs(measured.y - shift[1]) < 0.05
+
+
+def test_the_projections_uncertainty_holds_in_a_crowded_field():
+    """A crowded field's projections err by several times what their noise gives (every
+    star correlates with its neighbours too): the strips of ``refine="projections"``
+    leave most of that out, and its sigma holds what is left."""
+    rng = np.random.default_rng(11)
+    shape = (512, 512)
+    detector = Detector(shape, read_noise=10.0, seed=1)
+    n = int(1.4e-3 * (shape[0] + 40) * (shape[1] + 40))  # the benchmark's 1500 on 1024²
+    low, high = np.log(3e3), np.log(3e5)
+    stars = Stars(
+        rng.uniform(-20, shape[1] + 20, n),
+        rng.uniform(-20, shape[0] + 20, n),
+        np.exp(rng.uniform(low, high, n)),
+    )
+    psf = Gaussian(9.0)
+    reference = Reference(render(detector, stars, psf, rng, sky=1000.0), refine="projections")
+    errors, sigmas = [], []
+    for shift in rng.uniform(-15, 15, (10, 2)):
+        measured = reference.measure(render(detector, stars.moved(*shift), psf, rng, sky=1000.0))
+        assert measured.ok, measured.reason
+        errors.append((measured.x - shift[0], measured.y - shift[1]))
+        sigmas.append((measured.sigma_x, measured.sigma_y))
+    ratio = np.sqrt(np.mean(np.square(errors), axis=0)) / np.sqrt(
+        np.mean(np.square(sigmas), axis=0)
+    )
+    assert np.all((ratio > 0.5) & (ratio < 2.0)), ratio
+    # the strips' answer, where more precise, replaces the projections' (0.05 px off here)
+    assert np.max(np.sqrt(np.mean(np.square(errors), axis=0))) < 0.04, errors

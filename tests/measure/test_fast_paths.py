@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from donutguide.measure.correlate import _frequencies
+from donutguide.measure.correlate import frequencies
 from donutguide.measure.defects import find_defects, screen_candidates
 from donutguide.measure.robust import median, robust_spread, row_medians
 from donutguide.measure.sky import _least_squares, _samples, fit_sky
@@ -97,7 +97,7 @@ def test_medians_are_numpys(n, seed, nan):
 @pytest.mark.parametrize("size", [2, 8, 100, 1000, 4096, 4097])
 def test_fourier_series_matches_the_direct_sum(size):
     rng = np.random.default_rng(size)
-    omega, weight, _ = _frequencies(size, 0.2)
+    omega, weight, _ = frequencies(size, 0.2)
     spectrum = np.fft.rfft(rng.normal(size=size))
     series = FourierSeries(spectrum, omega, weight)
     for lag in (0.0, 0.37, -3.2, 41.75):

@@ -15,7 +15,7 @@ from scipy import fft
 
 from donutguide.measure.subpixel import fourier_peak, gaussian_peak, parabola_peak
 
-__all__ = ["AxisCorrelation", "AxisMatch", "AxisReference"]
+__all__ = ["AxisCorrelation", "AxisMatch", "AxisReference", "frequencies", "taper"]
 
 _CANDIDATES = 3
 
@@ -78,7 +78,7 @@ def _window(length: int, edge: int) -> np.ndarray:
 
 
 @lru_cache(maxsize=32)
-def _frequencies(size: int, lowpass: float | None):
+def frequencies(size: int, lowpass: float | None):
     """Angular frequencies, real-FFT weights and the low-pass weight for ``size``."""
     k = np.arange(size // 2 + 1)
     omega = 2.0 * np.pi * k / size
@@ -95,8 +95,8 @@ def _frequencies(size: int, lowpass: float | None):
 
 @lru_cache(maxsize=32)
 def _root(size: int, lowpass: float | None) -> np.ndarray:
-    """Square root of the low-pass weight of `_frequencies` (it filters each projection)."""
-    root = np.sqrt(_frequencies(size, lowpass)[2])
+    """Square root of the low-pass weight of `frequencies` (it filters each projection)."""
+    root = np.sqrt(frequencies(size, lowpass)[2])
     root.flags.writeable = False
     return root
 
@@ -143,7 +143,7 @@ class AxisReference:
         limit = n // 2 if max_shift is None else int(min(n - 1, np.floor(max_shift)))
         self.max_lag = max(1, limit)
         self.estimator = estimator
-        self.omega, self.weight, self.filter = _frequencies(self.size, lowpass)
+        self.omega, self.weight, self.filter = frequencies(self.size, lowpass)
         self.root_filter = _root(self.size, lowpass)
         self.conjugate = np.conj(spectrum) * self.filter
         self.energy = float(np.dot(self.weight, np.abs(spectrum) ** 2 * self.filter))

@@ -26,6 +26,7 @@ from donutguide.measure.options import MeasureOptions
 from donutguide.measure.overlap import refine_on_common_sky
 from donutguide.measure.pixels import PixelMatch, PixelReference
 from donutguide.measure.projections import Projections, project
+from donutguide.measure.scatter import on_strips
 from donutguide.measure.shift import Reason, Shift
 from donutguide.measure.stars import BrightPeaks, Stars, stars_in_place
 from donutguide.measure.tiles import clean_frame
@@ -217,6 +218,8 @@ class ProjectionReference:
             evidence, lambda: self._clean_of(reduced), frame, self.options
         ):
             pixel = None  # the 2-D match, which takes the detector's pattern out, takes over
+        if pixel is None:
+            evidence = _on_strips(reduced.projections, frame, evidence, self.options)
         code, words, evidence = self._judged(reduced, frame, evidence, pixel)
         if code in _A_TURN_MAY_EXPLAIN and pixel is None and not self._refines:
             # the projections cannot see a turn: the pixels can, and judge against it
@@ -232,13 +235,14 @@ class ProjectionReference:
         along_x, along_y = evidence.x, evidence.y
         turn = (0.0, 1.0) if pixel is None else (pixel.rotation, pixel.scale)
         x, y = self._at_guide_point(along_x.shift, along_y.shift, pixel)
+        sigma_x, sigma_y = evidence.sigmas()
         return Shift(
             x=x,
             y=y,
             ok=code is Reason.TRUSTED,
             reason=words,
-            sigma_x=along_x.sigma,
-            sigma_y=along_y.sigma,
+            sigma_x=sigma_x,
+            sigma_y=sigma_y,
             significance_x=along_x.significance,
             significance_y=along_y.significance,
             flux_ratio=_flux_ratio(along_x, along_y),
@@ -299,6 +303,7 @@ class ProjectionReference:
                 x=replace(evidence.x, shift=pixel.x, sigma=pixel.sigma_x),
                 y=replace(evidence.y, shift=pixel.y, sigma=pixel.sigma_y),
                 turned=pixel.turned,
+                misfit=(0.0, 0.0),  # the projections' misfit is not the pixels'
             )
         code, words = judge(evidence, self.options)
         if code is Reason.TRUSTED:
@@ -407,6 +412,29 @@ def _edges_may_explain(shift: Shift) -> bool:
     return shift.code in (Reason.NOT_ALIGNED, Reason.WRONG_MATCH, Reason.NOT_FINITE) or not (
         math.isfinite(shift.x) and math.isfinite(shift.y)
     )
+
+
+def _on_strips(
+    reference: Projections, frame: Projections, evidence: Evidence, options: MeasureOptions
+) -> Evidence:
+    """``evidence`` with the strips' answer (`scatter.on_strips`) along each axis where
+    it is the more precise; elsewhere with the projections' misfit beside it.
+
+    Projections too imprecise to trust alone (faint stars, broad donuts: `two_d.FAINT`)
+    keep their answer: the 2-D match that follows does better than the strips there.
+    """
+    matches, misfits = [evidence.x, evidence.y], [0.0, 0.0]
+    if not all(np.isfinite(m.shift) for m in matches):
+        return evidence
+    answers = on_strips(reference, frame, (matches[0].shift, matches[1].shift), options.lowpass)
+    for axis, (match, answer) in enumerate(zip(matches, answers, strict=True)):
+        if answer is None:
+            continue
+        if answer.sigma < match.sigma <= FAINT:
+            matches[axis] = replace(match, shift=answer.shift, sigma=answer.sigma)
+        else:
+            misfits[axis] = answer.misfit(match.shift)
+    return replace(evidence, x=matches[0], y=matches[1], misfit=(misfits[0], misfits[1]))
 
 
 def _worst_sigma(shift: Shift) -> float:

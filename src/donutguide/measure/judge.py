@@ -49,6 +49,10 @@ class Evidence:
     frame_stars : Stars
         The frame's brightest stars found in the reference (asked when the
         reference's alone are too few to settle it).
+    misfit : (float, float)
+        How far each axis's shift lies from the strips' answer beyond that answer's
+        own uncertainty (see `donutguide.measure.scatter`): part of its uncertainty.
+        Judged last, so that a frame of another field is refused as such.
     """
 
     x: AxisMatch
@@ -61,6 +65,11 @@ class Evidence:
     unsettled: bool = False
     reference_stars: Stars = field(default_factory=Stars)
     frame_stars: Stars = field(default_factory=Stars)
+    misfit: tuple[float, float] = (0.0, 0.0)
+
+    def sigmas(self) -> tuple[float, float]:
+        """Each axis's uncertainty with its misfit in it."""
+        return math.hypot(self.x.sigma, self.misfit[0]), math.hypot(self.y.sigma, self.misfit[1])
 
 
 def judge(evidence: Evidence, options: MeasureOptions) -> tuple[Reason, str]:
@@ -71,9 +80,9 @@ def judge(evidence: Evidence, options: MeasureOptions) -> tuple[Reason, str]:
     significance, its sign, its uncertainty); more light than the reference lining
     up only weakly; the strips' 2-D agreement (unless the pixels measured a turn);
     a finite shift; the reference's stars, then the frame's, where the motion puts
-    them.
+    them; the uncertainty with the misfit of the projections in it.
     """
-    for check in (_empty, _distinct, _axes, _two_d, _finite, _stars):
+    for check in (_empty, _distinct, _axes, _two_d, _finite, _stars, _misfit):
         code, words = check(evidence, options)
         if code is not Reason.TRUSTED:
             return code, words
@@ -140,6 +149,22 @@ def _axis(
         words = f"too uncertain (±{shown} px, limit {options.max_sigma:g} px): {why}"
         return Reason.UNCERTAIN, f"{name}: {words}"
     return Reason.TRUSTED, ""
+
+
+def _misfit(evidence: Evidence, options: MeasureOptions) -> tuple[Reason, str]:
+    """Each axis's uncertainty, its projections' misfit in it, within ``max_sigma``."""
+    refused = []
+    for name, sigma, misfit in zip("xy", evidence.sigmas(), evidence.misfit, strict=True):
+        if misfit and not sigma <= options.max_sigma:
+            shown = shown_against(sigma, options.max_sigma)
+            refused.append(
+                f"{name}: too uncertain (±{shown} px, limit {options.max_sigma:g} px): the "
+                "frame's strips and its projections disagree (a crowded field, stars that "
+                "changed, or a turn)"
+            )
+    if not refused:
+        return Reason.TRUSTED, ""
+    return Reason.UNCERTAIN, "; ".join(refused)
 
 
 def _distinct(evidence: Evidence, options: MeasureOptions) -> tuple[Reason, str]:

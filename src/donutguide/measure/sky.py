@@ -86,6 +86,10 @@ class Sky:
         inner = _scaled(np.asarray(lines, dtype=float), self.shape[axis])
         return self._sums(axis, inner[:, None] ** _ACROSS[axis])
 
+    def group_sums(self, axis: int, groups: np.ndarray) -> np.ndarray:
+        """Sums of the surface over each row of ``groups`` (lines across ``axis``)."""
+        return self._sums(axis, _weights(groups, self.shape[axis], axis))
+
     def weighted_line_sums(self, axis: int, lines: np.ndarray, weights: np.ndarray) -> np.ndarray:
         """``weights @ line_sums(axis, lines)``, without making each line."""
         inner = _scaled(np.asarray(lines, dtype=float), self.shape[axis])
@@ -94,9 +98,10 @@ class Sky:
         per_term = weights @ inner[:, None] ** _ACROSS[axis][:terms]
         return (per_term * self.coefficients) @ _outer_powers(along, axis, terms)
 
-    def strip_sums(self, axis: int, strip: int, n_strips: int) -> np.ndarray:
-        """Sums of the surface over consecutive strips of ``strip`` rows (or columns)."""
-        return self._sums(axis, _strip_weights(self.shape[axis], axis, 0, strip, n_strips))
+    def strip_sums(self, axis: int, strip: int, n_strips: int, start: int = 0) -> np.ndarray:
+        """Sums of the surface over consecutive strips of ``strip`` rows (or columns) from
+        ``start``."""
+        return self._sums(axis, _strip_weights(self.shape[axis], axis, start, strip, n_strips))
 
     def _sums(self, axis: int, weights: np.ndarray) -> np.ndarray:
         """Sums of the surface per position along ``axis``, from `_weights` across it."""

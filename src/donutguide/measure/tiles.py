@@ -121,35 +121,44 @@ def _kernels(shifts: np.ndarray, sigma: float) -> np.ndarray:
 
 
 def _banded(taps: np.ndarray, size: int, inner: int) -> np.ndarray:
-    """Matrices (n, inner, size) whose products with a line apply each row of ``taps``.
+    """The matrix (inner, size) whose product with a line applies ``taps`` (one row of them).
 
-    Row ``i`` of matrix ``t`` holds ``taps[t]`` from column ``i + offset`` on, the
-    offset centring the taps in the margin: ``matrix @ line`` is the line moved
-    and smoothed, less its margins.
+    Row ``i`` holds the taps from column ``i + offset`` on, the offset centring them
+    in the margin: ``matrix @ line`` is the line moved and smoothed, less its margins.
     """
-    n, count = taps.shape
+    count = taps.size
     offset = (size - inner) // 2 - count // 2
+    out = np.zeros((inner, size))
     at = offset + np.arange(inner)[:, None] + np.arange(count)[None, :]  # (inner, taps)
-    out = np.zeros((n, inner, size))
-    out[:, np.arange(inner)[:, None], at] = taps[:, None, :]
+    out[np.arange(inner)[:, None], at] = taps
     return out
 
 
 def moved_each(patches: np.ndarray, shift_x: np.ndarray, shift_y: np.ndarray, sigma: float):
     """As `moved`, each patch by its own (shift_x, shift_y).
 
-    Moving a patch is two products with banded matrices (rows, then columns):
-    a few small matrix products per patch cost less than a multiply-add of the
-    whole stack per tap. Patches that all move alike share one pair of matrices.
+    Patches that all move alike (a field that did not turn) are moved by two
+    products with one banded matrix each, rows then columns, made as one large
+    product each. Otherwise each patch's lines are weighed by its own taps (a
+    sum over the taps of sliding windows).
     """
-    size = patches.shape[1]
+    n, size = patches.shape[:2]
     inner = size - 2 * margin(sigma)
     shift_x, shift_y = np.asarray(shift_x, dtype=float), np.asarray(shift_y, dtype=float)
-    if shift_x.size and np.all(shift_x == shift_x[0]) and np.all(shift_y == shift_y[0]):
-        shift_x, shift_y = shift_x[:1], shift_y[:1]
-    along_y = _banded(_kernels(shift_y, sigma), size, inner)
-    along_x = _banded(_kernels(shift_x, sigma), size, inner)
-    return along_y @ patches @ np.swapaxes(along_x, 1, 2)
+    if n and np.all(shift_x == shift_x[0]) and np.all(shift_y == shift_y[0]):
+        along_x = _banded(_kernels(shift_x[:1], sigma)[0], size, inner)
+        along_y = _banded(_kernels(shift_y[:1], sigma)[0], size, inner)
+        rows = (patches.reshape(n * size, size) @ along_x.T).reshape(n, size, inner)
+        columns = along_y @ rows.transpose(1, 0, 2).reshape(size, n * inner)
+        return np.ascontiguousarray(columns.reshape(inner, n, inner).transpose(1, 0, 2))
+    taps_x, taps_y = _kernels(shift_x, sigma), _kernels(shift_y, sigma)
+    count = taps_x.shape[1]
+    first = (size - inner) // 2 - count // 2
+    span = slice(first, first + inner + count - 1)
+    windows = sliding_window_view(patches[:, :, span], count, axis=2)  # (n, size, inner, taps)
+    rows = np.einsum("nrwk,nk->nrw", windows, taps_x)
+    windows = sliding_window_view(rows[:, span, :], count, axis=1)  # (n, inner, inner, taps)
+    return np.einsum("nhwk,nk->nhw", windows, taps_y)
 
 
 def smoothed_derivative(patches: np.ndarray, sigma: float, along_x: int, along_y: int):

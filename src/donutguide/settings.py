@@ -32,6 +32,10 @@ class ControlSettings:
         PID gains (the original deployment used P 0.7 / 0.5 and I 0.02).
     deadband_ms : float
         Corrections shorter than this are not sent.
+    noise_deadband : float
+        An error within this many sigmas of its measurement's uncertainty is not
+        corrected (pull-in and PID; the predictor weighs many frames): a faint
+        frame's correction would move the mount by its noise (0: never held for it).
     max_pulse_ms : float
         The largest pulse sent; longer requests are clamped (and logged as such).
     pull_in_frames : int
@@ -61,6 +65,7 @@ class ControlSettings:
     integral: tuple[float, float] = (0.02, 0.02)
     derivative: tuple[float, float] = (0.0, 0.0)
     deadband_ms: float = 10.0
+    noise_deadband: float = 1.0
     max_pulse_ms: float = 3000.0
     pull_in_frames: int = 2
     outlier_factor: float = 6.0

@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
+from donutguide.guide.calibration import Calibration
 from donutguide.guide.control import AxisControl, ControlSettings
+from donutguide.guide.correct import sigmas_in_ms
 from donutguide.guide.predictor import Predictor
 
 
@@ -99,3 +102,38 @@ def test_dec_guiding_can_be_one_direction_or_off():
     assert ra.decide(100.0, 0.0, 25.0, 45.0).requested_ms < 0  # RA is not touched
     with pytest.raises(ValueError, match="dec_guiding must be one of"):
         ControlSettings(dec_guiding="sideways")
+
+
+@pytest.mark.parametrize("pull_in", [0, 2])
+def test_an_error_within_its_measurements_noise_is_not_corrected(pull_in):
+    axis = _axis(proportional=(0.7, 0.5), integral=(0.0, 0.0), pull_in_frames=pull_in)
+    noisy = axis.decide(30.0, 0.0, 25.0, 45.0, sigma=50.0)
+    assert noisy.requested_ms == 0.0 and "within the measurement's noise (±50 ms)" in noisy.note
+    clear = axis.decide(80.0, 25.0, 50.0, 70.0, sigma=50.0)
+    assert clear.requested_ms < -50.0  # beyond its noise: corrected as ever
+
+
+def test_no_noise_deadband_corrects_whatever_the_noise():
+    axis = _axis(proportional=(1.0, 1.0), integral=(0.0, 0.0), noise_deadband=0.0)
+    assert axis.decide(30.0, 0.0, 25.0, 45.0, sigma=500.0).requested_ms == -30.0
+
+
+def test_the_predictor_is_not_held_for_one_frames_noise():
+    axis = AxisControl(0, ControlSettings(pull_in_frames=0, pe_period=300.0, deadband_ms=0.0))
+    for k in range(12):
+        t = 25.0 * k
+        axis.decide(100.0 * math.sin(2 * math.pi * t / 300.0), t, t + 25, t + 45)
+        axis.applied(0.0)
+    decision = axis.decide(100.0 * math.sin(2 * math.pi), 300.0, 325.0, 345.0, sigma=1000.0)
+    assert decision.mode == "predictive" and decision.requested_ms != 0.0
+
+
+def test_pixel_uncertainties_become_those_of_the_pulses():
+    calibration = Calibration.from_optics(
+        plate_scale=1.3, angle=35.0, guide_rates=(7.5, 7.5), declination=40.0
+    )
+    sigma = (0.3, 0.1)
+    rng = np.random.default_rng(0)
+    errors = rng.normal(0.0, sigma, (20000, 2))
+    drawn = np.std([calibration.to_mount(e) for e in errors], axis=0)
+    np.testing.assert_allclose(sigmas_in_ms(calibration, sigma), drawn, rtol=0.03)

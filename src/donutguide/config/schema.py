@@ -47,7 +47,8 @@ _CONTROL_BOUNDS = {
     "pe_period": POSITIVE,
     **dict.fromkeys(("proportional", "integral", "derivative"), NONNEGATIVE),
     **dict.fromkeys(
-        ("deadband_ms", "pull_in_frames", "outlier_floor_ms", "dither_every"), NONNEGATIVE
+        ("deadband_ms", "noise_deadband", "pull_in_frames", "outlier_floor_ms", "dither_every"),
+        NONNEGATIVE,
     ),
     "dither_amount": POSITIVE,
     "max_rotation": NONNEGATIVE,
@@ -57,6 +58,10 @@ _CONTROL_WHAT = {
     "integral": "PID integral gains (ra, dec)",
     "derivative": "PID derivative gains (ra, dec)",
     "deadband_ms": "ms; corrections shorter than this are not sent",
+    "noise_deadband": (
+        "sigmas; an error within this many of its measurement's uncertainty is not "
+        "corrected (0 = never held for noise)"
+    ),
     "max_pulse_ms": "ms; the longest pulse sent (longer requests are clamped)",
     "pull_in_frames": "frames after a new reference corrected at full gain",
     "outlier_factor": "a shift this many times the recent scatter off is held back once",

@@ -57,9 +57,10 @@ class AxisControl:
         self.predictor.reset()
 
     def decide(
-        self, error: float, t_mid: float, next_start: float, next_end: float
+        self, error: float, t_mid: float, next_start: float, next_end: float, sigma: float = 0.0
     ) -> AxisDecision:
-        """Decide the pulse (ms, signed) for a measured ``error`` (ms of pulse it equals)."""
+        """Decide the pulse (ms, signed) for a measured ``error`` (ms of pulse it equals),
+        known to ``sigma`` ms."""
         s = self.settings
         uncorrected = error - self.applied_total
         outlier = self._outlier(uncorrected, t_mid)
@@ -74,6 +75,13 @@ class AxisControl:
             request, mode = -(future + self.applied_total), "predictive"
         else:
             request, mode = self._pid(error), "pid"
+        noise = s.noise_deadband * sigma if np.isfinite(sigma) else 0.0
+        if mode != "predictive" and abs(error) < noise:
+            return AxisDecision(
+                0.0,
+                mode,
+                note=f"{error:+.0f} ms is within the measurement's noise (±{sigma:.0f} ms)",
+            )
         return self._limit(request, mode)
 
     def applied(self, milliseconds: float) -> None:
@@ -138,9 +146,11 @@ class Controller:
         for axis in self.axes:
             axis.reset()
 
-    def decide(self, errors_ms, t_mid: float, next_start: float, next_end: float):
-        """Decisions for (RA, Dec) given the errors in ms of pulse."""
+    def decide(
+        self, errors_ms, t_mid: float, next_start: float, next_end: float, sigmas_ms=(0.0, 0.0)
+    ):
+        """Decisions for (RA, Dec) given the errors in ms of pulse and their uncertainties."""
         return tuple(
-            axis.decide(float(e), t_mid, next_start, next_end)
-            for axis, e in zip(self.axes, np.asarray(errors_ms), strict=True)
+            axis.decide(float(e), t_mid, next_start, next_end, float(s))
+            for axis, e, s in zip(self.axes, np.asarray(errors_ms), sigmas_ms, strict=True)
         )

@@ -11,7 +11,7 @@ from donutguide.guide.control import AxisDecision, Controller
 from donutguide.guide.events import Correction
 from donutguide.mounts.base import Direction, Mount, Pulse
 
-__all__ = ["correct", "px_per_ms"]
+__all__ = ["correct", "px_per_ms", "sigmas_in_ms"]
 
 _AXES = ("ra", "dec")
 
@@ -21,22 +21,33 @@ def px_per_ms(calibration: Calibration) -> np.ndarray:
     return np.hypot(calibration.matrix[0], calibration.matrix[1])
 
 
+def sigmas_in_ms(calibration: Calibration, sigma: tuple[float, float]) -> np.ndarray:
+    """Uncertainties (x, y px, independent) as those of the RA and Dec pulses (ms)."""
+    inverse = np.linalg.inv(calibration.matrix)
+    return np.sqrt(np.square(inverse) @ np.square(np.nan_to_num(np.asarray(sigma, float))))
+
+
 def correct(
     controller: Controller,
     calibration: Calibration,
     mount: Mount,
     error: tuple[float, float],
     timing: tuple[float, float, float],
+    sigma: tuple[float, float] = (0.0, 0.0),
 ) -> tuple[tuple[AxisDecision, ...], tuple[Pulse | None, ...], tuple[Correction, ...]]:
     """Decide and send the pulses for ``error``, the stars' distance (x, y px) from the
-    lock position in a trusted frame; ``timing`` is the frame's start, its
-    exposure and the cadence (s). Returns the decisions, the pulses (None where none
-    was needed) and what each axis did."""
+    lock position in a trusted frame, known to ``sigma`` (x, y px); ``timing`` is the
+    frame's start, its exposure and the cadence (s). Returns the decisions, the pulses
+    (None where none was needed) and what each axis did."""
     t_start, exposure, cadence = timing
     errors = calibration.to_mount(error)
     next_start = t_start + cadence
     decisions = controller.decide(
-        errors, t_start + 0.5 * exposure, next_start, next_start + exposure
+        errors,
+        t_start + 0.5 * exposure,
+        next_start,
+        next_start + exposure,
+        sigmas_in_ms(calibration, sigma),
     )
     scale = px_per_ms(calibration)
     pulses, corrections = [], []

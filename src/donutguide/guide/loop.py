@@ -423,8 +423,9 @@ class Guider:
         if not held:
             self._after_reconnection(t_start)
             timing = (t_start, exposure, self.cadence)
+            sigma = (shift.sigma_x, shift.sigma_y)
             decisions, pulses, corrections = correct(
-                self.controller, self.calibration, self.mount, error, timing
+                self.controller, self.calibration, self.mount, error, timing, sigma
             )
         back = -self.calibration.to_mount(error) * px_per_ms(self.calibration)
         self._publish(

@@ -52,7 +52,6 @@ class FitState:
     normal: np.ndarray  # (free, free)
     residual: np.ndarray  # (tiles, tile, tile)
     converged: bool
-    clusters: np.ndarray  # (tiles,): the block of 2x2 tiles of each
     at: np.ndarray | None = None  # the motion the scores and residual were made at
     normals: np.ndarray | None = None  # (tiles, k, k): each tile's share of ``normal``
 
@@ -225,10 +224,7 @@ class TileFit:
                 break
         # the tiles' scores where the fit ends: the last step taken (their sum is then 0)
         scores = scores - normals @ solved
-        clusters = self.reference.clusters[cut.tiles]
-        return FitState(
-            theta, basis, cut.tiles, scores, normal, residual, converged, clusters, at, normals
-        )
+        return FitState(theta, basis, cut.tiles, scores, normal, residual, converged, at, normals)
 
     def jacobian(self, state: FitState) -> np.ndarray:
         """How the scores of the fit that ended in ``state`` change with its combinations.

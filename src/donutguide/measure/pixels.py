@@ -20,7 +20,7 @@ steps, so a frame's tiles are moved once or twice (three or four times when the
 seeing changed).
 
 The uncertainty comes from the scatter of the tiles' contributions to the fit (a
-cluster-robust sandwich, each block's contribution scaled up by its leverage), so
+cluster-robust sandwich, each tile's contribution scaled up by its leverage), so
 it holds whatever the noise's correlation within a tile and grows when the model
 misfits.
 """
@@ -63,8 +63,8 @@ _SMOOTHING_PER_WIDTH = 0.5  # smoothing sigma per unit of the stars' rms width
 _MIN_SMOOTHING = 1.5  # px: and at least (below, sampling the kernel would alias)
 _MIN_BIN = 4
 _FEW_TILES = 12  # with fewer, the scatter of the tiles is not trusted alone
-_VOUCHING = 2.0  # with fewer, in effect one block: it cannot vouch for itself at all
-_MOST_LEVERAGE = 0.8  # a block's share of the information counted at most (its score x5)
+_VOUCHING = 2.0  # with fewer, in effect one tile: it cannot vouch for itself at all
+_MOST_LEVERAGE = 0.8  # a tile's share of the information counted at most (its score x5)
 _OUTLIER_SIGMAS = 8.0  # a tile's score this far out of the others' spread is left out
 _MIN_SPAN = 0.25  # the tiles must spread over this share of the frame to fit a turn
 # the motions fitted, as combinations of the 8 parameters (t_x, t_y, amplitude, m11, m12,
@@ -103,7 +103,7 @@ class PixelMatch:
     converged : bool
         Whether the fit converged within the allowed steps.
     vouched : bool
-        Whether more than one block of tiles carries the motion in effect; one alone
+        Whether more than one tile carries the motion in effect; one alone
         (a small frame, one star) cannot show its own misfit (a star that came in at
         its edge), and another measurement must confirm it.
     plain : (float, float)
@@ -170,7 +170,6 @@ class PixelReference:
         bad = bad_patches(reference, Patches(rows[inside], cols[inside], tile))
         self._model = self._fit_model(self.patches.of(clean), bad)
         self.information = information(self._model, _SIMILARITY)
-        self.clusters = np.arange(int(inside.sum()))  # each tile its own block
 
     def _fit_model(self, patches: np.ndarray, bad: np.ndarray | None) -> Model:
         """Smoothed reference tiles, their slopes, where they lie; the normal matrices."""
@@ -247,8 +246,8 @@ def _match(state: FitState, model: Model, jacobian: np.ndarray) -> PixelMatch:
     """The result of a fit, in pixels and degrees (``jacobian``: see `TileFit.jacobian`)."""
     theta = state.theta
     amplitude = theta[2]
-    blocks = _effective_blocks(state, model.normals)
-    sigma = _sandwich(state, blocks, jacobian) / abs(amplitude)
+    effective = _effective_tiles(state, model.normals)
+    sigma = _sandwich(state, effective, jacobian) / abs(amplitude)
     matrix = np.eye(2) + np.array([[theta[3], theta[4]], [theta[5], theta[6]]]) / model.length
     cosine = 0.5 * (matrix[0, 0] + matrix[1, 1])
     sine = 0.5 * (matrix[1, 0] - matrix[0, 1])
@@ -262,7 +261,7 @@ def _match(state: FitState, model: Model, jacobian: np.ndarray) -> PixelMatch:
         matrix=matrix,
         amplitude=float(amplitude),
         tiles=int(state.tiles.size),
-        vouched=blocks >= _VOUCHING,
+        vouched=effective >= _VOUCHING,
         converged=state.converged,
     )
 
@@ -301,22 +300,19 @@ def _needed(state: FitState, extra: np.ndarray, sigmas: float) -> bool:
 
 
 def _covariance(state: FitState, jacobian: np.ndarray | None = None) -> np.ndarray:
-    """Sandwich covariance of the fitted combinations (amplitude-scaled).
+    """Sandwich covariance of the fitted combinations (amplitude-scaled), from the tiles'
+    scores (each tile a block).
 
-    The tiles' scores are summed over blocks of 2x2 tiles first: the pieces of one
-    star cut by tile edges misfit together (a change of seeing, a donut that
-    changed shape), and their scores often cancel in the fit as they should in the
-    error. A block that holds much of the information pulls the fit toward itself,
-    and its score left at the fit's end is smaller than its error by the share it
-    holds (its leverage): each is scaled back up by it (the jackknife's correction),
-    or the few bright stars that carry most fields' light would be trusted too much.
+    A tile that holds much of the information pulls the fit toward itself, and its
+    score left at the fit's end is smaller than its error by the share it holds (its
+    leverage): each is scaled back up by it (the jackknife's correction), or the few
+    bright stars that carry most fields' light would be trusted too much.
     """
-    scores = _blocks(state.scores, state.clusters)
+    scores = state.scores
     n, k = scores.shape
     inverse = np.linalg.inv(state.normal)
     if state.normals is not None:
-        shares = _blocks(state.normals.reshape(-1, k * k), state.clusters).reshape(n, k, k)
-        leverage = np.diagonal(shares @ inverse, axis1=1, axis2=2)
+        leverage = np.einsum("tij,ji->ti", state.normals, inverse)  # diagonals of each product
         scores = scores / (1.0 - np.clip(leverage, 0.0, _MOST_LEVERAGE))
     if jacobian is not None:
         inverse = np.linalg.inv(jacobian)
@@ -324,21 +320,14 @@ def _covariance(state: FitState, jacobian: np.ndarray | None = None) -> np.ndarr
     return inverse @ (centred.T @ centred * (n / max(n - k, 1))) @ inverse.T
 
 
-def _effective_blocks(state: FitState, normals: np.ndarray) -> float:
-    """How many blocks of tiles carry the shift's information, in effect (Kish's number)."""
+def _effective_tiles(state: FitState, normals: np.ndarray) -> float:
+    """How many tiles carry the shift's information, in effect (Kish's number)."""
     information = normals[state.tiles, 0, 0] + normals[state.tiles, 1, 1]
-    per_block = _blocks(information[:, None], state.clusters)[:, 0]
-    total = float(per_block.sum())
-    return total**2 / float(np.sum(per_block**2)) if total > 0 else 0.0
+    total = float(information.sum())
+    return total**2 / float(np.sum(information**2)) if total > 0 else 0.0
 
 
-def _blocks(scores: np.ndarray, clusters: np.ndarray) -> np.ndarray:
-    """Scores summed within each cluster of tiles."""
-    _, index = np.unique(clusters, return_inverse=True)
-    return np.stack([np.bincount(index, scores[:, k]) for k in range(scores.shape[1])], axis=1)
-
-
-def _sandwich(state: FitState, blocks: float, jacobian: np.ndarray) -> np.ndarray:
+def _sandwich(state: FitState, effective: float, jacobian: np.ndarray) -> np.ndarray:
     """One-sigma errors of the fitted (amplitude-scaled) shift, from the tiles' scores.
 
     The scores of the tiles scatter by the noise of their pixels, whatever its
@@ -347,7 +336,7 @@ def _sandwich(state: FitState, blocks: float, jacobian: np.ndarray) -> np.ndarra
     taken below what the residuals' spread gives.
     """
     variance = np.diag(_covariance(state, jacobian))[:2]
-    if blocks < _FEW_TILES:
+    if effective < _FEW_TILES:
         inverse = np.linalg.inv(state.normal)
         spread = float(np.mean(state.residual**2))
         variance = np.maximum(variance, np.diag(inverse)[:2] * spread)

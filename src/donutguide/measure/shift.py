@@ -71,7 +71,9 @@ class Shift:
     reason : str
         Why ``ok`` is False, in words; empty when ``ok`` is True.
     sigma_x, sigma_y : float
-        One-sigma uncertainty from the noise of both projections, in pixels.
+        One-sigma uncertainty of ``x`` and ``y`` in pixels, from the scatter of what
+        the pixels' tiles (or the projections' strips) each say: it holds misfit as
+        well as noise.
     significance_x, significance_y : float
         Height of the correlation peak in units of the spread that noise alone
         would give it. A frame without stars gives at most about 4.

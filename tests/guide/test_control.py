@@ -53,12 +53,18 @@ def test_pull_in_corrects_the_whole_error_first():
     assert axis.decide(300.0, 25.0, 50.0, 70.0).requested_ms == -300.0
 
 
-def test_an_outlier_is_held_once_and_a_real_jump_then_accepted():
-    axis = AxisControl(0, ControlSettings(pull_in_frames=0, pe_period=300.0, outlier_floor_ms=50.0))
+def _trained(**settings) -> AxisControl:
+    """An axis that has learned a 300 s periodic error of 100 ms over 12 frames."""
+    axis = AxisControl(0, ControlSettings(pull_in_frames=0, pe_period=300.0, **settings))
     for k in range(12):
         t = 25.0 * k
         axis.decide(100.0 * math.sin(2 * math.pi * t / 300.0), t, t + 25, t + 45)
         axis.applied(0.0)
+    return axis
+
+
+def test_an_outlier_is_held_once_and_a_real_jump_then_accepted():
+    axis = _trained(outlier_floor_ms=50.0)
     t = 300.0
     jump = axis.decide(2000.0, t, t + 25, t + 45)
     assert jump.mode == "held" and jump.requested_ms == 0.0
@@ -119,11 +125,7 @@ def test_no_noise_deadband_corrects_whatever_the_noise():
 
 
 def test_the_predictor_is_not_held_for_one_frames_noise():
-    axis = AxisControl(0, ControlSettings(pull_in_frames=0, pe_period=300.0, deadband_ms=0.0))
-    for k in range(12):
-        t = 25.0 * k
-        axis.decide(100.0 * math.sin(2 * math.pi * t / 300.0), t, t + 25, t + 45)
-        axis.applied(0.0)
+    axis = _trained(deadband_ms=0.0)
     decision = axis.decide(100.0 * math.sin(2 * math.pi), 300.0, 325.0, 345.0, sigma=1000.0)
     assert decision.mode == "predictive" and decision.requested_ms != 0.0
 

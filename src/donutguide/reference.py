@@ -10,6 +10,7 @@ from donutguide.errors import InputError
 from donutguide.frames import Frame
 from donutguide.io import as_frame, as_mask, parse_section
 from donutguide.measure import MeasureOptions, ProjectionReference, Shift
+from donutguide.measure.shift import frame_centre
 from donutguide.measure.window import Window, choose_window
 
 __all__ = ["Reference", "measure_shift"]
@@ -50,12 +51,11 @@ def _measure_options(options: MeasureOptions | None, by_name: dict) -> MeasureOp
 def _in_window(options: MeasureOptions, window: Window, shape) -> MeasureOptions:
     """``options`` for the engine, which sees only the window: the point whose motion is
     reported (the guide point, or the whole frame's centre) in the window's pixels."""
-    height, width = shape
     point = options.guide_point
     if point is None:
         if window.shape == tuple(shape):
             return options
-        point = (0.5 * (width - 1), 0.5 * (height - 1))
+        point = frame_centre(shape)
     inside = (float(point[0]) - window.x0, float(point[1]) - window.y0)
     return dataclasses.replace(options, guide_point=inside)
 

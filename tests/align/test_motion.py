@@ -10,8 +10,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from donutguide import InputError, Reference
-from donutguide.align.motion import Similarity, frame_centre
+from donutguide.align.motion import Similarity
 from donutguide.io import read_frame
+from donutguide.measure.shift import frame_centre
 from donutguide.sim import Detector, Gaussian, random_stars, render
 from donutguide.sim.field import Stars
 

@@ -12,9 +12,10 @@ from astropy.io import fits
 from astropy.table import Table
 
 from donutguide import Reference
-from donutguide.align.motion import Similarity, frame_centre
+from donutguide.align.motion import Similarity
 from donutguide.align.run import Row, motion, stacked_reference
 from donutguide.align.series import group_frames
+from donutguide.measure.shift import frame_centre
 from donutguide.sim import Detector, Gaussian, random_stars, render
 from donutguide.sim.field import Stars
 

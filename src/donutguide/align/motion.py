@@ -20,14 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from donutguide.errors import InputError
+from donutguide.measure.shift import frame_centre
 
 __all__ = ["Similarity", "frame_centre"]
-
-
-def frame_centre(shape: tuple[int, ...]) -> tuple[float, float]:
-    """The centre (x, y) of a frame of ``shape`` (rows, columns): ((w − 1)/2, (h − 1)/2)."""
-    height, width = shape[:2]
-    return ((width - 1) / 2, (height - 1) / 2)
 
 
 @dataclass(frozen=True)

@@ -12,11 +12,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from donutguide.align.motion import Similarity, frame_centre
+from donutguide.align.motion import Similarity
 from donutguide.align.resample import aligned_pixels
 from donutguide.align.series import Group, Member
 from donutguide.errors import InputError
 from donutguide.io import read_frame
+from donutguide.measure.shift import frame_centre
 from donutguide.reference import Reference
 
 __all__ = ["Row", "align_group", "motion", "stacked_reference"]

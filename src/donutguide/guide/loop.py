@@ -44,7 +44,7 @@ from donutguide.guide.references import ReferenceLibrary
 from donutguide.guide.requests import Requests
 from donutguide.guide.store import Store
 from donutguide.guide.turn import TurnWatch
-from donutguide.measure.shift import Shift
+from donutguide.measure.shift import Shift, frame_centre
 from donutguide.mounts.base import Mount, MountError, MountNotice, Pulse
 from donutguide.reference import Reference
 from donutguide.settings import GuideSettings
@@ -330,7 +330,7 @@ class Guider:
                 describe_key(self.key),
                 (height, width),
                 candidate.stars(_REFERENCE_STARS),
-                ((width - 1) / 2.0, (height - 1) / 2.0),
+                frame_centre((height, width)),
                 row=row,
                 state=self.state.value,
                 message=message,

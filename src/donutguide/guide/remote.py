@@ -26,6 +26,7 @@ from donutguide.guide.control import Controller
 from donutguide.guide.dither import LockOffset, dither_move, dither_offset
 from donutguide.guide.loop import Guider, GuiderState
 from donutguide.guide.settle import Settle, SettleTracker
+from donutguide.measure.shift import frame_centre
 from donutguide.mounts.base import Direction
 
 __all__ = ["PHD2_STATES", "GuiderControl", "RemoteError"]
@@ -303,7 +304,8 @@ class GuiderControl:
             if self.shape is None:
                 raise RemoteError("no lock position before the first frame")
             width, height = self.shape
-            self.guider.lock_offset = LockOffset(x - (width - 1) / 2, y - (height - 1) / 2)
+            centre_x, centre_y = frame_centre((height, width))
+            self.guider.lock_offset = LockOffset(x - centre_x, y - centre_y)
 
         self._act(lock)
 

@@ -27,7 +27,7 @@ from donutguide.measure.overlap import refine_on_common_sky
 from donutguide.measure.pixels import PixelMatch, PixelReference
 from donutguide.measure.projections import Projections, project
 from donutguide.measure.scatter import on_strips
-from donutguide.measure.shift import Reason, Shift
+from donutguide.measure.shift import Reason, Shift, frame_centre
 from donutguide.measure.stars import BrightPeaks, Stars, stars_in_place
 from donutguide.measure.tiles import clean_frame
 from donutguide.measure.two_d import FAINT, pattern_may_pull, two_d_evidence
@@ -317,8 +317,7 @@ class ProjectionReference:
         point = self.options.guide_point
         if point is None or pixel is None:
             return x, y
-        height, width = self.shape
-        offset = np.array(point, dtype=float) - (0.5 * (width - 1), 0.5 * (height - 1))
+        offset = np.array(point, dtype=float) - frame_centre(self.shape)
         extra = pixel.matrix @ offset - offset
         return x + float(extra[0]), y + float(extra[1])
 

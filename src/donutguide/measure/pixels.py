@@ -42,6 +42,7 @@ from donutguide.measure.model import (
 )
 from donutguide.measure.projections import Projections
 from donutguide.measure.robust import MAD_TO_SIGMA
+from donutguide.measure.shift import frame_centre
 from donutguide.measure.tiles import (
     TILE,
     Patches,
@@ -181,11 +182,11 @@ class PixelReference:
         values = base, gx, gy, curvature, curvature_x, curvature_y
         if bad is not None:
             values = tuple(a * ~bad for a in values)
-        height, width = self.shape
-        length = 0.5 * max(height, width)
+        length = 0.5 * max(self.shape)
         half = 0.5 * (self.tile - 1)
-        u = (self.patches.cols + edge + half - 0.5 * (width - 1)) / length
-        v = (self.patches.rows + edge + half - 0.5 * (height - 1)) / length
+        centre_x, centre_y = frame_centre(self.shape)
+        u = (self.patches.cols + edge + half - centre_x) / length
+        v = (self.patches.rows + edge + half - centre_y) / length
         local = (np.arange(self.tile) - half) / length
         model = Model(*values, u, v, local, np.empty(0), length)
         noise = noise_normals(model, self.patches.rows.size, self.noise, self.smoothing)

@@ -6,7 +6,14 @@ import enum
 import math
 from dataclasses import asdict, dataclass
 
-__all__ = ["Reason", "Shift"]
+__all__ = ["Reason", "Shift", "frame_centre"]
+
+
+def frame_centre(shape: tuple[int, ...]) -> tuple[float, float]:
+    """The centre (x, y) of a frame of ``shape`` (rows, columns): ((w − 1)/2, (h − 1)/2),
+    where `Shift.x` and `Shift.y` give the motion."""
+    height, width = shape[:2]
+    return ((width - 1) / 2, (height - 1) / 2)
 
 
 class Reason(str, enum.Enum):

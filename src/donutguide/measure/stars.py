@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from donutguide.measure.projections import Projections
+from donutguide.measure.shift import frame_centre
 
 __all__ = ["BrightPeaks", "Stars", "found_in", "stars_in_place"]
 
@@ -161,7 +162,7 @@ def found_in(
         return Stars(known=peaks.rows.size)
     if matrix is None:
         matrix = np.eye(2)
-    cx, cy = 0.5 * (width - 1), 0.5 * (height - 1)
+    cx, cy = frame_centre((height, width))
     u, v = peaks.cols - cx, peaks.rows - cy
     at_x = cx + x + matrix[0, 0] * u + matrix[0, 1] * v  # where each peak pixel should be
     at_y = cy + y + matrix[1, 0] * u + matrix[1, 1] * v

@@ -334,11 +334,14 @@ def _sandwich(state: FitState, effective: float, jacobian: np.ndarray) -> np.nda
     The scores of the tiles scatter by the noise of their pixels, whatever its
     correlation within a tile (the smoothing correlates it), and by any misfit the
     model leaves. With few tiles that scatter is poorly known, and the error is not
-    taken below what the residuals' spread gives.
+    taken below what the residuals' spread gives (through ``jacobian``, as the
+    scatter is: the frame's stars blurred move the residual less than the normal
+    matrix says).
     """
     variance = np.diag(_covariance(state, jacobian))[:2]
     if effective < _FEW_TILES:
-        inverse = np.linalg.inv(state.normal)
+        inverse = np.linalg.inv(jacobian)  # the least-squares error, sandwiched as above
         spread = float(np.mean(state.residual**2))
-        variance = np.maximum(variance, np.diag(inverse)[:2] * spread)
+        floor = np.diag(inverse @ state.normal @ inverse.T)[:2] * spread
+        variance = np.maximum(variance, floor)
     return np.sqrt(np.maximum(variance, 0.0))

@@ -110,8 +110,10 @@ def _moved_strips(projections: Projections, axis: int, offset: int):
     # lines that come in at one end of each strip, and those that go out at the other
     coming, going = (starts, starts + strip) if offset > 0 else (starts + strip, starts)
     reach = np.arange(abs(offset)) - max(offset, 0)
-    moved += _line_sums(projections, axis, coming + reach, level)
-    moved -= _line_sums(projections, axis, going + reach, level)
+    came, went = np.split(
+        _line_sums(projections, axis, np.vstack((coming, going)) + reach, level), 2
+    )
+    moved += came - went
     # a repaired pixel that changes strip: its excess was taken from its own strip only
     own = line // strip - first
     for index, sign in ((own, 1.0), (now, -1.0)):
@@ -125,12 +127,9 @@ def _line_sums(projections: Projections, axis: int, lines: np.ndarray, level) ->
     of the reference, less its sky and background: (strips, length along)."""
     count, each = lines.shape
     taken = np.take(projections.pixels, lines.ravel(), axis=axis)
-    if axis == 0:
-        sums = taken.reshape(count, each, -1).sum(axis=1, dtype=np.float64)
-    else:
-        # a product with the groups' indicator: numpy's sums over a short last axis are slow
-        groups = np.repeat(np.eye(count), each, axis=0)  # (count * each, count)
-        sums = (taken.astype(np.float64) @ groups).T
+    if axis == 1:  # each column a row: numpy sums across rows far faster than along them
+        taken = np.ascontiguousarray(taken.T)
+    sums = taken.reshape(count, each, -1).sum(axis=1, dtype=np.float64)
     sums -= projections.sky.group_sums(axis, lines) + each * level
     return sums
 

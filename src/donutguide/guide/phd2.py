@@ -88,16 +88,8 @@ def _periods(store: Store, run: int, base: Calibration, frames: list) -> list[tu
 
 
 def _step(number: int, at: float, frame, pulses: dict, axes) -> StepRow:
-    ra_raw, dec_raw = axes.raw(frame["x"], frame["y"])
-    columns = {}
-    for axis in ("ra", "dec"):
-        pulse = pulses.get(axis)
-        sent = float(pulse["sent_ms"] or 0.0) if pulse is not None else 0.0
-        direction = pulse["direction"] if pulse is not None and sent > 0 else ""
-        columns[f"{axis}_ms"] = sent
-        columns[f"{axis}_direction"] = direction
-        columns[f"{axis}_guide"] = axes.guide(axis, sent, direction)
-    return StepRow(number, at, frame["x"], frame["y"], ra_raw, dec_raw, **columns)
+    sent = {axis: (float(p["sent_ms"] or 0.0), p["direction"]) for axis, p in pulses.items()}
+    return axes.row(number, at, frame["x"], frame["y"], sent)
 
 
 def _write_period(writer, section, frames, events, pulses, epoch) -> int:

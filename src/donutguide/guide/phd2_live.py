@@ -29,7 +29,6 @@ from donutguide.guide.phd2_log import (
     STAR_LOWSNR,
     GuideLogWriter,
     Section,
-    StepRow,
     file_name,
 )
 
@@ -123,14 +122,8 @@ class LivePHD2Log:
             self.writer.drop(self._number, at, event.reason, error)
             return
         dx, dy = event.shift.x - self._lock[0], event.shift.y - self._lock[1]
-        ra_raw, dec_raw = section.axes.raw(dx, dy)
-        columns = {}
-        for pulse in event.corrections:
-            sent = pulse.sent_ms if pulse.direction else 0.0
-            columns[f"{pulse.axis}_ms"] = sent
-            columns[f"{pulse.axis}_direction"] = pulse.direction if sent > 0 else ""
-            columns[f"{pulse.axis}_guide"] = section.axes.guide(pulse.axis, sent, pulse.direction)
-        self.writer.step(StepRow(self._number, at, dx, dy, ra_raw, dec_raw, **columns))
+        sent = {p.axis: (p.sent_ms if p.direction else 0.0, p.direction) for p in event.corrections}
+        self.writer.step(section.axes.row(self._number, at, dx, dy, sent))
 
     def close(self) -> None:
         """End the open section, write ``Log closed at`` and close the file."""

@@ -100,6 +100,18 @@ class Axes:
         sign = 1.0 if direction in ("W", "S") else -1.0
         return sign * abs(ms) * rate / 1000.0 if direction else 0.0
 
+    def row(self, number: int, at: float, dx: float, dy: float, sent: dict) -> StepRow:
+        """The row of frame ``number`` at ``at`` s, its star (dx, dy) px from the lock, and
+        ``sent`` pulses ({"ra" or "dec": (ms, direction)}; a direction only if sent)."""
+        columns = {}
+        for axis in ("ra", "dec"):
+            ms, direction = sent.get(axis, (0.0, ""))
+            direction = direction if ms > 0 else ""
+            columns[f"{axis}_ms"] = ms
+            columns[f"{axis}_direction"] = direction
+            columns[f"{axis}_guide"] = self.guide(axis, ms, direction)
+        return StepRow(number, at, dx, dy, *self.raw(dx, dy), **columns)
+
 
 def axes_of(calibration: Calibration) -> Axes:
     """PHD2's angles and rates of ``calibration`` (+RA = West, +Dec = North columns)."""

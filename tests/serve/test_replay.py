@@ -14,6 +14,8 @@ import pytest
 
 from donutguide import InputError
 from donutguide.serve.monitor import MonitorServer, find_log, replay
+from donutguide.serve.monitor.state import MonitorState
+from tests.guide.test_loop import _rig, _run
 from tests.helpers import run_cli
 
 
@@ -137,3 +139,20 @@ def test_the_field_turn_is_replayed_and_a_log_older_than_it_still_is(tmp_path, d
     records = replay(older).frames_since(0)
     assert len(records) == len(_log_rows(demo_log))
     assert all(r["rotation"] is None and r["scale"] is None for r in records)
+
+
+def test_a_night_with_a_pier_flip_is_replayed_as_it_was_seen(tmp_path):
+    """RA and Dec come from the calibration of each frame's pointing (the pier side
+    flips them) and its lock position, as the live monitor shows them."""
+    mount, camera, guider = _rig(tmp_path)
+    live = MonitorState()
+    guider.events.subscribe(live.apply)
+    _run(camera, guider, 8)
+    mount.flip()
+    _run(camera, guider, 10)
+    guider.store.close()
+    seen = [r for r in live.frames_since(0) if not r["refused"]]
+    replayed = [r for r in replay(tmp_path / "guide.sqlite").frames_since(0) if not r["refused"]]
+    assert guider.calibration.pier_side == "east" and len(replayed) == len(seen) >= 15
+    for ours, theirs in zip(replayed, seen, strict=True):
+        assert (ours["ra"], ours["dec"]) == pytest.approx((theirs["ra"], theirs["dec"]), abs=1e-9)

@@ -58,7 +58,8 @@ class Journal:
 
     def __call__(self, event: Event) -> None:
         if isinstance(event, FrameMeasured):
-            self._frame(event, 1, event.exposure, event.shift, event.corrections)
+            along = {"ra_px": event.ra_px, "dec_px": event.dec_px}
+            self._frame(event, 1, event.exposure, event.shift, event.corrections, along)
         elif isinstance(event, FrameRefused):
             self._frame(event, 0, event.exposure, event.shift, ())
         message = event.message if isinstance(event, _SAID) else ""
@@ -80,7 +81,7 @@ class Journal:
             )
             self.store.write_frame(record, row=event.row)
 
-    def _frame(self, event, ok: int, exposure, shift, corrections) -> None:
+    def _frame(self, event, ok: int, exposure, shift, corrections, along=None) -> None:
         record = FrameRecord(
             run=self.store.run,
             file=event.file,
@@ -91,6 +92,7 @@ class Journal:
             state=event.state,
             reference=event.reference or None,
             **_measured(shift),
+            **(along or {}),
         )
         rows = [correction_record(c) for c in corrections]
         self.store.write_frame(record, rows, row=event.row)

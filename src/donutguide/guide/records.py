@@ -38,8 +38,11 @@ class RunRecord:
 class FrameRecord:
     """One frame: its measurement (``x``, ``y`` None when there was none; ``rotation``
     in degrees and ``scale`` of the field against the reference), whether it was
-    trusted (``ok``), and why not (``reason``). Keyword-only: the columns keep the
-    order of the first logs, new ones last (added to an older log when it opens)."""
+    trusted (``ok``), and why not (``reason``); for a frame used, its error from the
+    lock position along the mount's axes as the guider saw it (``ra_px``, ``dec_px``:
+    the calibration of its pointing, pier side included). Keyword-only: the columns
+    keep the order of the first logs, new ones last (added to an older log when it
+    opens)."""
 
     run: int
     file: str | None = None
@@ -57,6 +60,8 @@ class FrameRecord:
     reference: str | None = None
     rotation: float | None = None
     scale: float | None = None
+    ra_px: float | None = None
+    dec_px: float | None = None
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,8 @@ done, and a frame is never left without its corrections. A write that a full dis
 refuses waits, in order, and is written as soon as there is room (`PendingWrites`).
 Re-opening the same file appends to it; logs written before the records were typed
 read the same (their columns are the records' fields), and an older log gains the
-columns added since (``rotation``, ``scale``: NULL in its rows) when it opens.
+columns added since (``rotation``, ``scale``, ``ra_px``, ``dec_px``: NULL in its rows)
+when it opens.
 """
 
 from __future__ import annotations

@@ -54,7 +54,8 @@ def _open(path: Path) -> sqlite3.Connection:
 
 
 def _axes(settings: dict):
-    """A function from a pixel shift to (ra_px, dec_px), from the run's calibration."""
+    """A function from a pixel shift to (ra_px, dec_px), from the run's calibration (for a
+    log older than its frames' ra_px and dec_px columns: no lock offset, no pier flip)."""
     try:
         matrix = np.array(settings["calibration"]["matrix"], dtype=float).reshape(2, 2)
         scales = np.linalg.norm(matrix, axis=0)  # px per ms along each axis
@@ -97,7 +98,9 @@ def _frame_event(row: sqlite3.Row, corrections: list[sqlite3.Row], number: int, 
     common.update(t_start=row["t_start"] or 0.0, state=row["state"] or "")
     if not row["ok"] or shift is None:
         return FrameRefused(**common, reason=row["reason"] or "not measured", shift=shift)
-    ra_px, dec_px = along(shift.x, shift.y)
+    ra_px, dec_px = _logged(row, "ra_px"), _logged(row, "dec_px")
+    if math.isnan(ra_px) or math.isnan(dec_px):  # a log older than these columns
+        ra_px, dec_px = along(shift.x, shift.y)
     decided = tuple(
         Correction(
             axis=c["axis"],

@@ -173,3 +173,22 @@ def test_the_projections_uncertainty_holds_in_a_crowded_field():
     assert np.all((ratio > 0.5) & (ratio < 2.0)), ratio
     # the strips' answer, where more precise, replaces the projections' (0.05 px off here)
     assert np.max(np.sqrt(np.mean(np.square(errors), axis=0))) < 0.04, errors
+
+
+def test_broad_donuts_too_imprecise_for_the_projections_are_measured_on_the_pixels():
+    """``refine="projections"`` on sky-limited 40 px donuts: the projections alone know
+    the shift to ~0.2 px; the pixels' answer, trusted, is taken, as the default takes it."""
+    rng = np.random.default_rng(4)
+    shape, n = (512, 512), 12
+    detector = Detector(shape, read_noise=10.0, seed=1)
+    stars = Stars(
+        rng.uniform(30, 482, n), rng.uniform(30, 482, n), np.exp(rng.uniform(10.3, 12.6, n))
+    )
+    psf, shift = Donut(40.0, softness=1.5), (3.4, -2.2)
+    reference = render(detector, stars, psf, rng, sky=1000.0)
+    frame = render(detector, stars.moved(*shift), psf, rng, sky=1000.0)
+    measured = Reference(reference, refine="projections").measure(frame)
+    assert measured.ok, measured.reason
+    assert measured == Reference(reference).measure(frame)
+    assert max(measured.sigma_x, measured.sigma_y) < 0.05
+    assert abs(measured.x - shift[0]) < 0.1 and abs(measured.y - shift[1]) < 0.1

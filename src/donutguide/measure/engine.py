@@ -221,14 +221,41 @@ class ProjectionReference:
         if pixel is None:
             evidence = _on_strips(reduced.projections, frame, evidence, self.options)
         code, words, evidence = self._judged(reduced, frame, evidence, pixel)
-        if code in _A_TURN_MAY_EXPLAIN and pixel is None and not self._refines:
-            # the projections cannot see a turn: the pixels can, and judge against it
-            pixel, _ = self._on_pixels(reduced, frame, evidence)
-            if pixel is not None and pixel.turned:
-                code, words, evidence = self._judged(reduced, frame, evidence, pixel)
-            else:
-                pixel = None
+        if pixel is None and not self._refines:
+            pixel, code, words, evidence = self._pixels_if_needed(
+                reduced, frame, evidence, (code, words)
+            )
         return self._shift(evidence, code, words, pixel, frame.defects)
+
+    def _pixels_if_needed(self, reduced: _Reduced, frame: Projections, evidence, verdict):
+        """With ``refine="projections"``, the pixels where the projections cannot say
+        enough: ``(pixel, code, words, evidence)``, pixel None where they are not used.
+
+        A refusal that a turn may explain, which the projections cannot see, is judged
+        against the turn the pixels measure. An answer too imprecise to stand alone
+        (faint stars, broad donuts: `two_d.FAINT`), trusted or refused for it, takes
+        the pixels' answer when that is trusted, as the default does; else the 2-D
+        match that follows may do better.
+        """
+        code, words = verdict
+        turn = code in _A_TURN_MAY_EXPLAIN
+        imprecise = (
+            code in (Reason.TRUSTED, Reason.UNCERTAIN) and not max(evidence.sigmas()) <= FAINT
+        )
+        unchanged = (None, code, words, evidence)
+        if not (turn or imprecise):
+            return unchanged
+        pixel, _ = self._on_pixels(reduced, frame, evidence)
+        if pixel is None or (turn and not pixel.turned):
+            return unchanged
+        if imprecise and pattern_may_pull(
+            evidence, lambda: self._clean_of(reduced), frame, self.options
+        ):
+            return unchanged
+        judged = self._judged(reduced, frame, evidence, pixel)
+        if imprecise and judged[0] is not Reason.TRUSTED:
+            return unchanged
+        return (pixel, *judged)
 
     def _shift(self, evidence: Evidence, code: Reason, words: str, pixel, defects: int) -> Shift:
         """The `Shift` the judged ``evidence`` says, at the guide point."""

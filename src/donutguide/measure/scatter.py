@@ -7,7 +7,7 @@ alone (`AxisReference.refine`) misses it. The frame's strips of rows (for x) and
 blocks of columns (for y), each correlated with the reference's same sky only and
 summed, leave most of those products out: a Newton step from the projections'
 shift on their summed correlation's slope and curvature finds the shift to a
-fraction of the error (a tenth of it in the benchmark's crowded field). The
+fraction of the error (a sixth of it in the benchmark's crowded field). The
 strips' scatter about it gives its uncertainty (a cluster-robust sandwich, each
 strip's score scaled up by its leverage, as the pixels' fit does), whatever the
 error's cause. Broad donuts span strips: their answer is then the less precise,
@@ -101,7 +101,7 @@ def _moved_strips(projections: Projections, axis: int, offset: int):
     now = (line + offset) // strip - first  # the moved strip each repaired pixel is in
     if abs(offset) >= strip:  # little of each strip stays: the moved strips summed anew
         moved = _line_sums(projections, axis, starts - offset + np.arange(strip), level)
-        keep = (now >= 0) & (now < count) & (line >= 0) & (line < lines)
+        keep = (now >= 0) & (now < count)
         np.add.at(moved, (now[keep], other[keep]), -excess[keep])
         return first, moved
     moved = strips[first:last].copy()

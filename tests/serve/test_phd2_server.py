@@ -251,3 +251,20 @@ def test_states_become_phd2_events_and_a_refused_frame_is_a_star_lost(wire, bus)
     bus.publish(ev.FrameMeasured(5, 6, "f6.fits", 12.0, 2.0, "stopped", Shift(0.1, 0.2)))
     bus.publish(ev.Alert("after the frame"))
     assert wire.message()["Event"] == "Alert"  # a stopped guider tells no frame
+
+
+def test_a_browsers_request_is_closed_before_its_body_is_read(server, control):
+    """A web page can have a browser post to the port: its JSON body must not stop guiding."""
+    body = json.dumps({"method": "stop_capture", "id": 1}) + "\r\n"
+    request = (
+        "POST / HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: text/plain\r\n"
+        f"Content-Length: {len(body)}\r\n\r\n{body}"
+    )
+    with socket.create_connection(("127.0.0.1", server.port), timeout=10) as sock:
+        sock.sendall(request.encode())
+        received = b""
+        while chunk := sock.recv(4096):  # the server closes the connection
+            received += chunk
+    assert b"jsonrpc" not in received  # no answer to anything in it
+    assert ("stop",) not in control.calls
+    assert call_once(server.port, "get_app_state")["result"] == "Guiding"  # still guiding

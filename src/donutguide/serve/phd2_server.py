@@ -5,6 +5,10 @@ TCP, one compact JSON object a line, CRLF. On connect a client gets
 answer to each JSON-RPC request that has an ``id``. Each client has a bounded
 queue of messages of its own: a client that stops reading is dropped when its
 queue fills, and the guider never waits for it.
+
+A connection whose first line is an HTTP request line is closed at once: no
+JSON-RPC client sends one, and a web page could otherwise have a browser post
+JSON lines to the port (past the parse errors of its headers) and drive the mount.
 """
 
 from __future__ import annotations
@@ -12,6 +16,7 @@ from __future__ import annotations
 import json
 import math
 import queue
+import re
 import socket
 import threading
 import time
@@ -33,6 +38,7 @@ _CONTROL_FAILED = 1
 _BASE_PORT = 4400
 _POLL = 0.2  # s: how often idle threads look whether the server is closing
 _SEND_BUFFER = 256 * 1024  # bytes the system may hold for a client that does not read
+_HTTP = re.compile(rb"^[A-Z]+ \S+ HTTP/\d")  # "POST / HTTP/1.1": a browser, not a client
 
 
 def _finite(value: Any) -> Any:
@@ -231,7 +237,7 @@ class Phd2Server:
                     client.send(line)
 
     def _read(self, client: _Client) -> None:
-        buffer, overlong = b"", False
+        buffer, overlong, first = b"", False, True
         while not client.closed.is_set():
             try:
                 data = client.sock.recv(4096)
@@ -241,6 +247,10 @@ class Phd2Server:
                 break
             buffer += data
             *lines, buffer = buffer.replace(b"\r", b"\n").split(b"\n")
+            if first and (lines or len(buffer) > 16):
+                first = False
+                if _HTTP.match(lines[0] if lines else buffer):
+                    break  # a browser's request: nothing of it is read
             for line in lines:
                 if overlong:  # the rest of a refused line
                     overlong = False

@@ -237,3 +237,16 @@ def test_an_event_the_page_cannot_show_is_reported_and_the_next_ones_still_shown
     assert last["level"] == "error"
     assert last["text"].startswith("the monitor could not show a FrameMeasured: ")
     assert running.state.frames_since(0)[0]["n"] == events[2].number
+
+
+@pytest.mark.parametrize(
+    ("host", "status"),
+    [("localhost:8400", 200), ("127.0.0.1", 200), ("[::1]:8400", 200), ("evil.example", 421)],
+)
+def test_on_this_machine_only_a_request_must_name_it(monitor, host, status):
+    """A page whose name was made to point at 127.0.0.1 (DNS rebinding) reads nothing."""
+    _, running = monitor
+    code, _, body = _get(running.server.address, "/api/status", headers={"Host": host})
+    assert code == status
+    if status == 421:
+        assert b"localhost only" in body and b"state" not in body

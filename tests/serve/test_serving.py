@@ -9,10 +9,11 @@ import urllib.request
 import pytest
 import typer
 
-from donutguide.commands.monitor import _loopback, serving_monitor
+from donutguide.commands.monitor import serving_monitor
 from donutguide.config import Config, RunConfig
 from donutguide.guide.events import Alert, EventBus, StateChanged
 from donutguide.guide.store import Store
+from donutguide.serve.monitor.server import is_loopback
 from tests.helpers import run_cli
 
 
@@ -87,7 +88,7 @@ def test_a_port_asked_for_on_the_command_line_and_taken_ends_it_with_one_message
 )
 def test_which_addresses_are_this_computer_only(host, local):
     """Those that are not are warned of (not tried here: a test listens on 127.0.0.1 only)."""
-    assert _loopback(host) is local
+    assert is_loopback(host) is local
 
 
 def test_donutguide_monitor_on_a_port_already_taken_is_one_clear_message(tmp_path):

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import ipaddress
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Annotated
@@ -16,6 +15,7 @@ from donutguide.config import Config
 from donutguide.errors import InputError
 from donutguide.guide.events import Alert, EventBus
 from donutguide.serve.monitor import Monitor, MonitorServer, replay
+from donutguide.serve.monitor.server import is_loopback
 
 __all__ = ["Host", "MonitorPort", "monitor", "serving_monitor"]
 
@@ -32,13 +32,6 @@ MonitorPort = Annotated[
         help="Port of the web monitor (default: run.monitor_port, 8400; 0: none).",
     ),
 ]
-
-
-def _loopback(host: str) -> bool:
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return host == "localhost"
 
 
 @contextlib.contextmanager
@@ -78,7 +71,7 @@ def serving_monitor(
         bus.publish(Alert(f"{message}; guiding on without it", level="warning"))
         yield None
         return
-    if not _loopback(host):
+    if not is_loopback(host):
         say(
             f"warning: the web monitor listens on {live.url}, reachable from other computers "
             "(it shows the night and moves nothing)"

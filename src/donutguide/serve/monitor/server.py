@@ -9,11 +9,15 @@ Routes: ``/`` (the page), ``/monitor.js``, ``/monitor.css``, ``/icon.svg``, ``/a
 ``/api/frames?since=N``, ``/api/frame.png`` (the latest frame) and
 ``/api/events`` (server-sent events: ``frames`` batches and ``status``).
 Only these names are served: any other path, ``/../../etc/passwd`` and its
-encoded forms included, is a 404.
+encoded forms included, is a 404. Listening on this machine only (a loopback
+address, the default), a request must name this machine in its ``Host`` header
+(``localhost``, a loopback address): a web page whose name was made to point here
+(DNS rebinding) is refused with a 421 instead of reading the night.
 """
 
 from __future__ import annotations
 
+import ipaddress
 import json
 import socket
 import threading
@@ -24,7 +28,7 @@ from urllib.parse import parse_qs, urlsplit
 from donutguide.serve.monitor.png import encode_png, stretch
 from donutguide.serve.monitor.state import MonitorState
 
-__all__ = ["MonitorServer"]
+__all__ = ["MonitorServer", "is_loopback"]
 
 _ASSETS = {
     "/": ("index.html", "text/html; charset=utf-8"),
@@ -37,6 +41,14 @@ _ASSETS = {
 _POLICY = "default-src 'self'; img-src 'self'; style-src 'self'; script-src 'self'"
 _WRITE_TIMEOUT = 20.0  # s: a browser that reads nothing for this long is dropped
 _KEEPALIVE = 15  # s between comments on a quiet stream
+
+
+def is_loopback(host: str) -> bool:
+    """Whether ``host`` names this machine only: ``localhost`` or a loopback address."""
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return host == "localhost"
 
 
 def _load_assets() -> dict[str, tuple[bytes, str]]:
@@ -65,6 +77,11 @@ class _Handler(BaseHTTPRequestHandler):
         """Quiet: the guider's console is for the night, not for page loads."""
 
     def do_GET(self) -> None:
+        if not self._host_allowed():
+            self._send(
+                421, b"this monitor answers to localhost only\n", "text/plain; charset=utf-8"
+            )
+            return
         url = urlsplit(self.path)
         routes = {
             "/api/status": self._status,
@@ -82,6 +99,12 @@ class _Handler(BaseHTTPRequestHandler):
                 self._send(404, b"not found\n", "text/plain; charset=utf-8")
         except (BrokenPipeError, ConnectionResetError, TimeoutError):
             self.close_connection = True
+
+    def _host_allowed(self) -> bool:
+        """Whether the request's Host names this machine, when only it is listened to."""
+        if not is_loopback(self.server.server_address[0]):
+            return True  # listening on a network: its names are the user's to choose
+        return is_loopback(urlsplit(f"//{self.headers.get('Host', '')}").hostname or "")
 
     def _send(self, code: int, body: bytes, kind: str) -> None:
         self.send_response(code)

@@ -190,7 +190,7 @@ def align(
         if client is not None:
             client.close()
     rows += _in_time_order(done, groups)
-    _write_outputs(rows, output, plot, (write_aligned_to, options["hdu"]), console)
+    _write_outputs(rows, output, plot, console, aligned_to=write_aligned_to, hdu=options["hdu"])
     failed = sum(not r.ok for r in rows)
     console.print(f"{len(rows)} frames, {failed} not measured or not trusted; table: {output}")
     if failed:
@@ -203,17 +203,17 @@ def _in_time_order(done: list[Row], groups) -> list[Row]:
     return [by_file[str(m.path)] for g in groups for m in g.members if str(m.path) in by_file]
 
 
-def _write_outputs(rows, output, plot, aligned, console) -> None:
-    """The table, the plot and the aligned frames; ``aligned`` is (folder or None, hdu)."""
-    write_aligned_to, hdu = aligned
+def _write_outputs(rows, output, plot, console, *, aligned_to, hdu) -> None:
+    """The table, the plot and the frames aligned into the folder ``aligned_to`` (None:
+    not written), read from ``hdu``."""
     quiet = not console.is_terminal
     with Progress(*_COLUMNS[:2], console=console, transient=True, disable=quiet) as progress:
         progress.add_task(f"writing {output}", total=None)
         write_table(rows, output)
         if plot is not None:
             write_plot(rows, plot)
-        if write_aligned_to is not None:
+        if aligned_to is not None:
             trusted = sum(row.ok for row in rows)
-            console.print(f"writing {trusted} aligned frames to {write_aligned_to}")
-            count = write_aligned(rows, write_aligned_to, hdu)
-            console.print(f"wrote {count} aligned frames to {write_aligned_to}")
+            console.print(f"writing {trusted} aligned frames to {aligned_to}")
+            count = write_aligned(rows, aligned_to, hdu)
+            console.print(f"wrote {count} aligned frames to {aligned_to}")

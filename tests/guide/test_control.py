@@ -139,3 +139,27 @@ def test_pixel_uncertainties_become_those_of_the_pulses():
     errors = rng.normal(0.0, sigma, (20000, 2))
     drawn = np.std([calibration.to_mount(e) for e in errors], axis=0)
     np.testing.assert_allclose(sigmas_in_ms(calibration, sigma), drawn, rtol=0.03)
+
+
+def test_the_predictor_weighs_each_frame_by_how_well_it_was_measured():
+    """Every third frame faint (sigma 60 ms against 5): told so, the predictor follows the
+    bright frames; not told, the faint frames' noise swings its predictions."""
+    rng = np.random.default_rng(3)
+
+    def truth(t: float) -> float:
+        return 100.0 * math.sin(2 * math.pi * t / 300.0) + 0.02 * t
+
+    told, blind = Predictor(period=300.0), Predictor(period=300.0)
+    errors = {"told": [], "blind": []}
+    for k in range(120):
+        t = 25.0 * k
+        sigma = 60.0 if k % 3 == 0 else 5.0
+        value = truth(t) + rng.normal(0.0, sigma)
+        told.add(t, value, sigma)
+        blind.add(t, value)
+        if k >= 20:
+            expected = np.mean([truth(u) for u in np.linspace(t + 25, t + 45, 5)])
+            errors["told"].append(told.predict(t + 25, t + 45) - expected)
+            errors["blind"].append(blind.predict(t + 25, t + 45) - expected)
+    rms = {name: float(np.sqrt(np.mean(np.square(e)))) for name, e in errors.items()}
+    assert rms["told"] < 0.7 * rms["blind"], rms

@@ -66,7 +66,7 @@ class AxisControl:
         outlier = self._outlier(uncorrected, t_mid)
         if outlier:
             return AxisDecision(0.0, "held", note=outlier)
-        self.predictor.add(t_mid, uncorrected)
+        self.predictor.add(t_mid, uncorrected, sigma)
         self.frames += 1
         if self.frames <= s.pull_in_frames:
             request, mode = -error, "pull-in"

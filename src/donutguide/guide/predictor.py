@@ -4,7 +4,11 @@ The error the mount would have without guiding is the measured shift less the
 corrections already applied. It is fitted with a straight line (drift) plus,
 where the data show one, a periodic term of two harmonics (the worm's periodic
 error): a small least-squares harmonic model, like PHD2's predictive PEC. Its
-mean over the coming exposure is what the next correction must cancel.
+mean over the coming exposure is what the next correction must cancel. Each
+frame weighs by how well it was measured: by one over its measurement's variance
+plus the scatter the model leaves beyond the measurements' (seeing, wind), so a
+faint frame's noise does not swing the prediction while bright frames are all
+weighed alike.
 """
 
 from __future__ import annotations
@@ -30,6 +34,22 @@ def _design(t: np.ndarray, period: float | None, origin: float) -> np.ndarray:
     return np.stack(columns, axis=1)
 
 
+def _weighted_fit(design: np.ndarray, values: np.ndarray, sigmas: np.ndarray) -> np.ndarray:
+    """Least-squares coefficients, each value weighed by one over its measurement's
+    variance plus the scatter the model leaves beyond the measurements' (from a first,
+    unweighted fit); equal weights when no value says how well it was measured."""
+    coefficients, *_ = np.linalg.lstsq(design, values, rcond=None)
+    variance = sigmas**2
+    if not np.any(variance > 0):
+        return coefficients
+    # the scatter beyond the measurements': typical frames', robust to a few faint ones
+    left = float(np.median((values - design @ coefficients) ** 2))
+    beyond = max(left - float(np.median(variance)), 0.1 * left, 1e-12)
+    root = 1.0 / np.sqrt(variance + beyond)
+    coefficients, *_ = np.linalg.lstsq(design * root[:, None], values * root, rcond=None)
+    return coefficients
+
+
 @dataclass
 class Predictor:
     """Fits ``error(t)`` for one axis and predicts its mean over an interval.
@@ -50,21 +70,26 @@ class Predictor:
     periods: tuple[float, float] = (90.0, 1200.0)
     times: list[float] = field(default_factory=list)
     values: list[float] = field(default_factory=list)
+    sigmas: list[float] = field(default_factory=list)
     found: float | None = None
     spread: float = math.inf
 
-    def add(self, t: float, value: float) -> None:
-        """Record the uncorrected error ``value`` at time ``t`` (mid-exposure)."""
+    def add(self, t: float, value: float, sigma: float = 0.0) -> None:
+        """Record the uncorrected error ``value`` at time ``t`` (mid-exposure), measured
+        to ``sigma`` (same unit)."""
         self.times.append(t)
         self.values.append(value)
+        self.sigmas.append(sigma if math.isfinite(sigma) else 0.0)
         while self.times and self.times[0] < t - self.window:
             self.times.pop(0)
             self.values.pop(0)
+            self.sigmas.pop(0)
         self.found = self.period or self._search()
 
     def reset(self) -> None:
         self.times.clear()
         self.values.clear()
+        self.sigmas.clear()
         self.found = None
         self.spread = math.inf
 
@@ -100,12 +125,12 @@ class Predictor:
         With a period: drift plus harmonics over the whole window. Without one
         yet: a straight line through the last few points (the local trend).
         """
-        t, v = np.array(self.times), np.array(self.values)
+        t, v, s = np.array(self.times), np.array(self.values), np.array(self.sigmas)
         period = self.found if self.found and t.size >= 2 * _HARMONICS + 4 else None
         if period is None:
-            t, v = t[-_LOCAL:], v[-_LOCAL:]
+            t, v, s = t[-_LOCAL:], v[-_LOCAL:], s[-_LOCAL:]
         design = _design(t, period, t[-1])
-        coefficients, *_ = np.linalg.lstsq(design, v, rcond=None)
+        coefficients = _weighted_fit(design, v, s)
         residual = v - design @ coefficients
         self.spread = float(np.sqrt(np.mean(residual**2)))
         moments = np.linspace(start, end, 5)

@@ -140,15 +140,18 @@ def _axis(
     if not axis.amplitude > 0:
         return Reason.UNLIKE, f"{name}: the frame does not resemble the reference"
     if not axis.sigma <= options.max_sigma:
-        shown = shown_against(axis.sigma, options.max_sigma)
         why = (
             "the stars changed shape (the fit on the pixels did not settle)"
             if unsettled
             else f"too little starlight (flux ratio {axis.amplitude:.2f})"
         )
-        words = f"too uncertain (±{shown} px, limit {options.max_sigma:g} px): {why}"
-        return Reason.UNCERTAIN, f"{name}: {words}"
+        return Reason.UNCERTAIN, _too_uncertain(name, axis.sigma, options, why)
     return Reason.TRUSTED, ""
+
+
+def _too_uncertain(name: str, sigma: float, options: MeasureOptions, why: str) -> str:
+    shown = shown_against(sigma, options.max_sigma)
+    return f"{name}: too uncertain (±{shown} px, limit {options.max_sigma:g} px): {why}"
 
 
 def _misfit(evidence: Evidence, options: MeasureOptions) -> tuple[Reason, str]:
@@ -156,12 +159,11 @@ def _misfit(evidence: Evidence, options: MeasureOptions) -> tuple[Reason, str]:
     refused = []
     for name, sigma, misfit in zip("xy", evidence.sigmas(), evidence.misfit, strict=True):
         if misfit and not sigma <= options.max_sigma:
-            shown = shown_against(sigma, options.max_sigma)
-            refused.append(
-                f"{name}: too uncertain (±{shown} px, limit {options.max_sigma:g} px): the "
-                "frame's strips and its projections disagree (a crowded field, stars that "
-                "changed, or a turn)"
+            why = (
+                "the frame's strips and its projections disagree (a crowded field, stars "
+                "that changed, or a turn)"
             )
+            refused.append(_too_uncertain(name, sigma, options, why))
     if not refused:
         return Reason.TRUSTED, ""
     return Reason.UNCERTAIN, "; ".join(refused)

@@ -98,10 +98,9 @@ class Sky:
         per_term = weights @ inner[:, None] ** _ACROSS[axis][:terms]
         return (per_term * self.coefficients) @ _outer_powers(along, axis, terms)
 
-    def strip_sums(self, axis: int, strip: int, n_strips: int, start: int = 0) -> np.ndarray:
-        """Sums of the surface over consecutive strips of ``strip`` rows (or columns) from
-        ``start``."""
-        return self._sums(axis, _strip_weights(self.shape[axis], axis, start, strip, n_strips))
+    def strip_sums(self, axis: int, strip: int, n_strips: int) -> np.ndarray:
+        """Sums of the surface over consecutive strips of ``strip`` rows (or columns)."""
+        return self._sums(axis, _strip_weights(self.shape[axis], axis, 0, strip, n_strips))
 
     def _sums(self, axis: int, weights: np.ndarray) -> np.ndarray:
         """Sums of the surface per position along ``axis``, from `_weights` across it."""

@@ -120,6 +120,12 @@ def _kernels(shifts: np.ndarray, sigma: float) -> np.ndarray:
     return taps / taps.sum(axis=1, keepdims=True)
 
 
+def _first_tap(size: int, inner: int, count: int) -> int:
+    """Where the first of ``count`` taps falls for the first pixel kept of a line of
+    ``size`` (its margins less, ``inner`` are kept): the taps centred in the margin."""
+    return (size - inner) // 2 - count // 2
+
+
 def _banded(taps: np.ndarray, size: int, inner: int) -> np.ndarray:
     """The matrix (inner, size) whose product with a line applies ``taps`` (one row of them).
 
@@ -127,7 +133,7 @@ def _banded(taps: np.ndarray, size: int, inner: int) -> np.ndarray:
     in the margin: ``matrix @ line`` is the line moved and smoothed, less its margins.
     """
     count = taps.size
-    offset = (size - inner) // 2 - count // 2
+    offset = _first_tap(size, inner, count)
     out = np.zeros((inner, size))
     at = offset + np.arange(inner)[:, None] + np.arange(count)[None, :]  # (inner, taps)
     out[np.arange(inner)[:, None], at] = taps
@@ -153,7 +159,7 @@ def moved_each(patches: np.ndarray, shift_x: np.ndarray, shift_y: np.ndarray, si
         return np.ascontiguousarray(columns.reshape(inner, n, inner).transpose(1, 0, 2))
     taps_x, taps_y = _kernels(shift_x, sigma), _kernels(shift_y, sigma)
     count = taps_x.shape[1]
-    first = (size - inner) // 2 - count // 2
+    first = _first_tap(size, inner, count)
     span = slice(first, first + inner + count - 1)
     windows = sliding_window_view(patches[:, :, span], count, axis=2)  # (n, size, inner, taps)
     rows = np.einsum("nrwk,nk->nrw", windows, taps_x)

@@ -31,7 +31,9 @@ class ControlSettings:
     proportional, integral, derivative : (float, float)
         PID gains (the original deployment used P 0.7 / 0.5 and I 0.02).
     deadband_ms : float
-        Corrections shorter than this are not sent.
+        Corrections shorter than this are not sent; a predicted one of half as
+        long, on an error growing the same way, is sent this long (a slow drift
+        then swings about the lock position instead of trailing it).
     noise_deadband : float
         An error within this many sigmas of its measurement's uncertainty is not
         corrected (pull-in and PID; the predictor weighs many frames): a faint

@@ -163,3 +163,21 @@ def test_the_predictor_weighs_each_frame_by_how_well_it_was_measured():
             errors["blind"].append(blind.predict(t + 25, t + 45) - expected)
     rms = {name: float(np.sqrt(np.mean(np.square(e)))) for name, e in errors.items()}
     assert rms["told"] < 0.7 * rms["blind"], rms
+
+
+def test_a_steady_drift_below_the_deadband_is_held_about_the_lock_position():
+    """4 ms of drift a frame, a 20 ms deadband: the predicted corrections go out one
+    deadband long once the error is half of one, so the error swings about zero (waiting
+    for it to reach the deadband left it trailing by 8.9 ms on average)."""
+    axis = _axis(predictive=True, deadband_ms=20.0)
+    errors = []
+    for k in range(200):
+        t = 25.0 * k
+        error = 4.0 * (k + 0.5) + axis.applied_total  # the drift at mid-exposure, corrected
+        decision = axis.decide(error, t + 10.0, t + 25.0, t + 45.0)
+        assert decision.requested_ms == 0.0 or abs(decision.requested_ms) >= 20.0
+        axis.applied(decision.requested_ms)
+        errors.append(error)
+    settled = np.array(errors[50:])
+    assert np.all(np.abs(settled) <= 20.0)
+    assert abs(settled.mean()) < 2.0, settled.mean()

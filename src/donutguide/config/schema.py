@@ -57,7 +57,10 @@ _CONTROL_WHAT = {
     "proportional": "PID proportional gains (ra, dec)",
     "integral": "PID integral gains (ra, dec)",
     "derivative": "PID derivative gains (ra, dec)",
-    "deadband_ms": "ms; corrections shorter than this are not sent",
+    "deadband_ms": (
+        "ms; corrections shorter than this are not sent (a predicted one half as long "
+        "and growing goes out this long)"
+    ),
     "noise_deadband": (
         "sigmas; an error within this many of its measurement's uncertainty is not "
         "corrected (0 = never held for noise)"

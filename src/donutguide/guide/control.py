@@ -5,7 +5,8 @@ decision for a frame goes: reject outliers against recent history; during
 pull-in after a new reference, correct most of the error at once; then either
 predict the coming exposure's error from the learned mount error (the default,
 once the history allows) or use a PID on the measured error; drop corrections
-below the deadband; clamp the largest. What is requested, and what the mount
+below the deadband (a predicted one is sent ahead of a growing error, see
+`AxisControl._ahead`); clamp the largest. What is requested, and what the mount
 really applied, are both kept.
 """
 
@@ -73,6 +74,7 @@ class AxisControl:
         elif s.predictive and self.predictor.ready():
             future = self.predictor.predict(next_start, next_end)
             request, mode = -(future + self.applied_total), "predictive"
+            request = self._ahead(request, t_mid, next_start, next_end)
         else:
             request, mode = self._pid(error), "pid"
         noise = s.noise_deadband * sigma if np.isfinite(sigma) else 0.0
@@ -99,6 +101,25 @@ class AxisControl:
         if abs(output) <= s.max_pulse_ms:  # anti-windup: no integration while saturated
             self.integral = candidate
         return output
+
+    def _ahead(self, request: float, t_mid: float, next_start: float, next_end: float) -> float:
+        """A predicted request below the deadband, sent ahead of a growing error.
+
+        Waiting for a steady drift to reach the deadband before correcting it would
+        leave the stars trailing the lock position by half a deadband on average.
+        Once the request is half the deadband and the error grows the same way, one
+        deadband's pulse is sent: the stars then swing evenly about the lock position.
+        """
+        deadband = self.settings.deadband_ms
+        if not 0.5 * deadband <= abs(request) < deadband:
+            return request
+        cadence = next_start - t_mid + 0.5 * (next_end - next_start)
+        later = -(
+            self.predictor.predict(next_start + cadence, next_end + cadence) + self.applied_total
+        )
+        if later * request > 0 and abs(later) > abs(request):
+            return math.copysign(deadband, request)
+        return request
 
     def _limit(self, request: float, mode: str) -> AxisDecision:
         s = self.settings

@@ -10,7 +10,7 @@ import pytest
 from donutguide.guide.calibration import Calibration
 from donutguide.guide.control import AxisControl, ControlSettings
 from donutguide.guide.correct import sigmas_in_ms
-from donutguide.guide.predictor import Predictor
+from donutguide.guide.predictor import Predictor, _local_lines
 
 
 def _axis(**settings) -> AxisControl:
@@ -181,3 +181,20 @@ def test_a_steady_drift_below_the_deadband_is_held_about_the_lock_position():
     settled = np.array(errors[50:])
     assert np.all(np.abs(settled) <= 20.0)
     assert abs(settled.mean()) < 2.0, settled.mean()
+
+
+def test_the_local_lines_are_the_straight_lines_through_the_points_before():
+    rng = np.random.default_rng(5)
+    t = 5000.0 + np.cumsum(rng.uniform(0.5, 30.0, 60))
+    v = 0.01 * t + rng.normal(0.0, 50.0, t.size)
+    expected = [np.polyval(np.polyfit(t[k - 5 : k], v[k - 5 : k], 1), t[k]) for k in range(5, 60)]
+    np.testing.assert_allclose(_local_lines(t, v), expected, rtol=0, atol=1e-8)
+
+
+def test_a_second_a_frame_the_period_is_still_found():
+    """At 1 s a frame the period is searched for every 5 s, not every frame."""
+    predictor = Predictor()
+    for k in range(1500):
+        predictor.add(float(k), 120.0 * math.sin(2 * math.pi * k / 480.0) + 0.05 * k)
+    assert predictor.found is not None and abs(predictor.found - 480.0) < 25.0
+    assert predictor.searched >= 1499.0 - 5.0

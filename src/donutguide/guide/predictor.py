@@ -17,12 +17,16 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 
 __all__ = ["Predictor"]
 
 _HARMONICS = 2
 _MIN_POINTS = 4
 _LOCAL = 5  # points in the local trend used until a period is known
+# s: the period is searched for again after this long (each frame at the usual cadences;
+# at a second a frame, the search over a half-hour's points would take longer than it)
+_SEARCH_EVERY = 5.0
 
 
 def _design(t: np.ndarray, period: float | None, origin: float) -> np.ndarray:
@@ -32,6 +36,17 @@ def _design(t: np.ndarray, period: float | None, origin: float) -> np.ndarray:
             phase = 2.0 * math.pi * h * t / period
             columns += [np.cos(phase), np.sin(phase)]
     return np.stack(columns, axis=1)
+
+
+def _local_lines(t: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """At each point from the ``_LOCAL``-th on, the straight line through the
+    ``_LOCAL`` points before it, extended to it (all the fits at once)."""
+    times = sliding_window_view(t[:-1], _LOCAL)
+    values = sliding_window_view(v[:-1], _LOCAL)
+    mean_t, mean_v = times.mean(axis=1), values.mean(axis=1)
+    dt = times - mean_t[:, None]
+    slope = np.sum(dt * (values - mean_v[:, None]), axis=1) / np.sum(dt * dt, axis=1)
+    return mean_v + slope * (t[_LOCAL:] - mean_t)
 
 
 def _weighted_fit(design: np.ndarray, values: np.ndarray, sigmas: np.ndarray) -> np.ndarray:
@@ -72,6 +87,7 @@ class Predictor:
     values: list[float] = field(default_factory=list)
     sigmas: list[float] = field(default_factory=list)
     found: float | None = None
+    searched: float = -math.inf  # when the period was last searched for
     spread: float = math.inf
 
     def add(self, t: float, value: float, sigma: float = 0.0) -> None:
@@ -84,13 +100,17 @@ class Predictor:
             self.times.pop(0)
             self.values.pop(0)
             self.sigmas.pop(0)
-        self.found = self.period or self._search()
+        if self.period:
+            self.found = self.period
+        elif t - self.searched >= _SEARCH_EVERY:
+            self.found, self.searched = self._search(), t
 
     def reset(self) -> None:
         self.times.clear()
         self.values.clear()
         self.sigmas.clear()
         self.found = None
+        self.searched = -math.inf
         self.spread = math.inf
 
     def ready(self) -> bool:
@@ -110,11 +130,8 @@ class Predictor:
         t, v = np.array(self.times), np.array(self.values)
         if t.size < _LOCAL + 3:
             return False
-        line, hold = [], []
-        for k in range(_LOCAL, t.size):
-            fit = np.polyfit(t[k - _LOCAL : k], v[k - _LOCAL : k], 1)
-            line.append(np.polyval(fit, t[k]) - v[k])
-            hold.append(v[k - 1] - v[k])
+        line = _local_lines(t, v) - v[_LOCAL:]
+        hold = v[_LOCAL - 1 : -1] - v[_LOCAL:]
         return float(np.sqrt(np.mean(np.square(line)))) < 0.5 * float(
             np.sqrt(np.mean(np.square(hold)))
         )

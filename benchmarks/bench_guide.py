@@ -1,0 +1,101 @@
+"""How well the simulated nights are guided, cadence by cadence.
+
+Run by hand: ``python benchmarks/bench_guide.py`` (about 3 minutes). Each row is
+one simulated night (the ``demo``'s mounts: drift, periodic error, backlash, a
+guide-rate error) rendered at one frame cadence and guided three ways: by the
+default controller (prediction), by the original deployment's plain PID, and not
+at all. The stars' true offsets from the reference (not the measured ones) give the
+RMS, and the mean over the second half (once the periodic error is learnt) the
+bias the controller leaves. The controller's own time per frame is printed
+beside the measurement's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from donutguide.guide import control
+from donutguide.night import NIGHTS, simulate_night, with_plain_pid
+from donutguide.settings import ControlSettings
+
+CASES = (  # night, cadence (s), hours
+    ("default", 25.0, 2.5),
+    ("default", 5.0, 0.5),
+    ("default", 1.0, 0.1),
+    ("default", 1.0, 0.5),
+    ("nites", 35.0, 3.5),
+)
+
+
+def _timed_decisions() -> list[float]:
+    """Wrap the controller's decision so that its time per frame is kept."""
+    spent: list[float] = []
+    decide = control.Controller.decide
+
+    def timed(self, *args, **kwargs):
+        start = time.perf_counter()
+        out = decide(self, *args, **kwargs)
+        spent.append(time.perf_counter() - start)
+        return out
+
+    control.Controller.decide = timed
+    return spent
+
+
+def _row(label: str, true: np.ndarray) -> str:
+    rms = np.sqrt(np.mean(true**2, axis=0))
+    bias = np.mean(true[true.shape[0] // 2 :], axis=0)
+    total = float(np.sqrt(np.mean(np.sum(true**2, axis=1))))
+    return (
+        f"    {label:12s} {total:7.3f} {rms[0]:7.3f} {rms[1]:7.3f} "
+        f"{bias[0]:+8.3f} {bias[1]:+8.3f}"
+    )
+
+
+def run_case(name: str, cadence: float, hours: float, spent: list[float]) -> list[str]:
+    """Rows of one night at one cadence: predictive, plain PID, unguided."""
+    base = NIGHTS[name]
+    night = dataclasses.replace(base, exposure=0.8 * cadence, readout=0.2 * cadence, hours=hours)
+    lines = [f"\n{name} night, a frame every {cadence:g} s, {hours:g} h"]
+    folder = Path(tempfile.mkdtemp(prefix="bench-guide-"))
+    spent.clear()
+    start = time.perf_counter()
+    guided = simulate_night(night, folder / "guided", control=ControlSettings())
+    elapsed = time.perf_counter() - start
+    controller_ms = 1e3 * float(np.mean(spent)) if spent else float("nan")
+    frames = len(guided.truth["guided"]) + len(guided.truth["unguided"])
+    pid = simulate_night(night, folder / "pid", control=with_plain_pid(), runs=("guided",))
+    lines.append(_row("prediction", guided.truth["guided"]))
+    lines.append(_row("plain PID", pid.truth["guided"]))
+    lines.append(_row("unguided", guided.truth["unguided"]))
+    lines.append(
+        f"    controller {controller_ms:.2f} ms a frame; the whole step "
+        f"(render, measure, decide) {1e3 * elapsed / frames:.1f} ms"
+    )
+    return lines
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="the first case only")
+    args = parser.parse_args()
+    spent = _timed_decisions()
+    print(
+        "True star offsets (px): RMS over the night and, per axis, RMS and the mean of the"
+        " second half\n"
+        f"    {'':12s} {'rms':>7s} {'rms x':>7s} {'rms y':>7s} {'bias x':>8s} {'bias y':>8s}"
+    )
+    for case in CASES[:1] if args.quick else CASES:
+        print("\n".join(run_case(*case, spent)))
+        sys.stdout.flush()
+
+
+if __name__ == "__main__":
+    main()

@@ -54,8 +54,7 @@ def _row(label: str, true: np.ndarray) -> str:
     bias = np.mean(true[true.shape[0] // 2 :], axis=0)
     total = float(np.sqrt(np.mean(np.sum(true**2, axis=1))))
     return (
-        f"    {label:12s} {total:7.3f} {rms[0]:7.3f} {rms[1]:7.3f} "
-        f"{bias[0]:+8.3f} {bias[1]:+8.3f}"
+        f"    {label:12s} {total:7.3f} {rms[0]:7.3f} {rms[1]:7.3f} {bias[0]:+8.3f} {bias[1]:+8.3f}"
     )
 
 

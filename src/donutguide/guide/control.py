@@ -72,8 +72,7 @@ class AxisControl:
         if self.frames <= s.pull_in_frames:
             request, mode = -error, "pull-in"
         elif s.predictive and self.predictor.ready():
-            future = self.predictor.predict(next_start, next_end)
-            request, mode = -(future + self.applied_total), "predictive"
+            request, mode = self._predicted(next_start, next_end), "predictive"
             request = self._ahead(request, t_mid, next_start, next_end)
         else:
             request, mode = self._pid(error), "pid"
@@ -102,6 +101,10 @@ class AxisControl:
             self.integral = candidate
         return output
 
+    def _predicted(self, start: float, end: float) -> float:
+        """The pulse (ms) that cancels the error predicted over ``[start, end]``."""
+        return -(self.predictor.predict(start, end) + self.applied_total)
+
     def _ahead(self, request: float, t_mid: float, next_start: float, next_end: float) -> float:
         """A predicted request below the deadband, sent ahead of a growing error.
 
@@ -114,9 +117,7 @@ class AxisControl:
         if not 0.5 * deadband <= abs(request) < deadband:
             return request
         cadence = next_start - t_mid + 0.5 * (next_end - next_start)
-        later = -(
-            self.predictor.predict(next_start + cadence, next_end + cadence) + self.applied_total
-        )
+        later = self._predicted(next_start + cadence, next_end + cadence)
         if later * request > 0 and abs(later) > abs(request):
             return math.copysign(deadband, request)
         return request

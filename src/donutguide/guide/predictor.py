@@ -24,8 +24,9 @@ __all__ = ["Predictor"]
 _HARMONICS = 2
 _MIN_POINTS = 4
 _LOCAL = 5  # points in the local trend used until a period is known
-# s: the period is searched for again after this long (each frame at the usual cadences;
-# at a second a frame, the search over a half-hour's points would take longer than it)
+# s: the period is searched for again after this long: each frame at the usual cadences,
+# every few at fast ones (a search fits 120 periods to the whole window: ~20 ms with a
+# half-hour of 1 s frames, ~110 ms with one of 0.2 s frames)
 _SEARCH_EVERY = 5.0
 
 

@@ -95,7 +95,8 @@ def test_a_dither_moves_the_mount_at_once_and_the_frames_settle_at_the_new_lock(
     done = rig.of(ev.SettleDone)
     assert [d.status for d in done] == [0]
     settling = rig.of(ev.Settling)
-    assert settling[-1].settle_time >= 20.0 and settling[-1].distance <= 1.0
+    assert settling[-1].time >= 20.0 and settling[-1].distance <= 1.0  # in range, as PHD2
+    assert {s.settle_time for s in settling} == {20.0}  # the settle time asked for
     assert rig.of(ev.SettleBegin)[-1].pixels == 1.0
     assert rig.control.lock_position() == pytest.approx((127.5 + offset[0], 127.5 + offset[1]))
 

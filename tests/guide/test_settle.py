@@ -18,15 +18,16 @@ def test_settled_after_the_settle_time_in_range_one_frame_per_exposure():
     tracker = SettleTracker(Settle(pixels=1.5, time=3.0, timeout=60.0), start=100.0)
     progress = _run(tracker, [(102, 4.0), (104, 1.2), (106, 0.8), (108, 0.5)])
     assert [p.done for p in progress] == [False, False, False, True]
-    assert [p.settle_time for p in progress] == [0.0, 0.0, 2.0, 4.0]
+    assert [p.time for p in progress] == [0.0, 0.0, 2.0, 4.0]  # in range so far, as PHD2
+    assert {p.settle_time for p in progress} == {3.0}  # the settle time asked for, as PHD2
     last = progress[-1]
-    assert (last.status, last.total_frames, last.dropped_frames, last.time) == (0, 4, 0, 8.0)
+    assert (last.status, last.total_frames, last.dropped_frames, last.elapsed) == (0, 4, 0, 8.0)
 
 
 def test_a_frame_out_of_range_or_not_trusted_starts_the_settle_time_again():
     tracker = SettleTracker(Settle(pixels=1.0, time=3.0, timeout=60.0), start=0.0)
     progress = _run(tracker, [(2, 0.5), (4, 1.5), (6, 0.5), (8, None), (10, 0.2), (12, 0.3)])
-    assert [p.settle_time for p in progress] == [0.0, 0.0, 0.0, 0.0, 0.0, 2.0]
+    assert [p.time for p in progress] == [0.0, 0.0, 0.0, 0.0, 0.0, 2.0]
     assert not any(p.done for p in progress)
     assert progress[3].star_locked is False and math.isnan(progress[3].distance)
     assert progress[-1].dropped_frames == 1
@@ -75,6 +76,6 @@ def test_a_frame_exposed_while_the_mount_moved_neither_breaks_nor_ends_the_time_
         tracker.frame(3, 0.4, moving=True),
         tracker.frame(4, 0.6),
     ]
-    assert [p.settle_time for p in progress] == [0.0, 1.0, 2.0, 3.0]
+    assert [p.time for p in progress] == [0.0, 1.0, 2.0, 3.0]
     assert [p.done for p in progress] == [False, False, False, True]
     assert progress[-1].dropped_frames == 0

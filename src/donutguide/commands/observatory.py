@@ -106,8 +106,9 @@ def folder_source(config: Config, watch: Path | None, done=None) -> FolderSource
 
 
 def stop_on_signals() -> threading.Event:
-    """An event set by Ctrl-C or SIGTERM, so that the night ends cleanly."""
+    """An event set by Ctrl-C, SIGTERM, SIGHUP (the terminal closed) or SIGQUIT, so that
+    the night ends cleanly: the summary said, the logs closed."""
     stop = threading.Event()
-    for number in (signal.SIGINT, signal.SIGTERM):
+    for number in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT):
         signal.signal(number, lambda *_: stop.set())
     return stop

@@ -41,7 +41,7 @@ def serve_phd2(
     if port == 0:
         return None
     try:
-        server = Phd2Server(control, control.bus, host=host, port=port, mount=mount_name)
+        server = Phd2Server(control, control.bus, host=host, port=port, mount=mount_name, say=say)
     except OSError as error:
         message = (
             f"cannot serve the PHD2 protocol on {host}:{port}: {error} (is PHD2 or another "

@@ -13,6 +13,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from donutguide.commands.observatory import say
 from donutguide.config import Config
 from donutguide.guide.calibration import Calibration
 from donutguide.night import NIGHTS, rig
@@ -54,5 +55,8 @@ def simulation(config: Config, out: Path, cadence: float) -> Simulation:
         camera=dataclasses.replace(config.camera, plate_scale=night.plate_scale),
     )
     return Simulation(
-        settings, clocked, FolderCamera(camera, clocked, frames, cadence), calibration
+        settings,
+        clocked,
+        FolderCamera(camera, clocked, frames, cadence, on_problem=say),
+        calibration,
     )

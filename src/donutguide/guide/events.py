@@ -188,7 +188,8 @@ class SettleBegin(Event):
 
 @dataclass(frozen=True)
 class Settling(Event):
-    """One frame while settling: ``distance`` px from the lock position."""
+    """One frame while settling: ``distance`` px from the lock position, ``time`` s in
+    range so far, ``settle_time`` the settle time asked for (PHD2's ``Settling``)."""
 
     distance: float
     time: float

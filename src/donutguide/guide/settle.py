@@ -42,10 +42,11 @@ class Settle:
 class SettleProgress:
     """Settling after one frame.
 
-    ``distance`` is the frame's distance from the lock (px; NaN for a frame not
-    trusted), ``time`` the seconds since settling began, ``settle_time`` the
-    seconds in range so far; ``done`` with ``status`` 0 (settled) or 1 (failed,
-    ``error`` says why).
+    As PHD2's ``Settling`` event (``phdcontrol.cpp``) has them: ``distance`` is the
+    frame's distance from the lock (px; NaN for a frame not trusted), ``time`` the
+    seconds the frames have been in range so far (0 on the first in range),
+    ``settle_time`` the settle time asked for; ``elapsed`` the seconds since settling
+    began; ``done`` with ``status`` 0 (settled) or 1 (failed, ``error`` says why).
     """
 
     distance: float
@@ -57,6 +58,7 @@ class SettleProgress:
     error: str = ""
     total_frames: int = 0
     dropped_frames: int = 0
+    elapsed: float = 0.0
 
 
 class SettleTracker:
@@ -77,8 +79,8 @@ class SettleTracker:
             return None
         return SettleProgress(
             math.nan,
-            elapsed,
             0.0,
+            self.settle.time,
             False,
             done=True,
             status=1,
@@ -86,6 +88,7 @@ class SettleTracker:
             f"{self.settle.pixels:g} px for {self.settle.time:g} s",
             total_frames=self.frames,
             dropped_frames=self.dropped,
+            elapsed=elapsed,
         )
 
     def frame(self, t: float, distance: float | None, moving: bool = False) -> SettleProgress:
@@ -109,11 +112,12 @@ class SettleTracker:
         in_range = 0.0 if self.in_range_since is None else t - self.in_range_since
         progress = {
             "distance": float(distance) if trusted else math.nan,
-            "time": elapsed,
-            "settle_time": in_range,
+            "time": in_range,
+            "settle_time": self.settle.time,
             "star_locked": trusted,
             "total_frames": self.frames,
             "dropped_frames": self.dropped,
+            "elapsed": elapsed,
         }
         judged = trusted and not moving
         if judged and self.in_range_since is not None and in_range >= self.settle.time:

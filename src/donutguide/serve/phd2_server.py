@@ -9,17 +9,28 @@ queue fills, and the guider never waits for it.
 A connection whose first line is an HTTP request line is closed at once: no
 JSON-RPC client sends one, and a web page could otherwise have a browser post
 JSON lines to the port (past the parse errors of its headers) and drive the mount.
+The method and the protocol name may be in any case (``post / http/1.1``).
+
+The server outlives its clients: a line nested too deeply for the parser is a
+parse error like any other, a reset is no more than a closed connection, at most
+``max_clients`` are served at once (the next ones are told so and closed), and when
+the system runs out of file descriptors the accept loop says so once, waits and
+goes on accepting.
 """
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import json
 import math
 import queue
 import re
 import socket
+import sys
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 from donutguide import __version__
@@ -38,7 +49,10 @@ _CONTROL_FAILED = 1
 _BASE_PORT = 4400
 _POLL = 0.2  # s: how often idle threads look whether the server is closing
 _SEND_BUFFER = 256 * 1024  # bytes the system may hold for a client that does not read
-_HTTP = re.compile(rb"^[A-Z]+ \S+ HTTP/\d")  # "POST / HTTP/1.1": a browser, not a client
+# "POST / HTTP/1.1" in any case: a browser (or a script posing as one), not a client
+_HTTP = re.compile(rb"^[A-Za-z]+ +\S+ +HTTP/\d", re.IGNORECASE)
+_OUT_OF = {errno.EMFILE, errno.ENFILE, errno.ENOBUFS, errno.ENOMEM}  # accept may go on after
+_BACK_OFF = (0.05, 2.0)  # s: the first and the longest wait after running out of descriptors
 
 
 def _finite(value: Any) -> Any:
@@ -113,6 +127,10 @@ class Phd2Server:
         The mount's name in ``GuideStep``.
     client_queue : int
         Messages a client may fall behind by before it is dropped.
+    max_clients : int
+        Connections served at once; one more is told so and closed.
+    say : callable or None
+        Where the server's own troubles are told (one line each); None: standard error.
     """
 
     def __init__(
@@ -124,9 +142,12 @@ class Phd2Server:
         port: int = _BASE_PORT,
         mount: str = "Mount",
         client_queue: int = 2000,
+        max_clients: int = 64,
+        say: Callable[[str], None] | None = None,
     ):
         self.control, self.bus, self.host = control, bus, host
-        self.client_queue = client_queue
+        self.client_queue, self.max_clients = client_queue, max_clients
+        self._say = say or _stderr
         self._listener = socket.create_server((host, port), reuse_port=False)
         self._listener.settimeout(_POLL)
         self.port = self._listener.getsockname()[1]
@@ -177,24 +198,63 @@ class Phd2Server:
             self._clients.discard(client)
 
     def _accept(self) -> None:
+        """Accept clients until closed; out of descriptors, say so once and wait."""
+        wait = 0.0
         while not self._closing.is_set():
             try:
                 sock, address = self._listener.accept()
             except TimeoutError:
                 continue
-            except OSError:
-                break
-            sock.settimeout(None)
-            sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, _SEND_BUFFER)
-            client = _Client(sock, address, self.client_queue, self._gone)
-            with self._lock:  # catch-up first, then the events, in order
-                for message in self._catch_up():
-                    client.send(_line(message))
-                self._clients.add(client)
+            except OSError as error:
+                if error.errno not in _OUT_OF or self._closing.is_set():
+                    if not self._closing.is_set():
+                        self._say(f"PHD2-compatible server: no more connections: {error}")
+                    break
+                wait = self._out_of_descriptors(error, wait)
+                continue
+            if wait:
+                self._say("PHD2-compatible server: accepting connections again")
+                wait = 0.0
+            try:
+                self._welcome(sock, address)
+            except (OSError, RuntimeError) as error:  # no thread or no buffer for it now
+                sock.close()
+                self._say(f"PHD2-compatible server: a connection dropped: {error}")
+
+    def _out_of_descriptors(self, error: OSError, wait: float) -> float:
+        """Wait after an accept that failed for want of resources; the next wait."""
+        if not wait:
+            self._say(
+                f"PHD2-compatible server: cannot accept a connection: {error.strerror}; "
+                "retrying (the clients connected are still served)"
+            )
+        wait = min(max(wait * 2, _BACK_OFF[0]), _BACK_OFF[1])
+        self._closing.wait(wait)
+        return wait
+
+    def _welcome(self, sock: socket.socket, address) -> None:
+        """Start serving one accepted connection (or tell it the server is full)."""
+        sock.settimeout(None)
+        if self.clients >= self.max_clients:
+            message = f"too many clients: {self.max_clients} are connected, the limit"
+            with contextlib.suppress(OSError):
+                sock.sendall(_line(_error(None, _INTERNAL, message)))
+            sock.close()
+            return
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, _SEND_BUFFER)
+        client = _Client(sock, address, self.client_queue, self._gone)
+        with self._lock:  # catch-up first, then the events, in order
+            for message in self._catch_up():
+                client.send(_line(message))
+            self._clients.add(client)
+        try:
             threading.Thread(target=client.write, name="phd2-write", daemon=True).start()
             threading.Thread(
                 target=self._read, args=(client,), name="phd2-read", daemon=True
             ).start()
+        except RuntimeError:
+            client.close()
+            raise
 
     def _catch_up(self) -> list[dict]:
         """What a new client is told: Version, lock, star, calibration, state."""
@@ -237,6 +297,15 @@ class Phd2Server:
                     client.send(line)
 
     def _read(self, client: _Client) -> None:
+        """Read and answer the client's lines until it goes; nothing it sends ends the
+        server, a reset ends only its connection."""
+        try:
+            self._read_lines(client)
+        except Exception as error:  # never a traceback for a client: one line, and it goes
+            self._say(f"PHD2-compatible server: a client dropped: {type(error).__name__}: {error}")
+        client.close()
+
+    def _read_lines(self, client: _Client) -> None:
         buffer, overlong, first = b"", False, True
         while not client.closed.is_set():
             try:
@@ -260,7 +329,6 @@ class Phd2Server:
                 if not overlong:
                     self._refuse_long(client, len(buffer))
                 buffer, overlong = b"", True
-        client.close()
 
     def _refuse_long(self, client: _Client, size: int) -> None:
         message = f"request too long: over {size} bytes without a line end; the limit is "
@@ -273,9 +341,10 @@ class Phd2Server:
             return
         try:
             request = json.loads(line)
-        except (ValueError, UnicodeDecodeError) as error:
+        except (ValueError, UnicodeDecodeError, RecursionError) as error:
             shown = line[:40].decode(errors="replace")
-            message = f"invalid JSON request: {error} in {shown!r}"
+            why = "nested too deeply" if isinstance(error, RecursionError) else error
+            message = f"invalid JSON request: {why} in {shown!r}"
             client.send(_line(_error(None, _PARSE_ERROR, message)))
             return
         if isinstance(request, list):
@@ -315,6 +384,10 @@ class Phd2Server:
         except Exception as error:  # a client's request must never take the server down
             failed = f"{request['method']} failed: {type(error).__name__}: {error}"
             return RpcError(_INTERNAL, failed)
+
+
+def _stderr(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
 
 
 def _error(request_id, code: int, message: str) -> dict:

@@ -8,10 +8,13 @@ pulses the mount, whose pointing error the next frames show.
 
 from __future__ import annotations
 
+import contextlib
 import datetime as dt
 import os
+import sys
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -78,10 +81,19 @@ class FolderCamera:
     folder : Path
     cadence : float
         Seconds from one exposure start to the next; the exposure is most of it.
+    on_problem : callable or None
+        Told (one line) when a frame cannot be saved (a full disk, no file descriptor
+        left) and when saving works again; None: standard error. The camera goes on:
+        a frame it cannot save is lost, as a real camera program's would be.
     """
 
     def __init__(
-        self, camera: SimulatedCamera, clocked: ClockedMount, folder: Path, cadence: float
+        self,
+        camera: SimulatedCamera,
+        clocked: ClockedMount,
+        folder: Path,
+        cadence: float,
+        on_problem: Callable[[str], None] | None = None,
     ):
         if not cadence > 0:
             msg = f"the cadence must be a positive number of seconds, got {cadence!r}"
@@ -92,6 +104,9 @@ class FolderCamera:
         self.camera.readout = 0.2 * cadence
         self.folder.mkdir(parents=True, exist_ok=True)
         self.written = 0
+        self.lost = 0  # frames that could not be saved
+        self._say = on_problem or (lambda message: print(message, file=sys.stderr, flush=True))
+        self._failing = False
         self.prefix = time.strftime("sim-%Y%m%d-%H%M%S", time.gmtime())
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="folder-camera", daemon=True)
@@ -111,9 +126,23 @@ class FolderCamera:
         while not self._stop.is_set():
             if self._stop.wait(max(0.0, start + self.camera.exposure - time.time())):
                 return
-            self.save(start)
+            self._save_or_say(start)
             start += self.cadence
             self._stop.wait(max(0.0, start - time.time()))
+
+    def _save_or_say(self, start: float) -> None:
+        """Save one exposure; a failure is said once (until saving works again)."""
+        try:
+            self.save(start)
+        except OSError as error:
+            self.lost += 1
+            if not self._failing:
+                self._failing = True
+                self._say(f"simulated camera: cannot save a frame: {error}; trying every frame")
+            return
+        if self._failing:
+            self._failing = False
+            self._say(f"simulated camera: saving again ({self.lost} frame(s) lost)")
 
     def save(self, start: float) -> Path:
         """Render the exposure that started at ``start`` (unix s) and save it."""
@@ -136,6 +165,11 @@ def save_frame(frame: Frame, path: Path, start: float, **extra) -> Path:
     stamp = dt.datetime.fromtimestamp(start, tz=dt.timezone.utc)
     header["DATE-OBS"] = stamp.strftime("%Y-%m-%dT%H:%M:%S.%f")[:-3]
     partial = path.with_name(f".{path.name}")
-    fits.PrimaryHDU(np.asarray(frame.data), header).writeto(partial, overwrite=True)
-    os.replace(partial, path)
+    try:
+        fits.PrimaryHDU(np.asarray(frame.data), header).writeto(partial, overwrite=True)
+        os.replace(partial, path)
+    except OSError:
+        with contextlib.suppress(OSError):  # no half-written file left behind
+            partial.unlink()
+        raise
     return path

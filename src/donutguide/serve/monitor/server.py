@@ -12,7 +12,15 @@ Only these names are served: any other path, ``/../../etc/passwd`` and its
 encoded forms included, is a 404. Listening on this machine only (a loopback
 address, the default), a request must name this machine in its ``Host`` header
 (``localhost``, a loopback address): a web page whose name was made to point here
-(DNS rebinding) is refused with a 421 instead of reading the night.
+(DNS rebinding) is refused with a 421 instead of reading the night; a Host header
+that is not a host name at all (``[127.0.0.1]``) is a 400.
+
+Pages are served from the state's snapshots (`MonitorState.frames_json`,
+`MonitorState.status_json`) and the latest frame's PNG is made once per frame, so
+browsers polling cost the guider's machine little; at most ``max_clients``
+requests are served at once (the next get a 503). A browser that goes away
+(a reset, a closed tab) is not an error: nothing is printed for it, and any other
+failure of one request is one line, never a traceback.
 """
 
 from __future__ import annotations
@@ -20,6 +28,7 @@ from __future__ import annotations
 import ipaddress
 import json
 import socket
+import sys
 import threading
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib import resources
@@ -41,6 +50,10 @@ _ASSETS = {
 _POLICY = "default-src 'self'; img-src 'self'; style-src 'self'; script-src 'self'"
 _WRITE_TIMEOUT = 20.0  # s: a browser that reads nothing for this long is dropped
 _KEEPALIVE = 15  # s between comments on a quiet stream
+_BUSY = (
+    b"HTTP/1.0 503 Service Unavailable\r\nContent-Type: text/plain; charset=utf-8\r\n"
+    b"Retry-After: 1\r\nContent-Length: 30\r\n\r\ntoo many requests at once here\n"
+)
 
 
 def is_loopback(host: str) -> bool:
@@ -59,14 +72,48 @@ def _load_assets() -> dict[str, tuple[bytes, str]]:
 class _Server(ThreadingHTTPServer):
     daemon_threads = True
 
-    def __init__(self, address, state: MonitorState):
+    def __init__(self, address, state: MonitorState, max_clients: int):
         if ":" in address[0]:
             self.address_family = socket.AF_INET6
         self.state = state
         self.assets = _load_assets()
         self.stopping = threading.Event()
         self.png: tuple[int, bytes] = (0, b"")
+        self._png_lock = threading.Lock()
+        self.slots = threading.BoundedSemaphore(max_clients)
         super().__init__(address, _Handler)
+
+    def latest_png(self) -> bytes | None:
+        """The latest frame's preview as a PNG, made once per frame (None: no frame yet)."""
+        number, preview = self.state.preview()
+        if preview is None:
+            return None
+        with self._png_lock:
+            if self.png[0] != number or not self.png[1]:
+                self.png = (number, encode_png(stretch(preview)))
+            return self.png[1]
+
+    def process_request_thread(self, request, client_address) -> None:
+        """Serve one connection if a slot is free, else answer 503 at once."""
+        if not self.slots.acquire(blocking=False):
+            try:
+                request.sendall(_BUSY)
+            except OSError:
+                pass
+            self.shutdown_request(request)
+            return
+        try:
+            super().process_request_thread(request, client_address)
+        finally:
+            self.slots.release()
+
+    def handle_error(self, request, client_address) -> None:
+        """A browser gone is nothing to say; another failure is one line, no traceback."""
+        error = sys.exc_info()[1]
+        if isinstance(error, (ConnectionError, TimeoutError)):
+            return
+        name = type(error).__name__ if error is not None else "error"
+        print(f"monitor: a request failed: {name}: {error}", file=sys.stderr, flush=True)
 
 
 class _Handler(BaseHTTPRequestHandler):
@@ -77,7 +124,11 @@ class _Handler(BaseHTTPRequestHandler):
         """Quiet: the guider's console is for the night, not for page loads."""
 
     def do_GET(self) -> None:
-        if not self._host_allowed():
+        allowed = self._host_allowed()
+        if allowed is None:
+            self._send(400, b"the Host header names no host\n", "text/plain; charset=utf-8")
+            return
+        if not allowed:
             self._send(
                 421, b"this monitor answers to localhost only\n", "text/plain; charset=utf-8"
             )
@@ -100,11 +151,16 @@ class _Handler(BaseHTTPRequestHandler):
         except (BrokenPipeError, ConnectionResetError, TimeoutError):
             self.close_connection = True
 
-    def _host_allowed(self) -> bool:
-        """Whether the request's Host names this machine, when only it is listened to."""
+    def _host_allowed(self) -> bool | None:
+        """Whether the request's Host names this machine, when only it is listened to;
+        None when it names no host at all (``[127.0.0.1]``, a bracket left open)."""
+        try:
+            host = urlsplit(f"//{self.headers.get('Host', '')}").hostname or ""
+        except ValueError:
+            return None
         if not is_loopback(self.server.server_address[0]):
             return True  # listening on a network: its names are the user's to choose
-        return is_loopback(urlsplit(f"//{self.headers.get('Host', '')}").hostname or "")
+        return is_loopback(host)
 
     def _send(self, code: int, body: bytes, kind: str) -> None:
         self.send_response(code)
@@ -132,23 +188,21 @@ class _Handler(BaseHTTPRequestHandler):
             return None
 
     def _status(self, query) -> None:
-        self._json(self.server.state.status())
+        self._send(200, self.server.state.status_json(), "application/json")
 
     def _frames(self, query) -> None:
         since = self._since(query)
         if since is not None:
-            self._json({"since": since, "frames": self.server.state.frames_since(since)})
+            frames, _ = self.server.state.frames_json(since)
+            body = b'{"since":%d,"frames":%s}' % (since, frames)
+            self._send(200, body, "application/json")
 
     def _png(self, query) -> None:
-        number, preview = self.server.state.preview()
-        if preview is None:
+        png = self.server.latest_png()
+        if png is None:
             self._send(404, b"no frame image yet\n", "text/plain; charset=utf-8")
             return
-        cached_number, cached = self.server.png
-        if cached_number != number or not cached:
-            cached = encode_png(stretch(preview))
-            self.server.png = (number, cached)
-        self._send(200, cached, "image/png")
+        self._send(200, png, "image/png")
 
     def _events(self, query) -> None:
         since = self._since(query)
@@ -169,19 +223,19 @@ class _Handler(BaseHTTPRequestHandler):
                     self.wfile.write(b": still here\n\n")
                     quiet = 0
                 continue
-            frames = state.frames_since(since)
+            frames, last = state.frames_json(since)
             message = b""
-            if frames:
-                since = frames[-1]["i"]
+            if last != since:
+                since = last
                 message += _event("frames", frames, since)
-            self.wfile.write(message + _event("status", state.status()))
+            self.wfile.write(message + _event("status", state.status_json()))
             version, quiet = current, 0
 
 
-def _event(name: str, value, event_id: int | None = None) -> bytes:
-    data = json.dumps(value, allow_nan=False, separators=(",", ":"))
+def _event(name: str, data: bytes, event_id: int | None = None) -> bytes:
+    """One server-sent event of JSON ``data``."""
     head = f"id: {event_id}\n" if event_id is not None else ""
-    return f"{head}event: {name}\ndata: {data}\n\n".encode()
+    return f"{head}event: {name}\ndata: ".encode() + data + b"\n\n"
 
 
 class MonitorServer:
@@ -194,11 +248,20 @@ class MonitorServer:
         The address to listen on; 127.0.0.1 (this machine only) unless told.
     port : int
         The TCP port; 0 picks a free one (see `address`).
+    max_clients : int
+        Requests served at once (an event stream is one for as long as it lasts).
     """
 
-    def __init__(self, state: MonitorState, *, host: str = "127.0.0.1", port: int = 8400):
+    def __init__(
+        self,
+        state: MonitorState,
+        *,
+        host: str = "127.0.0.1",
+        port: int = 8400,
+        max_clients: int = 32,
+    ):
         self.state = state
-        self._server = _Server((host, port), state)
+        self._server = _Server((host, port), state, max_clients)
         self._thread = threading.Thread(
             target=self._server.serve_forever, kwargs={"poll_interval": 0.2}, daemon=True
         )

@@ -4,11 +4,17 @@ Built from the guider's events, as they come (a live run) or re-made from a
 run's log (`replay`). The web server's threads read it while one thread
 applies events; a condition guards it, and every change bumps ``version`` and
 wakes the readers waiting in `MonitorState.wait`.
+
+Readers are served from snapshots: each frame's record is made into JSON once,
+when it comes (`frames_json` joins the records asked for), and the status once
+per version (`status_json`), so that browsers polling the whole night cost the
+guider's machine a join of bytes, not a night of records made into JSON again.
 """
 
 from __future__ import annotations
 
 import collections
+import json
 import math
 import re
 import threading
@@ -93,6 +99,7 @@ class MonitorState:
         self.dropped = 0
         self._changed = threading.Condition()
         self._frames: list[dict] = []
+        self._frames_json: list[bytes] = []  # each record as JSON, made once
         self._messages: collections.deque[dict] = collections.deque(maxlen=_MESSAGES)
         self._state, self._mount = "waiting", "unknown"
         self._reference: dict | None = None
@@ -100,6 +107,7 @@ class MonitorState:
         self._preview_frame = 0
         self._settling = self._dithered = False
         self._status: tuple[int, dict] | None = None
+        self._status_json: tuple[int, bytes] | None = None
 
     # -- writing (one thread: the event pump, or the replay) --------------------------------
 
@@ -145,6 +153,7 @@ class MonitorState:
         self._dithered = False
         self._state = event.state or self._state
         self._frames.append(record)
+        self._frames_json.append(_json(record))
         if event.preview is not None:
             self._preview, self._preview_frame = event.preview, record["i"]
 
@@ -228,6 +237,24 @@ class MonitorState:
         with self._changed:
             return self._frames[max(since, 0) :]
 
+    def frames_json(self, since: int = 0) -> tuple[bytes, int]:
+        """`frames_since` as a JSON array (made of the records' snapshots), and the
+        number (``i``) of the last record in it (``since`` when there is none)."""
+        with self._changed:
+            chunks = self._frames_json[max(since, 0) :]
+            last = len(self._frames_json) if chunks else since
+        return b"[" + b",".join(chunks) + b"]", last
+
+    def status_json(self) -> bytes:
+        """`status` as JSON, made once per version."""
+        with self._changed:
+            version = self.version
+            if self._status_json is not None and self._status_json[0] == version:
+                return self._status_json[1]
+            body = _json(self.status())
+            self._status_json = (version, body)
+            return body
+
     def preview(self) -> tuple[int, np.ndarray | None]:
         """The latest frame's small image and the record number (``i``) it belongs to."""
         with self._changed:
@@ -259,6 +286,10 @@ class MonitorState:
             }
             self._status = (self.version, status)
             return status
+
+
+def _json(value) -> bytes:
+    return json.dumps(value, allow_nan=False, separators=(",", ":")).encode()
 
 
 _HANDLERS = {

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import ipaddress
 import json
+import select
 import socket
 import sys
 import threading
@@ -217,6 +218,8 @@ class _Handler(BaseHTTPRequestHandler):
         state, version, quiet = self.server.state, None, 0
         while not self.server.stopping.is_set():
             current = state.wait(version, timeout=1.0)
+            if _closed(self.connection):
+                return  # its place is free for the next browser at once
             if current == version:
                 quiet += 1
                 if quiet >= _KEEPALIVE:
@@ -230,6 +233,15 @@ class _Handler(BaseHTTPRequestHandler):
                 message += _event("frames", frames, since)
             self.wfile.write(message + _event("status", state.status_json()))
             version, quiet = current, 0
+
+
+def _closed(sock: socket.socket) -> bool:
+    """Whether the other end of ``sock`` has closed it (or reset it)."""
+    try:
+        readable, _, _ = select.select([sock], [], [], 0)
+        return bool(readable) and not sock.recv(1, socket.MSG_PEEK)
+    except OSError:
+        return True
 
 
 def _event(name: str, data: bytes, event_id: int | None = None) -> bytes:

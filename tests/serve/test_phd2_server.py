@@ -207,6 +207,7 @@ def test_a_guide_step_carries_the_distance_from_the_dithered_lock(wire, bus):
         ra_px=0.3,
         dec_px=0.4,
         corrections=corrections,
+        star=ev.GuideStar(mass=51234.6, snr=87.456, hfd=3.2149),
     )
     bus.publish(frame)
     first = wire.event("LockPositionSet")
@@ -221,7 +222,8 @@ def test_a_guide_step_carries_the_distance_from_the_dithered_lock(wire, bus):
     assert (step["RADistanceRaw"], step["DECDistanceRaw"]) == (0.3, 0.4)
     assert (step["RADuration"], step["RADirection"]) == (120, "West")
     assert "DECDuration" not in step and step["RADistanceGuide"] == 0.3
-    assert step["AvgDist"] > 0 and step["StarMass"] == 0.9 and step["SNR"] == 30.0
+    assert step["AvgDist"] > 0  # PHD2's rounding: StarMass whole, SNR and HFD to 0.01
+    assert (step["StarMass"], step["SNR"], step["HFD"]) == (51235, 87.46, 3.21)
 
 
 def test_states_become_phd2_events_and_a_refused_frame_is_a_star_lost(wire, bus):

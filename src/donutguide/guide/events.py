@@ -34,6 +34,7 @@ __all__ = [
     "EventBus",
     "FrameMeasured",
     "FrameRefused",
+    "GuideStar",
     "MountBack",
     "MountLost",
     "ReferenceChanged",
@@ -85,6 +86,16 @@ class Correction:
 
 
 @dataclass(frozen=True)
+class GuideStar:
+    """The guide star in one frame, as PHD2 tells it: ``mass`` (its light above the sky,
+    ADU), ``snr`` and ``hfd`` (half-flux diameter, px); see `donutguide.guide.guide_star`."""
+
+    mass: float
+    snr: float
+    hfd: float
+
+
+@dataclass(frozen=True)
 class FrameMeasured(Event):
     """A science frame measured and trusted (``used`` False: held back, see ``reason``).
 
@@ -95,7 +106,8 @@ class FrameMeasured(Event):
     8-bit image of the frame (at most ``PREVIEW_SIZE`` px a side) or None.
     ``reason`` is the log's reason (``"not used: ..."`` for a held frame; empty when
     used, or not used because guiding is paused); ``reference`` names the reference
-    it was measured against.
+    it was measured against; ``star`` the guide star's numbers, None when it was not
+    found.
     """
 
     number: int
@@ -112,6 +124,7 @@ class FrameMeasured(Event):
     corrections: tuple[Correction, ...] = ()
     preview: np.ndarray | None = field(default=None, compare=False, repr=False)
     reference: str = ""
+    star: GuideStar | None = None
 
 
 @dataclass(frozen=True)
@@ -120,7 +133,7 @@ class FrameRefused(Event):
 
     ``shift`` is the measurement when there was one (its numbers kept for the log);
     ``message`` is what the log's events table says of it (a frame skipped by an
-    error), or empty.
+    error), or empty; ``star`` the guide star's numbers when a star was found.
     """
 
     number: int
@@ -134,6 +147,7 @@ class FrameRefused(Event):
     exposure: float | None = None
     reference: str = ""
     message: str = ""
+    star: GuideStar | None = None
 
 
 @dataclass(frozen=True)

@@ -37,6 +37,7 @@ from donutguide.guide.events import (
     ReferenceChanged,
     StateChanged,
 )
+from donutguide.guide.guide_star import guide_star
 from donutguide.guide.journal import Journal
 from donutguide.guide.mismatch import FieldCheck
 from donutguide.guide.preview import preview
@@ -402,6 +403,7 @@ class Guider:
             return self._acquire_anew(frame, t_start, shift.reason)
         state, number = self.state, self._number()
         facts = {"file": frame.name, "t_start": t_start, "state": state.value, "t": t_start}
+        facts["star"] = guide_star(frame.data, self.reference.stars(1), shift)
         picture = preview(frame.data)
         if not shift.ok:
             self._publish(

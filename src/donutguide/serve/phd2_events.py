@@ -27,6 +27,13 @@ def app_state(state: str) -> str:
     return PHD2_STATES.get(state, "Looping")
 
 
+def _quality(star: ev.GuideStar | None) -> dict:
+    """StarMass, SNR and HFD as PHD2 rounds them (0 each for no star found)."""
+    if star is None:
+        return {"StarMass": 0, "SNR": 0.0, "HFD": 0.0}
+    return {"StarMass": round(star.mass), "SNR": round(star.snr, 2), "HFD": round(star.hfd, 2)}
+
+
 class Phd2Events:
     """Turns the guider's events into PHD2 messages (dicts), remembering what it must.
 
@@ -80,7 +87,8 @@ class Phd2Events:
         if self.state in ("Paused", "Stopped"):
             return []  # PHD2 sends no guide steps while paused, nor frames when stopped
         if self.state not in _GUIDING:
-            return [m("LoopingExposures", event.wall, Frame=event.number)]
+            star = _quality(event.star) if event.star is not None else {}
+            return [m("LoopingExposures", event.wall, Frame=event.number, **star)]
         dx, dy = event.shift.x - self.offset[0], event.shift.y - self.offset[1]
         distance = math.hypot(dx, dy)
         self.avg_dist += _AVERAGE * (distance - self.avg_dist)
@@ -101,31 +109,18 @@ class Phd2Events:
             if correction is not None and correction.direction:
                 fields[f"{prefix}Duration"] = round(correction.sent_ms)
                 fields[f"{prefix}Direction"] = _DIRECTIONS[correction.direction]
-        fields.update(self._quality(event.shift), AvgDist=round(self.avg_dist, 3))
+        fields.update(_quality(event.star), AvgDist=round(self.avg_dist, 2))
         return [m("GuideStep", event.wall, **fields)]
 
-    @staticmethod
-    def _quality(shift) -> dict:
-        """StarMass (the frame's starlight over the reference's), SNR (the correlation
-        peak's significance) and HFD (not measured: 0)."""
-        values = {
-            "StarMass": shift.flux_ratio,
-            "SNR": min(shift.significance_x, shift.significance_y),
-        }
-        quality = {k: round(v, 3) if math.isfinite(v) else 0.0 for k, v in values.items()}
-        return {**quality, "HFD": 0.0}
-
     def _refused(self, event: ev.FrameRefused) -> list[dict]:
-        quality = self._quality(event.shift) if event.shift is not None else {}
         return [
             self.message(
                 "StarLost",
                 event.wall,
                 Frame=event.number,
                 Time=self._time(event),
-                StarMass=quality.get("StarMass", 0.0),
-                SNR=quality.get("SNR", 0.0),
-                AvgDist=round(self.avg_dist, 3),
+                **_quality(event.star),
+                AvgDist=round(self.avg_dist, 2),
                 ErrorCode=1,
                 Status=event.reason,
             )

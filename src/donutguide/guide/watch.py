@@ -6,10 +6,16 @@ exposed before guiding started, or while the mount was still moving (it started
 before the last pulse ended plus the settle time), or when it arrived after a
 frame that started later. Calibration frames and unreadable files are logged and
 skipped.
+
+A guider that falls behind its camera (frames coming faster than it measures them)
+says so once (an alert, and the console) and measures the newest frames: a frame
+that ended more than two cadences and `_BEHIND_LEAST` s ago is stale (newer ones
+are waiting), skipped unmeasured, never corrected from. It says when it has caught up.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import threading
@@ -28,6 +34,7 @@ _CLOCK_TOLERANCE = 60.0  # s: a header time further than this from the file's is
 _CADENCE_FRAMES = 5
 _QUIET_CADENCES = 5  # no file for this many cadences (and at least _QUIET_LEAST s) is said
 _QUIET_LEAST = 60.0
+_BEHIND_LEAST = 2.0  # s of lag beyond two cadences before a frame is too old to measure
 
 
 def _file_start(arrival: Arrival) -> float:
@@ -62,6 +69,8 @@ class _Night:
         self.any_file = False
         self.folder_there = True
         self.silence_told = False
+        self.stale = 0  # frames skipped since the guider fell behind
+        self.behind_told = False
 
     def say(self, message: str) -> None:
         """Log an event of the night and tell the observer."""
@@ -146,12 +155,42 @@ class _Night:
             report(arrival, None)
             return
         start = self.start_of(arrival)
+        lag = self.too_old(arrival, start)
+        if lag:
+            reason = f"stale: it ended {lag:.0f} s ago and newer frames wait; not measured"
+            report(dataclasses.replace(arrival, frame=None, status="skipped", reason=reason), None)
+            return
         hold = self.hold(arrival, start)
         if not arrival.late:
             self.learn_cadence(start)
         step = self.guider.step(arrival.frame, start, arrival.exposure or 0.0, hold=hold)
         self.after(step)
         report(arrival, step)
+
+    def too_old(self, arrival: Arrival, start: float) -> float:
+        """How long ago the frame ended when so long that newer ones wait (the guider
+        fell behind its camera), else 0; said once (a warning: the console shows it),
+        and when the guider has caught up again."""
+        end = start + (arrival.exposure or 0.0)
+        lag, cadence = time.time() - end, self.guider.cadence
+        if end < self.started or lag <= 2.0 * cadence + _BEHIND_LEAST:  # before: held
+            if self.behind_told:
+                self.say(
+                    f"caught up with the camera: {self.stale} stale frame(s) were skipped; "
+                    f"measuring every frame again ({lag:.1f} s behind)"
+                )
+                self.behind_told, self.stale = False, 0
+            return 0.0
+        self.stale += 1
+        if not self.behind_told:
+            self.behind_told = True
+            message = (
+                f"the guider is {lag:.0f} s behind its camera (frames every {cadence:.1f} s "
+                "come faster than they are measured): measuring the newest frames, skipping "
+                "the stale ones"
+            )
+            self.guider.note(time.time(), message, "warning")
+        return lag
 
     def failed(self, arrival: Arrival, error: Exception) -> None:
         """A file that an error stopped: said, and its row written unless it has one."""

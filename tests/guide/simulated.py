@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import resource
 import socket
 import subprocess
 import sys
@@ -20,10 +21,15 @@ def free_port() -> int:
         return probe.getsockname()[1]
 
 
+def _limit_files(count: int) -> None:
+    resource.setrlimit(resource.RLIMIT_NOFILE, (count, count))
+
+
 class SimulatedGuiding(Guiding):
     """``guide --simulate --cadence CADENCE --out FOLDER ARGS...``, stopped by its PID."""
 
-    def __init__(self, folder: Path, cadence: float, *args: str):
+    def __init__(self, folder: Path, cadence: float, *args: str, files: int | None = None):
+        """``files``: the process's limit of open file descriptors (RLIMIT_NOFILE)."""
         folder.mkdir(parents=True, exist_ok=True)
         self.config = folder / "observatory.toml"
         self.log = folder / "guide.out"
@@ -34,6 +40,7 @@ class SimulatedGuiding(Guiding):
                 stdout=out,
                 stderr=subprocess.STDOUT,
                 env={**os.environ, "PYTHONUNBUFFERED": "1"},
+                preexec_fn=None if files is None else lambda: _limit_files(files),
             )
         self.database = folder / "run" / "guide.sqlite"
 

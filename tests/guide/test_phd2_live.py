@@ -34,7 +34,8 @@ def _measured(number: int, x: float, y: float, wall: float, lock=(0.0, 0.0)) -> 
     )
     return ev.FrameMeasured(
         number, number, f"f{number}.fits", wall, 10.0, "guiding", Shift(x, y),
-        corrections=corrections, t=wall,
+        corrections=corrections, t=wall, dx=x - lock[0], dy=y - lock[1],
+        star=ev.GuideStar(mass=12345.4 + number, snr=42.123, hfd=3.3),
     )  # fmt: skip
 
 
@@ -110,14 +111,46 @@ def test_live_rows_carry_phd2s_signs_drops_and_infos(live):
         assert text in infos, text
 
 
-def test_a_failing_disk_stops_the_log_not_the_guider(tmp_path):
+def test_a_failing_disk_is_said_once_and_the_log_goes_on_when_it_can(tmp_path):
     bus = ev.EventBus()
     log = LivePHD2Log(tmp_path, SETTINGS)
     bus.subscribe(log)
-    log._stream.close()  # the disk went away
-    with pytest.warns(DonutguideWarning, match="PHD2 guide log"):
+    log._stream.close()  # the disk went away: the next record fails
+    with pytest.warns(DonutguideWarning, match="PHD2 guide log") as said:
         _night(bus)
     log.close()
+    assert len(said) == 1  # once, not every record
+    text = log.path.read_text()
+    assert "INFO: the log could not be written: 1 record(s) lost" in text
+    assert text.rstrip().splitlines()[-1].startswith("Log closed at ")
+    assert len(read_log(text).sessions[-1].entries) == 1  # the second field's frame
+
+
+def test_the_header_and_rows_say_what_the_run_knows_as_phd2_writes_them(live):
+    text = live.path.read_text()
+    assert "full size = 100 x 100" in text  # the reference's frame
+    assert "INFO: INFO:" not in text
+    assert "DITHER by 2.000, -1.000, new lock pos = 51.500, 48.500" in text  # where, not by
+    rows = [e for e in read_log(text).sessions[0].entries if e.included]
+    first = next(line for line in text.splitlines() if line.startswith("1,"))
+    assert first.split(",")[15:17] == ["12346", "42.12"]  # the guide star's mass and SNR
+    assert len(rows) == 10
+
+
+def test_a_field_with_no_declination_is_logged_and_guided_on(tmp_path):
+    bus = ev.EventBus()
+    log = LivePHD2Log(tmp_path, SETTINGS)
+    bus.subscribe(log)
+    unknown = {**CALIBRATION.as_dict(), "declination": None}
+    bus.publish(ev.ReferenceChanged("f0.fits", "this frame", "M13", (100, 100),
+                                    calibration=unknown, t=T0))  # fmt: skip
+    for k in range(1, 4):
+        bus.publish(_measured(k, 0.1 * k, -0.1, T0 + 12.0 * k))
+        bus.publish(ev.Alert("the mount does not give its declination", wall=T0 + 13.0 * k))
+    log.close()
+    text = log.path.read_text()
+    assert "Dec = Unknown" in text and "INFO: the mount does not give its declination" in text
+    assert len(read_log(text).sessions[0].entries) == 3
 
 
 def test_the_live_log_needs_the_plate_scale(tmp_path):

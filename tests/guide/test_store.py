@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import re
 import sqlite3
 import time
@@ -87,7 +88,11 @@ def test_a_log_written_before_the_records_were_typed_reads_and_appends(tmp_path)
     old.executescript(_SCHEMA_BEFORE_RECORDS)
     old.close()
     store = Store(path)
-    assert store.summary() == {"run": 1, "frames": 2, "rejected": 1, "unmeasured": 0, "rms_px": 0.5}
+    summary = store.summary()
+    counts = {k: summary[k] for k in ("run", "frames", "rejected", "unmeasured", "guided")}
+    # that log holds no distances along the mount's axes: no frame for PHD2's RMS
+    assert counts == {"run": 1, "frames": 2, "rejected": 1, "unmeasured": 0, "guided": 0}
+    assert math.isnan(summary["rms_px"])
     assert [row["file"] for row in store.rows("frames", 1)] == ["a.fits", "b.fits"]
     assert export_phd2(store, tmp_path / "phd2.txt", plate_scale=1.0) == 2  # not recorded then
     assert [row["rotation"] for row in store.rows("frames", 1)] == [None, None]  # not measured

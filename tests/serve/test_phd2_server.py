@@ -208,6 +208,8 @@ def test_a_guide_step_carries_the_distance_from_the_dithered_lock(wire, bus):
         dec_px=0.4,
         corrections=corrections,
         star=ev.GuideStar(mass=51234.6, snr=87.456, hfd=3.2149),
+        dx=0.25,  # the guider's distance from the lock in effect
+        dy=0.5,
     )
     bus.publish(frame)
     first = wire.event("LockPositionSet")

@@ -261,9 +261,13 @@ def guide(
         store.close()
         lock.release()
     rms = summary["rms_px"]
+    told = (
+        f", rms {rms:.3f} px (RA {summary['rms_ra_px']:.3f}, Dec {summary['rms_dec_px']:.3f}; "
+        f"{summary['guided']} frames guided on)"
+        if math.isfinite(rms)
+        else ""
+    )
     say(
         f"stopped: {summary['frames']} frame(s) measured, {summary['rejected']} of them not "
-        f"trusted, {summary['unmeasured']} file(s) unreadable or skipped"
-        + (f", rms {rms:.3f} px" if math.isfinite(rms) else "")
-        + f"; log {store.path}"
+        f"trusted, {summary['unmeasured']} file(s) unreadable or skipped{told}; log {store.path}"
     )

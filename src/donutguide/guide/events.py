@@ -104,6 +104,8 @@ class FrameMeasured(Event):
     motion along the mount's axes (px; + where a West / North pulse moves the stars
     back: a full correction has ``guide_px`` equal to them). ``preview`` is a small
     8-bit image of the frame (at most ``PREVIEW_SIZE`` px a side) or None.
+    ``dx`` and ``dy`` are the stars' distance from the lock position in effect (the
+    reference's, moved by the dithers; px, as PHD2's ``GuideStep``).
     ``reason`` is the log's reason (``"not used: ..."`` for a held frame; empty when
     used, or not used because guiding is paused); ``reference`` names the reference
     it was measured against; ``star`` the guide star's numbers, None when it was not
@@ -125,6 +127,13 @@ class FrameMeasured(Event):
     preview: np.ndarray | None = field(default=None, compare=False, repr=False)
     reference: str = ""
     star: GuideStar | None = None
+    dx: float | None = None
+    dy: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.dx is None or self.dy is None:  # not told: the lock is the reference's
+            object.__setattr__(self, "dx", self.shift.x)
+            object.__setattr__(self, "dy", self.shift.y)
 
 
 @dataclass(frozen=True)
@@ -311,11 +320,13 @@ class EventBus:
                 self._queues.remove(consumer)
 
     def publish(self, event: Event) -> None:
-        """Deliver ``event``: inline handlers first (an error in one propagates), then
-        the queues (never blocking)."""
+        """Deliver ``event``: to the queues (never blocking), then to the inline handlers
+        (an error in one propagates). The queues first: the events an inline handler
+        publishes in turn (a frame's ``Settling``) reach every queue after the event
+        that caused them, in the order the inline handlers see them."""
         with self._lock:
             inline, queues = list(self._inline), list(self._queues)
-        for handler in inline:
-            handler(event)
         for subscription in queues:
             subscription.put(event)
+        for handler in inline:
+            handler(event)

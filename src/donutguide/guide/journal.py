@@ -21,6 +21,8 @@ from donutguide.guide.events import (
     MountBack,
     MountLost,
     ReferenceChanged,
+    SettleBegin,
+    SettleDone,
     StateChanged,
 )
 from donutguide.guide.records import CorrectionRecord, EventRecord, FrameRecord, PointingRecord
@@ -55,13 +57,18 @@ class Journal:
 
     def __init__(self, store: Store, state: Callable[[], str]):
         self.store, self.state = store, state
+        self.settling = False  # between a SettleBegin and its SettleDone
 
     def __call__(self, event: Event) -> None:
         if isinstance(event, FrameMeasured):
-            along = {"ra_px": event.ra_px, "dec_px": event.dec_px}
+            along = {"ra_px": event.ra_px, "dec_px": event.dec_px, "dx": event.dx}
+            along.update(dy=event.dy, used=int(event.used))
             self._frame(event, 1, event.exposure, event.shift, event.corrections, along)
         elif isinstance(event, FrameRefused):
-            self._frame(event, 0, event.exposure, event.shift, ())
+            along = {"used": 0} if event.shift is not None else {}
+            self._frame(event, 0, event.exposure, event.shift, (), along)
+        elif isinstance(event, (SettleBegin, SettleDone)):
+            self.settling = isinstance(event, SettleBegin)
         message = event.message if isinstance(event, _SAID) else ""
         if message:
             record = EventRecord(self.store.run, event.when, event.wall, self.state(), message)
@@ -93,6 +100,7 @@ class Journal:
             reference=event.reference or None,
             **_measured(shift),
             **(along or {}),
+            settling=int(self.settling),
         )
         rows = [correction_record(c) for c in corrections]
         self.store.write_frame(record, rows, row=event.row)

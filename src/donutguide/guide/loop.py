@@ -440,6 +440,8 @@ class Guider:
                 reason=f"not used: {hold}" if hold else "",
                 ra_px=float(back[0]),
                 dec_px=float(back[1]),
+                dx=float(error[0]),
+                dy=float(error[1]),
                 corrections=corrections,
                 preview=picture,
                 reference=self.reference_name,

@@ -9,8 +9,12 @@ are the night's times of the events (a frame's: its exposure start), as in the
 export.
 
 It runs on the loop's thread (`EventBus.subscribe`): each record is one short
-write. A failing disk stops this log with one warning, never the guider (the
-SQLite log stays the record of the night).
+write. A failing disk (full, gone) is said with one warning and never stops the
+guider (the SQLite log stays the record of the night); the log is opened again at
+each later record and, once that works, goes on after an ``INFO:`` line saying how
+many records were lost. Rows take the stars' distance from the lock in effect as
+the guider measured it (the event's ``dx``, ``dy``) and the guide star's mass and
+SNR; the header the frame size of the field's reference.
 """
 
 from __future__ import annotations
@@ -68,18 +72,34 @@ class LivePHD2Log:
         self._pending: tuple[ev.ReferenceChanged, Calibration] | None = None
         self._lock = (0.0, 0.0)  # the lock position's offset from the reference's (dither)
         self._number = 0
-        self._failed = False
+        self._lost = 0  # records not written since the log failed (0: it works)
 
     def __call__(self, event: ev.Event) -> None:
         """Write what ``event`` means in the log (never raises for a failing disk)."""
-        if self._failed:
-            return
         try:
+            if self._lost:
+                self._reopen()
             self._record(event)
         except Exception as error:  # this log must never disturb the guiding
-            self._failed = True
-            message = f"the PHD2 guide log {self.path} stopped: {type(error).__name__}: {error}"
-            warnings.warn(message, DonutguideWarning, stacklevel=2)
+            if not self._lost:
+                message = (
+                    f"the PHD2 guide log {self.path} cannot be written: "
+                    f"{type(error).__name__}: {error}; it goes on once it can"
+                )
+                warnings.warn(message, DonutguideWarning, stacklevel=2)
+            self._lost += 1
+
+    def _reopen(self) -> None:
+        """Open the file again after a failure and say what was lost (raises while it
+        still cannot be written)."""
+        try:
+            self._stream.close()
+        except (OSError, ValueError):
+            pass
+        self._stream = open(self.path, "a", encoding="utf-8")
+        self.writer.stream = self._stream
+        lost, self._lost = self._lost, 0
+        self.writer.info(f"the log could not be written: {lost} record(s) lost")
 
     def _record(self, event: ev.Event) -> None:
         if isinstance(event, ev.ReferenceChanged):
@@ -87,7 +107,7 @@ class LivePHD2Log:
         elif isinstance(event, (ev.FrameMeasured, ev.FrameRefused)):
             self._frame(event)
         elif self.writer.section is not None:
-            text = _info(event, self._lock)
+            text = _info(event, self._lock, self.writer.section.lock)
             if isinstance(event, ev.Dithered):
                 self._lock = (event.dx, event.dy)
             if text:
@@ -107,7 +127,8 @@ class LivePHD2Log:
             self._pending = None
             section = section_of(reference.when, calibration, self.settings, exposure)
             lock = tuple(float(v) for v in reference.lock)
-            self.writer.begin(replace(section, lock=lock))
+            size = (int(reference.shape[1]), int(reference.shape[0]))
+            self.writer.begin(replace(section, lock=lock, frame_size=size))
             self.writer.info(f"new reference from {reference.source} for {reference.field}")
         return self.writer.section
 
@@ -121,26 +142,33 @@ class LivePHD2Log:
             error = STAR_LOWSNR if event.shift is not None else STAR_ERROR
             self.writer.drop(self._number, at, event.reason, error)
             return
-        dx, dy = event.shift.x - self._lock[0], event.shift.y - self._lock[1]
         sent = {p.axis: (p.sent_ms if p.direction else 0.0, p.direction) for p in event.corrections}
-        self.writer.step(section.axes.row(self._number, at, dx, dy, sent))
+        row = section.axes.row(self._number, at, event.dx, event.dy, sent)
+        if event.star is not None:
+            row = replace(row, mass=event.star.mass, snr=event.star.snr)
+        self.writer.step(row)
 
     def close(self) -> None:
         """End the open section, write ``Log closed at`` and close the file."""
-        if not self._failed:
-            try:
-                self.writer.close(time.time())
-            except OSError:
-                pass
-        self._stream.close()
+        try:
+            if self._lost:
+                self._reopen()
+            self.writer.close(time.time())
+        except (OSError, ValueError):
+            pass
+        try:
+            self._stream.close()
+        except (OSError, ValueError):
+            pass
 
 
-def _info(event: ev.Event, lock: tuple[float, float]) -> str:
-    """PHD2's INFO text for an event ('' for those it does not log)."""
-    if isinstance(event, ev.Dithered):
+def _info(event: ev.Event, offset: tuple[float, float], lock: tuple[float, float]) -> str:
+    """PHD2's INFO text for an event ('' for those it does not log); ``offset`` is the
+    lock's from the reference's before the event, ``lock`` the reference's (px)."""
+    if isinstance(event, ev.Dithered):  # PHD2: the move, then where the lock now is
         return (
-            f"DITHER by {event.dx - lock[0]:.3f}, {event.dy - lock[1]:.3f}, "
-            f"new lock pos = {event.dx:.3f}, {event.dy:.3f}"
+            f"DITHER by {event.dx - offset[0]:.3f}, {event.dy - offset[1]:.3f}, "
+            f"new lock pos = {lock[0] + event.dx:.3f}, {lock[1] + event.dy:.3f}"
         )
     if isinstance(event, ev.SettleBegin):
         return "SETTLING STATE CHANGE, Settling started"
@@ -155,6 +183,6 @@ def _info(event: ev.Event, lock: tuple[float, float]) -> str:
         return f"state {event.previous} -> {event.state}" + (
             f": {event.message}" if event.message else ""
         )
-    if isinstance(event, ev.Alert):
-        return f"{event.level.upper()}: {event.message}"
+    if isinstance(event, ev.Alert):  # the line says INFO already
+        return event.message if event.level == "info" else f"{event.level.upper()}: {event.message}"
     return ""

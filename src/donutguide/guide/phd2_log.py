@@ -137,7 +137,7 @@ class Section:
     axes: Axes
     plate_scale: float
     exposure_ms: float
-    declination: float
+    declination: float | None
     pier_side: str = "unknown"
     focal_length: float = 0.0
     binning: int = 1
@@ -181,7 +181,12 @@ def _header(section: Section) -> list[str]:
     width, height = section.frame_size
     pointing = (
         (f"RA = {section.ra:.2f} hr" if section.ra is not None else "RA = Unknown hr")
-        + f", Dec = {section.declination:.1f} deg, Hour angle = "
+        + (
+            f", Dec = {section.declination:.1f} deg"
+            if section.declination is not None
+            else ", Dec = Unknown deg"  # the mount did not say, nor the frames
+        )
+        + ", Hour angle = "
         + (f"{section.hour_angle:.2f} hr" if section.hour_angle is not None else "Unknown hr")
     )
     ra_move = section.min_move_ms * axes.x_rate / 1000.0

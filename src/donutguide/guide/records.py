@@ -40,7 +40,10 @@ class FrameRecord:
     in degrees and ``scale`` of the field against the reference), whether it was
     trusted (``ok``), and why not (``reason``); for a frame used, its error from the
     lock position along the mount's axes as the guider saw it (``ra_px``, ``dec_px``:
-    the calibration of its pointing, pier side included). Keyword-only: the columns
+    the calibration of its pointing, pier side included) and in the frame (``dx``,
+    ``dy``); ``used`` 1 when it was corrected from, 0 when measured but not (refused,
+    held back, not guiding), None when nothing was measured (unreadable, skipped);
+    ``settling`` 1 for a frame while settling. Keyword-only: the columns
     keep the order of the first logs, new ones last (added to an older log when it
     opens)."""
 
@@ -62,6 +65,10 @@ class FrameRecord:
     scale: float | None = None
     ra_px: float | None = None
     dec_px: float | None = None
+    dx: float | None = None
+    dy: float | None = None
+    used: int | None = None
+    settling: int | None = None
 
 
 @dataclass(frozen=True)

@@ -31,6 +31,7 @@ from donutguide.guide.records import (
     missing_columns,
     values,
 )
+from donutguide.guide.rms import counted, guide_rms
 
 __all__ = ["Store"]
 
@@ -147,28 +148,37 @@ class Store:
             self.connection.row_factory = None
 
     def summary(self, run: int | None = None) -> dict:
-        """Frames, rejections and RMS of the trusted shifts of a run (default: the last)."""
+        """A run's counts and RMS (default: the last run).
+
+        ``frames`` measured (trusted or not), ``rejected`` of them not trusted,
+        ``unmeasured`` files that gave no measurement (unreadable, skipped by an error),
+        ``guided`` the frames the RMS counts and ``rms_ra_px``, ``rms_dec_px``,
+        ``rms_px``: PHD2's RMS of their distances from the lock along the mount's axes
+        (`donutguide.guide.rms`; NaN for fewer than two frames).
+        """
         run = (
             run
             if run is not None
             else self.connection.execute("SELECT MAX(id) FROM runs").fetchone()[0]
         )
         rows = self.connection.execute(
-            "SELECT x, y, ok FROM frames WHERE run = ? AND x IS NOT NULL", (run,)
-        ).fetchall()
-        good = [(x, y) for x, y, ok in rows if ok]
-        rms = (sum(x * x + y * y for x, y in good) / len(good)) ** 0.5 if good else float("nan")
-        unmeasured = self.connection.execute(
-            "SELECT COUNT(*) FROM frames WHERE run = ? AND x IS NULL"
-            " AND COALESCE(reason, '') NOT LIKE 'reference%'",
+            "SELECT x, ok, used, settling, state, reason, ra_px, dec_px, similarity "
+            "FROM frames WHERE run = ? AND COALESCE(reason, '') != 'reference'",
             (run,),
-        ).fetchone()[0]
+        ).fetchall()
+        measured = [row for row in rows if _measured_row(*row[:3], row[8])]
+        good = [row for row in measured if row[1]]
+        rms = guide_rms((row[6], row[7]) for row in good if _guided(*row[1:6]))
+        nan = float("nan")
         return {
             "run": run,
-            "frames": len(rows),
-            "rejected": len(rows) - len(good),
-            "unmeasured": int(unmeasured),
-            "rms_px": rms,
+            "frames": len(measured),
+            "rejected": len(measured) - len(good),
+            "unmeasured": len(rows) - len(measured),
+            "guided": rms["count"],
+            "rms_ra_px": nan if rms["first"] is None else rms["first"],
+            "rms_dec_px": nan if rms["second"] is None else rms["second"],
+            "rms_px": nan if rms["total"] is None else rms["total"],
         }
 
     def close(self) -> None:
@@ -177,3 +187,15 @@ class Store:
             count = len(self.pending.waiting)
             self.on_problem(f"{count} write(s) to the guide log were lost: the disk stayed full")
         self.connection.close()
+
+
+def _measured_row(x, ok, used, similarity) -> bool:
+    """Whether a frame row holds a measurement (a log older than ``used``: its numbers)."""
+    return used is not None or x is not None or similarity is not None
+
+
+def _guided(ok, used, settling, state, reason) -> bool:
+    """Whether a trusted frame row counts in the RMS (an older log: by its state)."""
+    if used is None:  # a log older than the column: corrected from in these states
+        used = not reason and state in ("guiding", "pull-in")
+    return counted(bool(used), bool(settling))

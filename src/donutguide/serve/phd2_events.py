@@ -89,7 +89,7 @@ class Phd2Events:
         if self.state not in _GUIDING:
             star = _quality(event.star) if event.star is not None else {}
             return [m("LoopingExposures", event.wall, Frame=event.number, **star)]
-        dx, dy = event.shift.x - self.offset[0], event.shift.y - self.offset[1]
+        dx, dy = event.dx, event.dy  # from the lock in effect, as the guider had it
         distance = math.hypot(dx, dy)
         self.avg_dist += _AVERAGE * (distance - self.avg_dist)
         axes = {c.axis: c for c in event.corrections}

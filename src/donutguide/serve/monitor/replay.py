@@ -15,7 +15,15 @@ from pathlib import Path
 import numpy as np
 
 from donutguide.errors import InputError
-from donutguide.guide.events import Correction, Event, FrameMeasured, FrameRefused, StateChanged
+from donutguide.guide.events import (
+    Correction,
+    Event,
+    FrameMeasured,
+    FrameRefused,
+    SettleBegin,
+    SettleDone,
+    StateChanged,
+)
 from donutguide.measure.shift import Shift
 from donutguide.serve.monitor.state import MonitorState
 
@@ -115,16 +123,32 @@ def _frame_event(row: sqlite3.Row, corrections: list[sqlite3.Row], number: int, 
         for c in corrections
     )
     reason = row["reason"] or ""
+    used = _logged(row, "used")
+    if math.isnan(used):  # a log older than the column: corrected from in these states
+        used = not reason and (row["state"] or "") in ("guiding", "pull-in")
+    dx, dy = _logged(row, "dx"), _logged(row, "dy")
+    if math.isnan(dx) or math.isnan(dy):  # an older log: the lock was the reference's
+        dx, dy = shift.x, shift.y
     return FrameMeasured(
         **common,
         exposure=row["exposure"] or 0.0,
         shift=shift,
-        used=not reason,
+        used=bool(used),
         reason=reason,
         ra_px=ra_px,
         dec_px=dec_px,
+        dx=dx,
+        dy=dy,
         corrections=decided,
     )
+
+
+def _settle(row: sqlite3.Row, settling: bool) -> tuple[Event | None, bool]:
+    """The settle event to apply before a frame row (as the live run told it), if any."""
+    now = "settling" in row.keys() and bool(row["settling"])
+    if now == settling:
+        return None, settling
+    return (SettleBegin(0.0, 0.0, 0.0) if now else SettleDone(0)), now
 
 
 def _run_id(connection: sqlite3.Connection, run: int | None, path: Path) -> int:
@@ -183,7 +207,7 @@ def replay(
     along = _axes(settings)
     timeline = [(row["t"] or 0.0, 0, i, row) for i, row in enumerate(notes)]
     timeline += [(row["t_start"] or 0.0, 1, i, row) for i, row in enumerate(frames)]
-    previous, number = "waiting", 0
+    previous, number, settling = "waiting", 0, False
     for _, kind, _, row in sorted(timeline, key=lambda item: item[:3]):
         if kind == 0:
             current = row["state"] or previous
@@ -191,6 +215,9 @@ def replay(
             previous = current
         else:
             number += 1
+            settle, settling = _settle(row, settling)
+            if settle is not None:
+                state.apply(settle)
             event = _frame_event(row, corrections.get(row["id"], []), number, along)
         state.apply(event)
     state.apply(StateChanged("stopped", previous, "the end of the log"))

@@ -36,6 +36,7 @@ from donutguide.guide.events import (
     Settling,
     StateChanged,
 )
+from donutguide.guide.rms import counted, guide_rms
 
 __all__ = ["MonitorState", "state_label"]
 
@@ -63,21 +64,21 @@ def _applied(correction: Correction) -> float:
     return sign * correction.applied_ms
 
 
-def _spread(values: list[float]) -> float | None:
-    """Standard deviation about the mean (PHD2's RMS), None for fewer than two values."""
-    return float(np.std(values)) if len(values) >= 2 else None
-
-
 def _rms(records: list[dict]) -> dict:
-    """RMS of the trusted, used, settled frames: RA, Dec, total and x, y (px)."""
-    used = [r for r in records if r["used"] and not r["settling"] and r["x"] is not None]
-    result = {"count": len(used)}
-    for key in ("ra", "dec", "x", "y"):
-        result[key] = _spread([r[key] for r in used if r[key] is not None])
-    for key, pair in (("total", ("ra", "dec")), ("total_xy", ("x", "y"))):
-        first, second = (result[name] for name in pair)
-        result[key] = math.hypot(first, second) if None not in (first, second) else None
-    return result
+    """PHD2's RMS (`donutguide.guide.rms`) of the frames guided on: RA, Dec and their
+    total along the mount's axes, and x, y (from the lock in effect) and theirs (px)."""
+    used = [r for r in records if counted(r["used"], r["settling"]) and r["x"] is not None]
+    mount = guide_rms((r["ra"], r["dec"]) for r in used)
+    frame = guide_rms((r["dx"], r["dy"]) for r in used)
+    return {
+        "count": len(used),
+        "ra": mount["first"],
+        "dec": mount["second"],
+        "total": mount["total"],
+        "x": frame["first"],
+        "y": frame["second"],
+        "total_xy": frame["total"],
+    }
 
 
 class MonitorState:
@@ -161,6 +162,7 @@ class MonitorState:
         axes = {c.axis: c for c in event.corrections}
         record = {"refused": False, "used": bool(event.used), "reason": event.reason}
         record.update(ra=_number(event.ra_px), dec=_number(event.dec_px))
+        record.update(dx=_number(event.dx), dy=_number(event.dy))
         for axis in ("ra", "dec"):
             correction = axes.get(axis)
             record[f"{axis}_ms"] = _applied(correction) if correction else 0.0
@@ -171,6 +173,7 @@ class MonitorState:
 
     def _refused(self, event: FrameRefused) -> None:
         record = {"refused": True, "used": False, "reason": event.reason, "ra": None, "dec": None}
+        record.update(dx=None, dy=None)
         record.update(ra_ms=0.0, dec_ms=0.0, ra_requested_ms=0.0, dec_requested_ms=0.0)
         self._frame(event, record)
         message = getattr(event, "message", "")  # a frame skipped by an error says why

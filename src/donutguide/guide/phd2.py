@@ -88,8 +88,25 @@ def _periods(store: Store, run: int, base: Calibration, frames: list) -> list[tu
 
 
 def _step(number: int, at: float, frame, pulses: dict, axes) -> StepRow:
+    """A trusted frame's row: its distance from the lock in effect (``dx``, ``dy`` as the
+    guider measured it; a log older than them: the shift, the lock the reference's)."""
     sent = {axis: (float(p["sent_ms"] or 0.0), p["direction"]) for axis, p in pulses.items()}
-    return axes.row(number, at, frame["x"], frame["y"], sent)
+    dx, dy = _column(frame, "dx"), _column(frame, "dy")
+    if dx is None or dy is None:
+        dx, dy = frame["x"], frame["y"]
+    return axes.row(number, at, dx, dy, sent)
+
+
+def _column(frame, name: str):
+    """A frame row's ``name``, None where the log is older than the column."""
+    return frame[name] if name in frame.keys() else None
+
+
+def _drop_code(frame) -> int:
+    """PHD2's error code of a frame not used: no measurement at all, or one not trusted
+    (a refused frame whose shift was not a number has no x either, but was measured)."""
+    measured = _column(frame, "used") is not None or frame["x"] is not None
+    return STAR_LOWSNR if measured else STAR_ERROR
 
 
 def _write_period(writer, section, frames, events, pulses, epoch) -> int:
@@ -105,10 +122,10 @@ def _write_period(writer, section, frames, events, pulses, epoch) -> int:
             continue  # the reference frame itself: nothing measured
         number += 1
         at = when - section.started
-        if frame["x"] is None:
-            writer.drop(number, at, frame["reason"] or "frame not measured", STAR_ERROR)
-        elif not frame["ok"]:
-            writer.drop(number, at, frame["reason"] or "shift not trusted", STAR_LOWSNR)
+        if not frame["ok"] or frame["x"] is None:
+            code = _drop_code(frame)
+            words = "shift not trusted" if code == STAR_LOWSNR else "frame not measured"
+            writer.drop(number, at, frame["reason"] or words, code)
         else:
             writer.step(_step(number, at, frame, pulses.get(frame["id"], {}), section.axes))
     for _, text in pending:

@@ -1,0 +1,38 @@
+"""The live PHD2 log and the export of the same run's log agree on every frame's row:
+the distance from the lock in effect (a dither moves it), and the drop codes."""
+
+from __future__ import annotations
+
+import re
+
+from donutguide.guide.phd2 import export_phd2
+from donutguide.guide.phd2_live import LivePHD2Log
+from donutguide.guide.settle import Settle
+from tests.guide.test_remote import Rig
+
+
+def _rows(text: str) -> list[list[str]]:
+    """Each frame row's columns: number, dx, dy for a guided one; number, code for a DROP."""
+    rows = []
+    for line in text.splitlines():
+        if not re.match(r"\d+,", line):
+            continue
+        cells = line.split(",")
+        rows.append([cells[0], cells[17]] if cells[2] == '"DROP"' else [cells[0], *cells[3:5]])
+    return rows
+
+
+def test_the_live_log_and_the_export_give_the_same_rows_after_a_dither(tmp_path):
+    rig = Rig(tmp_path)
+    live = LivePHD2Log(tmp_path, {"control": {}, "optics": {"plate_scale": 1.0}})
+    rig.guider.events.subscribe(live)
+    rig.frames(10)
+    rig.ask(rig.control.dither, 5.0, False, Settle(pixels=1.0, time=20.0, timeout=200.0))
+    rig.frames(6)
+    live.close()
+    exported = tmp_path / "export.txt"
+    export_phd2(rig.guider.store, exported, plate_scale=1.0)
+    seen, made = _rows(live.path.read_text()), _rows(exported.read_text())
+    assert len(seen) >= 15 and seen == made
+    after = [row for row in seen[-4:] if len(row) == 3]
+    assert after and all(abs(float(dx)) < 1.0 and abs(float(dy)) < 1.0 for _, dx, dy in after)

@@ -24,7 +24,9 @@ def _rows(text: str) -> list[list[str]]:
 
 def test_the_live_log_and_the_export_give_the_same_rows_after_a_dither(tmp_path):
     rig = Rig(tmp_path)
-    live = LivePHD2Log(tmp_path, {"control": {}, "optics": {"plate_scale": 1.0}})
+    search = rig.guider.settings.max_shift
+    logged = {"control": {}, "optics": {"plate_scale": 1.0}, "max_shift": search}
+    live = LivePHD2Log(tmp_path, logged)
     rig.guider.events.subscribe(live)
     rig.frames(10)
     rig.ask(rig.control.dither, 5.0, False, Settle(pixels=1.0, time=20.0, timeout=200.0))
@@ -34,5 +36,7 @@ def test_the_live_log_and_the_export_give_the_same_rows_after_a_dither(tmp_path)
     export_phd2(rig.guider.store, exported, plate_scale=1.0)
     seen, made = _rows(live.path.read_text()), _rows(exported.read_text())
     assert len(seen) >= 15 and seen == made
+    for text in (live.path.read_text(), exported.read_text()):  # the search, not 0
+        assert f"Search region = {search:.0f} px" in text and search > 0
     after = [row for row in seen[-4:] if len(row) == 3]
     assert after and all(abs(float(dx)) < 1.0 and abs(float(dy)) < 1.0 for _, dx, dy in after)

@@ -121,7 +121,11 @@ def _phd2_log(config: Config, settings: GuideSettings) -> LivePHD2Log | None:
     """PHD2's guide log in the run folder (``run.phd2_log``), or None (said why)."""
     if not config.run.phd2_log:
         return None
-    logged = {"control": dataclasses.asdict(settings.control), "optics": dict(settings.optics)}
+    logged = {
+        "control": dataclasses.asdict(settings.control),
+        "optics": dict(settings.optics),
+        "max_shift": settings.max_shift,
+    }
     try:
         log = LivePHD2Log(config.run.folder, logged)
     except (InputError, OSError) as error:

@@ -56,6 +56,7 @@ def section_of(
         min_move_ms=float(control.get("deadband_ms", 0.0)),
         max_ms=(longest, longest),
         dec_mode=DEC_MODES.get(control.get("dec_guiding", "both"), "Auto"),
+        search_region=float(settings.get("max_shift") or 0.0),
     )
 
 

@@ -130,7 +130,8 @@ class Section:
     """What the header of one guiding period says.
 
     ``hour_angle`` in hours and ``ra`` in hours are None when the mount did not
-    say; ``focal_length`` (mm) 0 when not known, as PHD2 writes it unset.
+    say; ``focal_length`` (mm) 0 when not known, as PHD2 writes it unset;
+    ``search_region`` the largest shift searched for (px).
     """
 
     started: float
@@ -153,6 +154,7 @@ class Section:
     ra: float | None = None
     hour_angle: float | None = None
     lock: tuple[float, float] = (0.0, 0.0)
+    search_region: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -197,7 +199,7 @@ def _header(section: Section) -> list[str]:
         "Guide-frame time lapse = 0, Server disabled",
         f"Pixel scale = {section.plate_scale:.2f} arc-sec/px, Binning = {section.binning}, "
         f"Focal length = {section.focal_length:.0f} mm",
-        "Search region = 0 px, Star mass tolerance = disabled",
+        f"Search region = {section.search_region:.0f} px, Star mass tolerance = disabled",
         f"Camera = {section.camera}, full size = {width} x {height}, no dark, no defect map",
         f"Exposure = {section.exposure_ms:.0f} ms",
         f"Mount = {section.mount}, connected, guiding "

@@ -9,12 +9,16 @@ import re
 import sqlite3
 import time
 
+import numpy as np
 import pytest
 
 from donutguide import InputError
+from donutguide.guide import events as ev
+from donutguide.guide.journal import Journal
 from donutguide.guide.phd2 import export_phd2
 from donutguide.guide.records import CorrectionRecord, EventRecord, FrameRecord, PointingRecord
 from donutguide.guide.store import Store
+from donutguide.measure.shift import Shift
 
 
 def test_rows_are_committed_at_once_and_survive_reopening(tmp_path):
@@ -185,3 +189,22 @@ def test_phd2_export_stamps_local_time_as_phd2_does(tmp_path, monkeypatch):
     text = (tmp_path / "phd2.txt").read_text()
     assert "Guiding Begins at 2023-11-14 19:13:20" in text
     assert "Guiding Ends at 2023-11-14 19:14:20" in text  # the end of the last exposure
+
+
+def test_a_refused_frame_is_counted_as_not_trusted_and_an_unreadable_file_apart(tmp_path):
+    store = Store(tmp_path / "guide.sqlite")
+    store.start_run({})
+    journal = Journal(store, lambda: "guiding")
+    for k, (x, y) in enumerate([(0.1, 0.0), (-0.1, 0.2), (0.3, -0.2)], start=1):
+        journal(ev.FrameMeasured(k, store.reserve_frame(), f"{k}.fits", k, 1.0, "guiding",
+                                 Shift(x, y), ra_px=x, dec_px=y))  # fmt: skip
+    nothing = Shift(math.nan, math.nan, ok=False, reason="no clear peak")
+    journal(ev.FrameRefused(4, store.reserve_frame(), "4.fits", 4.0, "guiding", "no clear peak",
+                            nothing))  # fmt: skip
+    journal(ev.FrameRefused(5, store.reserve_frame(), "5.fits", 5.0, "guiding", "unreadable"))
+    summary = store.summary()
+    assert (summary["frames"], summary["rejected"], summary["unmeasured"]) == (4, 1, 1)
+    assert summary["guided"] == 3
+    ra, dec = [0.1, -0.1, 0.3], [0.0, 0.2, -0.2]
+    assert summary["rms_px"] == pytest.approx(math.hypot(np.std(ra), np.std(dec)))
+    store.close()

@@ -7,20 +7,9 @@ import socket
 import time
 
 from tests.guide.simulated import SimulatedGuiding, free_port
-from tests.serve.phd2_wire import call_once
+from tests.serve.phd2_wire import call_once, welcomed
 
 LIMIT = 64  # the guider's file descriptors (it uses about 16 with its servers)
-
-
-def _welcomed(port: int, kept: list[socket.socket]) -> bool:
-    """One more client, kept open; whether the server told it the version."""
-    sock = socket.create_connection(("127.0.0.1", port), timeout=10)
-    sock.settimeout(3.0)
-    kept.append(sock)
-    try:
-        return b'"Version"' in sock.recv(4096)
-    except TimeoutError:
-        return False
 
 
 def _frames_after(guiding: SimulatedGuiding, count: int, timeout: float = 90.0) -> None:
@@ -40,7 +29,7 @@ def test_out_of_descriptors_the_server_and_the_camera_say_so_once_and_resume(tmp
         guiding.wait_for(3)
         kept: list[socket.socket] = []
         try:
-            while _welcomed(port, kept):
+            while welcomed(port, kept):
                 assert len(kept) < LIMIT, "the descriptor limit was never reached"
             deadline = time.monotonic() + 30
             while "cannot save a frame" not in guiding.output():

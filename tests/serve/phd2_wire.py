@@ -6,7 +6,7 @@ import json
 import socket
 import time
 
-__all__ = ["Wire", "call_once"]
+__all__ = ["Wire", "call_once", "welcomed"]
 
 
 class Wire:
@@ -81,3 +81,15 @@ def call_once(port: int, method: str, params=None, request_id="1") -> dict:
         return wire.call(method, params, request_id)
     finally:
         wire.close()
+
+
+def welcomed(port: int, kept: list[socket.socket]) -> bool:
+    """Connect one more client and keep it open (in ``kept``); whether the server told it
+    the version within a few seconds (False: it accepted no more)."""
+    sock = socket.create_connection(("127.0.0.1", port), timeout=10)
+    sock.settimeout(3.0)
+    kept.append(sock)
+    try:
+        return b'"Version"' in sock.recv(4096)
+    except TimeoutError:
+        return False

@@ -16,7 +16,7 @@ import pytest
 from donutguide.guide import events as ev
 from donutguide.serve.phd2_server import MAX_REQUEST, Phd2Server
 from tests.serve.fake_control import FakeControl
-from tests.serve.phd2_wire import Wire, call_once
+from tests.serve.phd2_wire import Wire, call_once, welcomed
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -110,7 +110,7 @@ def test_out_of_file_descriptors_the_server_says_so_once_and_serves_again_after(
     clients: list[socket.socket] = []
     try:
         port = int(process.stdout.readline())
-        while _connected_and_kept(port, clients) and len(clients) < 200:
+        while welcomed(port, clients) and len(clients) < 200:
             pass
         assert len(clients) < 200, "the descriptor limit was never reached"
         first = Wire(port)  # one more waits in the backlog
@@ -129,14 +129,3 @@ def test_out_of_file_descriptors_the_server_says_so_once_and_serves_again_after(
     assert "Traceback" not in errors
     assert errors.count("cannot accept a connection") == 1, errors
     assert "Too many open files" in errors and "accepting connections again" in errors
-
-
-def _connected_and_kept(port: int, clients: list[socket.socket]) -> bool:
-    """Connect one more client and keep it; whether the server still welcomed it."""
-    sock = socket.create_connection(("127.0.0.1", port), timeout=10)
-    sock.settimeout(2.0)
-    clients.append(sock)
-    try:
-        return b'"Version"' in sock.recv(4096)
-    except TimeoutError:
-        return False

@@ -29,15 +29,26 @@ def test_frames_that_ended_long_ago_are_skipped_as_stale_said_once_and_the_newes
         while guiding.output().count("stale:") < 4:
             assert time.monotonic() < deadline, guiding.output()
             time.sleep(0.2)
-        for k in range(2):
+        for k in range(3):  # a few in time (a cadence of 1 s learned)...
             write(watched / f"c-{k}.fits", frame, _header(time.time()))
             time.sleep(1.0)
-        guiding.wait_for(3)
+        guiding.wait_for(4)
+        now = time.time()
+        for k in range(2):  # ...between stale ones: still behind
+            write(watched / f"d-{k}.fits", frame, _header(now - 11.0 + k))
+        while guiding.output().count("stale:") < 6:
+            assert time.monotonic() < deadline, guiding.output()
+            time.sleep(0.2)
+        for k in range(3, 8):
+            write(watched / f"c-{k}.fits", frame, _header(time.time()))
+            time.sleep(1.0)
+        guiding.wait_for(9)
     output = guiding.output()
     names = sorted(f.rsplit("/", 1)[-1] for (f,) in guiding.rows("SELECT file FROM frames"))
-    assert names == ["a-reference.fits", "c-0.fits", "c-1.fits"]  # the stale ones not guided on
+    assert names == ["a-reference.fits"] + [f"c-{k}.fits" for k in range(8)]  # no stale one
     assert output.count("behind its camera") == 1, output  # said once, not every frame
-    assert "caught up with the camera: 4 stale frame(s) were skipped" in output
+    assert output.count("caught up with the camera") == 1, output
+    assert "caught up with the camera: 6 stale frame(s) were skipped" in output
     warned = guiding.rows("SELECT message FROM events WHERE message LIKE '%behind its camera%'")
     assert len(warned) == 1  # in the log as well as on the console
     assert "Traceback" not in output

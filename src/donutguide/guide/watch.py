@@ -10,7 +10,8 @@ skipped.
 A guider that falls behind its camera (frames coming faster than it measures them)
 says so once (an alert, and the console) and measures the newest frames: a frame
 that ended more than two cadences and `_BEHIND_LEAST` s ago is stale (newer ones
-are waiting), skipped unmeasured, never corrected from. It says when it has caught up.
+are waiting), skipped unmeasured, never corrected from. It says when it has caught up
+(`_CAUGHT_UP` frames in a row in time), not at every fresh frame between stale ones.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ _CADENCE_FRAMES = 5
 _QUIET_CADENCES = 5  # no file for this many cadences (and at least _QUIET_LEAST s) is said
 _QUIET_LEAST = 60.0
 _BEHIND_LEAST = 2.0  # s of lag beyond two cadences before a frame is too old to measure
+_CAUGHT_UP = 5  # frames in a row measured in time: the guider has caught up (said once)
 
 
 def _file_start(arrival: Arrival) -> float:
@@ -70,6 +72,7 @@ class _Night:
         self.folder_there = True
         self.silence_told = False
         self.stale = 0  # frames skipped since the guider fell behind
+        self.fresh = 0  # frames in a row measured in time
         self.behind_told = False
 
     def say(self, message: str) -> None:
@@ -174,14 +177,15 @@ class _Night:
         end = start + (arrival.exposure or 0.0)
         lag, cadence = time.time() - end, self.guider.cadence
         if end < self.started or lag <= 2.0 * cadence + _BEHIND_LEAST:  # before: held
-            if self.behind_told:
+            self.fresh += 1
+            if self.behind_told and self.fresh >= _CAUGHT_UP:
                 self.say(
                     f"caught up with the camera: {self.stale} stale frame(s) were skipped; "
                     f"measuring every frame again ({lag:.1f} s behind)"
                 )
                 self.behind_told, self.stale = False, 0
             return 0.0
-        self.stale += 1
+        self.stale, self.fresh = self.stale + 1, 0
         if not self.behind_told:
             self.behind_told = True
             message = (

@@ -12,6 +12,7 @@ __all__ = [
     "DEC_GUIDING",
     "DEFAULT_CADENCE",
     "DEFAULT_MAX_SHIFT",
+    "STAR_LOST",
     "ControlSettings",
     "GuideSettings",
 ]
@@ -20,6 +21,7 @@ DEFAULT_CADENCE = 60.0  # s between exposure starts until the frames tell (a typ
 DEFAULT_MAX_SHIFT = 50.0  # px of star motion searched for: guiding never needs more
 
 DEC_GUIDING = ("both", "north", "south", "off")
+STAR_LOST = ("reacquire", "wait")
 
 
 @dataclass(frozen=True)
@@ -58,6 +60,12 @@ class ControlSettings:
         Frames between dithers when no imaging program asks for them (0: never).
     dither_amount : float
         The largest dither offset along each mount axis, px.
+    max_dither : float
+        The largest dither amount a client may ask for, px; a larger one is refused.
+    star_lost : str
+        When the stars of a reference taken tonight are gone from several frames in a
+        row: ``"reacquire"`` takes the frame as the new reference (with a warning),
+        ``"wait"`` waits for them to come back. Either way it is said.
     max_rotation : float
         Degrees the field may turn since the reference before the guider says so
         (again at twice as much, four times..., and when it is back); 0: never.
@@ -78,11 +86,15 @@ class ControlSettings:
     dither_every: int = 0
     dither_amount: float = 5.0
     max_rotation: float = 0.5
+    max_dither: float = 20.0
+    star_lost: str = "reacquire"
 
     def __post_init__(self) -> None:
-        if self.dec_guiding not in DEC_GUIDING:
-            msg = f"dec_guiding must be one of {', '.join(DEC_GUIDING)}, not {self.dec_guiding!r}"
-            raise ValueError(msg)
+        for name, allowed in (("dec_guiding", DEC_GUIDING), ("star_lost", STAR_LOST)):
+            if getattr(self, name) not in allowed:
+                given = getattr(self, name)
+                msg = f"{name} must be one of {', '.join(allowed)}, not {given!r}"
+                raise ValueError(msg)
 
 
 @dataclass(frozen=True)

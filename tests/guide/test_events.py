@@ -111,7 +111,7 @@ def test_the_mount_lost_and_back_are_told_and_logged(tmp_path):
     _, camera, guider = _rig(tmp_path)
     camera.mount = opener.mount
     guider.mount = mount
-    mount.listen(guider._heard)
+    mount.listen(guider.watch.heard)
     events = _heard(guider)
     _run(camera, guider, 3)
     opener.mount.down = True
@@ -141,7 +141,7 @@ class _Talking(SimulatedMount):
 def test_the_drivers_words_are_an_alert(tmp_path):
     _, _, guider = _rig(tmp_path)
     guider.mount = _Talking()
-    guider.mount.listen(guider._heard)
+    guider.mount.listen(guider.watch.heard)
     events = _heard(guider)
     guider.relay()
     guider.relay()
@@ -165,7 +165,7 @@ def test_requests_run_on_the_loops_thread_at_the_next_frame(tmp_path):
     assert not asked["pause"].done()  # nothing runs until the loop gets to it
     ((step, _),) = _run(camera, guider, 1)
     assert asked["pause"].result(timeout=0) == threading.get_ident()
-    assert step.state.value == "paused" and not step.pulses
+    assert step.paused and not step.pulses
     with pytest.raises(ZeroDivisionError):
         asked["bad"].result(timeout=0)
     with pytest.raises(TypeError, match="callable"):

@@ -115,7 +115,7 @@ def test_paused_guiding_measures_but_sends_nothing(tmp_path):
     paused = _run(camera, guider, 3)
     assert all(s.shift.ok and not s.pulses for s, _ in paused)
     guider.resume()
-    assert guider.state is not GuiderState.PAUSED
+    assert not guider.paused and guider.state is GuiderState.GUIDING
     assert any(s.pulses for s, _ in _run(camera, guider, 4))
 
 

@@ -77,6 +77,7 @@ def calibrate(
             guide_rates=rates,
             binning_keyword=settings.keywords.binning,
             report=say,
+            max_pulse_ms=settings.control.max_pulse_ms,
         )
     except (CalibrationError, MountError) as error:
         raise fail(f"calibration failed: {error}") from None

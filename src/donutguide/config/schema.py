@@ -35,7 +35,7 @@ from donutguide.config.checks import (
 )
 from donutguide.config.tables import BACKENDS, INDI_ADDRESS, INDI_DEVICE, KeywordConfig
 from donutguide.measure.options import ESTIMATORS, REFINEMENTS, MeasureOptions
-from donutguide.settings import DEC_GUIDING, ControlSettings
+from donutguide.settings import DEC_GUIDING, STAR_LOST, ControlSettings
 
 __all__ = ["schema"]
 
@@ -52,6 +52,7 @@ _CONTROL_BOUNDS = {
     ),
     "dither_amount": POSITIVE,
     "max_rotation": NONNEGATIVE,
+    "max_dither": POSITIVE,
 }
 _CONTROL_WHAT = {
     "proportional": "PID proportional gains (ra, dec)",
@@ -65,7 +66,10 @@ _CONTROL_WHAT = {
         "sigmas; an error within this many of its measurement's uncertainty is not "
         "corrected (0 = never held for noise)"
     ),
-    "max_pulse_ms": "ms; the longest pulse sent (longer requests are clamped)",
+    "max_pulse_ms": (
+        "ms; the longest pulse sent (a longer correction is clamped and logged so; a dither "
+        "or calibration move is split into pulses this long)"
+    ),
     "pull_in_frames": "frames after a new reference corrected at full gain",
     "outlier_factor": "a shift this many times the recent scatter off is held back once",
     "outlier_floor_ms": "ms; deviations smaller than this are never outliers",
@@ -74,6 +78,11 @@ _CONTROL_WHAT = {
     "dec_guiding": 'Dec pulses: "both", "north" or "south" only, or "off"',
     "dither_every": "frames between dithers when no imaging program asks (0 = never)",
     "dither_amount": "px; the largest dither offset along each mount axis",
+    "max_dither": "px; the largest dither amount an imaging program may ask for (more is refused)",
+    "star_lost": (
+        'stars of tonight\'s reference gone for 3 frames: "reacquire" (the frame becomes the '
+        'reference, with a warning) or "wait" (for them to come back)'
+    ),
     "max_rotation": (
         "deg the field may turn since the reference before it is said (polar misalignment, "
         'a rotator, a flip; measured with measure.refine = "pixels", the default; 0 = never)'
@@ -116,7 +125,12 @@ _MEASURE_WHAT = {
     ),
 }
 _EXAMPLES = {"pe_period": "480.0", "guide_point": "[1023.5, 1023.5]"}
-_CHOICES = {"estimator": ESTIMATORS, "dec_guiding": DEC_GUIDING, "refine": REFINEMENTS}
+_CHOICES = {
+    "estimator": ESTIMATORS,
+    "dec_guiding": DEC_GUIDING,
+    "refine": REFINEMENTS,
+    "star_lost": STAR_LOST,
+}
 
 
 def _for_type(hint, bound: Bound, name: str) -> Key:

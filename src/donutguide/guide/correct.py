@@ -1,6 +1,6 @@
 """From one trusted frame's error (the stars' distance from the lock position) to
-pulses: the controller decides, the mount acts, and each axis's `Correction` says
-what was asked and what was done."""
+pulses: the controller decides, the pulses pass the `Gate` to the mount, and each
+axis's `Correction` says what was asked and what was done."""
 
 from __future__ import annotations
 
@@ -9,7 +9,8 @@ import numpy as np
 from donutguide.guide.calibration import Calibration
 from donutguide.guide.control import AxisDecision, Controller
 from donutguide.guide.events import Correction
-from donutguide.mounts.base import Direction, Mount, Pulse
+from donutguide.guide.gate import Gate, Refused
+from donutguide.mounts.base import Pulse
 
 __all__ = ["correct", "px_per_ms", "sigmas_in_ms"]
 
@@ -30,7 +31,7 @@ def sigmas_in_ms(calibration: Calibration, sigma: tuple[float, float]) -> np.nda
 def correct(
     controller: Controller,
     calibration: Calibration,
-    mount: Mount,
+    gate: Gate,
     error: tuple[float, float],
     timing: tuple[float, float, float],
     sigma: tuple[float, float] = (0.0, 0.0),
@@ -38,8 +39,12 @@ def correct(
     """Decide and send the pulses for ``error``, the stars' distance (x, y px) from the
     lock position in a trusted frame, known to ``sigma`` (x, y px); ``timing`` is the
     frame's start, its exposure and the cadence (s). Returns the decisions, the pulses
-    (None where none was needed) and what each axis did."""
+    (None where none was needed) and what each axis did. An error that is not finite
+    is refused (`Refused`) before the controller hears of it."""
     t_start, exposure, cadence = timing
+    if not all(np.isfinite(error)):
+        msg = f"refused to correct an error of ({error[0]}, {error[1]}) px: not a finite number"
+        raise Refused(msg)
     errors = calibration.to_mount(error)
     next_start = t_start + cadence
     decisions = controller.decide(
@@ -49,14 +54,18 @@ def correct(
         next_start + exposure,
         sigmas_in_ms(calibration, sigma),
     )
+    limits = gate.limits()
+    for name, decision in zip(_AXES, decisions, strict=True):  # both pass, or neither goes
+        if decision.requested_ms != 0.0:
+            gate.check(name, decision.requested_ms, limits, "guide")
     scale = px_per_ms(calibration)
     pulses, corrections = [], []
     for axis, (name, decision) in enumerate(zip(_AXES, decisions, strict=True)):
         pulse = None
         if decision.requested_ms != 0.0:
-            direction = Direction.of(name, decision.requested_ms)
-            pulse = mount.pulse_guide(direction, abs(decision.requested_ms))
-            controller.axes[axis].applied(direction.sign * pulse.applied_ms)
+            pulse = gate.pulse(name, decision.requested_ms, source="guide")
+        if pulse is not None:
+            controller.axes[axis].applied(pulse.direction.sign * pulse.applied_ms)
         pulses.append(pulse)
         corrections.append(_correction(name, decision, pulse, float(scale[axis])))
     return tuple(decisions), tuple(pulses), tuple(corrections)

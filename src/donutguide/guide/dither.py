@@ -3,7 +3,8 @@
 PHD2's rule: an offset of ``amount`` × U(−1, 1) px along each mount axis (RA
 only when asked), turned into camera pixels through the calibration. Every
 offset is taken from the *original* lock position, so a night of dithers
-scatters the stars about the first reference instead of walking away from it.
+scatters the stars about the first reference instead of walking away from it;
+an RA-only dither keeps the Dec offset in force (the mount is sent no Dec pulse).
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ def dither_offset(
     rng: np.random.Generator,
     *,
     ra_only: bool = False,
+    keep: LockOffset | None = None,
 ) -> LockOffset:
     """A new lock offset from the original lock position: PHD2's random dither.
 
@@ -50,6 +52,9 @@ def dither_offset(
     rng : numpy.random.Generator
     ra_only : bool
         Keep Dec where it is (offset along RA only).
+    keep : LockOffset or None
+        The lock offset in force, whose Dec part an RA-only dither keeps (None: the
+        original lock's, 0).
     """
     if isinstance(amount, bool) or not isinstance(amount, (int, float)):
         msg = f"dither amount must be a number of pixels, got {amount!r}"
@@ -57,9 +62,13 @@ def dither_offset(
     if not math.isfinite(amount) or amount <= 0:
         msg = f"dither amount must be positive and finite, got {amount!r} px"
         raise InputError(msg)
-    ra = amount * rng.uniform(-1.0, 1.0)
-    dec = 0.0 if ra_only else amount * rng.uniform(-1.0, 1.0)
     axes = calibration.matrix / np.linalg.norm(calibration.matrix, axis=0)
+    ra = amount * rng.uniform(-1.0, 1.0)
+    if ra_only:
+        kept = keep or LockOffset()
+        dec = float(np.linalg.solve(axes, [kept.dx, kept.dy])[1])
+    else:
+        dec = amount * rng.uniform(-1.0, 1.0)
     dx, dy = axes @ np.array([ra, dec])
     return LockOffset(float(dx), float(dy))
 

@@ -36,10 +36,12 @@ __all__ = [
     "FrameRefused",
     "MountBack",
     "MountLost",
+    "PulsesSent",
     "ReferenceChanged",
     "SettleBegin",
     "SettleDone",
     "Settling",
+    "StarLost",
     "StateChanged",
     "Subscription",
 ]
@@ -70,7 +72,8 @@ class Correction:
     ``sent_ms`` and ``applied_ms`` are magnitudes; ``direction`` is ``"N"``, ``"S"``,
     ``"E"``, ``"W"`` or ``""`` when no pulse was sent; ``guide_px`` is the star motion
     the request stands for along that axis (px, signed as the error it corrects:
-    ``requested_ms`` times the calibration's px per ms along the axis).
+    ``requested_ms`` times the calibration's px per ms along the axis); ``source`` is
+    what asked for the pulse: ``"guide"`` (the control), ``"dither"``, ``"calibration"``...
     """
 
     axis: str
@@ -82,6 +85,7 @@ class Correction:
     clamped: bool = False
     note: str = ""
     guide_px: float = 0.0
+    source: str = "guide"
 
 
 @dataclass(frozen=True)
@@ -175,6 +179,24 @@ class Dithered(Event):
     dx: float
     dy: float
     ra_only: bool = False
+
+
+@dataclass(frozen=True)
+class PulsesSent(Event):
+    """Pulses not tied to a frame (a dither's move...), one `Correction` each, by ``source``."""
+
+    source: str
+    corrections: tuple[Correction, ...] = ()
+
+
+@dataclass(frozen=True)
+class StarLost(Event):
+    """The stars of a reference confirmed tonight are gone from ``frames`` frames in a row;
+    ``policy`` is what the guider does (``"wait"`` or ``"reacquire"``)."""
+
+    message: str
+    frames: int = 0
+    policy: str = "reacquire"
 
 
 @dataclass(frozen=True)

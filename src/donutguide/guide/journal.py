@@ -1,7 +1,8 @@
 """The guide log as the first subscriber of the guider's events.
 
 `Journal` turns each event into the log's records: a measured or refused frame
-into its frame row with its corrections (one transaction), a new reference taken
+into its frame row with its corrections (one transaction), pulses not tied to a
+frame (`PulsesSent`: a dither's move) into correction rows of their own, a new reference taken
 from a frame into that frame's row, and every event with a message into a row of
 the events table.
 """
@@ -11,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import json
 from collections.abc import Callable
+from dataclasses import replace
 
 from donutguide.guide.events import (
     Alert,
@@ -20,6 +22,7 @@ from donutguide.guide.events import (
     FrameRefused,
     MountBack,
     MountLost,
+    PulsesSent,
     ReferenceChanged,
     StateChanged,
 )
@@ -62,6 +65,9 @@ class Journal:
             self._frame(event, 1, event.exposure, event.shift, event.corrections, along)
         elif isinstance(event, FrameRefused):
             self._frame(event, 0, event.exposure, event.shift, ())
+        elif isinstance(event, PulsesSent):
+            rows = [replace(correction_record(c), t=event.when) for c in event.corrections]
+            self.store.write_pulses(rows)
         message = event.message if isinstance(event, _SAID) else ""
         if message:
             record = EventRecord(self.store.run, event.when, event.wall, self.state(), message)

@@ -3,7 +3,9 @@
 The camera software keeps exposing into the watched folder. The first frame
 is the reference; after each pulse the mount is waited for, and the first
 frame that started after the pulse ended (plus the settle time) gives the star
-position. `calibrate` does the pulsing pattern and the checks.
+position. `calibrate` does the pulsing pattern and the checks. The pulses pass the
+`Gate` like every other: a step longer than the mount's maximum pulse is sent as
+several pulses, one after the other, each told to ``report`` as a correction.
 """
 
 from __future__ import annotations
@@ -17,6 +19,8 @@ from dataclasses import replace
 import numpy as np
 
 from donutguide.guide.calibration import Calibration, CalibrationError, calibrate
+from donutguide.guide.events import Correction
+from donutguide.guide.gate import Gate, GateLimits
 from donutguide.guide.watch import exposure_start
 from donutguide.mounts.base import SIDEREAL_ARCSEC_PER_S, Direction, Mount
 from donutguide.reference import Reference
@@ -75,16 +79,31 @@ def suggested_pulse_ms(
     return float(np.clip(round(walk_px / (pulses * px_per_ms), -1), 50.0, 5000.0))
 
 
-def _stepper(mount: Mount, frames: _Frames, reference: Reference, settle: float, report):
+def _told(report: Callable[[str], None]):
+    """What the gate tells of a step's pulses, as ``report`` lines (the corrections)."""
+
+    def tell(source: str, corrections: tuple[Correction, ...]) -> None:
+        for c in corrections:
+            report(
+                f"  {source} pulse {c.direction or '-'} {c.sent_ms:.0f} ms sent, "
+                f"{c.applied_ms:.0f} applied"
+            )
+
+    return tell
+
+
+def _stepper(gate: Gate, frames: _Frames, reference: Reference, settle: float, report):
     """The calibration's step: pulse, wait for the next frame, return where the stars are."""
 
     def step(direction: Direction, milliseconds: float) -> tuple[float, float]:
-        pulse = mount.pulse_guide(direction, milliseconds)
-        if pulse.applied_ms <= 0:
-            raise CalibrationError(
-                f"the mount did not apply a {direction.name} pulse: {pulse.note}"
-            )
-        mount.wait_pulses(milliseconds / 1000.0 + _PULSE_GRACE)
+        signed = direction.sign * milliseconds
+        move = (signed, 0.0) if direction.axis == "ra" else (0.0, signed)
+        pulses = gate.move(move, source="calibration")
+        applied = sum(c.applied_ms for c in pulses)
+        if applied <= 0:
+            notes = "; ".join(c.note for c in pulses if c.note)
+            raise CalibrationError(f"the mount did not apply a {direction.name} pulse: {notes}")
+        gate.mount.wait_pulses(max(c.applied_ms for c in pulses) / 1000.0 + _PULSE_GRACE)
         arrival = frames.next(after=time.time() + settle)
         shift = reference.measure(arrival.frame)
         if not shift.ok:
@@ -111,6 +130,7 @@ def calibrate_from_folder(
     guide_rates: tuple[float, float] | None = None,
     binning_keyword: str = "XBINNING",
     report: Callable[[str], None] | None = None,
+    max_pulse_ms: float = 3000.0,
 ) -> Calibration:
     """Measure the calibration with ``mount`` and the frames arriving in ``source``.
 
@@ -131,7 +151,10 @@ def calibrate_from_folder(
     binning_keyword : str
         Header keyword of the binning (the calibration is saved for it).
     report : callable(str) or None
-        Told of each step.
+        Told of each step and of each pulse sent.
+    max_pulse_ms : float
+        The longest pulse the mount is sent (``control.max_pulse_ms``); a longer step
+        goes out as several pulses.
 
     Raises
     ------
@@ -140,13 +163,14 @@ def calibrate_from_folder(
         measured, or the result fails its checks.
     """
     report = report or (lambda message: None)
+    gate = Gate(mount, lambda: GateLimits(max_pulse_ms), _told(report))
     frames = _Frames(source, frame_timeout)
     try:
         first = frames.next()
         reference = Reference(first.frame, **(measure_options or {}))
         report(f"reference frame {first.path.name}")
         measured = calibrate(
-            _stepper(mount, frames, reference, settle, report),
+            _stepper(gate, frames, reference, settle, report),
             duration_ms=duration_ms,
             steps=steps,
             backlash_steps=backlash_steps,

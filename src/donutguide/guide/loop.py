@@ -1,22 +1,19 @@
-"""The guide loop: a state machine that turns each new frame into pulses.
-
-States: ``waiting`` (no reference yet) -> ``pull-in`` (a few frames after a new
-reference) -> ``guiding``; ``paused``, ``looping`` and ``stopped`` (as an imaging
-program asks) measure and log but send nothing. The stars are held at the lock
-position: the reference's, moved by a dither (`lock_offset`). A frame
-of another field, filter, binning, size or pier side switches reference (from the
-library when known). Any error with one frame is logged and the loop goes on;
-nothing is sent on a frame that is not trusted, nor on one held back.
+"""The guide loop: each new frame, from its facts to its pulses, in order.
 
 One frame's path: its `FrameFacts` give the reference key -> the reference
-measures a `Shift` -> the controller decides -> the mount pulses -> the events
-(`donutguide.guide.events`) tell the log, the console and whoever listens.
+(`ReferenceKeeping`) measures a `Shift` -> the controller decides -> the pulses pass
+the `Gate` to the mount -> the events (`donutguide.guide.events`) tell the log, the
+console and whoever listens. The state changes only through the table of
+`donutguide.guide.states`; pause is a flag beside it; `Guider.hold_reason` is the
+one answer to "may pulses go out now". The stars are held at the lock position:
+the reference's, moved by a dither or a client (`lock_offset`). Any error with one
+frame is logged and the loop goes on; nothing is sent on a frame that is not
+trusted, nor on one held back.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import enum
 import math
 from collections.abc import Callable
 
@@ -24,66 +21,53 @@ from donutguide.errors import InputError
 from donutguide.frames import Frame
 from donutguide.guide.calibration import Calibration
 from donutguide.guide.control import AxisDecision, Controller
+from donutguide.guide.controls import GuiderControls
 from donutguide.guide.correct import correct, px_per_ms
 from donutguide.guide.dither import LockOffset
 from donutguide.guide.events import (
     Alert,
+    Correction,
     Event,
     EventBus,
     FrameMeasured,
     FrameRefused,
-    MountBack,
-    MountLost,
+    PulsesSent,
     ReferenceChanged,
-    StateChanged,
+    StarLost,
 )
+from donutguide.guide.gate import Gate
 from donutguide.guide.journal import Journal
-from donutguide.guide.mismatch import FieldCheck
+from donutguide.guide.keeping import ReferenceKeeping
+from donutguide.guide.mount_watch import MountWatch
 from donutguide.guide.preview import preview
 from donutguide.guide.references import ReferenceLibrary
 from donutguide.guide.requests import Requests
+from donutguide.guide.states import Cause, GuiderState, StateMachine
 from donutguide.guide.store import Store
-from donutguide.guide.turn import TurnWatch
 from donutguide.measure.shift import Shift, frame_centre
-from donutguide.mounts.base import Mount, MountError, MountNotice, Pulse
+from donutguide.mounts.base import Mount, MountError, Pulse
 from donutguide.reference import Reference
 from donutguide.settings import GuideSettings
 from donutguide.sources.facts import describe_key, frame_facts
 
 __all__ = ["Guider", "GuiderState", "Step"]
 
-_MIN_REFERENCE_SNR = 1.0  # a first frame fainter than this waits for a better one
 _REFERENCE_STARS = 10  # brightest stars of a reference told with it
-
-
-class GuiderState(enum.Enum):
-    WAITING = "waiting"
-    PULL_IN = "pull-in"
-    GUIDING = "guiding"
-    PAUSED = "paused"
-    LOOPING = "looping"
-    STOPPED = "stopped"
-
-
-_NOT_CORRECTING = {
-    GuiderState.PAUSED: "paused",
-    GuiderState.LOOPING: "looping: measured, not corrected",
-    GuiderState.STOPPED: "stopped: measured, not corrected",
-}
 
 
 @dataclasses.dataclass(frozen=True)
 class Step:
-    """What happened with one frame."""
+    """What happened with one frame (``state`` and ``paused`` after it)."""
 
     state: GuiderState
     shift: Shift | None
     decisions: tuple[AxisDecision, ...] = ()
     pulses: tuple[Pulse | None, ...] = ()
     message: str = ""
+    paused: bool = False
 
 
-class Guider:
+class Guider(GuiderControls):
     """Guides a mount from science frames.
 
     Parameters
@@ -101,8 +85,8 @@ class Guider:
     Notes
     -----
     **Events.** ``guider.events`` is the `EventBus` the guider publishes on:
-    `FrameMeasured`, `FrameRefused`, `StateChanged`, `ReferenceChanged`,
-    `MountLost`, `MountBack` and `Alert`. The log (`Journal`) is its first
+    `FrameMeasured`, `FrameRefused`, `StateChanged`, `ReferenceChanged`, `PulsesSent`,
+    `StarLost`, `MountLost`, `MountBack` and `Alert`. The log (`Journal`) is its first
     subscriber. Subscribe on the loop's thread with ``guider.events.subscribe(f)``
     (quick handlers only), or from another thread with ``guider.events.queue()``.
 
@@ -111,6 +95,9 @@ class Guider:
     ``action(guider)`` runs on the loop's thread at the start of the next frame,
     or within about a second while no frame comes (`serve`, called by the folder
     loop's idle hook); the `concurrent.futures.Future` holds its result or error.
+    What another part may change goes through the guider's methods (`guide`, `loop`,
+    `stop`, `pause`, `resume`, `move_lock`, `set_lock`, `set_output`, `set_control`,
+    `set_calibration`).
     """
 
     def __init__(
@@ -125,23 +112,12 @@ class Guider:
         if not isinstance(settings, GuideSettings):
             msg = f"settings must be a GuideSettings, got {type(settings).__name__}"
             raise TypeError(msg)
-        self.settings = settings
-        self.mount = mount
-        self.base_calibration = calibration
-        self.store = store
-        self.library = library
+        self.settings, self.store = settings, store
         self.controller = Controller(settings.control)
         self.cadence = settings.cadence  # learned from the frames as they come
-        self.state = GuiderState.WAITING
-        self._resume_to = GuiderState.WAITING
-        self.reference: Reference | None = None
-        self.reference_name = ""
-        self.fields = FieldCheck(_MIN_REFERENCE_SNR)
-        self.turns = TurnWatch(settings.control.max_rotation)
-        self.key: dict | None = None
+        self.machine = StateMachine()
+        self.keeping = ReferenceKeeping(library, settings)
         self.calibration = calibration
-        self._connections = mount.connections
-        self._header_dec: float | None = None  # the last frame's DEC, when the mount is mute
         self._frames = 0  # frames told in this run
         self._requests = Requests(self)
         self.lock_offset = LockOffset()  # the lock position, from the reference's
@@ -157,8 +133,45 @@ class Guider:
                 "optics": dict(settings.optics),
             }
         )
-        self.events.subscribe(Journal(store, lambda: self.state.value))
-        mount.listen(self._heard)
+        self.events.subscribe(Journal(store, lambda: self.machine.label))
+        self.watch = MountWatch(mount, calibration, self._publish)
+        self.gate = Gate(mount, self._limits, self._sent)
+
+    # -- what the guider is ----------------------------------------------------------
+
+    @property
+    def state(self) -> GuiderState:
+        """The state (`GuiderState`); pause is `paused`, beside it."""
+        return self.machine.state
+
+    @property
+    def mount(self) -> Mount:
+        """The mount; given another, the watch and the gate use it too."""
+        return self.watch.mount
+
+    @mount.setter
+    def mount(self, mount: Mount) -> None:
+        self.watch.mount = self.gate.mount = mount
+
+    @property
+    def paused(self) -> bool:
+        return self.machine.paused
+
+    @property
+    def reference(self) -> Reference | None:
+        return self.keeping.reference
+
+    @property
+    def reference_name(self) -> str:
+        return self.keeping.name
+
+    @property
+    def key(self) -> dict | None:
+        return self.keeping.key
+
+    @property
+    def library(self) -> ReferenceLibrary:
+        return self.keeping.library
 
     # -- what other threads ask --------------------------------------------------------
 
@@ -173,22 +186,13 @@ class Guider:
             hook()
         return self._requests.run()
 
-    def enter(self, state: GuiderState, t: float, message: str = "") -> None:
-        """Go to ``state`` as asked from outside (stop, loop, guide), telling it."""
-        self._enter(state, t, message)
-
     # -- telling ---------------------------------------------------------------------
 
     def _publish(self, event: Event) -> None:
         self.events.publish(event)
 
-    def _enter(self, state: GuiderState, t: float, message: str = "") -> None:
-        """Go to ``state``; ``message`` is the log's line for it."""
-        previous, self.state = self.state, state
-        if previous is not state:
-            self._publish(StateChanged(state.value, previous.value, message, t=t))
-        elif message:
-            self._publish(Alert(message, t=t))
+    def _sent(self, source: str, corrections: tuple[Correction, ...]) -> None:
+        self._publish(PulsesSent(source, corrections))
 
     def _number(self) -> int:
         self._frames += 1
@@ -198,35 +202,14 @@ class Guider:
         """Log an event of the night (a skipped file, the mount lost...)."""
         self._publish(Alert(message, level, t=t))
 
-    def _heard(self, notice: MountNotice) -> None:
-        """What the mount said: lost, back, or its driver's words."""
-        if notice.kind == "lost":
-            self._publish(MountLost(notice.message))
-        elif notice.kind == "back":
-            self._publish(MountBack(notice.message, notice.away))
-        else:
-            level = "warning" if notice.kind == "said" else "info"
-            self._publish(Alert(notice.message, level, "mount"))
-
     def relay(self) -> None:
         """Pass on what the mount's driver said lately (its warnings and errors)."""
-        self.mount.relay()
-
-    def pause(self, t: float = 0.0) -> None:
-        """Keep measuring and logging, but send no pulses."""
-        self._resume_to = self.state if self.state is not GuiderState.PAUSED else self._resume_to
-        self._enter(GuiderState.PAUSED, t, "paused")
-
-    def resume(self, t: float = 0.0) -> None:
-        """Send pulses again (after a pause the controller starts afresh)."""
-        if self.state is GuiderState.PAUSED:
-            self.controller.reset()
-            self._enter(self._resume_to, t, "resumed")
+        self.watch.relay()
 
     def unreadable(self, t: float, file: str, reason: str) -> None:
         """Log a frame that could not be read: a row of its own, never trusted."""
         row = self.store.reserve_frame()
-        event = FrameRefused(self._number(), row, file, t, self.state.value, reason, t=t)
+        event = FrameRefused(self._number(), row, file, t, self.machine.label, reason, t=t)
         self._publish(event)
 
     # -- one frame -------------------------------------------------------------------
@@ -239,16 +222,13 @@ class Guider:
         """
         try:
             self.serve()
-            if t_start < self.hold_until and not hold:
-                hold = "exposed while the mount moved to a dither position"
+            hold = hold or self._moving(t_start)
             self.relay()
             facts = frame.facts or frame_facts(frame.header)
             key = facts.reference_key(frame.data.shape)
-            self._header_dec = facts.declination
-            if not key["pier_side"]:  # the header does not say: the mount may
-                side = self._reading(self.mount.pier_side, "unknown")
-                key["pier_side"] = side if side in ("east", "west") else ""
-            if self.key is None or key != self.key:
+            self.watch.header_dec = facts.declination
+            key["pier_side"] = self.watch.pier_side(key["pier_side"])
+            if self.keeping.is_new_key(key):
                 return self._new_reference(frame, key, t_start, exposure, hold)
             return self._guide(frame, t_start, exposure, hold)
         except Exception as error:  # one bad frame must never stop the night
@@ -267,7 +247,7 @@ class Guider:
                     row,
                     frame.name,
                     t_start,
-                    self.state.value,
+                    self.machine.label,
                     reason,
                     exposure=exposure,
                     reference=self.reference_name,
@@ -277,46 +257,37 @@ class Guider:
             )
         except Exception as failure:  # the log itself failed: say it, and go on
             message = f"{message} (and it could not be logged: {failure})"
-        return Step(self.state, None, message=message)
+        return self._step(None, message=message)
 
     def _new_reference(self, frame: Frame, key: dict, t: float, exposure: float, hold: str) -> Step:
-        stored = self.library.load(key)
-        source = "library" if stored is not None else "this frame"
-        image = stored if stored is not None else frame.data
-        candidate = Reference(image, **self.settings.reference_options())
-        if stored is None and candidate.signal_to_noise < _MIN_REFERENCE_SNR:
+        candidate, stored = self.keeping.candidate(frame, key)
+        if not stored and self.keeping.too_faint(candidate):
             message = (
                 f"{frame.name} has too little starlight to be a reference "
                 f"(signal/noise {candidate.signal_to_noise:.2f}); waiting"
             )
-            self._enter(GuiderState.WAITING, t, message)
-            return Step(self.state, None, message=message)
-        calibration = self._calibration_for(key, t)
-        if stored is None:
-            self.library.save(key, frame.data)
-        self.key, self.calibration = key, calibration
-        name = frame.name if stored is None else f"library ({frame.name})"
-        self._adopt(candidate, name, from_library=stored is not None, t=t)
+            self._fire(Cause.FAINT, t, message)
+            return self._step(None, message=message)
+        self.calibration = self.watch.calibration_for(key, t)
+        name = f"library ({frame.name})" if stored else frame.name
+        self._adopt(candidate, name, key, None if stored else frame, t)
+        source = "library" if stored else "this frame"
         message = f"new reference from {source} for {describe_key(key)}"
-        row = self.store.reserve_frame() if stored is None else 0
+        row = 0 if stored else self.store.reserve_frame()
         self._announce(frame, source, candidate, row, message, t)
-        if stored is None:
-            return Step(self.state, None, message=message)
+        if not stored:
+            return self._step(None, message=message)
         return self._guide(frame, t, exposure, hold)
 
-    def _adopt(self, candidate: Reference, name: str, *, from_library: bool, t: float) -> None:
+    def _adopt(
+        self, candidate: Reference, name: str, key: dict, frame: Frame | None, t: float
+    ) -> None:
         """Guide on ``candidate`` from now on: the control, the lock and the watches start
-        afresh; pull-in follows unless the guider is paused (then after it), looping or
-        stopped."""
-        self.reference, self.reference_name = candidate, name
+        afresh; pull-in follows where guiding is asked for (the table says)."""
+        self.keeping.adopt(candidate, name, key, None if frame is None else frame.data)
         self.controller.reset()
         self.lock_offset = LockOffset()
-        if self.state is GuiderState.PAUSED:
-            self._resume_to = GuiderState.PULL_IN
-        elif self.state not in _NOT_CORRECTING:  # looping or stopped stay so
-            self._enter(GuiderState.PULL_IN, t)
-        self.fields.reset(from_library=from_library)
-        self.turns.reset()
+        self._fire(Cause.REFERENCE, t)
 
     def _announce(
         self, frame: Frame, source: str, candidate: Reference, row: int, message: str, t: float
@@ -332,76 +303,62 @@ class Guider:
                 candidate.stars(_REFERENCE_STARS),
                 frame_centre((height, width)),
                 row=row,
-                state=self.state.value,
+                state=self.machine.label,
                 message=message,
                 calibration=self.calibration.as_dict(),
                 t=t,
             )
         )
 
+    def _field_changed(self, frame: Frame, shift: Shift, t: float) -> Step | None:
+        """A frame that shows another field: taken as the reference, or (tonight's stars
+        lost, ``star_lost = "wait"``) waited past; None when the field is the same."""
+        changed, lost = self.keeping.new_field(shift, frame)
+        if not changed:
+            return None
+        policy = self.controller.settings.star_lost
+        if lost and not self.keeping.lost:
+            self.keeping.lost = True
+            then = (
+                "waiting for them to come back (star_lost = wait)"
+                if policy == "wait"
+                else "the frame becomes the reference (star_lost = reacquire)"
+            )
+            message = f"the stars of the reference are lost ({shift.reason}): {then}"
+            self._publish(StarLost(message, self.keeping.fields.in_a_row, policy, t=t))
+            self._publish(Alert(message, "warning", t=t))
+        if lost and policy == "wait":
+            return None
+        return self._acquire_anew(frame, t, shift.reason)
+
     def _acquire_anew(self, frame: Frame, t: float, reason: str) -> Step:
         """The frame shows a new field under the same key: it becomes the reference."""
-        candidate = Reference(frame.data, **self.settings.reference_options())
-        self.library.save(self.key, frame.data)
-        self._adopt(candidate, frame.name, from_library=False, t=t)
+        candidate = self.keeping.from_frame(frame)
+        self._adopt(candidate, frame.name, self.key, frame, t)
         message = (
             f"{frame.name} holds stars but does not match the reference for "
             f"{describe_key(self.key)} ({reason}): a new field; it becomes the reference"
         )
         self._announce(frame, "this frame", candidate, self.store.reserve_frame(), message, t)
-        return Step(self.state, None, message=message)
+        return self._step(None, message=message)
 
     def _after_reconnection(self, t: float) -> None:
         """The mount came back (maybe restarted, maybe re-pointed): start the control afresh."""
-        connections = self.mount.check()
-        if connections == self._connections:
+        if not self.watch.reconnected():
             return
-        self._connections = connections
         if self.key is not None:
-            self.calibration = self._calibration_for(self.key, t)
+            self.calibration = self.watch.calibration_for(self.key, t)
         self.controller.reset()
-        if self.state is GuiderState.GUIDING:
-            self._enter(GuiderState.PULL_IN, t)
+        self._fire(Cause.MOUNT_BACK, t)
         self.note(t, "mount connected: the control starts afresh")
-
-    @staticmethod
-    def _reading(read, fallback):
-        """``read()`` (a mount's reading), or ``fallback`` when the mount cannot say."""
-        try:
-            return read()
-        except MountError:
-            return fallback
-
-    def _calibration_for(self, key: dict, t: float) -> Calibration:
-        """The calibration moved to this field's declination, pier side and binning."""
-        side = self._reading(self.mount.pier_side, "unknown")
-        if side == "unknown" and key["pier_side"] in ("east", "west"):
-            side = key["pier_side"]
-        declination = self._reading(self.mount.declination, None)
-        if declination is None and self._header_dec is not None:
-            declination = self._header_dec
-            self.note(
-                t,
-                f"the mount does not give its declination: RA pulses sized for the frame "
-                f"header's Dec {declination:+.1f}",
-                "warning",
-            )
-        elif declination is None:
-            declination = self.base_calibration.declination
-            self.note(
-                t,
-                f"the mount's declination is unknown: RA pulses sized for Dec {declination:.0f} "
-                "until it answers",
-                "warning",
-            )
-        return self.base_calibration.for_pointing(declination, side, int(key["binning"]))
 
     def _guide(self, frame: Frame, t_start: float, exposure: float = 0.0, hold: str = "") -> Step:
         shift = self.reference.measure(frame)
-        if self.fields.new_field(shift, frame.data, self.settings.reference_options()):
-            return self._acquire_anew(frame, t_start, shift.reason)
-        state, number = self.state, self._number()
-        facts = {"file": frame.name, "t_start": t_start, "state": state.value, "t": t_start}
+        changed = self._field_changed(frame, shift, t_start)
+        if changed is not None:
+            return changed
+        label, number = self.machine.label, self._number()
+        facts = {"file": frame.name, "t_start": t_start, "state": label, "t": t_start}
         picture = preview(frame.data)
         if not shift.ok:
             self._publish(
@@ -416,8 +373,8 @@ class Guider:
                     **facts,
                 )
             )
-            return Step(self.state, shift, message=f"no correction: {shift.reason}")
-        held = _NOT_CORRECTING.get(state) or hold or self._output_held()
+            return self._step(shift, message=f"no correction: {shift.reason}")
+        held = self.hold_reason(t_start, hold)
         error = self.lock_offset.error((shift.x, shift.y))
         decisions, pulses, corrections = (), (), ()
         if not held:
@@ -425,7 +382,7 @@ class Guider:
             timing = (t_start, exposure, self.cadence)
             sigma = (shift.sigma_x, shift.sigma_y)
             decisions, pulses, corrections = correct(
-                self.controller, self.calibration, self.mount, error, timing, sigma
+                self.controller, self.calibration, self.gate, error, timing, sigma
             )
         back = -self.calibration.to_mount(error) * px_per_ms(self.calibration)
         self._publish(
@@ -444,21 +401,20 @@ class Guider:
                 **facts,
             )
         )
-        turned = self.turns.check(frame.name, shift.rotation)
+        turned = self.keeping.turned(frame.name, shift.rotation)
         if turned:
             self.note(t_start, turned, "warning")
-        if state is GuiderState.PAUSED:
-            return Step(self.state, shift, message="paused: no correction")
         if held:
-            return Step(self.state, shift, message=f"no correction: {held}")
+            said = "paused: no correction" if held == "paused" else f"no correction: {held}"
+            return self._step(shift, message=said)
         self._pulled_in(t_start)
-        return Step(self.state, shift, decisions, pulses)
+        return self._step(shift, decisions, pulses)
 
-    def _output_held(self) -> str:
-        return "" if self.output_enabled else "guide output disabled"
+    def _step(self, shift: Shift | None, *results, message: str = "") -> Step:
+        return Step(self.state, shift, *results, message=message, paused=self.paused)
 
     def _pulled_in(self, t: float) -> None:
         if self.state is GuiderState.PULL_IN and self.controller.axes[0].frames >= (
             self.controller.settings.pull_in_frames
         ):
-            self._enter(GuiderState.GUIDING, t, "pull-in done: guiding")
+            self._fire(Cause.PULLED_IN, t, "pull-in done: guiding")

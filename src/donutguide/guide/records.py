@@ -66,7 +66,9 @@ class FrameRecord:
 
 @dataclass(frozen=True)
 class CorrectionRecord:
-    """One axis's correction for a frame (see `donutguide.guide.events.Correction`)."""
+    """One axis's pulse (see `donutguide.guide.events.Correction`): a frame's correction,
+    or a pulse not tied to a frame (``frame`` 0, its ``run`` and time ``t`` given), with
+    what asked for it (``source``: ``"guide"``, ``"dither"``...; NULL in older logs)."""
 
     frame: int
     axis: str
@@ -77,6 +79,9 @@ class CorrectionRecord:
     direction: str | None = None
     clamped: int | None = None
     note: str | None = None
+    source: str | None = None
+    run: int | None = None
+    t: float | None = None
 
 
 @dataclass(frozen=True)

@@ -3,10 +3,14 @@ server): guide, loop, stop, pause, dither and settle, and what the guider knows.
 
 Reading calls answer at once from the guider's attributes. Acting calls go
 through `Guider.request` and run on the guide loop's thread (at the next frame,
-or while it waits for one), the caller waiting for them; so nothing changes
-under the loop's feet. Settling is judged on the frames that follow (the
-guider's events, heard on the loop's thread); a dither moves the lock position
-from the original one, and the mount there at once.
+or while it waits for one), the caller waiting for them, and change the guider
+through its methods only; so nothing changes under the loop's feet. Settling is
+judged on the frames that follow (the guider's events, heard on the loop's thread);
+a dither moves the lock position from the original one (an RA-only dither keeps
+the Dec offset in force), and the mount there at once, through the guider's gate.
+Requests outside sane ranges are refused (`InputError`: JSON-RPC's invalid
+parameters) naming the limit: a dither above ``control.max_dither``, a lock position
+outside the frame or beyond ``max_shift`` of the reference's, a number not finite.
 """
 
 from __future__ import annotations
@@ -15,19 +19,16 @@ import concurrent.futures
 import math
 import time
 from collections.abc import Callable
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
-from donutguide.errors import DonutguideError
+from donutguide.errors import DonutguideError, InputError
 from donutguide.guide import events as ev
-from donutguide.guide.control import Controller
-from donutguide.guide.dither import LockOffset, dither_move, dither_offset
+from donutguide.guide.dither import LockOffset, dither_offset
 from donutguide.guide.loop import Guider, GuiderState
 from donutguide.guide.settle import Settle, SettleTracker
 from donutguide.measure.shift import frame_centre
-from donutguide.mounts.base import Direction
 
 __all__ = ["PHD2_STATES", "GuiderControl", "RemoteError"]
 
@@ -47,6 +48,14 @@ PHD2_STATES = {
 
 class RemoteError(DonutguideError):
     """The guider cannot do what was asked now; the message says why."""
+
+
+def _finite(name: str, value: float) -> float:
+    """``value`` as a float, or `InputError` when it is not a finite number."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        msg = f"{name} must be a finite number, got {value!r}"
+        raise InputError(msg)
+    return float(value)
 
 
 class GuiderControl:
@@ -123,12 +132,12 @@ class GuiderControl:
         moving = trusted and bool(event.reason)  # held back: exposed while the mount moved...
         if trusted:
             self.star = (self.lock[0] + shift.x, self.lock[1] + shift.y)
-        if self.tracker is not None:
+        if self.tracker is not None and not guider.paused:  # as PHD2: no progress while paused
             error = guider.lock_offset.error((shift.x, shift.y)) if trusted else None
             distance = None if error is None else math.hypot(*error)
             self._settling(self.tracker.frame(self.clock(), distance, moving=moving))
         settings = guider.controller.settings
-        if trusted and not held and guider.state in _GUIDING:
+        if trusted and not held and guider.state in _GUIDING and not guider.paused:
             self.since_dither += 1
             due = settings.dither_every and self.since_dither >= settings.dither_every
             if due and self.tracker is None:
@@ -168,19 +177,16 @@ class GuiderControl:
             msg = f"the guide loop did not take the request within {self.wait:.0f} s"
             raise RemoteError(msg) from None
 
-    def _set_state(self, state: GuiderState, message: str) -> None:
-        self.guider.enter(state, self.clock(), message)
-
     # -- what a client reads ---------------------------------------------------------
 
     def state(self) -> str:
-        return PHD2_STATES.get(self.guider.state.value, "Looping")
+        return PHD2_STATES.get(self.guider.machine.label, "Looping")
 
     def connected(self) -> bool:
         return True
 
     def paused(self) -> bool:
-        return self.guider.state is GuiderState.PAUSED
+        return self.guider.paused
 
     def settling(self) -> bool:
         return self.tracker is not None
@@ -237,17 +243,13 @@ class GuiderControl:
         self._act(lambda: self._guide(settle, recalibrate))
 
     def _guide(self, settle: Settle, recalibrate: bool) -> None:
+        """As PHD2: guiding goes on or starts; a pause stays until ``set_paused(false)``."""
         guider = self.guider
         if recalibrate:
             guider.note(self.clock(), "recalibration asked: the configured calibration is kept")
-        if guider.state is GuiderState.PAUSED:
-            guider.resume(self.clock())
-        if guider.state in (GuiderState.STOPPED, GuiderState.LOOPING):
-            guider.controller.reset()
-            ready = guider.reference is not None
-            self._set_state(
-                GuiderState.PULL_IN if ready else GuiderState.WAITING, "guiding asked for"
-            )
+        if guider.paused:
+            guider.note(self.clock(), "guide asked while paused: paused until resumed")
+        guider.guide(self.clock())
         self._settle(settle)
 
     def dither(self, amount: float, ra_only: bool, settle: Settle) -> None:
@@ -255,31 +257,37 @@ class GuiderControl:
 
     def _dither(self, amount: float, ra_only: bool, settle: Settle) -> None:
         guider = self.guider
-        if guider.state not in _GUIDING or guider.reference is None:
+        amount = _finite("dither amount", amount)
+        largest = guider.controller.settings.max_dither
+        if abs(amount) > largest:
+            msg = (
+                f"dither amount {amount:g} px is above the largest allowed, "
+                f"control.max_dither = {largest:g} px"
+            )
+            raise InputError(msg)
+        if guider.state not in _GUIDING or guider.reference is None or guider.paused:
             msg = f"cannot dither while {self.state()}: start guiding first"
             raise RemoteError(msg)
+        if guider.controller.settings.dec_guiding != "both":
+            ra_only = True  # as PHD2 with a Dec guide mode other than Auto
         old = guider.lock_offset
-        new = dither_offset(amount, guider.calibration, self.rng, ra_only=ra_only)
-        moves = dither_move(guider.calibration, old, new)
-        longest = 0.0
-        for name, milliseconds in zip(("ra", "dec"), moves, strict=True):
-            if self.output and abs(milliseconds) >= 1.0:
-                direction = Direction.of(name, milliseconds)
-                pulse = guider.mount.pulse_guide(direction, abs(milliseconds))
-                longest = max(longest, pulse.applied_ms)
-        guider.lock_offset = new
-        guider.hold_until = self.clock() + longest / 1000.0
+        new = dither_offset(abs(amount), guider.calibration, self.rng, ra_only=ra_only, keep=old)
+        moved = guider.move_lock(new, self.clock())
         self.since_dither = 0
+        sent = {c.axis: 0.0 for c in moved}
+        for c in moved:
+            sent[c.axis] += (1 if c.requested_ms >= 0 else -1) * c.sent_ms
         guider.note(
             self.clock(),
             f"dither: lock position moved to ({new.dx:+.2f}, {new.dy:+.2f}) px from the "
-            f"original one; mount moved RA {moves[0]:+.0f} ms, Dec {moves[1]:+.0f} ms",
+            f"original one; mount moved RA {sent.get('ra', 0.0):+.0f} ms, "
+            f"Dec {sent.get('dec', 0.0):+.0f} ms",
         )
         self.bus.publish(ev.Dithered(new.dx, new.dy, ra_only))
         self._settle(settle)
 
     def loop(self) -> None:
-        self._act(lambda: self._set_state(GuiderState.LOOPING, "looping: measuring only"))
+        self._act(lambda: self.guider.loop(self.clock()))
 
     def stop(self) -> None:
         self._act(self._stop)
@@ -288,45 +296,65 @@ class GuiderControl:
         if self.tracker is not None:
             self.tracker = None
             self.bus.publish(ev.SettleDone(1, "guiding was stopped"))
-        self._set_state(GuiderState.STOPPED, "stopped: measuring, not correcting")
+        self.guider.stop(self.clock())
 
     def set_paused(self, paused: bool) -> None:
         def pause() -> None:
-            if paused and self.guider.state is not GuiderState.STOPPED:
+            if paused:
                 self.guider.pause(self.clock())
-            elif not paused:
+            else:
                 self.guider.resume(self.clock())
 
         self._act(pause)
 
     def set_lock_position(self, x: float, y: float, exact: bool) -> None:
-        def lock() -> None:
-            if self.shape is None:
-                raise RemoteError("no lock position before the first frame")
-            width, height = self.shape
-            centre_x, centre_y = frame_centre((height, width))
-            self.guider.lock_offset = LockOffset(x - centre_x, y - centre_y)
+        x, y = _finite("lock position x", x), _finite("lock position y", y)
+        self._act(lambda: self._lock(x, y))
 
-        self._act(lock)
+    def _lock(self, x: float, y: float) -> None:
+        if self.shape is None:
+            raise RemoteError("no lock position before the first frame")
+        width, height = self.shape
+        if not (0 <= x <= width - 1 and 0 <= y <= height - 1):
+            msg = (
+                f"lock position ({x:g}, {y:g}) is outside the frame "
+                f"(x from 0 to {width - 1}, y from 0 to {height - 1})"
+            )
+            raise InputError(msg)
+        centre_x, centre_y = frame_centre((height, width))
+        offset = LockOffset(x - centre_x, y - centre_y)
+        largest = self.guider.settings.max_shift
+        if max(abs(offset.dx), abs(offset.dy)) > largest:
+            msg = (
+                f"lock position ({x:g}, {y:g}) is ({offset.dx:+.1f}, {offset.dy:+.1f}) px from "
+                f"the reference's: beyond max_shift = {largest:g} px, its stars would be lost"
+            )
+            raise InputError(msg)
+        self.guider.set_lock(offset)
+        self.guider.note(self.clock(), f"lock position set to ({x:.2f}, {y:.2f}) by a client")
 
     def clear_calibration(self) -> None:
-        self.guider.note(self.clock(), "clear calibration asked: the configured one is kept")
+        self._act(
+            lambda: self.guider.note(
+                self.clock(), "clear calibration asked: the configured one is kept"
+            )
+        )
 
     def flip_calibration(self) -> None:
         def flip() -> None:
             c = self.guider.calibration
             other = "east" if c.pier_side == "west" else "west"
-            self.guider.calibration = c.for_pointing(c.declination, other, c.binning)
+            self.guider.set_calibration(c.for_pointing(c.declination, other, c.binning))
 
         self._act(flip)
 
     def set_dec_guide_mode(self, mode: str) -> None:
-        self._act(lambda: self._change(dec_guiding=_DEC_MODES[mode]))
+        self._act(lambda: self.guider.set_control(dec_guiding=_DEC_MODES[mode]))
 
     def set_output_enabled(self, enabled: bool) -> None:
         def output() -> None:
             self.output = enabled
-            self.guider.output_enabled = enabled
+            self.guider.set_output(enabled)
 
         self._act(output)
 
@@ -334,16 +362,10 @@ class GuiderControl:
         if name not in _GAINS:
             msg = f"no parameter {name!r} (the parameters: {', '.join(_GAINS)})"
             raise RemoteError(msg)
+        value = _finite(name, value)
         if value < 0:
             raise RemoteError(f"{name} must be zero or more, got {value}")
         field = _GAINS[name]
         gains = list(getattr(self.guider.controller.settings, field))
         gains[0 if axis == "ra" else 1] = float(value)
-        self._act(lambda: self._change(**{field: tuple(gains)}))
-
-    def _change(self, **settings) -> None:
-        """New control settings, the learned history kept."""
-        controller: Controller = self.guider.controller
-        controller.settings = replace(controller.settings, **settings)
-        for axis in controller.axes:
-            axis.settings = controller.settings
+        self._act(lambda: self.guider.set_control(**{field: tuple(gains)}))

@@ -6,7 +6,8 @@ done, and a frame is never left without its corrections. A write that a full dis
 refuses waits, in order, and is written as soon as there is room (`PendingWrites`).
 Re-opening the same file appends to it; logs written before the records were typed
 read the same (their columns are the records' fields), and an older log gains the
-columns added since (``rotation``, ``scale``, ``ra_px``, ``dec_px``: NULL in its rows)
+columns added since (``rotation``, ``scale``, ``ra_px``, ``dec_px``, a correction's
+``source``, ``run``, ``t``: NULL in its rows)
 when it opens.
 """
 
@@ -111,6 +112,12 @@ class Store:
         self.pending.write(statements)
         self._last_frame = max(self._last_frame or 0, row)
         return row
+
+    def write_pulses(self, corrections: Iterable[CorrectionRecord]) -> None:
+        """Write pulses not tied to a frame (their ``frame`` 0) at once."""
+        rows = [dataclasses.replace(c, frame=0, run=self.run) for c in corrections]
+        if rows:
+            self.pending.write([self._insert("corrections", row) for row in rows])
 
     def write_event(self, event: EventRecord) -> None:
         """Write one event of the night."""

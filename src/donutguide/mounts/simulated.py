@@ -100,6 +100,15 @@ class SimulatedMount(MountBase):
             for p in axis
         )
 
+    def wait_pulses(self, timeout_s: float) -> bool:
+        """Wait for the running pulses: the simulation's time moves to their end (at most
+        ``timeout_s`` on); True when none runs then."""
+        ends = [p.start + p.duration for axis in self._pulses.values() for p in axis]
+        running = [end for end in ends if end > self.now]
+        if running:
+            self.now = min(max(running), self.now + timeout_s)
+        return not self.is_pulse_guiding()
+
     def pulse_guide(self, direction: Direction, duration_ms: float) -> Pulse:
         """Apply a pulse from `now`; a new pulse on an axis cuts the one still running."""
         model = self.model

@@ -81,13 +81,14 @@ class GuiderControls:
 
     def move_lock(self, offset: LockOffset, t: float, *, source: str = "dither") -> tuple:
         """Move the lock position to ``offset`` and the mount there at once (through the
-        gate, split into pulses within the maximum); the frames exposed meanwhile are held.
-        Returns the move's `Correction` rows."""
+        gate, split into pulses within the maximum); the frames started before the move
+        ends (``t``: when it starts) are held. Returns the move's `Correction` rows."""
         moves = dither_move(self.calibration, self.lock_offset, offset)
         corrections = self.gate.move((float(moves[0]), float(moves[1])), source=source)
         self.lock_offset = offset
-        last = max((c.applied_ms for c in corrections[-2:]), default=0.0)
-        self.hold_until = t + last / 1000.0
+        axes = {c.axis for c in corrections}
+        took = max((sum(c.applied_ms for c in corrections if c.axis == a) for a in axes), default=0)
+        self.hold_until = t + took / 1000.0
         return corrections
 
     def set_lock(self, offset: LockOffset) -> None:

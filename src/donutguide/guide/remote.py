@@ -97,7 +97,6 @@ class GuiderControl:
         self.wait, self.clock = wait, clock
         self.tracker: SettleTracker | None = None
         self.since_dither = 0
-        self.output = True
         self.shape: tuple[int, int] | None = None
         self.lock = (0.0, 0.0)
         self.star: tuple[float, float] | None = None
@@ -208,7 +207,7 @@ class GuiderControl:
         return {v: k for k, v in _DEC_MODES.items()}[mode]
 
     def output_enabled(self) -> bool:
-        return self.output
+        return self.guider.output_enabled
 
     def algo_params(self, axis: str) -> dict[str, float]:
         index = 0 if axis == "ra" else 1
@@ -352,11 +351,7 @@ class GuiderControl:
         self._act(lambda: self.guider.set_control(dec_guiding=_DEC_MODES[mode]))
 
     def set_output_enabled(self, enabled: bool) -> None:
-        def output() -> None:
-            self.output = enabled
-            self.guider.set_output(enabled)
-
-        self._act(output)
+        self._act(lambda: self.guider.set_output(enabled))
 
     def set_algo_param(self, axis: str, name: str, value: float) -> None:
         if name not in _GAINS:

@@ -96,4 +96,21 @@ def test_clear_calibration_answers_and_guide_from_paused_stays_paused(guiding, w
     )
     assert sent[0][0] == 0
     assert wire.call("set_paused", [False])["result"] == 0
-    _until(lambda: call_once(guiding.port, "get_app_state")["result"] == "Guiding")
+    assert wire.event("SettleDone", timeout=90)["Status"] == 0  # settled once resumed
+    assert wire.call("get_app_state")["result"] == "Guiding"
+
+
+def test_a_stopped_guider_stays_stopped_and_sends_nothing_until_asked(guiding, wire):
+    assert wire.call("stop_capture")["result"] == 0
+    assert wire.call("get_app_state")["result"] == "Stopped"
+    (last,) = guiding.rows("SELECT MAX(id) FROM frames")[0]
+    _until(lambda: guiding.rows("SELECT MAX(id) FROM frames")[0][0] >= last + 4)
+    assert wire.call("get_app_state")["result"] == "Stopped"
+    (sent,) = guiding.rows(
+        "SELECT COUNT(*) FROM corrections JOIN frames ON frames.id = corrections.frame "
+        f"WHERE frames.id > {last} AND corrections.sent_ms > 0"
+    )[0]
+    assert sent == 0
+    assert wire.call("guide", {"settle": SETTLE, "recalibrate": False})["result"] == 0
+    assert wire.event("SettleDone", timeout=90)["Status"] == 0
+    assert wire.call("get_app_state")["result"] == "Guiding"

@@ -69,6 +69,14 @@ def test_a_move_too_long_to_split_and_a_pulse_that_is_not_finite_are_refused():
     assert mount.sent == []
 
 
+def test_with_guide_output_disabled_a_move_sends_nothing_and_says_so():
+    mount, told = _Recording(), []
+    gate = Gate(mount, lambda: GateLimits(enabled=False), lambda *given: told.append(given))
+    corrections = gate.move((400.0, -300.0), source="dither")
+    assert mount.sent == [] and [source for source, _ in told] == ["dither"]
+    assert all(c.sent_ms == 0 and "guide output disabled" in c.note for c in corrections)
+
+
 def test_the_dec_guide_mode_is_obeyed_at_the_gate():
     mount = _Recording()
     gate = Gate(mount, lambda: GateLimits(max_pulse_ms=3000.0, dec_guiding="north"))
@@ -102,6 +110,7 @@ def test_an_ra_only_dither_after_a_normal_one_keeps_the_dec_offset_and_sends_no_
     rows = rig.guider.store.rows("corrections")
     dither = [r for r in rows[logged:] if r["source"] == "dither"]
     assert dither and all(r["axis"] == "ra" and r["sent_ms"] > 0 for r in dither)
+    assert all(r["frame"] == 0 and r["run"] == rig.guider.store.run for r in dither)
     assert {r["source"] for r in rows} >= {"guide", "dither"}
 
 

@@ -33,8 +33,11 @@ _PORT = 7624
 class IndiServer:
     """An indiserver in its own network namespace; ``address`` is for `IndiMount`."""
 
-    def __init__(self, folder: Path, driver: str = "indi_simulator_telescope"):
+    def __init__(
+        self, folder: Path, driver: str | tuple[str, ...] = "indi_simulator_telescope", path=None
+    ):
         self.folder, self.driver = folder, driver
+        self.path = path  # a folder put first on the server's PATH (its drivers inherit it)
         self.socket = folder / "indi.sock"
         self.address = f"unix:{self.socket}"
         self.bridge: subprocess.Popen | None = None
@@ -58,14 +61,13 @@ class IndiServer:
     def start(self) -> None:
         """Start indiserver (with its driver) inside the namespace."""
         command = ["nsenter", f"--net=/proc/{self.bridge.pid}/ns/net"]
-        command += ["indiserver", "-p", str(_PORT), self.driver]
+        drivers = (self.driver,) if isinstance(self.driver, str) else self.driver
+        command += ["indiserver", "-p", str(_PORT), *drivers]
+        env = {**os.environ, "HOME": str(self.folder)}
+        if self.path is not None:
+            env["PATH"] = f"{self.path}{os.pathsep}{env.get('PATH', '')}"
         with open(self.folder / "indiserver.log", "ab") as log:
-            self.server = subprocess.Popen(
-                command,
-                stdout=subprocess.DEVNULL,
-                stderr=log,
-                env={**os.environ, "HOME": str(self.folder)},
-            )
+            self.server = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=log, env=env)
         deadline = time.monotonic() + 20
         while not self._answers():
             if self.server.poll() is not None or time.monotonic() > deadline:
@@ -108,15 +110,17 @@ class IndiServer:
 
 
 @contextlib.contextmanager
-def running_indi(driver: str = "indi_simulator_telescope"):
-    """An `IndiServer` running ``driver``, stopped (by PID) when the block ends, even on failure."""
-    for tool in ("indiserver", driver, "unshare", "nsenter", "ip"):
+def running_indi(driver: str | tuple[str, ...] = "indi_simulator_telescope", path=None):
+    """An `IndiServer` running ``driver`` (or several), stopped (by PID) when the block
+    ends, even on failure; ``path``: a folder put first on its PATH."""
+    drivers = (driver,) if isinstance(driver, str) else driver
+    for tool in ("indiserver", *drivers, "unshare", "nsenter", "ip"):
         if shutil.which(tool) is None:
             pytest.skip(f"{tool} not found (Debian packages indi-bin, util-linux, iproute2)")
     if os.geteuid() != 0:
         pytest.skip("the INDI tests run indiserver in a private network namespace: run as root")
     with tempfile.TemporaryDirectory(prefix="donutguide-indi-") as folder:
-        server = IndiServer(Path(folder), driver)
+        server = IndiServer(Path(folder), driver, path)
         try:
             server.open()
             yield server

@@ -14,6 +14,8 @@ on the network).
 
 from __future__ import annotations
 
+import base64
+import binascii
 import dataclasses
 import math
 import re
@@ -29,7 +31,7 @@ from donutguide.mounts.base import MountError
 
 __all__ = ["IndiClient", "Message", "Vector", "parse_address"]
 
-_KINDS = ("Number", "Switch", "Text", "Light")
+_KINDS = ("Number", "Switch", "Text", "Light", "BLOB")
 _VECTOR = re.compile(r"^(def|set)(Number|Switch|Text|Light|BLOB)Vector$")
 _KEPT_MESSAGES = 50
 
@@ -79,16 +81,20 @@ def _number(text: str) -> float:
 class Vector:
     """The state of one property as of one update (a snapshot: never changes).
 
-    ``values`` maps element names to floats (Number), bools (Switch) or strings.
+    ``values`` maps element names to floats (Number), bools (Switch), strings, or the
+    decoded bytes of a BLOB (``formats`` then gives each BLOB's format, e.g. ``.fits``).
     """
 
     device: str
     name: str
     kind: str
     state: str = "Idle"
-    values: Mapping[str, float | bool | str] = field(default_factory=lambda: MappingProxyType({}))
+    values: Mapping[str, float | bool | str | bytes] = field(
+        default_factory=lambda: MappingProxyType({})
+    )
     serial: int = 0
     message: str = ""
+    formats: Mapping[str, str] = field(default_factory=lambda: MappingProxyType({}))
 
 
 @dataclass(frozen=True)
@@ -240,6 +246,15 @@ class IndiClient:
                 item.text = str(value)
         self._send(vector)
 
+    def enable_blobs(self, device: str, name: str = "", mode: str = "Also") -> None:
+        """Ask the server to send ``device``'s BLOBs (``name``: one property) on this
+        connection: ``"Also"`` with the other properties, ``"Only"``, or ``"Never"``."""
+        element = ElementTree.Element(
+            "enableBLOB", device=device, **({"name": name} if name else {})
+        )
+        element.text = mode
+        self._send(element)
+
     # -- inside ------------------------------------------------------------------------
 
     def _open(self) -> socket.socket:
@@ -342,9 +357,14 @@ class IndiClient:
             if verb != "def":
                 return  # an update of a property never defined: ignore it
             old = Vector(device, name, kind)
-        values = dict(old.values)
+        values, formats = dict(old.values), dict(old.formats)
         for item in element:
             text = (item.text or "").strip()
+            if kind == "BLOB":
+                if verb == "set":
+                    values[item.get("name", "")] = _blob(text)
+                    formats[item.get("name", "")] = item.get("format", "")
+                continue
             if kind == "Number":
                 values[item.get("name", "")] = _number(text)
             else:
@@ -355,4 +375,13 @@ class IndiClient:
             values=MappingProxyType(values),
             serial=self._serial,
             message=element.get("message", ""),
+            formats=MappingProxyType(formats),
         )
+
+
+def _blob(text: str) -> bytes:
+    """The bytes of a BLOB's base64 text (empty when it is not base64)."""
+    try:
+        return base64.b64decode("".join(text.split()), validate=True)
+    except (binascii.Error, ValueError):
+        return b""

@@ -62,6 +62,7 @@ class _Night:
         self.any_file = False
         self.folder_there = True
         self.silence_told = False
+        self.on_quiet: Callable[[float], None] = lambda t: None  # a camera waits till then
 
     def say(self, message: str) -> None:
         """Log an event of the night and tell the observer."""
@@ -172,6 +173,7 @@ class _Night:
         if not mount.wait_pulses(max(applied) / 1000 + 10.0):
             self.guider.note(time.time(), "the mount still reports a pulse running")
         self.quiet_since = time.time() + self.settle
+        self.on_quiet(self.quiet_since)
 
 
 def guide_folder(
@@ -189,7 +191,9 @@ def guide_folder(
     Parameters
     ----------
     guider : Guider
-    source : FolderSource
+    source : FolderSource or CameraSource
+        Where the frames come from; a source with ``not_before(t)`` (a guide camera)
+        is told when the mount has settled after pulses, to expose only from then.
     settle : float
         Seconds after a pulse ends before a new exposure counts.
     stop : threading.Event or None
@@ -203,6 +207,7 @@ def guide_folder(
     """
     report = report or (lambda arrival, step: None)
     night = _Night(guider, settle, source.folder, tell or (lambda message: None), quiet)
+    night.on_quiet = getattr(source, "not_before", night.on_quiet)
     for arrival in source.arrivals(stop, idle=night.idle):
         try:
             night.take(arrival, report)

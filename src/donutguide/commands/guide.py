@@ -11,6 +11,7 @@ from typing import Annotated
 
 import typer
 
+from donutguide.commands.camera import CameraOption, camera_source
 from donutguide.commands.common import fail
 from donutguide.commands.files import guide_calibration
 from donutguide.commands.monitor import MonitorPort, serving_monitor
@@ -190,6 +191,7 @@ def guide(
     phd2_port: Phd2Port = None,
     monitor_port: MonitorPort = None,
     host: Host = None,
+    guide_camera: CameraOption = None,
 ) -> None:
     """Guide the mount from the science frames saved into the watched folder.
 
@@ -203,7 +205,8 @@ def guide(
     told: list[str] = []
     settings, lock, mount, calibration, camera = _parts(config, simulate, cadence, out, told)
     store = _store(settings)
-    source = folder_source(settings, None if simulate else watch, done=store.has_file)
+    exposing = None if simulate else camera_source(settings, guide_camera, say)
+    source = exposing or folder_source(settings, None if simulate else watch, done=store.has_file)
     guide_settings = settings.guide_settings()
     guider = Guider(
         mount,
@@ -235,8 +238,14 @@ def guide(
                 say,
                 name,
                 phd2_port is not None,
+                camera=exposing,
             )
-            say(f"watching {source.folder} — log {store.path}; Ctrl-C to stop")
+            if exposing is not None:
+                exposing.tell = lambda message: (guider.note(time.time(), message), say(message))
+                what = f"every {settings.run.cadence:g} s" if settings.run.cadence else "in a row"
+                say(f"exposing {exposing.camera.name}: {exposing.exposure:g} s {what}")
+            where = "frames in" if exposing else "watching"
+            say(f"{where} {source.folder} — log {store.path}; Ctrl-C to stop")
             if camera is not None:
                 say(f"simulated camera: a frame every {cadence:g} s into {source.folder}")
                 camera.start()

@@ -22,7 +22,14 @@ def _local(host: str) -> bool:
 
 
 def serve_phd2(
-    settings: Config, guider: Guider, port: int, host: str, say, mount_name: str, asked: bool
+    settings: Config,
+    guider: Guider,
+    port: int,
+    host: str,
+    say,
+    mount_name: str,
+    asked: bool,
+    camera=None,
 ) -> Phd2Server | None:
     """The guider's server for imaging programs on ``host:port`` (None for port 0).
 
@@ -30,13 +37,16 @@ def serve_phd2(
     command line), and is warned of otherwise (the configuration's or the default).
 
     Its remote control (which also dithers every ``control.dither_every`` frames)
-    follows the guider either way.
+    follows the guider either way; ``camera`` is the guide camera's exposure loop, when
+    the guider exposes one.
     """
+    name = f"FITS files in {settings.run.watch}" if camera is None else camera.camera.name
     control = GuiderControl(
         guider,
         pixel_scale=settings.camera.plate_scale,
         profile=settings.source or "observatory.toml",
-        equipment={"camera": f"FITS files in {settings.run.watch}", "mount": mount_name},
+        equipment={"camera": name, "mount": mount_name},
+        camera=camera,
     )
     if port == 0:
         return None

@@ -30,6 +30,7 @@ __all__ = [
     "Key",
     "address",
     "boolean",
+    "camera_source",
     "choice",
     "device",
     "host",
@@ -299,3 +300,22 @@ def _device(value) -> str | int:
 def device() -> Key:
     """A device name (INDI) or a device number (Alpaca)."""
     return Key(_device, "a name, or a whole number >= 0 for alpaca")
+
+
+def _camera_source(value) -> str:
+    from donutguide.errors import InputError
+    from donutguide.sources.camera_spec import parse_camera
+
+    value = _text(value)
+    if value:
+        try:
+            parse_camera(value)
+        except InputError as error:
+            problem = str(error).removeprefix(f"camera {value!r} ").partition("; expected")[0]
+            raise Bad(problem) from None
+    return value
+
+
+def camera_source() -> Key:
+    """A guide camera, ``indi:DEVICE@HOST:PORT`` or ``alpaca:HOST:PORT/N``; ``""``: none."""
+    return Key(_camera_source, '"indi:DEVICE@HOST:PORT" or "alpaca:HOST:PORT/N"')

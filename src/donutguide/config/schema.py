@@ -20,6 +20,7 @@ from donutguide.config.checks import (
     Key,
     address,
     boolean,
+    camera_source,
     choice,
     device,
     host,
@@ -205,6 +206,30 @@ def _camera() -> dict[str, Key]:
         ),
         "calibration": path().about(
             "file saved by `donutguide calibrate`, used instead of the four above", ""
+        ),
+        "source": camera_source().about(
+            'the guide camera the guider exposes itself ("" = guide on the frames '
+            "saved into run.watch; --camera overrides)",
+            "",
+        ),
+        "exposure": number(POSITIVE).about("s, each guide-camera exposure", 1.0),
+        "binning": integer(Bound(">= 1", lambda v: v >= 1)).about("guide-camera binning", 1),
+        "gain": optional(NONNEGATIVE).about(
+            "guide-camera gain (left out: the camera's own)", example="100"
+        ),
+        "subframe": integer(NONNEGATIVE).about(
+            "px (unbinned); after a full frame, expose only a box this wide about the guide "
+            "point or the centre (0 = always the full frame)",
+            0,
+        ),
+        "save_frames": boolean().about(
+            "save each guide-camera frame as FITS into RUN_FOLDER/camera", False
+        ),
+        "keep_mb": number(POSITIVE).about(
+            "MB of saved frames kept (the oldest are deleted beyond it)", 1000.0
+        ),
+        "exposure_timeout": number(POSITIVE).about(
+            "s an exposure may take beyond its length before it is given up", 20.0
         ),
     }
 

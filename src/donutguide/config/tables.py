@@ -52,13 +52,22 @@ class MountConfig:
 
 @dataclass(frozen=True)
 class CameraConfig:
-    """``[camera]``: the optics, or a calibration file that replaces them."""
+    """``[camera]``: the optics, or a calibration file that replaces them; and the guide
+    camera the guider exposes itself (``source``, "" for none) with its exposures."""
 
     plate_scale: float | None = 1.0
     angle: float = 0.0
     parity: int = 1
     pier_side: str = "west"
     calibration: Path | None = None
+    source: str = ""
+    exposure: float = 1.0
+    binning: int = 1
+    gain: float | None = None
+    subframe: int = 0
+    save_frames: bool = False
+    keep_mb: float = 1000.0
+    exposure_timeout: float = 20.0
 
 
 @dataclass(frozen=True)

@@ -68,6 +68,9 @@ class GuiderControl:
         Seconds an action may wait for the loop to take it.
     clock : callable
         Now, on the frames' clock (unix s; a simulation's own time in tests).
+    camera : CameraSource or None
+        The guide camera the guider exposes (None: frames come from a folder): the
+        exposure, binning and frame size are its own, and ``set_exposure`` sets it.
     """
 
     def __init__(
@@ -80,8 +83,10 @@ class GuiderControl:
         seed: int | None = None,
         wait: float = 120.0,
         clock: Callable[[], float] = time.time,
+        camera=None,
     ):
         self.guider, self.bus = guider, guider.events
+        self.camera = camera
         self._pixel_scale, self._profile = pixel_scale, profile
         self._equipment = equipment or {"camera": "watched folder", "mount": "mount"}
         self.rng = np.random.default_rng(seed)
@@ -213,10 +218,31 @@ class GuiderControl:
         return self._pixel_scale
 
     def exposure_ms(self) -> int:
+        if self.camera is not None:
+            return round(self.camera.exposure * 1000)
         return round(self.guider.cadence * 1000)
 
     def frame_size(self) -> tuple[int, int] | None:
+        if self.camera is not None and self.camera.shape is not None:
+            return self.camera.shape[1], self.camera.shape[0]
         return self.shape
+
+    def camera_binning(self) -> int:
+        return 1 if self.camera is None else self.camera.binning
+
+    def set_exposure(self, milliseconds: int) -> None:
+        """The guide camera's exposure from the next frame on."""
+        if self.camera is None:
+            msg = "there is no guide camera to set the exposure of: frames come from a folder"
+            raise RemoteError(msg)
+        if not 0 < milliseconds <= 3_600_000:
+            msg = f"an exposure of {milliseconds} ms; expected 1 ms to 1 hour"
+            raise RemoteError(msg)
+
+        def exposure() -> None:
+            self.camera.exposure = milliseconds / 1000.0
+
+        self._act(exposure)
 
     def search_region(self) -> int:
         return round(self.guider.settings.max_shift)

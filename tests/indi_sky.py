@@ -34,6 +34,7 @@ class Sky:
 
     def reconnect(self) -> None:
         """After the server restarted: the mount connected and pointed again."""
+        self.mount.close()
         self.mount = IndiMount(self.server.address, TELESCOPE).connect()
         point_west_of_meridian(self.mount, RA, DEC)
 

@@ -11,7 +11,6 @@ the JSON form as the fallback. Every request carries ``ClientID`` and
 
 from __future__ import annotations
 
-import math
 import struct
 import time
 from typing import Any
@@ -22,7 +21,14 @@ from alpaca.camera import Camera as AlpacaDevice
 from alpaca.device import Device
 
 from donutguide.mounts.alpaca import _TimeoutSession
-from donutguide.sources.camera import CameraError, CameraTimeout, Exposure, Readout
+from donutguide.sources.camera import (
+    CameraError,
+    CameraTimeout,
+    Exposure,
+    Readout,
+    check_duration,
+    under_way,
+)
 
 __all__ = ["AlpacaCamera", "image_from_bytes"]
 
@@ -100,9 +106,7 @@ class AlpacaCamera:
         self._sent, self._gain = None, None
 
     def start(self, duration: float, readout: Readout) -> float:
-        if not (math.isfinite(duration) and duration > 0):
-            msg = f"an exposure must last > 0 s, not {duration!r}"
-            raise CameraError(msg)
+        check_duration(duration)
         self._set_readout(readout)
         started = time.time()
         self._call(f"starting a {duration:g} s exposure", self.device.StartExposure, duration, True)
@@ -110,9 +114,7 @@ class AlpacaCamera:
         return started
 
     def wait(self, timeout: float) -> Exposure:
-        if self._started is None:
-            msg = f"{self.name}: no exposure was started"
-            raise CameraError(msg)
+        under_way(self._started, self.name)
         deadline = time.monotonic() + timeout
         while not self._call("asking ImageReady", getattr, self.device, "ImageReady"):
             if time.monotonic() >= deadline:

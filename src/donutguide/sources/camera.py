@@ -9,6 +9,7 @@ runs the exposure loop over any of them.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
@@ -16,7 +17,17 @@ import numpy as np
 
 from donutguide.errors import DonutguideError
 
-__all__ = ["Camera", "CameraError", "CameraTimeout", "Exposure", "Readout", "Subframe"]
+__all__ = [
+    "Camera",
+    "CameraError",
+    "CameraTimeout",
+    "Exposure",
+    "ExposureFailed",
+    "Readout",
+    "Subframe",
+    "check_duration",
+    "under_way",
+]
 
 
 class CameraError(DonutguideError):
@@ -25,6 +36,10 @@ class CameraError(DonutguideError):
 
 class CameraTimeout(CameraError):
     """An exposure did not complete in the time allowed."""
+
+
+class ExposureFailed(CameraError):
+    """The camera is there but refused or failed the exposure (its driver said why)."""
 
 
 @dataclass(frozen=True)
@@ -118,3 +133,18 @@ class Camera(Protocol):
 
     def forget_readout(self) -> None:
         """Send the whole readout again with the next exposure."""
+
+
+def check_duration(duration: float) -> None:
+    """`CameraError` unless ``duration`` is a finite number of seconds > 0."""
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+        msg = f"an exposure must last > 0 s, not {duration!r}"
+        raise CameraError(msg)
+
+
+def under_way(exposure: tuple[float, float, Readout] | None, name: str):
+    """The (start, duration, readout) of the exposure under way; `CameraError` if none."""
+    if exposure is None:
+        msg = f"{name}: no exposure was started"
+        raise CameraError(msg)
+    return exposure

@@ -22,7 +22,14 @@ from pathlib import Path
 import numpy as np
 
 from donutguide.frames import Frame
-from donutguide.sources.camera import Camera, CameraError, CameraTimeout, Readout, Subframe
+from donutguide.sources.camera import (
+    Camera,
+    CameraError,
+    CameraTimeout,
+    ExposureFailed,
+    Readout,
+    Subframe,
+)
 from donutguide.sources.facts import FrameFacts
 from donutguide.sources.folder import Arrival
 from donutguide.sources.folder_camera import save_frame
@@ -192,13 +199,17 @@ class CameraSource:
         except CameraTimeout as error:
             self._say("timeout", f"{error}; starting another")
             return None
+        except ExposureFailed as error:
+            self._say("failed", f"{error}; trying again")
+            self._pause_until(time.time() + _RETRY, stop, idle)
+            return None
         except CameraError as error:
             self._connected = False
             self._say("away", f"lost the camera: {error}; trying again")
             return None
         if exposure is None:
             return None
-        self._told.discard("timeout")
+        self._told.difference_update(("timeout", "failed"))
         expected = readout.shape(self.camera.sensor())
         if exposure.data.shape != expected:
             self.discarded += 1

@@ -11,7 +11,6 @@ exposure was asked for: one that came before (a stale image) is never taken.
 from __future__ import annotations
 
 import io
-import math
 import time
 
 import numpy as np
@@ -19,7 +18,15 @@ from astropy.io import fits
 
 from donutguide.mounts.base import MountError
 from donutguide.mounts.indi_client import IndiClient
-from donutguide.sources.camera import CameraError, CameraTimeout, Exposure, Readout
+from donutguide.sources.camera import (
+    CameraError,
+    CameraTimeout,
+    Exposure,
+    ExposureFailed,
+    Readout,
+    check_duration,
+    under_way,
+)
 
 __all__ = ["IndiCamera"]
 
@@ -89,9 +96,7 @@ class IndiCamera:
 
     def start(self, duration: float, readout: Readout) -> float:
         """Set the readout where it changed, then start one exposure of ``duration`` s."""
-        if not (math.isfinite(duration) and duration > 0):
-            msg = f"an exposure must last > 0 s, not {duration!r}"
-            raise CameraError(msg)
+        check_duration(duration)
         try:
             self._set_readout(readout)
             self._asked_at = self.client.serial()  # a BLOB received before this is stale
@@ -107,10 +112,7 @@ class IndiCamera:
 
     def wait(self, timeout: float) -> Exposure:
         """The image of the exposure started last (a new ``CCD1`` BLOB), as an `Exposure`."""
-        if self._started is None:
-            msg = f"{self.name}: no exposure was started"
-            raise CameraError(msg)
-        started, duration, readout = self._started
+        started, duration, readout = under_way(self._started, self.name)
 
         def image():
             blob = self.client.vector(self.device, _BLOB)
@@ -135,9 +137,10 @@ class IndiCamera:
             ) from None
         self._started = None
         if vector.name != _BLOB:
-            why = vector.message or "the driver marked the exposure as failed"
+            said = self.client.messages_for(self.device, since=self._asked_at)[-2:]
+            why = "; ".join(said) or vector.message or "the driver marked it as failed"
             msg = f"{self.name}: the exposure failed: {why}"
-            raise CameraError(msg)
+            raise ExposureFailed(msg)
         data, header = _decode(vector, self.name)
         return Exposure(data, started, duration, readout, header)
 

@@ -267,6 +267,8 @@ def guide(
         if phd2_log is not None:
             phd2_log.close()
         mount.close()
+        if exposing is not None:
+            exposing.close()
         store.close()
         lock.release()
     rms = summary["rms_px"]

@@ -251,7 +251,9 @@ def _run() -> dict[str, Key]:
         ),
         "watch": path().about("the folder the camera software writes into (--watch overrides)", ""),
         "cadence": number(NONNEGATIVE).about(
-            "s between exposure starts when frames do not say (0 = learn from frames)", 0.0
+            "s between exposure starts: asked of a guide camera (0 = back to back), or "
+            "for watched frames when they do not say (0 = learn from frames)",
+            0.0,
         ),
         "give_up": number(POSITIVE).about(
             "s an unreadable file may stay unchanged before it is logged as corrupt", 10.0

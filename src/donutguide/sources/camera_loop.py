@@ -192,8 +192,9 @@ class CameraSource:
 
     def _one(self, stop: threading.Event, idle: Callable[[], None]) -> Arrival | None:
         """One exposure, as an Arrival; None when it failed (said) or ``stop`` was set."""
-        readout = self.readout()
         try:
+            readout = self.readout()
+            expected = readout.shape(self.camera.sensor())
             start = self.camera.start(self.exposure, readout)
             exposure = self._wait(stop, idle)
         except CameraTimeout as error:
@@ -210,7 +211,6 @@ class CameraSource:
         if exposure is None:
             return None
         self._told.difference_update(("timeout", "failed"))
-        expected = readout.shape(self.camera.sensor())
         if exposure.data.shape != expected:
             self.discarded += 1
             self.camera.forget_readout()
@@ -274,6 +274,10 @@ class CameraSource:
         if self.save:
             self._keep(frame, path, start)
         return Arrival(path, frame, start, self.exposure, "frame", facts=facts)
+
+    def close(self) -> None:
+        """Let go of the camera (never raises)."""
+        self.camera.close()
 
     def _keep(self, frame: Frame, path: Path, start: float) -> None:
         """Save the frame; delete the oldest saved beyond the budget; never fill the disk."""

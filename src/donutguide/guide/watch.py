@@ -74,6 +74,7 @@ class _Night:
         self.stale = 0  # frames skipped since the guider fell behind
         self.fresh = 0  # frames in a row measured in time
         self.behind_told = False
+        self.on_quiet: Callable[[float], None] = lambda t: None  # a camera waits till then
 
     def say(self, message: str) -> None:
         """Log an event of the night and tell the observer."""
@@ -215,6 +216,7 @@ class _Night:
         if not mount.wait_pulses(max(applied) / 1000 + 10.0):
             self.guider.note(time.time(), "the mount still reports a pulse running")
         self.quiet_since = time.time() + self.settle
+        self.on_quiet(self.quiet_since)
 
 
 def guide_folder(
@@ -232,7 +234,9 @@ def guide_folder(
     Parameters
     ----------
     guider : Guider
-    source : FolderSource
+    source : FolderSource or CameraSource
+        Where the frames come from; a source with ``not_before(t)`` (a guide camera)
+        is told when the mount has settled after pulses, to expose only from then.
     settle : float
         Seconds after a pulse ends before a new exposure counts.
     stop : threading.Event or None
@@ -246,6 +250,7 @@ def guide_folder(
     """
     report = report or (lambda arrival, step: None)
     night = _Night(guider, settle, source.folder, tell or (lambda message: None), quiet)
+    night.on_quiet = getattr(source, "not_before", night.on_quiet)
     for arrival in source.arrivals(stop, idle=night.idle):
         try:
             night.take(arrival, report)

@@ -217,7 +217,7 @@ class Phd2Server:
                 wait = 0.0
             try:
                 self._welcome(sock, address)
-            except (OSError, RuntimeError) as error:  # no thread or no buffer for it now
+            except Exception as error:  # no thread, no buffer: that one only, never the loop
                 sock.close()
                 self._say(f"PHD2-compatible server: a connection dropped: {error}")
 

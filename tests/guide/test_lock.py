@@ -36,3 +36,21 @@ def test_the_lock_of_a_killed_process_is_taken_over(tmp_path):
     lock = RunLock(tmp_path).acquire()
     assert (tmp_path / "guide.lock").read_text().split()[0] == str(os.getpid())
     lock.release()
+
+
+def test_a_clean_stop_removes_the_lock_file(tmp_path):
+    lock = RunLock(tmp_path).acquire()
+    assert (tmp_path / "guide.lock").is_file()
+    lock.release()
+    assert not (tmp_path / "guide.lock").exists()
+    lock.release()  # a second release is harmless
+
+
+def test_a_failed_start_gives_the_lock_back_at_exit(tmp_path):
+    failing = (
+        "import sys; from donutguide.guide.lock import RunLock; "
+        "RunLock(sys.argv[1]).acquire(); sys.exit('the mount did not answer')"
+    )
+    done = subprocess.run([sys.executable, "-c", failing, str(tmp_path)], capture_output=True)
+    assert done.returncode == 1 and b"the mount did not answer" in done.stderr
+    assert not (tmp_path / "guide.lock").exists()

@@ -123,3 +123,10 @@ def test_a_failing_disk_stops_the_log_not_the_guider(tmp_path):
 def test_the_live_log_needs_the_plate_scale(tmp_path):
     with pytest.raises(InputError, match="plate scale"):
         LivePHD2Log(tmp_path, {"optics": {}})
+
+
+def test_a_log_that_never_guided_leaves_no_file(tmp_path):
+    log = LivePHD2Log(tmp_path, SETTINGS)  # the start fails before any frame
+    assert log.path.is_file()
+    log.close()
+    assert list(tmp_path.iterdir()) == []

@@ -29,7 +29,9 @@ def read_small_file(path: Path, limit: int = MAX_FILE_BYTES) -> bytes:
     OSError
         When the file cannot be opened or read.
     """
-    descriptor = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+    # not blocking on a pipe; Windows has neither the flag nor pipes in its folders
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0)
+    descriptor = os.open(path, flags)
     mode = os.fstat(descriptor).st_mode
     if not stat.S_ISREG(mode):
         os.close(descriptor)

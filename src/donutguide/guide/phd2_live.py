@@ -69,6 +69,7 @@ class LivePHD2Log:
         self._lock = (0.0, 0.0)  # the lock position's offset from the reference's (dither)
         self._number = 0
         self._failed = False
+        self._guided = False  # a section was begun: the file holds a night
 
     def __call__(self, event: ev.Event) -> None:
         """Write what ``event`` means in the log (never raises for a failing disk)."""
@@ -108,6 +109,7 @@ class LivePHD2Log:
             section = section_of(reference.when, calibration, self.settings, exposure)
             lock = tuple(float(v) for v in reference.lock)
             self.writer.begin(replace(section, lock=lock))
+            self._guided = True
             self.writer.info(f"new reference from {reference.source} for {reference.field}")
         return self.writer.section
 
@@ -126,13 +128,19 @@ class LivePHD2Log:
         self.writer.step(section.axes.row(self._number, at, dx, dy, sent))
 
     def close(self) -> None:
-        """End the open section, write ``Log closed at`` and close the file."""
+        """End the open section, write ``Log closed at`` and close the file.
+
+        A log that never began a section (a start that failed, a night with no frame)
+        holds only its version line: it is removed rather than left for a viewer to open.
+        """
         if not self._failed:
             try:
                 self.writer.close(time.time())
             except OSError:
                 pass
         self._stream.close()
+        if not self._guided and not self._failed:
+            self.path.unlink(missing_ok=True)
 
 
 def _info(event: ev.Event, lock: tuple[float, float]) -> str:

@@ -45,7 +45,11 @@ def parse_address(address: str) -> tuple[int, object]:
         if not path:
             msg = f"INDI address {address!r} names no socket file (expected unix:/path/to/socket)"
             raise MountError(msg)
-        return socket.AF_UNIX, path
+        family = getattr(socket, "AF_UNIX", None)
+        if family is None:
+            msg = f"INDI address {address!r}: this system has no socket files; give host:port"
+            raise MountError(msg)
+        return family, path
     host, sep, port = address.rpartition(":")
     if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
         msg = (
@@ -245,9 +249,9 @@ class IndiClient:
     def _open(self) -> socket.socket:
         """A connected socket, keeping ``timeout`` so that sends cannot block forever."""
         try:
-            if self._family != socket.AF_UNIX:
+            if self._family == socket.AF_UNSPEC:
                 return socket.create_connection(self._target, timeout=self.timeout)
-            connection = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+            connection = socket.socket(self._family, socket.SOCK_STREAM)
             try:
                 connection.settimeout(self.timeout)
                 connection.connect(self._target)

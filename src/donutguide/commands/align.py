@@ -20,10 +20,19 @@ from donutguide.commands.checks import (
     writable_file,
     writable_folder,
 )
-from donutguide.commands.common import Border, Hdu, Mask, Region, Trim, fail, geometry
+from donutguide.commands.common import (
+    Border,
+    Hdu,
+    Mask,
+    Refine,
+    Region,
+    Trim,
+    fail,
+    geometry,
+    refine_problem,
+)
 from donutguide.errors import InputError
 from donutguide.io import read_frame
-from donutguide.measure.options import REFINEMENTS
 
 __all__ = ["align"]
 
@@ -53,8 +62,7 @@ def _client(address: str):
 def _problems(inputs, output, plot, write_aligned_to, jobs, scheduler, refine) -> list[str]:
     """What is wrong with the options, found before any frame is read."""
     problems = [
-        refine not in (None, *REFINEMENTS)
-        and f"--refine {refine}: expected one of {', '.join(REFINEMENTS)}",
+        refine_problem(refine),
         existing_inputs(inputs),
         writable_file(output, "--output", _TABLES),
         plot and writable_file(plot, "--plot", (".png",)),
@@ -141,13 +149,7 @@ def align(
     mask: Mask = None,
     hdu: Hdu = None,
     trim: Trim = True,
-    refine: Annotated[
-        str | None,
-        typer.Option(
-            help='"pixels" (turn and scale measured too) or "projections" (the paper\'s, '
-            "fastest); default: the engine's."
-        ),
-    ] = None,
+    refine: Refine = None,
 ) -> None:
     """Measure every frame of a series against a reference and write a table.
 

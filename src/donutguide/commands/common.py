@@ -7,7 +7,19 @@ from typing import Annotated
 
 import typer
 
-__all__ = ["Border", "Hdu", "Mask", "Region", "Trim", "fail", "geometry"]
+from donutguide.measure.options import REFINEMENTS
+
+__all__ = [
+    "Border",
+    "Hdu",
+    "Mask",
+    "Refine",
+    "Region",
+    "Trim",
+    "fail",
+    "geometry",
+    "refine_problem",
+]
 
 Border = Annotated[int, typer.Option(help="Pixels to ignore at every edge of the frame.")]
 Region = Annotated[
@@ -21,6 +33,13 @@ Mask = Annotated[
 Hdu = Annotated[
     str | None, typer.Option(help="HDU to read (index or name); default: first 2-D image.")
 ]
+Refine = Annotated[
+    str | None,
+    typer.Option(
+        help='"pixels" (turn and scale measured too) or "projections" (the paper\'s, '
+        "fastest); default: the engine's."
+    ),
+]
 Trim = Annotated[bool, typer.Option(help="Use only the header's DATASEC/TRIMSEC when present.")]
 
 
@@ -30,6 +49,13 @@ def geometry(border: int, region: str | None, mask: Path | None, hdu: str | None
     if hdu is not None and hdu.lstrip("-").isdigit():
         chosen_hdu = int(hdu)
     return {"border": border, "region": region, "mask": mask, "hdu": chosen_hdu, "trim": trim}
+
+
+def refine_problem(refine: str | None) -> str:
+    """What is wrong with ``--refine`` ('' when nothing)."""
+    if refine is None or refine in REFINEMENTS:
+        return ""
+    return f"--refine {refine}: expected one of {', '.join(REFINEMENTS)}"
 
 
 def fail(message: str) -> typer.Exit:

@@ -11,10 +11,10 @@ from typing import Annotated
 import typer
 from rich.console import Console
 from rich.progress import Progress
-from rich.table import Table
 
 from donutguide.commands.checks import writable_folder
 from donutguide.commands.common import fail
+from donutguide.commands.tables import Column, print_table
 from donutguide.guide.store import Store
 from donutguide.night import NIGHTS, simulate_night, with_plain_pid
 
@@ -56,27 +56,28 @@ def _plot(result, path: Path) -> None:
     plt.close(figure)
 
 
-def _table(summary: dict, baseline: dict | None) -> Table:
-    table = Table(title=f"Simulated night '{summary['night']}'")
-    for column in ("run", "rms x", "rms y", "rms", "p-p x", "p-p y", "frames", "rejected"):
-        table.add_column(column, justify="left" if column == "run" else "right")
+def _table(summary: dict, baseline: dict | None) -> None:
+    columns = [Column("run", text=True, right=False)]
+    for name in ("rms x", "rms y", "rms", "p-p x", "p-p y", "frames", "rejected"):
+        columns.append(Column(name, drop=2 if name.startswith("p-p") else 0))
     rows = [("unguided", summary), ("guided", summary)]
     if baseline is not None:
         rows.append(("guided, plain PID", baseline))
+    cells = []
     for label, values in rows:
         run = "unguided" if label == "unguided" else "guided"
         if f"{run}_rms_px" not in values:
             continue
-        table.add_row(
-            label,
-            *(
-                f"{values[f'{run}_{k}']:.3f}"
-                for k in ("rms_x_px", "rms_y_px", "rms_px", "ptp_x_px", "ptp_y_px")
-            ),
-            str(values[f"{run}_frames"]),
-            str(values[f"{run}_rejected"]),
+        numbers = ("rms_x_px", "rms_y_px", "rms_px", "ptp_x_px", "ptp_y_px")
+        cells.append(
+            (
+                label,
+                *(f"{values[f'{run}_{k}']:.3f}" for k in numbers),
+                str(values[f"{run}_frames"]),
+                str(values[f"{run}_rejected"]),
+            )
         )
-    return table
+    print_table(columns, cells, title=f"Simulated night '{summary['night']}' (pixels)")
 
 
 def _stop(signum, frame):  # SIGTERM stops like Ctrl-C: cleanly, saying where the log is
@@ -144,7 +145,7 @@ def demo(
     if as_json:
         typer.echo(json.dumps(summary, indent=2))
         return
-    Console(markup=False).print(_table(summary, baseline))
+    _table(summary, baseline)
     Console(markup=False, highlight=False).print(
         f"guided RMS is {summary['unguided_rms_px'] / summary['guided_rms_px']:.0f}x "
         f"lower than unguided; log: {summary['log']}; plot: {summary['plot']}"

@@ -9,11 +9,20 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.console import Console
-from rich.table import Table
 
 from donutguide.align.series import discover
-from donutguide.commands.common import Border, Hdu, Mask, Region, Trim, fail, geometry
+from donutguide.commands.common import (
+    Border,
+    Hdu,
+    Mask,
+    Refine,
+    Region,
+    Trim,
+    fail,
+    geometry,
+    refine_problem,
+)
+from donutguide.commands.tables import Column, print_table
 from donutguide.errors import InputError
 from donutguide.reference import Reference
 
@@ -49,29 +58,35 @@ def _turned(row: dict) -> bool:
 def _print_table(rows: list[dict]) -> None:
     folder = os.path.commonpath([os.path.abspath(row["file"]) for row in rows])
     folder = folder if os.path.isdir(folder) else os.path.dirname(folder)
-    table = Table(
-        title="Star motion relative to the reference (pixels)", caption=f"files in {folder}"
-    )
-    table.add_column("file", no_wrap=True)
     turned = any(_turned(row) for row in rows)  # else the columns would say nothing
-    for name in ("x", "σx", "y", "σy", *(("turn (°)", "scale") if turned else ())):
-        table.add_column(name, justify="right", no_wrap=True)
-    table.add_column("ok", no_wrap=True)
-    table.add_column("reason", overflow="fold", ratio=1)
+    columns = [
+        Column("file", text=True, right=False),
+        Column("x"),
+        Column("σx", drop=2),
+        Column("y"),
+        Column("σy", drop=2),
+        *((Column("turn (°)", drop=3), Column("scale", drop=4)) if turned else ()),
+        Column("ok", right=False),
+        Column("reason", text=True, right=False, drop=1),
+    ]
+    cells = []
     for row in rows:
         rotation, scale = row.get("rotation", math.nan), row.get("scale", math.nan)
         turn = (_number(rotation, "+", 4), _number(scale, "", 5)) if turned else ()
-        table.add_row(
-            os.path.relpath(os.path.abspath(row["file"]), folder),
-            _number(row["x"]),
-            _number(row["sigma_x"], ""),
-            _number(row["y"]),
-            _number(row["sigma_y"], ""),
-            *turn,
-            "yes" if row["ok"] else "no",
-            row["reason"],
+        cells.append(
+            (
+                os.path.relpath(os.path.abspath(row["file"]), folder),
+                _number(row["x"]),
+                _number(row["sigma_x"], ""),
+                _number(row["y"]),
+                _number(row["sigma_y"], ""),
+                *turn,
+                "yes" if row["ok"] else "no",
+                row["reason"],
+            )
         )
-    Console(markup=False, highlight=False).print(table)
+    title = "Star motion relative to the reference (pixels)"
+    print_table(columns, cells, title=title, caption=f"files in {folder}")
 
 
 def measure(
@@ -85,6 +100,7 @@ def measure(
     mask: Mask = None,
     hdu: Hdu = None,
     trim: Trim = True,
+    refine: Refine = None,
 ) -> None:
     """Measure how far the stars moved in each FRAME relative to REFERENCE.
 
@@ -96,8 +112,11 @@ def measure(
     0 when every frame was measured and trusted, 1 when some were not, 2 when
     the reference or an option cannot be used.
     """
+    if refine_problem(refine):
+        raise fail(refine_problem(refine))
     try:
-        ref = Reference(reference, **geometry(border, region, mask, hdu, trim))
+        options = geometry(border, region, mask, hdu, trim)
+        ref = Reference(reference, **options, **({"refine": refine} if refine else {}))
     except InputError as error:
         typer.echo(f"error: {error}", err=True)
         raise typer.Exit(2) from error

@@ -9,6 +9,7 @@ import typer
 from donutguide import __version__
 from donutguide.commands.align import align
 from donutguide.commands.calibrate import calibrate
+from donutguide.commands.common import usage_in_capitals
 from donutguide.commands.config import config_app
 from donutguide.commands.demo import demo
 from donutguide.commands.guide import guide
@@ -37,6 +38,7 @@ app.command("limit-mag")(limit_mag)
 app.command()(monitor)
 app.add_typer(log_app, name="log")
 app.add_typer(config_app, name="config")
+usage_in_capitals(app)  # after every command is added
 
 
 def _show_version(asked: bool) -> None:

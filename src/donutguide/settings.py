@@ -58,6 +58,9 @@ class ControlSettings:
         Frames between dithers when no imaging program asks for them (0: never).
     dither_amount : float
         The largest dither offset along each mount axis, px.
+    settle_pixels : float
+        After the guider's own dithers (``dither_every``), the distance from the lock
+        within which a frame counts as settled, px (an imaging program gives its own).
     max_rotation : float
         Degrees the field may turn since the reference before the guider says so
         (again at twice as much, four times..., and when it is back); 0: never.
@@ -77,6 +80,7 @@ class ControlSettings:
     dec_guiding: str = "both"
     dither_every: int = 0
     dither_amount: float = 5.0
+    settle_pixels: float = 1.5
     max_rotation: float = 0.5
 
     def __post_init__(self) -> None:

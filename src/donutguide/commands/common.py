@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+import typer.core
 
 from donutguide.measure.options import REFINEMENTS
 
@@ -19,6 +20,7 @@ __all__ = [
     "fail",
     "geometry",
     "refine_problem",
+    "usage_in_capitals",
 ]
 
 Border = Annotated[int, typer.Option(help="Pixels to ignore at every edge of the frame.")]
@@ -63,3 +65,33 @@ def fail(message: str) -> typer.Exit:
     for line in message.splitlines():
         typer.echo(f"error: {line}", err=True)
     return typer.Exit(2)
+
+
+class _Command(typer.core.TyperCommand):
+    """A command whose usage line names its arguments in capitals: ``REFERENCE FRAMES...``."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        for param in self.params:
+            if isinstance(param, typer.core.TyperArgument) and param.metavar is None:
+                param.metavar = (param.name or "").upper()
+
+    def collect_usage_pieces(self, ctx) -> list[str]:
+        pieces = [self.options_metavar] if self.options_metavar else []
+        for param in self.get_params(ctx):
+            if not isinstance(param, typer.core.TyperArgument):
+                continue
+            name = param.metavar or (param.name or "").upper()
+            name = name if param.required else f"[{name}]"
+            pieces.append(name + ("..." if param.nargs != 1 else ""))
+        return pieces
+
+
+def usage_in_capitals(app: typer.Typer) -> None:
+    """Give every command of ``app`` (and of its groups) a usage line in capitals, and
+    its arguments' names in capitals in the help, as the command descriptions write them."""
+    for info in app.registered_commands:
+        if info.cls in (None, typer.core.TyperCommand):
+            info.cls = _Command
+    for group in app.registered_groups:
+        usage_in_capitals(group.typer_instance)

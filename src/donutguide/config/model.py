@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from donutguide.config.distance import to_pixels
 from donutguide.config.error import ConfigError
 from donutguide.config.read import read_tables
 from donutguide.config.rules import camera_table, measure_table, mount_table
@@ -55,6 +56,9 @@ class Config:
         mount = mount_table(given["mount"], failed, problems)
         camera = camera_table(given["camera"], failed, problems, folder)
         measure = measure_table(given["measure"], problems, folder)
+        control = given["control"]
+        for name in ("dither_amount", "settle_pixels"):
+            control = to_pixels(control, name, camera.plate_scale, problems)
         if problems:
             raise ConfigError(source, problems)
         run = dict(given["run"])
@@ -63,7 +67,7 @@ class Config:
                 run[name] = folder / run[name]
         run.setdefault("folder", folder / RunConfig.folder)
         keywords = KeywordConfig(**given["keywords"])
-        control = ControlSettings(**given["control"])
+        control = ControlSettings(**control)
         return cls(mount, camera, keywords, control, measure, RunConfig(**run), source)
 
     def guide_settings(self) -> GuideSettings:

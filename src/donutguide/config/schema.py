@@ -33,6 +33,7 @@ from donutguide.config.checks import (
     section,
     text,
 )
+from donutguide.config.distance import distance
 from donutguide.config.tables import BACKENDS, INDI_ADDRESS, INDI_DEVICE, KeywordConfig
 from donutguide.measure.options import ESTIMATORS, REFINEMENTS, MeasureOptions
 from donutguide.settings import DEC_GUIDING, ControlSettings
@@ -51,6 +52,7 @@ _CONTROL_BOUNDS = {
         NONNEGATIVE,
     ),
     "dither_amount": POSITIVE,
+    "settle_pixels": POSITIVE,
     "max_rotation": NONNEGATIVE,
 }
 _CONTROL_WHAT = {
@@ -73,7 +75,11 @@ _CONTROL_WHAT = {
     "pe_period": "s; known periodic-error period (left out: found from the data)",
     "dec_guiding": 'Dec pulses: "both", "north" or "south" only, or "off"',
     "dither_every": "frames between dithers when no imaging program asks (0 = never)",
-    "dither_amount": "px; the largest dither offset along each mount axis",
+    "dither_amount": 'px (or "N arcsec"); the largest dither offset along each mount axis',
+    "settle_pixels": (
+        'px (or "N arcsec"); after the guider\'s own dithers (dither_every) a frame this close '
+        "to the lock counts as settled (an imaging program gives its own)"
+    ),
     "max_rotation": (
         "deg the field may turn since the reference before it is said (polar misalignment, "
         'a rotator, a flip; measured with measure.refine = "pixels", the default; 0 = never)'
@@ -124,6 +130,8 @@ def _for_type(hint, bound: Bound, name: str) -> Key:
     args = typing.get_args(hint)
     if name == "guide_point":
         return pixel()
+    if name in ("dither_amount", "settle_pixels"):
+        return distance(bound)
     if typing.get_origin(hint) in (typing.Union, types.UnionType) and type(None) in args:
         return optional(bound)
     if typing.get_origin(hint) is tuple and args == (float, float):

@@ -132,7 +132,7 @@ class GuiderControl:
             self.since_dither += 1
             due = settings.dither_every and self.since_dither >= settings.dither_every
             if due and self.tracker is None:
-                self._dither(settings.dither_amount, False, Settle())
+                self._dither(settings.dither_amount, False, Settle(settings.settle_pixels))
 
     def _settling(self, progress, report: bool = True) -> None:
         if report:

@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 import typer.core
 
+from donutguide.commands.examples import epilog
 from donutguide.measure.options import REFINEMENTS
 
 __all__ = [
@@ -87,11 +88,15 @@ class _Command(typer.core.TyperCommand):
         return pieces
 
 
-def usage_in_capitals(app: typer.Typer) -> None:
-    """Give every command of ``app`` (and of its groups) a usage line in capitals, and
-    its arguments' names in capitals in the help, as the command descriptions write them."""
+def usage_in_capitals(app: typer.Typer, path: str = "") -> None:
+    """Give every command of ``app`` (and of its groups) a usage line in capitals, its
+    arguments' names in capitals in the help, as the descriptions write them, and its
+    examples (`donutguide.commands.examples`) at the end of its help."""
+    app.info.epilog = app.info.epilog or epilog(path)
     for info in app.registered_commands:
         if info.cls in (None, typer.core.TyperCommand):
             info.cls = _Command
+        name = info.name or info.callback.__name__.replace("_", "-")
+        info.epilog = info.epilog or epilog(f"{path} {name}".strip())
     for group in app.registered_groups:
-        usage_in_capitals(group.typer_instance)
+        usage_in_capitals(group.typer_instance, f"{path} {group.name}".strip())

@@ -58,7 +58,8 @@ def limit_mag(
     sky: Annotated[float, typer.Option(help="Sky brightness (V mag/arcsec^2).")] = 18.0,
     snr: Annotated[float, typer.Option(help="SNR the guide star must reach.")] = 15.0,
 ) -> None:
-    """The faintest V magnitude of a guide star reaching SNR at each exposure time.
+    """The faintest V magnitude of a guide star reaching the signal-to-noise ratio
+    --snr (15 unless given) at each EXPOSURE time (seconds).
 
     Uses Howell's CCD equation with the paper's Table 3 as defaults (a 1 m telescope).
     """
@@ -103,7 +104,7 @@ def limit_mag(
         target_snr=snr,
         background_pixels=background_pixels,
     )
-    typer.echo(f"exposure    faintest guide star (V mag) reaching SNR {snr:g}")
+    typer.echo(f"exposure    faintest guide star (V mag) reaching SNR {snr:g} (--snr)")
     for seconds in exposure:
         try:
             magnitude = limiting_magnitude(telescope, seconds)

@@ -71,3 +71,27 @@ def test_limit_mag_says_the_snr_it_reaches():
     assert "reaching SNR 9 (--snr)" in result.output.splitlines()[0]
     help_text = " ".join(CliRunner().invoke(app, ["limit-mag", "--help"]).output.split())
     assert "signal-to-noise ratio --snr (15 unless given)" in help_text
+
+
+def test_paper_prints_every_check_whole(monkeypatch, tmp_path):
+    """The layer above the reproductions: their sections stand in (they take minutes)."""
+    from donutguide.paper import run
+    from donutguide.paper.report import Section
+
+    long = "residual within the paper's worst series (0.12 / 0.08 px) at every one of the seeings"
+    sections = [
+        Section("Table 2", "", (), checks={long: True, "residual < 0.05 px at the corners": False})
+    ]
+    monkeypatch.setattr(run, "run_all", lambda *args, **kwargs: sections)
+    data = tmp_path / "real"
+    data.mkdir()
+    result = CliRunner().invoke(
+        app,
+        ["paper", "--quick", "--out", str(tmp_path / "out"), "--data", str(data)],
+        terminal_width=80,
+    )
+    assert result.exit_code == 0, result.output
+    lines = result.output.splitlines()
+    assert "Table 2: 1 of 2 checks as the paper" in lines
+    assert f"  agrees: {long}" in lines
+    assert "  DIFFERS: residual < 0.05 px at the corners" in lines

@@ -31,10 +31,12 @@ def paper(
     if any(problems):
         raise fail("\n".join(filter(None, problems)))
     sections = run_all(out, quick, data, progress=lambda name: typer.echo(f"running {name}"))
-    failed = [f"{s.title}: {name}" for s in sections for name, ok in s.checks.items() if not ok]
     typer.echo(f"report: {out / 'report.md'}")
-    for line in failed:
-        typer.echo(f"  differs from the paper: {line}")
+    for section in sections:  # every check, whole: one line each, however long
+        agree = sum(section.checks.values())
+        typer.echo(f"{section.title}: {agree} of {len(section.checks)} checks as the paper")
+        for name, ok in section.checks.items():
+            typer.echo(f"  {'agrees' if ok else 'DIFFERS'}: {name}")
 
 
 def limit_mag(

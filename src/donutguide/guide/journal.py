@@ -15,12 +15,15 @@ from collections.abc import Callable
 from donutguide.guide.events import (
     Alert,
     Correction,
+    Dithered,
     Event,
     FrameMeasured,
     FrameRefused,
     MountBack,
     MountLost,
     ReferenceChanged,
+    SettleBegin,
+    SettleDone,
     StateChanged,
 )
 from donutguide.guide.records import CorrectionRecord, EventRecord, FrameRecord, PointingRecord
@@ -29,6 +32,7 @@ from donutguide.measure.shift import Shift
 
 __all__ = ["Journal", "correction_record"]
 
+_MARKS = (Dithered, SettleBegin, SettleDone)  # kept with their numbers, for a replay
 _SAID = (Alert, FrameRefused, MountBack, MountLost, ReferenceChanged, StateChanged)  # a message
 
 
@@ -41,12 +45,27 @@ def correction_record(correction: Correction) -> CorrectionRecord:
     return CorrectionRecord(**{**columns, "frame": 0, "clamped": int(correction.clamped)})
 
 
+def _mark(run: int, event: Dithered | SettleBegin | SettleDone, state: str) -> EventRecord:
+    """The events row of a dither or settling, in PHD2's words, with its numbers."""
+    if isinstance(event, Dithered):
+        words = f"DITHER, new lock pos = {event.dx:.3f}, {event.dy:.3f} px from the original"
+    elif isinstance(event, SettleBegin):
+        words = "SETTLING STATE CHANGE, Settling started"
+    else:
+        done = "Settling complete" if event.status == 0 else f"Settling failed: {event.error}"
+        words = f"SETTLING STATE CHANGE, {done}"
+    numbers = {k: v for k, v in dataclasses.asdict(event).items() if k not in ("wall", "t")}
+    kind = type(event).__name__
+    return EventRecord(run, event.when, event.wall, state, words, kind, json.dumps(numbers))
+
+
 def _measured(shift: Shift | None) -> dict:
     """The frame row's columns of a measurement (none without one)."""
     if shift is None:
         return {}
     numbers = shift.as_dict()
     names = ("x", "y", "sigma_x", "sigma_y", "flux_ratio", "similarity", "rotation", "scale")
+    names += ("significance_x", "significance_y")
     return {name: numbers[name] for name in names}
 
 
@@ -66,6 +85,8 @@ class Journal:
         if message:
             record = EventRecord(self.store.run, event.when, event.wall, self.state(), message)
             self.store.write_event(record)
+        if isinstance(event, _MARKS):
+            self.store.write_event(_mark(self.store.run, event, self.state()))
         if isinstance(event, ReferenceChanged) and event.calibration:
             calibration = json.dumps(event.calibration)
             self.store.write_pointing(PointingRecord(self.store.run, event.when, calibration))

@@ -62,6 +62,8 @@ class FrameRecord:
     scale: float | None = None
     ra_px: float | None = None
     dec_px: float | None = None
+    significance_x: float | None = None
+    significance_y: float | None = None
 
 
 @dataclass(frozen=True)
@@ -88,6 +90,8 @@ class EventRecord:
     wall: float | None = None
     state: str | None = None
     message: str | None = None
+    kind: str | None = None
+    data: str | None = None
 
 
 @dataclass(frozen=True)

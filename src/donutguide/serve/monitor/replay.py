@@ -7,6 +7,7 @@ the same code as a night watched live. The log is opened read-only.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import sqlite3
@@ -15,7 +16,18 @@ from pathlib import Path
 import numpy as np
 
 from donutguide.errors import InputError
-from donutguide.guide.events import Correction, Event, FrameMeasured, FrameRefused, StateChanged
+from donutguide.guide.events import (
+    Correction,
+    Dithered,
+    Event,
+    FrameMeasured,
+    FrameRefused,
+    SettleBegin,
+    SettleDone,
+    StateChanged,
+)
+from donutguide.guide.preview import preview
+from donutguide.io import read_frame
 from donutguide.measure.shift import Shift
 from donutguide.serve.monitor.state import MonitorState
 
@@ -71,6 +83,7 @@ def _axes(settings: dict):
 
 
 _MEASURED = ("x", "y", "sigma_x", "sigma_y", "rotation", "scale")
+_MARKS = {kind.__name__: kind for kind in (Dithered, SettleBegin, SettleDone)}
 
 
 def _logged(row: sqlite3.Row, column: str) -> float:
@@ -93,6 +106,9 @@ def _frame_event(row: sqlite3.Row, corrections: list[sqlite3.Row], number: int, 
             sigma_y=_logged(row, "sigma_y"),
             rotation=_logged(row, "rotation"),
             scale=_logged(row, "scale"),
+            flux_ratio=_logged(row, "flux_ratio"),
+            significance_x=_logged(row, "significance_x"),
+            significance_y=_logged(row, "significance_y"),
         )
     common = {"number": number, "row": row["id"], "file": row["file"] or "", "wall": 0.0}
     common.update(t_start=row["t_start"] or 0.0, state=row["state"] or "")
@@ -125,6 +141,32 @@ def _frame_event(row: sqlite3.Row, corrections: list[sqlite3.Row], number: int, 
         dec_px=dec_px,
         corrections=decided,
     )
+
+
+def _mark(row: sqlite3.Row) -> Event | None:
+    """The dither or settling an events row records (None for any other row)."""
+    kind = row["kind"] if "kind" in row.keys() else None
+    if kind not in _MARKS:
+        return None
+    try:
+        return _MARKS[kind](**json.loads(row["data"] or "{}"), wall=row["wall"] or 0.0)
+    except (TypeError, ValueError):
+        return None  # a row this version cannot read: shown as its words
+
+
+def _last_picture(frames: list[sqlite3.Row], folder: Path) -> tuple[int, np.ndarray] | None:
+    """The last measured frame whose file is still on disk, and its small picture."""
+    for row in reversed(frames[-20:]):
+        name = row["file"]
+        if not name or not row["ok"]:
+            continue
+        for candidate in (Path(name), folder / name, folder / "frames" / Path(name).name):
+            if candidate.is_file():
+                try:
+                    return row["id"], preview(read_frame(candidate).data)
+                except (InputError, OSError, ValueError):
+                    break
+    return None
 
 
 def _run_id(connection: sqlite3.Connection, run: int | None, path: Path) -> int:
@@ -179,19 +221,26 @@ def replay(
         settings, frames, corrections, notes = _read(connection, run)
     finally:
         connection.close()
+    if plate_scale is None:  # the run's own, when it logged one
+        plate_scale = (settings.get("optics") or {}).get("plate_scale")
     state = MonitorState(mode="replay", title=f"{path} (run {run})", plate_scale=plate_scale)
     along = _axes(settings)
+    last = _last_picture(frames, path.parent)
     timeline = [(row["t"] or 0.0, 0, i, row) for i, row in enumerate(notes)]
     timeline += [(row["t_start"] or 0.0, 1, i, row) for i, row in enumerate(frames)]
     previous, number = "waiting", 0
     for _, kind, _, row in sorted(timeline, key=lambda item: item[:3]):
-        if kind == 0:
+        if kind == 0 and _mark(row) is not None:
+            event = _mark(row)
+        elif kind == 0:
             current = row["state"] or previous
             event = StateChanged(current, previous, row["message"] or "", wall=row["wall"] or 0.0)
             previous = current
         else:
             number += 1
             event = _frame_event(row, corrections.get(row["id"], []), number, along)
+            if last is not None and row["id"] == last[0]:
+                event = dataclasses.replace(event, preview=last[1])
         state.apply(event)
     state.apply(StateChanged("stopped", previous, "the end of the log"))
     return state

@@ -51,6 +51,13 @@ def state_label(state: str) -> str:
     return "".join(part[:1].upper() + part[1:] for part in parts) or "Unknown"
 
 
+def _snr(shift) -> float | None:
+    """PHD2's SNR of a frame: its correlation peak's significance, the lower axis's."""
+    if shift is None:
+        return None
+    return _number(np.fmin(shift.significance_x, shift.significance_y))
+
+
 def _applied(correction: Correction) -> float:
     """What the mount really did on one axis, signed (+ West / + North)."""
     sign = {"W": 1.0, "N": 1.0, "E": -1.0, "S": -1.0}.get(correction.direction, 0.0)
@@ -139,6 +146,8 @@ class MonitorState:
             sigma_y=_number(shift.sigma_y) if shift is not None else None,
             rotation=_number(shift.rotation) if shift is not None else None,
             scale=_number(shift.scale) if shift is not None else None,
+            snr=_snr(shift),
+            mass=_number(shift.flux_ratio) if shift is not None else None,
             settling=self._settling,
             dither=self._dithered,
         )

@@ -3,7 +3,8 @@
 "use strict";
 
 const COLOURS = { c1: "#4fa3ff", c2: "#ff7b5c", bad: "#ff4d6d", dither: "#c58cff",
-  settle: "rgba(255, 210, 80, 0.13)", grid: "#2a323b", ink: "#8a96a3", zero: "#46515c" };
+  settle: "rgba(255, 210, 80, 0.13)", grid: "#2a323b", ink: "#8a96a3", zero: "#46515c",
+  snr: "#5fd38d", mass: "#e0c060" };
 const MARGIN = { left: 52, right: 12, top: 10, bottom: 22 };
 const view = { frames: [], status: null, hover: null, drawn: [], modeSet: false };
 const $ = (id) => document.getElementById(id);
@@ -14,7 +15,8 @@ function choice() {
   const xy = $("axes").value === "xy";
   return { units, scale: units === "arcsec" ? view.status.plate_scale : 1,
     keys: xy ? ["x", "y"] : ["ra", "dec"], names: xy ? ["x", "y"] : ["RA", "Dec"],
-    minutes: Number($("window").value) };
+    minutes: Number($("window").value),
+    fixed: $("yscale").value === "auto" ? null : Number($("yscale").value) };
 }
 
 function clock(t) {
@@ -106,12 +108,20 @@ function shade(box, frames) {
 function drawGraph() {
   const canvas = $("graph"), frames = shown(), c = choice();
   const values = frames.flatMap((f) => c.keys.map((k) => f[k])).filter((v) => v !== null);
-  const reach = Math.max(0.5 * (c.units === "arcsec" ? c.scale : 1),
+  const reach = c.fixed || Math.max(0.5 * (c.units === "arcsec" ? c.scale : 1),
     ...values.map((v) => Math.abs(v * c.scale))) * 1.1;
   const box = frameBox(canvas, frames, -reach, reach);
   shade(box, frames);
   const { g } = box;
-  let points = 0;
+  $("name1").textContent = c.names[0];
+  $("name2").textContent = c.names[1];
+  $("yscale-unit").textContent = c.units;
+  g.save();  // a fixed scale: what lies beyond it is clipped, and marked at the edge
+  g.beginPath();
+  g.rect(MARGIN.left, MARGIN.top, box.width - MARGIN.left - MARGIN.right,
+    box.height - MARGIN.top - MARGIN.bottom);
+  g.clip();
+  let points = 0, beyond = 0;
   c.keys.forEach((key, axis) => {
     const colour = axis ? COLOURS.c2 : COLOURS.c1;
     g.strokeStyle = colour; g.fillStyle = colour; g.lineWidth = 1.5;
@@ -129,8 +139,15 @@ function drawGraph() {
       const x = box.x(f.t), y = box.y(f[key] * c.scale);
       if (f.used) g.fillRect(x - 1.5, y - 1.5, 3, 3); else g.strokeRect(x - 2, y - 2, 4, 4);
       points += 1;
+      if (Math.abs(f[key] * c.scale) > reach) {
+        const edge = f[key] > 0 ? MARGIN.top : box.height - MARGIN.bottom, down = f[key] > 0;
+        g.beginPath(); g.moveTo(x, edge); g.lineTo(x - 4, edge + (down ? 7 : -7));
+        g.lineTo(x + 4, edge + (down ? 7 : -7)); g.closePath(); g.fill();
+        beyond += 1;
+      }
     }
   });
+  g.restore();
   g.fillStyle = COLOURS.bad;
   const bottom = box.height - MARGIN.bottom;
   for (const f of frames.filter((f) => f.refused)) {
@@ -139,14 +156,19 @@ function drawGraph() {
     g.lineTo(x + 4, bottom - 2); g.closePath(); g.fill();
   }
   g.fillStyle = COLOURS.ink;
-  g.fillText(c.units, 4, MARGIN.top + 2);
+  g.fillText(`${c.names.join(" / ")} (${c.units})`, MARGIN.left + 4, MARGIN.top + 10);
   canvas.dataset.points = String(points);
+  canvas.dataset.reach = String(reach);
+  canvas.dataset.beyond = String(beyond);
+  canvas.dataset.label = `${c.names.join(" / ")} (${c.units})`;
   view.drawn = frames.map((f) => ({ f, x: box.x(f.t) }));
 }
 
 function drawPulses() {
   const canvas = $("pulses"), frames = shown();
-  const reach = Math.max(50, ...frames.flatMap((f) => [Math.abs(f.ra_ms), Math.abs(f.dec_ms)]));
+  const reach = Math.max(10, ...frames.flatMap((f) => [Math.abs(f.ra_ms), Math.abs(f.dec_ms),
+    Math.abs(f.ra_requested_ms || 0), Math.abs(f.dec_requested_ms || 0)]));
+  canvas.dataset.reach = String(reach * 1.1);
   const box = frameBox(canvas, frames, -reach * 1.1, reach * 1.1);
   shade(box, frames);
   const { g } = box;
@@ -161,7 +183,38 @@ function drawPulses() {
     });
   });
   g.fillStyle = COLOURS.ink;
-  g.fillText("ms  (+W / +N)", 4, MARGIN.top + 2);
+  g.fillText("RA / Dec pulses, ms (+W / +N)", MARGIN.left + 4, MARGIN.top + 10);
+}
+
+function drawQuality() {
+  const canvas = $("quality"), frames = shown();
+  const snr = frames.map((f) => (f.snr === undefined ? null : f.snr));
+  const mass = frames.map((f) => (f.mass === undefined ? null : f.mass));
+  const top = Math.max(10, ...snr.filter((v) => v !== null)) * 1.1;
+  const massTop = Math.max(1.2, ...mass.filter((v) => v !== null)) * 1.05;
+  const box = frameBox(canvas, frames, 0, top);
+  shade(box, frames);
+  const { g } = box;
+  let points = 0;
+  const line = (values, colour, y) => {
+    g.strokeStyle = colour; g.lineWidth = 1.5; g.beginPath();
+    let open = false;
+    values.forEach((v, k) => {
+      if (v === null) { open = false; return; }
+      const x = box.x(frames[k].t);
+      if (open) g.lineTo(x, y(v)); else g.moveTo(x, y(v));
+      open = true;
+      points += 1;
+    });
+    g.stroke();
+  };
+  line(snr, COLOURS.snr, box.y);
+  line(mass, COLOURS.mass, (v) => box.y((v / massTop) * top));
+  g.fillStyle = COLOURS.snr; g.fillText("SNR (left scale)", MARGIN.left + 4, MARGIN.top + 10);
+  g.fillStyle = COLOURS.mass;
+  g.fillText(`star mass (0 to ${massTop.toFixed(2)} full height)`, MARGIN.left + 120,
+    MARGIN.top + 10);
+  canvas.dataset.points = String(points);
 }
 
 function drawTrend() {
@@ -252,8 +305,12 @@ function showFrame(s) {
   }
   const ref = s.reference, overlay = $("overlay");
   const last = view.frames.findLast((f) => !f.refused && f.x !== null);
+  const pictured = s.preview ? view.frames[s.preview - 1] : null;
+  const what = pictured ? `#${pictured.n} ${pictured.file} at ${clock(pictured.t)}` : "";
+  $("thumb-title").textContent = pictured ? `Latest frame (#${pictured.n})` : "Latest frame";
   if (!ref) {
     overlay.replaceChildren();
+    $("frame-note").textContent = pictured ? `the latest frame: ${what}` : "";
     return;
   }
   const [h, w] = ref.shape, r = Math.max(w, h) / 45;
@@ -267,8 +324,9 @@ function showFrame(s) {
     marks.push(svg("circle", { cx: lx + last.x, cy: ly + last.y, r: r / 2, fill: "#ff7b5c" }));
   }
   overlay.replaceChildren(...marks);
-  $("frame-note").textContent = `reference ${ref.file} (${ref.source}); green: its bright ` +
-    "stars, yellow: the guide point, red: where the guide star is now";
+  $("frame-note").textContent = (pictured ? `the latest frame: ${what}. ` : "") +
+    `Marked on it: green, the bright stars of the reference ${ref.file} (${ref.source}); ` +
+    "yellow, the guide point; red, where the stars are now.";
 }
 
 function tip(event) {
@@ -284,6 +342,10 @@ function tip(event) {
       `${format(f[c.keys[1]], c)} ${c.units}`);
   }
   lines.push(`pulses: RA ${f.ra_ms.toFixed(0)} ms, Dec ${f.dec_ms.toFixed(0)} ms`);
+  if (f.snr !== null && f.snr !== undefined) {
+    lines.push(`SNR ${f.snr.toFixed(1)}` +
+      (f.mass === null || f.mass === undefined ? "" : `, star mass ${f.mass.toFixed(2)}`));
+  }
   if (f.refused) lines.push(`refused: ${f.reason}`);
   else if (!f.used) lines.push(`not used: ${f.reason}`);
   if (f.settling) lines.push("settling");
@@ -304,6 +366,7 @@ function redraw() {
     if (view.status) showStatus();
     drawGraph();
     drawPulses();
+    drawQuality();
     drawTrend();
   });
 }
@@ -331,8 +394,8 @@ function connect() {
   };
 }
 
-for (const id of ["axes", "units", "window"]) $(id).addEventListener("change", redraw);
-for (const id of ["graph", "pulses"]) {
+for (const id of ["axes", "units", "window", "yscale"]) $(id).addEventListener("change", redraw);
+for (const id of ["graph", "pulses", "quality"]) {
   $(id).addEventListener("mousemove", tip);
   $(id).addEventListener("mouseleave", () => { $("tip").hidden = true; });
 }

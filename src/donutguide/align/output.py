@@ -20,7 +20,7 @@ from donutguide.errors import InputError
 from donutguide.frames import Frame
 from donutguide.io import read_frame
 
-__all__ = ["aligned_hdu", "aligned_pixels", "write_aligned", "write_plot", "write_table"]
+__all__ = ["aligned_hdu", "aligned_pixels", "write_aligned", "write_table"]
 
 
 def write_table(rows: list[Row], path: Path) -> None:
@@ -50,33 +50,6 @@ def write_table(rows: list[Row], path: Path) -> None:
     table["rotation"].description = "turn of the stars about the frame centre, +x toward +y"
     table["scale"].description = "star separations over the reference's"
     table.write(path, format="ascii.ecsv" if suffix == ".ecsv" else "ascii.csv", overwrite=True)
-
-
-def write_plot(rows: list[Row], path: Path) -> None:
-    """x and y against time, one panel per group; rejected frames marked."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    groups = sorted({r.group for r in rows})
-    figure, axes = plt.subplots(
-        len(groups), 1, figsize=(9, 3.2 * len(groups)), squeeze=False, constrained_layout=True
-    )
-    for axis, group in zip(axes[:, 0], groups, strict=True):
-        mine = [r for r in rows if r.group == group]
-        t = np.array([r.time for r in mine])
-        t = (t - np.nanmin(t)) * 24.0 if np.isfinite(t).any() else np.arange(len(mine))
-        for name, colour in (("x", "tab:blue"), ("y", "tab:orange")):
-            values = np.array([getattr(r, name) for r in mine])
-            good = np.array([r.ok for r in mine])
-            axis.plot(t[good], values[good], ".", color=colour, label=name)
-            axis.plot(t[~good], values[~good], "x", color="tab:red", ms=5)
-        axis.set(title=group, xlabel="hours since the first frame", ylabel="shift (px)")
-        axis.grid(alpha=0.3)
-        axis.legend(loc="best")
-    figure.savefig(path, dpi=100)
-    plt.close(figure)
 
 
 def aligned_hdu(frame: Frame, similarity: Similarity) -> fits.PrimaryHDU:

@@ -10,7 +10,8 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
 from donutguide.align.cluster import align_group_on
-from donutguide.align.output import write_aligned, write_plot, write_table
+from donutguide.align.output import write_aligned, write_table
+from donutguide.align.plot import write_plot
 from donutguide.align.run import Row, align_group, stacked_reference
 from donutguide.align.series import discover, group_frames
 from donutguide.commands.checks import (

@@ -135,7 +135,7 @@ def main(out: Path = OUT) -> None:
                 "--disable-dev-shm-usage",
                 "--disable-gpu",
                 "--no-first-run",
-                "--window-size=1400,900",
+                "--window-size=1400,1100",
                 "--hide-scrollbars",
                 f"--user-data-dir={profile}",
             ):

@@ -19,6 +19,38 @@ REAL = Path(os.environ.get("DONUTGUIDE_REAL_DATA", ROOT.parent / "shared" / "dat
 
 _skipped: list[str] = []
 
+SLOW = (  # whole nights, real servers, browsers, the CLI run again and again: minutes
+    "tests/paper/",
+    "tests/faults/",
+    "tests/compat/",
+    "tests/test_demo.py",
+    "tests/test_cli_options.py",
+    "tests/serve/test_browser.py",
+    "tests/serve/test_browser_views.py",
+    "tests/serve/test_simulate_browser.py",
+    "tests/serve/test_guide_monitor.py",
+    "tests/serve/test_replay.py",
+    "tests/serve/test_phd2_client.py",
+    "tests/guide/test_simulate.py",
+    "tests/guide/test_guide_cli.py",
+    "tests/guide/test_real_servers.py",
+    "tests/guide/test_real_calibration.py",
+    "tests/align/test_align_cli.py",
+    "tests/align/test_align_comforts.py",
+    "tests/align/test_cluster.py",
+)
+"""Test files (or folders) marked ``slow``: ``pytest -m "not slow"`` leaves them out (the
+quick subset of the README); CI runs everything. Tests of real servers (``indi``,
+``alpaca``) are slow too."""
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        where = Path(str(item.path)).resolve().relative_to(ROOT).as_posix()
+        named = any(where.startswith(prefix) for prefix in SLOW)
+        if named or item.get_closest_marker("indi") or item.get_closest_marker("alpaca"):
+            item.add_marker(pytest.mark.slow)
+
 
 @pytest.fixture(scope="session")
 def real() -> Path:

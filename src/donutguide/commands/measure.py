@@ -56,8 +56,11 @@ def _turned(row: dict) -> bool:
 
 
 def _print_table(rows: list[dict]) -> None:
-    folder = os.path.commonpath([os.path.abspath(row["file"]) for row in rows])
-    folder = folder if os.path.isdir(folder) else os.path.dirname(folder)
+    try:
+        folder = os.path.commonpath([os.path.abspath(row["file"]) for row in rows])
+        folder = folder if os.path.isdir(folder) else os.path.dirname(folder)
+    except ValueError:  # Windows: files on different drives share no folder
+        folder = ""
     turned = any(_turned(row) for row in rows)  # else the columns would say nothing
     columns = [
         Column("file", text=True, right=False),
@@ -75,7 +78,7 @@ def _print_table(rows: list[dict]) -> None:
         turn = (_number(rotation, "+", 4), _number(scale, "", 5)) if turned else ()
         cells.append(
             (
-                os.path.relpath(os.path.abspath(row["file"]), folder),
+                os.path.relpath(os.path.abspath(row["file"]), folder) if folder else row["file"],
                 _number(row["x"]),
                 _number(row["sigma_x"], ""),
                 _number(row["y"]),
@@ -86,7 +89,7 @@ def _print_table(rows: list[dict]) -> None:
             )
         )
     title = "Star motion relative to the reference (pixels)"
-    print_table(columns, cells, title=title, caption=f"files in {folder}")
+    print_table(columns, cells, title=title, caption=f"files in {folder}" if folder else "")
 
 
 def measure(

@@ -146,7 +146,7 @@ def demo(
         typer.echo(json.dumps(summary, indent=2))
         return
     _table(summary, baseline)
-    Console(markup=False, highlight=False).print(
+    typer.echo(  # one line, never wrapped inside a path
         f"guided RMS is {summary['unguided_rms_px'] / summary['guided_rms_px']:.0f}x "
         f"lower than unguided; log: {summary['log']}; plot: {summary['plot']}"
     )

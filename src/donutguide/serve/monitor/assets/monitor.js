@@ -186,6 +186,22 @@ function drawPulses() {
   g.fillText("RA / Dec pulses, ms (+W / +N)", MARGIN.left + 4, MARGIN.top + 10);
 }
 
+function trace(box, frames, values, colour, y) {
+  // one value a frame (null: a gap) as a line; returns the points drawn
+  const { g } = box;
+  g.strokeStyle = colour; g.lineWidth = 1.5; g.beginPath();
+  let open = false, points = 0;
+  values.forEach((v, k) => {
+    if (v === null) { open = false; return; }
+    const x = box.x(frames[k].t);
+    if (open) g.lineTo(x, y(v)); else g.moveTo(x, y(v));
+    open = true;
+    points += 1;
+  });
+  g.stroke();
+  return points;
+}
+
 function drawQuality() {
   const canvas = $("quality"), frames = shown();
   const snr = frames.map((f) => (f.snr === undefined ? null : f.snr));
@@ -195,21 +211,8 @@ function drawQuality() {
   const box = frameBox(canvas, frames, 0, top);
   shade(box, frames);
   const { g } = box;
-  let points = 0;
-  const line = (values, colour, y) => {
-    g.strokeStyle = colour; g.lineWidth = 1.5; g.beginPath();
-    let open = false;
-    values.forEach((v, k) => {
-      if (v === null) { open = false; return; }
-      const x = box.x(frames[k].t);
-      if (open) g.lineTo(x, y(v)); else g.moveTo(x, y(v));
-      open = true;
-      points += 1;
-    });
-    g.stroke();
-  };
-  line(snr, COLOURS.snr, box.y);
-  line(mass, COLOURS.mass, (v) => box.y((v / massTop) * top));
+  const points = trace(box, frames, snr, COLOURS.snr, box.y) +
+    trace(box, frames, mass, COLOURS.mass, (v) => box.y((v / massTop) * top));
   g.fillStyle = COLOURS.snr; g.fillText("SNR (left scale)", MARGIN.left + 4, MARGIN.top + 10);
   g.fillStyle = COLOURS.mass;
   g.fillText(`star mass (0 to ${massTop.toFixed(2)} full height)`, MARGIN.left + 120,
@@ -226,17 +229,7 @@ function drawTrend() {
   const reach = Math.max(1e-3, ...rotation.map(Math.abs)) * 1.1;
   const box = frameBox($("trend"), frames, -reach, reach);
   const { g } = box;
-  const line = (values, colour, y) => {
-    g.strokeStyle = colour; g.beginPath();
-    let open = false;
-    values.forEach((v, k) => {
-      if (v === null) { open = false; return; }
-      const x = box.x(frames[k].t);
-      if (open) g.lineTo(x, y(v)); else g.moveTo(x, y(v));
-      open = true;
-    });
-    g.stroke();
-  };
+  const line = (values, colour, y) => trace(box, frames, values, colour, y);
   line(frames.map((f) => f.rotation), COLOURS.c1, box.y);
   const spread = Math.max(1, ...ppm.filter((v) => v !== null).map(Math.abs)) * 1.1;
   line(ppm, COLOURS.c2, (v) => box.y((v / spread) * reach));

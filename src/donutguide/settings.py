@@ -60,6 +60,9 @@ class ControlSettings:
         Frames between dithers when no imaging program asks for them (0: never).
     dither_amount : float
         The largest dither offset along each mount axis, px.
+    settle_pixels : float
+        After the guider's own dithers (``dither_every``), the distance from the lock
+        within which a frame counts as settled, px (an imaging program gives its own).
     max_dither : float
         The largest dither amount a client may ask for, px; a larger one is refused.
     star_lost : str
@@ -85,6 +88,7 @@ class ControlSettings:
     dec_guiding: str = "both"
     dither_every: int = 0
     dither_amount: float = 5.0
+    settle_pixels: float = 1.5
     max_rotation: float = 0.5
     max_dither: float = 20.0
     star_lost: str = "reacquire"

@@ -156,3 +156,10 @@ def test_a_field_with_no_declination_is_logged_and_guided_on(tmp_path):
 def test_the_live_log_needs_the_plate_scale(tmp_path):
     with pytest.raises(InputError, match="plate scale"):
         LivePHD2Log(tmp_path, {"optics": {}})
+
+
+def test_a_log_that_never_guided_leaves_no_file(tmp_path):
+    log = LivePHD2Log(tmp_path, SETTINGS)  # the start fails before any frame
+    assert log.path.is_file()
+    log.close()
+    assert list(tmp_path.iterdir()) == []

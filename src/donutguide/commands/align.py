@@ -10,7 +10,8 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
 from donutguide.align.cluster import align_group_on
-from donutguide.align.output import write_aligned, write_plot, write_table
+from donutguide.align.output import write_aligned, write_table
+from donutguide.align.plot import write_plot
 from donutguide.align.run import Row, align_group, stacked_reference
 from donutguide.align.series import discover, group_frames
 from donutguide.commands.checks import (
@@ -20,10 +21,19 @@ from donutguide.commands.checks import (
     writable_file,
     writable_folder,
 )
-from donutguide.commands.common import Border, Hdu, Mask, Region, Trim, fail, geometry
+from donutguide.commands.common import (
+    Border,
+    Hdu,
+    Mask,
+    Refine,
+    Region,
+    Trim,
+    fail,
+    geometry,
+    refine_problem,
+)
 from donutguide.errors import InputError
 from donutguide.io import read_frame
-from donutguide.measure.options import REFINEMENTS
 
 __all__ = ["align"]
 
@@ -53,8 +63,7 @@ def _client(address: str):
 def _problems(inputs, output, plot, write_aligned_to, jobs, scheduler, refine) -> list[str]:
     """What is wrong with the options, found before any frame is read."""
     problems = [
-        refine not in (None, *REFINEMENTS)
-        and f"--refine {refine}: expected one of {', '.join(REFINEMENTS)}",
+        refine_problem(refine),
         existing_inputs(inputs),
         writable_file(output, "--output", _TABLES),
         plot and writable_file(plot, "--plot", (".png",)),
@@ -141,13 +150,7 @@ def align(
     mask: Mask = None,
     hdu: Hdu = None,
     trim: Trim = True,
-    refine: Annotated[
-        str | None,
-        typer.Option(
-            help='"pixels" (turn and scale measured too) or "projections" (the paper\'s, '
-            "fastest); default: the engine's."
-        ),
-    ] = None,
+    refine: Refine = None,
 ) -> None:
     """Measure every frame of a series against a reference and write a table.
 

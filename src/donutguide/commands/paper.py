@@ -31,10 +31,12 @@ def paper(
     if any(problems):
         raise fail("\n".join(filter(None, problems)))
     sections = run_all(out, quick, data, progress=lambda name: typer.echo(f"running {name}"))
-    failed = [f"{s.title}: {name}" for s in sections for name, ok in s.checks.items() if not ok]
     typer.echo(f"report: {out / 'report.md'}")
-    for line in failed:
-        typer.echo(f"  differs from the paper: {line}")
+    for section in sections:  # every check, whole: one line each, however long
+        agree = sum(section.checks.values())
+        typer.echo(f"{section.title}: {agree} of {len(section.checks)} checks as the paper")
+        for name, ok in section.checks.items():
+            typer.echo(f"  {'agrees' if ok else 'DIFFERS'}: {name}")
 
 
 def limit_mag(
@@ -58,7 +60,8 @@ def limit_mag(
     sky: Annotated[float, typer.Option(help="Sky brightness (V mag/arcsec^2).")] = 18.0,
     snr: Annotated[float, typer.Option(help="SNR the guide star must reach.")] = 15.0,
 ) -> None:
-    """The faintest V magnitude of a guide star reaching SNR at each exposure time.
+    """The faintest V magnitude of a guide star reaching the signal-to-noise ratio
+    --snr (15 unless given) at each EXPOSURE time (seconds).
 
     Uses Howell's CCD equation with the paper's Table 3 as defaults (a 1 m telescope).
     """
@@ -103,7 +106,7 @@ def limit_mag(
         target_snr=snr,
         background_pixels=background_pixels,
     )
-    typer.echo(f"exposure    faintest guide star (V mag) reaching SNR {snr:g}")
+    typer.echo(f"exposure    faintest guide star (V mag) reaching SNR {snr:g} (--snr)")
     for seconds in exposure:
         try:
             magnitude = limiting_magnitude(telescope, seconds)

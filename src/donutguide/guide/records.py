@@ -69,6 +69,8 @@ class FrameRecord:
     dy: float | None = None
     used: int | None = None
     settling: int | None = None
+    significance_x: float | None = None
+    significance_y: float | None = None
 
 
 @dataclass(frozen=True)
@@ -100,6 +102,8 @@ class EventRecord:
     wall: float | None = None
     state: str | None = None
     message: str | None = None
+    kind: str | None = None
+    data: str | None = None
 
 
 @dataclass(frozen=True)

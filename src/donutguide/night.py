@@ -21,6 +21,10 @@ from donutguide.guide.store import Store
 from donutguide.mounts.simulated import MountModel, SimulatedMount
 from donutguide.reference import Reference
 from donutguide.settings import ControlSettings, GuideSettings
+from donutguide.sim.gear import Gear
+from donutguide.sim.gusts import Gusts
+from donutguide.sim.periodic import PeriodicError
+from donutguide.sim.seeing import Atmosphere
 from donutguide.sources.simulated import SimulatedCamera, Sky
 
 __all__ = ["NIGHTS", "Night", "NightResult", "rig", "simulate_night"]
@@ -28,7 +32,8 @@ __all__ = ["NIGHTS", "Night", "NightResult", "rig", "simulate_night"]
 
 @dataclass(frozen=True)
 class Night:
-    """A night to simulate: mount, sky, camera cadence and length."""
+    """A night to simulate: mount, sky, camera cadence and length, and the image motion
+    that is not the mount's (``motion``: seeing's tip-tilt, wind gusts)."""
 
     name: str
     mount: MountModel
@@ -39,6 +44,7 @@ class Night:
     plate_scale: float = 1.0
     angle: float = 30.0
     seed: int = 1
+    motion: tuple = ()
 
 
 NIGHTS = {
@@ -76,6 +82,25 @@ NIGHTS = {
         exposure=30.0,
         readout=5.0,
         hours=3.5,
+    ),
+    # what real nights on a small telescope have: 2.5" seeing's tip-tilt on 0.2 m, gusts,
+    # a worm error of four harmonics wandering in phase, 5' of polar error, Dec gear play
+    "small": Night(
+        "small",
+        MountModel(
+            drift_dec=70.0,
+            drift_ra=15.0,
+            rate_error=0.05,
+            min_pulse_ms=20.0,
+            declination=20.0,
+            periodic=PeriodicError(amplitude=6.0, period=638.0, phase_walk=0.5, seed=5),
+            gear=Gear(play_ms=1500.0, stiction_ms=30.0),
+        ),
+        Sky(fwhm=2.5, fwhm_wander=0.1),
+        exposure=2.0,
+        readout=0.5,
+        hours=1.0,
+        motion=(Atmosphere(seeing=2.5, aperture=0.2, seed=5), Gusts(per_hour=15.0, seed=5)),
     ),
 }
 
@@ -118,6 +143,7 @@ def _camera(night: Night, mount: SimulatedMount) -> SimulatedCamera:
         readout=night.readout,
         sky=night.sky,
         seed=night.seed,
+        motion=night.motion,
     )
 
 

@@ -1,5 +1,10 @@
 """A simulated mount: drift, periodic error, flexure, backlash, imperfect pulses.
 
+Beyond the plain model (one sine and its second harmonic, backlash as milliseconds lost
+at each Dec reversal), a night may ask for a worm error of several harmonics drifting in
+phase (`donutguide.sim.periodic.PeriodicError`) and a Dec gear with play and stiction
+(`donutguide.sim.gear.Gear`).
+
 Time is the simulation's own (seconds, from `now`), not the wall clock: the
 mount is told when things happen. Pointing errors are offsets on the sky in
 arcseconds: ``ra`` is along the RA direction on the sky (already times cos
@@ -14,6 +19,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from donutguide.mounts.base import SIDEREAL_ARCSEC_PER_S, Direction, MountBase, Pulse
+from donutguide.sim.gear import Gear, GearPlay
+from donutguide.sim.periodic import PeriodicError
 
 __all__ = ["MountModel", "SimulatedMount"]
 
@@ -46,6 +53,10 @@ class MountModel:
         Nominal guide rate, fraction of sidereal, both axes.
     declination : float
         Declination of the target, degrees.
+    periodic : PeriodicError or None
+        A further RA periodic error (several harmonics, wandering phase).
+    gear : Gear or None
+        Dec gear play and stiction (instead of, or beside, ``backlash_ms``).
     """
 
     drift_ra: float = 0.0
@@ -61,6 +72,8 @@ class MountModel:
     min_pulse_ms: float = 0.0
     guide_rate: float = 0.5
     declination: float = 30.0
+    periodic: PeriodicError | None = None
+    gear: Gear | None = None
 
 
 @dataclass
@@ -68,6 +81,7 @@ class _Running:
     start: float
     duration: float
     rate: float  # arcsec per second, signed
+    issued: float | None = None  # when it was sent, if it starts moving later
 
 
 @dataclass
@@ -79,6 +93,11 @@ class SimulatedMount(MountBase):
     side: str = "west"
     _pulses: dict = field(default_factory=lambda: {"ra": [], "dec": []})
     _last_dec_sign: int = 0
+    _play: GearPlay | None = None
+
+    def __post_init__(self) -> None:
+        if self.model.gear is not None:
+            self._play = GearPlay(self.model.gear)
 
     def guide_rates(self) -> tuple[float, float]:
         return self.model.guide_rate, self.model.guide_rate
@@ -95,7 +114,7 @@ class SimulatedMount(MountBase):
 
     def is_pulse_guiding(self) -> bool:
         return any(
-            p.start <= self.now < p.start + p.duration
+            (p.start if p.issued is None else p.issued) <= self.now < p.start + p.duration
             for axis in self._pulses.values()
             for p in axis
         )
@@ -113,13 +132,22 @@ class SimulatedMount(MountBase):
         if direction.axis == "dec":
             self._last_dec_sign = direction.sign
         running = self._pulses[direction.axis]
+        cut = False
         for pulse in running:
-            if pulse.start <= self.now < pulse.start + pulse.duration:
-                pulse.duration = self.now - pulse.start
+            if self.now < pulse.start + pulse.duration:
+                pulse.duration = max(0.0, self.now - pulse.start)
+                cut = True
         rate = model.guide_rate * SIDEREAL_ARCSEC_PER_S * (1.0 + model.rate_error)
         if direction.axis == "ra":  # on the sky, a step in RA is shortened by cos(dec)
             rate *= math.cos(math.radians(model.declination))
-        running.append(_Running(self.now, applied / 1000.0, direction.sign * rate))
+        start, moving = self.now, applied
+        if direction.axis == "dec" and self._play is not None:
+            if cut:
+                self._play.cut(self.now)
+            delay, moving = self._play.take(direction.sign, applied, self.now)
+            start += delay
+            applied = moving
+        running.append(_Running(start, moving / 1000.0, direction.sign * rate, self.now))
         note = "" if applied == duration_ms else f"{duration_ms - applied:.0f} ms taken by backlash"
         return Pulse(direction, duration_ms, applied, note)
 
@@ -131,6 +159,8 @@ class SimulatedMount(MountBase):
         phase = 2 * math.pi * t / m.pe_period + m.pe_phase
         ra = m.drift_ra * hours + m.flexure_ra * hours**2
         ra = ra + m.pe_amplitude * (np.sin(phase) + m.pe_harmonic * np.sin(2 * phase + 0.7))
+        if m.periodic is not None:
+            ra = ra + m.periodic.at(t)
         dec = m.drift_dec * hours + m.flexure_dec * hours**2
         ra = ra + self._moved("ra", t)
         dec = dec + self._moved("dec", t)

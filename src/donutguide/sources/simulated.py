@@ -3,7 +3,9 @@
 Stars are rendered at their positions moved by the mount's pointing error at
 several moments of the exposure (so they smear with periodic error), through a
 camera of given plate scale and angle. Seeing and passing clouds change from
-frame to frame.
+frame to frame. Image motion that is not the mount's (the atmosphere's tip-tilt,
+wind gusts: `donutguide.sim.seeing`, `donutguide.sim.gusts`) is added as each
+one's mean over the exposure.
 """
 
 from __future__ import annotations
@@ -54,6 +56,9 @@ class SimulatedCamera:
         Seconds.
     substeps : int
         Moments of the exposure rendered (smearing).
+    motion : tuple
+        Image motion besides the mount's: objects with ``mean(start, end)`` giving
+        the mean (ra, dec) offset in arcsec over an exposure.
     """
 
     mount: SimulatedMount
@@ -70,6 +75,7 @@ class SimulatedCamera:
     binning: int = 1
     filter_name: str = "V"
     field_name: str = "TARGET"
+    motion: tuple = ()
 
     def __post_init__(self) -> None:
         self.rng = np.random.default_rng(self.seed)
@@ -97,6 +103,10 @@ class SimulatedCamera:
         start = self.mount.now
         moments = start + (np.arange(self.substeps) + 0.5) * self.exposure / self.substeps
         offsets = self.star_offset(moments)
+        if self.motion:
+            end = start + self.exposure
+            seen = np.sum([source.mean(start, end) for source in self.motion], axis=0)
+            offsets = offsets + (self.jacobian() @ seen)[:, None]
         fwhm = self.sky.fwhm * (1.0 + self.sky.fwhm_wander * self.rng.standard_normal())
         psf = Gaussian(max(1.2, fwhm))
         transmission = self.sky.transmission(start)

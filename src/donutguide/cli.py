@@ -16,6 +16,7 @@ from donutguide.commands.log import log_app
 from donutguide.commands.measure import measure
 from donutguide.commands.monitor import monitor
 from donutguide.commands.paper import limit_mag, paper
+from donutguide.commands.replay import replay
 
 __all__ = ["app"]
 
@@ -35,6 +36,7 @@ app.command()(align)
 app.command()(paper)
 app.command("limit-mag")(limit_mag)
 app.command()(monitor)
+app.command()(replay)
 app.add_typer(log_app, name="log")
 app.add_typer(config_app, name="config")
 

@@ -79,6 +79,11 @@ class LogSection:
         The lock position's offset from the section's first, along RA and Dec (px).
     settling : ndarray of bool
         Frames measured while settling (after a dither).
+    restarted : ndarray of bool
+        The first frame after guiding resumed or the lock moved (PHD2 then starts its
+        algorithms afresh).
+    dithered : ndarray of bool
+        The first frame after a dither (PHD2 then moves the whole distance at once).
     dropped : int
         Rows of frames that were not used.
     """
@@ -102,6 +107,8 @@ class LogSection:
     lock_ra: np.ndarray
     lock_dec: np.ndarray
     settling: np.ndarray
+    restarted: np.ndarray
+    dithered: np.ndarray
     dropped: int = 0
     header: tuple[str, ...] = ()
 
@@ -113,12 +120,22 @@ class LogSection:
     @property
     def ra_pulse_px(self) -> np.ndarray:
         """The RA pulses sent as the distances they move the star (px)."""
-        return self.ra_pulse_ms * self.x_rate / 1000.0
+        return _moved(self.ra_guide, self.ra_pulse_ms, self.x_rate, self.max_ms[0])
 
     @property
     def dec_pulse_px(self) -> np.ndarray:
         """The Dec pulses sent as the distances they move the star (px)."""
-        return self.dec_pulse_ms * self.y_rate / 1000.0
+        return _moved(self.dec_guide, self.dec_pulse_ms, self.y_rate, self.max_ms[1])
+
+
+def _moved(guide: np.ndarray, pulse_ms: np.ndarray, rate: float, limit: float) -> np.ndarray:
+    """The distance each pulse moved the star (px): the guide distance asked, as PHD2's
+    performance test takes it (the duration is rounded to whole ms and the rate to 3
+    decimals in the log), except where the pulse was cut at the longest one or was sent
+    with no guide distance (then its duration times the rate)."""
+    timed = pulse_ms * rate / 1000.0
+    use_time = (np.abs(pulse_ms) >= limit) | (guide == 0.0)
+    return np.where(pulse_ms == 0.0, 0.0, np.where(use_time, timed, guide))
 
 
 @dataclass(frozen=True)
@@ -156,6 +173,7 @@ class _Builder:
         self.lock0: tuple[float, float] | None = None
         self.lock: tuple[float, float] | None = None
         self.settling = False
+        self.restart = self.dither = False
         self.dropped = 0
 
     def header_line(self, line: str) -> None:
@@ -178,6 +196,9 @@ class _Builder:
             self.lock = (float(found.group(1)), float(found.group(2)))
             if self.lock0 is None:
                 self.lock0 = self.lock
+        if "RESUME" in line or "DITHER" in line or "SET LOCK POSITION" in line:
+            self.restart = True
+        self.dither = self.dither or "DITHER" in line
         if "Settling started" in line:
             self.settling = True
         elif "Settling complete" in line or "Settling failed" in line:
@@ -202,12 +223,14 @@ class _Builder:
         lock = self.lock or (0.0, 0.0)
         lock0 = self.lock0 or (0.0, 0.0)
         moved = (lock[0] - lock0[0], lock[1] - lock0[1])
-        self.rows.append((t, dx, dy, ra, dec, ra_g, dec_g, ra_ms, dec_ms, *moved, self.settling))
+        flags = (self.settling, self.restart, self.dither)
+        self.rows.append((t, dx, dy, ra, dec, ra_g, dec_g, ra_ms, dec_ms, *moved, *flags))
+        self.restart = self.dither = False
 
     def build(self, path: str) -> LogSection | None:
         if not self.rows:
             return None
-        a = np.array(self.rows, dtype=float)
+        a = _dithers_where_seen(np.array(self.rows, dtype=float))
         f = self.facts
         x_rate, y_rate = f.get("x_rate", 0.0), f.get("y_rate", 0.0)
         if not (x_rate > 0 and y_rate > 0):
@@ -237,9 +260,31 @@ class _Builder:
             lock_ra=lock_ra,
             lock_dec=lock_dec,
             settling=a[:, 11].astype(bool),
+            restarted=a[:, 12].astype(bool),
+            dithered=a[:, 13].astype(bool),
             dropped=self.dropped,
             header=tuple(self.header),
         )
+
+
+def _dithers_where_seen(a: np.ndarray) -> np.ndarray:
+    """Each dither's lock move from the frame that shows it on.
+
+    The frame in progress when PHD2 writes a dither's ``INFO`` line may still be measured
+    from the old lock; the first one measured from the new lock is the one PHD2 moves the
+    whole distance for (its guide distances equal its raw ones). Up to two frames late.
+    """
+    for i in np.flatnonzero(a[:, 13]):
+        later = [
+            j
+            for j in range(i, min(i + 3, len(a)))
+            if np.any(a[j, 3:5]) and np.allclose(a[j, 5:7], a[j, 3:5], atol=1e-3)
+        ]
+        j = later[0] if later else i
+        if j > i:
+            a[i:j, 9:11] = a[i - 1, 9:11] if i > 0 else 0.0
+            a[j, 12:14], a[i, 13] = 1.0, 0.0
+    return a
 
 
 def _lock_along_axes(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -1,13 +1,15 @@
 """How well the simulated nights are guided, cadence by cadence.
 
-Run by hand: ``python benchmarks/bench_guide.py`` (about 3 minutes). Each row is
-one simulated night (the ``demo``'s mounts: drift, periodic error, backlash, a
-guide-rate error) rendered at one frame cadence and guided three ways: by the
-default controller (prediction), by the original deployment's plain PID, and not
-at all. The stars' true offsets from the reference (not the measured ones) give the
-RMS, and the mean over the second half (once the periodic error is learnt) the
-bias the controller leaves. The controller's own time per frame is printed
-beside the measurement's.
+Run by hand: ``python benchmarks/bench_guide.py`` (a few minutes). Each row is
+one simulated night rendered at one frame cadence (1, 2, 5, 25 and 60 s) and guided
+three ways: by the default controller (prediction), by the original deployment's
+plain PID, and not at all. The night is ``small`` (what real nights have: seeing's
+tip-tilt for the exposure and a 0.2 m aperture, gusts, a four-harmonic worm error
+wandering in phase, polar drift, Dec gear play and stiction); ``--night default``
+runs the ``demo``'s night at the same cadences. The stars' true offsets from the
+reference (not the measured ones) give the RMS, and the mean over the second half
+(once the periodic error is learnt) the bias the controller leaves. The controller's
+own time per frame is printed beside the measurement's.
 """
 
 from __future__ import annotations
@@ -25,12 +27,12 @@ from donutguide.guide import control
 from donutguide.night import NIGHTS, simulate_night, with_plain_pid
 from donutguide.settings import ControlSettings
 
-CASES = (  # night, cadence (s), hours
-    ("default", 25.0, 2.5),
-    ("default", 5.0, 0.5),
-    ("default", 1.0, 0.1),
-    ("default", 1.0, 0.5),
-    ("nites", 35.0, 3.5),
+CASES = (  # cadence (s), hours: a few hundred frames each
+    (1.0, 0.15),
+    (2.0, 0.25),
+    (5.0, 0.5),
+    (25.0, 1.5),
+    (60.0, 3.0),
 )
 
 
@@ -84,6 +86,7 @@ def run_case(name: str, cadence: float, hours: float, spent: list[float]) -> lis
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="the first case only")
+    parser.add_argument("--night", default="small", choices=sorted(NIGHTS), help="which night")
     args = parser.parse_args()
     spent = _timed_decisions()
     print(
@@ -91,8 +94,8 @@ def main() -> None:
         " second half\n"
         f"    {'':12s} {'rms':>7s} {'rms x':>7s} {'rms y':>7s} {'bias x':>8s} {'bias y':>8s}"
     )
-    for case in CASES[:1] if args.quick else CASES:
-        print("\n".join(run_case(*case, spent)))
+    for cadence, hours in CASES[:1] if args.quick else CASES:
+        print("\n".join(run_case(args.night, cadence, hours, spent)))
         sys.stdout.flush()
 
 

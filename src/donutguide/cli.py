@@ -8,6 +8,7 @@ import typer
 
 from donutguide import __version__
 from donutguide.commands.align import align
+from donutguide.commands.assist import assist
 from donutguide.commands.calibrate import calibrate
 from donutguide.commands.config import config_app
 from donutguide.commands.demo import demo
@@ -32,6 +33,7 @@ app.command()(measure)
 app.command()(demo)
 app.command()(guide)
 app.command()(calibrate)
+app.command()(assist)
 app.command()(align)
 app.command()(paper)
 app.command("limit-mag")(limit_mag)

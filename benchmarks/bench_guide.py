@@ -87,6 +87,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="the first case only")
     parser.add_argument("--night", default="small", choices=sorted(NIGHTS), help="which night")
+    parser.add_argument(
+        "--cadence", type=float, action="append", help="only these cadences (s; repeatable)"
+    )
     args = parser.parse_args()
     spent = _timed_decisions()
     print(
@@ -94,7 +97,10 @@ def main() -> None:
         " second half\n"
         f"    {'':12s} {'rms':>7s} {'rms x':>7s} {'rms y':>7s} {'bias x':>8s} {'bias y':>8s}"
     )
-    for cadence, hours in CASES[:1] if args.quick else CASES:
+    cases = CASES[:1] if args.quick else CASES
+    if args.cadence:
+        cases = [case for case in CASES if case[0] in args.cadence]
+    for cadence, hours in cases:
         print("\n".join(run_case(args.night, cadence, hours, spent)))
         sys.stdout.flush()
 

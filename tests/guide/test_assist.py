@@ -12,8 +12,8 @@ import pytest
 from typer.testing import CliRunner
 
 from donutguide.cli import app
-from donutguide.config import load_config, template
-from donutguide.config.edit import set_keys
+from donutguide.config import ConfigError, load_config, template
+from donutguide.config.edit import set_keys, set_keys_in_file
 from donutguide.guide.assist import assess
 from donutguide.guide.backlash_test import BacklashError, measure_backlash
 from donutguide.mounts.simulated import MountModel, SimulatedMount
@@ -132,3 +132,12 @@ def test_bad_input_is_one_sentence_and_exit_2(tmp_path, arguments, words):
     assert words in result.output
     assert "Traceback" not in result.output
     assert len(result.output.strip().splitlines()) == 1
+
+
+def test_a_setting_the_configuration_refuses_leaves_the_file_as_it_was(tmp_path):
+    config = tmp_path / "observatory.toml"
+    config.write_text(template(), "utf-8")
+    with pytest.raises(ConfigError, match="dec_guiding"):
+        set_keys_in_file(config, {"control": {"dec_guiding": "sideways"}})
+    assert config.read_text("utf-8") == template()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["observatory.toml"]

@@ -8,6 +8,7 @@ import typer
 
 from donutguide import __version__
 from donutguide.commands.align import align
+from donutguide.commands.assist import assist
 from donutguide.commands.calibrate import calibrate
 from donutguide.commands.common import usage_in_capitals
 from donutguide.commands.config import config_app
@@ -17,6 +18,7 @@ from donutguide.commands.log import log_app
 from donutguide.commands.measure import measure
 from donutguide.commands.monitor import monitor
 from donutguide.commands.paper import limit_mag, paper
+from donutguide.commands.replay import replay
 
 __all__ = ["app"]
 
@@ -32,10 +34,12 @@ app.command()(measure)
 app.command()(demo)
 app.command()(guide)
 app.command()(calibrate)
+app.command()(assist)
 app.command()(align)
 app.command()(paper)
 app.command("limit-mag")(limit_mag)
 app.command()(monitor)
+app.command()(replay)
 app.add_typer(log_app, name="log")
 app.add_typer(config_app, name="config")
 usage_in_capitals(app)  # after every command is added

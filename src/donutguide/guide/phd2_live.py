@@ -74,6 +74,7 @@ class LivePHD2Log:
         self._number = 0
         self._lost = 0  # records not written since the log failed (0: it works)
         self._guided = False  # a section was begun: the file holds a night
+
     def __call__(self, event: ev.Event) -> None:
         """Write what ``event`` means in the log (never raises for a failing disk)."""
         try:
@@ -130,6 +131,44 @@ class LivePHD2Log:
             size = (int(reference.shape[1]), int(reference.shape[0]))
             self.writer.begin(replace(section, lock=lock, frame_size=size))
             self._guided = True
+            self.writer.info(f"new reference from {reference.source} for {reference.field}")
+        return self.writer.section
+
+    def _frame(self, event: ev.FrameMeasured | ev.FrameRefused) -> None:
+        section = self._begin(getattr(event, "exposure", 0.0))
+        if section is None:
+            return  # no field yet: nothing is guided
+        self._number += 1
+        at = event.when - section.started
+        if isinstance(event, ev.FrameRefused):
+            error = STAR_LOWSNR if event.shift is not None else STAR_ERROR
+            self.writer.drop(self._number, at, event.reason, error)
+            return
+        sent = {p.axis: (p.sent_ms if p.direction else 0.0, p.direction) for p in event.corrections}
+        row = section.axes.row(self._number, at, event.dx, event.dy, sent)
+        if event.star is not None:
+            row = replace(row, mass=event.star.mass, snr=event.star.snr)
+        self.writer.step(row)
+
+    def close(self) -> None:
+        """End the open section, write ``Log closed at`` and close the file.
+
+        A log that never began a section (a start that failed, a night with no frame)
+        holds only its version line: it is removed rather than left for a viewer to open.
+        """
+        try:
+            if self._lost:
+                self._reopen()
+            self.writer.close(time.time())
+        except (OSError, ValueError):
+            pass
+        try:
+            self._stream.close()
+        except (OSError, ValueError):
+            pass
+        if not self._guided and not self._lost:
+            self.path.unlink(missing_ok=True)
+
 
 def _info(event: ev.Event, offset: tuple[float, float], lock: tuple[float, float]) -> str:
     """PHD2's INFO text for an event ('' for those it does not log); ``offset`` is the

@@ -13,7 +13,7 @@ own time per frame is printed beside the measurement's.
 
 Measured on the ``small`` night (true RMS, px; 1"/px): 1 s 0.91 prediction / 0.72 PID /
 6.9 unguided; 2 s 0.86 / 0.62 / 10.8; 5 s 0.80 / 0.61 / 21.1; 25 s 1.01 / 1.24 / 65.7;
-60 s 2.02 / 2.36 / 139. The seeing's tip-tilt alone is 0.34-0.12" per axis (1-60 s).
+60 s 2.02 / 2.36 / 139. The seeing's tip-tilt alone is 0.42-0.15" per axis (exposures 0.8-48 s).
 """
 
 from __future__ import annotations

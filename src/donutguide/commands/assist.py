@@ -107,11 +107,6 @@ def assist(
 ) -> None:
     """Measure seeing, drift, polar alignment, periodic error and Dec backlash; recommend
     min-move and backlash settings.
-
-    \b
-    Examples:
-      donutguide assist --simulate --minutes 20 --apply --config observatory.toml
-      donutguide assist PHD2_GuideLog_2026-12-24_201500.txt --json
     """
     if (log is None) == (not simulate):
         raise fail("give a PHD2 guide log or --simulate (one of them)")

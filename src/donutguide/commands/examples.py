@@ -25,6 +25,15 @@ EXAMPLES: dict[str, tuple[str, ...]] = {
     "guide": (
         "donutguide guide --simulate  # no hardware: try it all",
         "donutguide guide --config observatory.toml --watch /data/tonight",
+        "donutguide guide --config observatory.toml --camera indi:'CCD Simulator'@localhost:7624",
+    ),
+    "assist": (
+        "donutguide assist --simulate --minutes 20 --apply --config observatory.toml",
+        "donutguide assist PHD2_GuideLog_2026-12-24_201500.txt --json",
+    ),
+    "replay": (
+        "donutguide replay PHD2_GuideLog_2017-02-07_190949.txt  # every controller on it",
+        "donutguide replay PHD2_GuideLog_2017-02-07_190949.txt --backlash-dec 500 --json",
     ),
     "calibrate": (
         "donutguide calibrate --config observatory.toml --watch /data/tonight --steps 8",

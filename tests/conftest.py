@@ -38,16 +38,46 @@ SLOW = (  # whole nights, real servers, browsers, the CLI run again and again: m
     "tests/align/test_align_cli.py",
     "tests/align/test_align_comforts.py",
     "tests/align/test_cluster.py",
+    "tests/align/test_turning_series.py",
+    # single tests of 7 s or more in a run of the rest (2 cores, loaded)
+    "tests/measure/test_fixed_pattern.py::test_a_small_motion_is_not_pulled_toward_zero",
+    "tests/measure/test_fixed_pattern.py::test_the_uncertainty_of_a_faint_field_is_true",
+    "tests/measure/test_fixed_pattern.py::test_a_faint_field_that_did_not_move_is_trusted",
+    "tests/measure/test_fixed_pattern.py::test_the_2d_match_finds_a_faint_field",
+    "tests/measure/test_fixed_pattern.py::test_another_faint_field_on_the_same_detector",
+    "tests/measure/test_judge.py::test_a_real_frame_never_matches_its_own_transpose",
+    "tests/measure/test_judge.py::test_a_small_frame_that_cannot_match_is_never_trusted",
+    "tests/measure/test_judge.py::test_a_long_strip_of_another_field_is_never_trusted",
+    "tests/measure/test_judge.py::test_a_turned_or_scaled_field_is_measured_or_refused",
+    "tests/measure/test_robustness.py::test_another_sparse_field_is_never_trusted",
+    "tests/measure/test_real_frames.py::test_every_frame_of_the_turning_microobservatory",
+    "tests/measure/test_real_frames.py::test_microobservatory_shifts_close_on_themselves",
+    "tests/measure/test_real_frames.py::test_auxtel_donut_pairs_agree_with_each_other",
+    "tests/measure/test_real_frames.py::test_m13_drift_is_found_despite_the_banding",
+    "tests/measure/test_pixels.py::test_the_pixels_reach_the_photon_bound",
+    "tests/measure/test_accuracy.py::test_uncertainty_tracks_the_scatter",
+    "tests/align/test_aligned_fits.py::test_panoptes_aligned_frame_keeps_every_star",
+    "tests/guide/test_phd2_log.py::test_the_viewer_includes_exactly_the_trusted_frames",
+    "tests/guide/test_control.py::test_a_second_a_frame_the_period_is_still_found",
+    "tests/guide/test_control.py::test_a_steady_drift_below_the_deadband_is_held",
+    "tests/sources/test_folder.py::test_pre_allocated_file_filled_in_slowly",
+    "tests/test_config.py::test_config_check_on_a_bad_file_is_one_clear_message",
+    "tests/test_config.py::test_config_init_then_check",
+    "tests/test_config.py::test_config_init_refuses_to_overwrite",
+    "tests/test_config_limits.py::test_config_check_refuses_a_watch_folder",
+    "tests/test_cli.py::test_measure_shows_the_turn_of_a_field_that_turned",
 )
-"""Test files (or folders) marked ``slow``: ``pytest -m "not slow"`` leaves them out (the
-quick subset of the README); CI runs everything. Tests of real servers (``indi``,
+"""Test files, folders or tests (the start of their pytest ids) marked ``slow``:
+``pytest -m "not slow"`` leaves them out (the quick subset of the README); CI runs
+everything. Tests of real servers (``indi``,
 ``alpaca``) are slow too."""
 
 
 def pytest_collection_modifyitems(config, items):
     for item in items:
         where = Path(str(item.path)).resolve().relative_to(ROOT).as_posix()
-        named = any(where.startswith(prefix) for prefix in SLOW)
+        test = f"{where}::{item.name}"
+        named = any(test.startswith(prefix) for prefix in SLOW)
         if named or item.get_closest_marker("indi") or item.get_closest_marker("alpaca"):
             item.add_marker(pytest.mark.slow)
 

@@ -1,13 +1,13 @@
-"""Accuracy and speed of donutguide against the original donuts and scikit-image.
+"""Accuracy and speed of donutguide against donuts, scikit-image, astroalign and a sep fit.
 
-Run by hand: ``python benchmarks/bench_measure.py [--trials N]`` (needs the
-``bench`` extra). For each scenario, frames of a rendered field are measured
-against its reference at random known shifts (stars rendered at the shifted
-positions); the table gives bias and RMS against truth, the photon-noise
-(Cramer-Rao) bound, and the time per frame with its ratio to donuts and to the
-one-pass floor (one copy of the frame). A second table times full 2048x2048
-frames, in memory and from uint16 and float32 FITS files, and the pixel
-refinement on crops of 2048 down to 256 px.
+Run by hand: ``python benchmarks/bench_measure.py [--trials N] [--quick]`` (needs the
+``bench`` extra; ``--quick``: 4 frames a case, no 2048x2048 timing). For each
+scenario, frames of a rendered field are measured against its reference at random
+known shifts (stars rendered at the shifted positions); the table gives bias and
+RMS against truth, the photon-noise (Cramer-Rao) bound, and the time per frame.
+Further tables: fields turned by 1-180 degrees; the first measurement against a
+fresh reference over a later one; full 2048x2048 frames, in memory and from uint16
+and float32 FITS files; the pixel refinement on crops of 2048 down to 256 px.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import sys
 import tempfile
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -23,9 +24,10 @@ from astropy.io import fits
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from common import Scenario, cramer_rao, donuts_peer, timed, write_fits
+from common import Scenario, cramer_rao, donuts_peer, skimage_peer, timed, write_fits
 from donutguide import Reference
-from donutguide.sim import Detector, Donut, Gaussian, Moffat, random_stars, render
+from donutguide.sim import Detector, Donut, Gaussian, Moffat, Stars, random_stars, render
+from peers import astroalign_peer, sep_peer
 
 SKY = 1000.0  # e-/px: the sky-limited cases of the engine's issue
 
@@ -38,6 +40,15 @@ def _donuts(name: str, noise: bool) -> Scenario:
 
 
 SCENARIOS = [
+    Scenario(
+        "sparse faint 20, FWHM 3",
+        Gaussian(3.0),
+        n_stars=20,
+        flux=(2.7e3, 8.4e3),  # aperture SNR ~10-30 on this sky
+        sky=SKY,
+        log_flux=True,
+    ),
+    Scenario("300 stars, FWHM 3", Gaussian(3.0), n_stars=300, sky=SKY, log_flux=True),
     Scenario("FWHM 1.5, noisy", Gaussian(1.5), sky=SKY, log_flux=True),
     Scenario("Moffat FWHM 3 + gradient", Moffat(3.0), sky=SKY, log_flux=True, gradient=(0.3, -0.2)),
     Scenario("FWHM 8, sky-limited", Gaussian(8.0), n_stars=80, sky=SKY, log_flux=True),
@@ -117,6 +128,7 @@ def run_scenario(scenario: Scenario, trials: int, shape, folder: Path, rng) -> l
         lines.append(
             f"  {name:18s} {_stats(errors, sigmas, bound)} {trusted:4d}/{trials:<3d} {t * 1e3:8.1f}"
         )
+    lines += _peers(reference, frames, shifts, bound)
     donuts = donuts_peer()
     if donuts is not None:
         peer = donuts(reference_path)
@@ -125,6 +137,115 @@ def run_scenario(scenario: Scenario, trials: int, shape, folder: Path, rng) -> l
         ]
         t = timed(lambda: peer.measure(paths[0]), repeat=2)[0]
         lines.append(f"  {'donuts 0.4.0':18s} {_stats(errors, None, bound)}    -    {t * 1e3:8.1f}")
+    return lines
+
+
+def _peers(reference, frames, shifts, bound) -> list[str]:
+    """The peers that measure arrays: scikit-image, astroalign, the sep fit."""
+    lines = []
+    for name, peer in (
+        ("scikit-image", _planar(skimage_peer())),
+        ("astroalign", astroalign_peer()),
+        ("sep similarity", sep_peer()),
+    ):
+        if peer is None:
+            continue
+        errors, answered = [], 0
+        for frame, (dx, dy) in zip(frames, shifts, strict=True):
+            try:
+                x, y, _ = peer(reference, frame)
+            except Exception:  # a peer finding no answer: counted as not answered
+                continue
+            answered += 1
+            errors.append((x - dx, y - dy))
+        t = timed(lambda peer=peer: _answer(peer, reference, frames[0]), repeat=2)[0]
+        lines.append(
+            f"  {name:18s} {_stats(errors, None, bound)} {answered:4d}/{len(frames):<3d} "
+            f"{t * 1e3:8.1f}  (answered)"
+        )
+    return lines
+
+
+def _planar(peer):
+    return None if peer is None else (lambda reference, frame: (*peer(reference, frame), 0.0))
+
+
+def _answer(peer, reference, frame):
+    try:
+        return peer(reference, frame)
+    except Exception:  # timed even when it finds no answer
+        return None
+
+
+def turned_fields(trials: int, rng) -> list[str]:
+    """A 400-star 1024x1024 field turned by 1, 3, 10 and 180 degrees about its centre."""
+    shape = (1024, 1024)
+    detector = Detector(shape, read_noise=10.0, seed=4)
+    stars = random_stars(shape, 400, rng, flux=(3e3, 3e5))
+    reference = render(detector, stars, Gaussian(3.0), rng, sky=SKY)
+    ours, aligner = Reference(reference), astroalign_peer()
+    lines = [
+        "\nTurned fields, 400 stars, FWHM 3, 1024x1024: worst |error| over the frames",
+        f"  {'turn':>6} {'engine':18s} {'x, y (px)':>10} {'turn (deg)':>11} {'trusted':>8}",
+    ]
+    centre = np.array([(shape[1] - 1) / 2, (shape[0] - 1) / 2])
+    for degrees in (1.0, 3.0, 10.0, 180.0):
+        turn = np.radians(degrees)
+        matrix = np.array([[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]])
+        results = {"donutguide": [], "astroalign": []}
+        for _ in range(trials):
+            shift = rng.uniform(-10, 10, 2)
+            at = (
+                matrix @ (np.stack((stars.x, stars.y)) - centre[:, None])
+                + (centre + shift)[:, None]
+            )
+            frame = render(detector, Stars(at[0], at[1], stars.flux), Gaussian(3.0), rng, sky=SKY)
+            measured = ours.measure(frame)
+            results["donutguide"].append(
+                (measured.x, measured.y, measured.rotation, shift, measured.ok)
+            )
+            if aligner is not None:
+                try:
+                    results["astroalign"].append((*aligner(reference, frame), shift, True))
+                except Exception:  # no answer
+                    results["astroalign"].append((np.nan, np.nan, np.nan, shift, False))
+        for name, rows in results.items():
+            if not rows:
+                continue
+            moved = max(max(abs(x - s[0]), abs(y - s[1])) for x, y, _, s, _ in rows)
+            turned = max(abs(((r - degrees + 180) % 360) - 180) for _, _, r, _, _ in rows)
+            trusted = sum(ok for *_, ok in rows)
+            lines.append(
+                f"  {degrees:6.0f} {name:18s} {moved:10.4f} {turned:11.4f} "
+                f"{trusted:4d}/{trials:<3d}"
+            )
+    return lines
+
+
+def fresh_reference(rng) -> list[str]:
+    """The first measurement against a new Reference over a later one (300 stars, 1024x1024)."""
+    shape = (1024, 1024)
+    detector = Detector(shape, read_noise=10.0, seed=5)
+    stars = random_stars(shape, 300, rng, flux=(3e3, 3e5))
+    reference = render(detector, stars, Gaussian(3.0), rng, sky=SKY)
+    frames = [render(detector, stars.moved(1.3, -0.7), Gaussian(3.0), rng, sky=SKY) for _ in "ab"]
+    lines = ["\nA fresh reference, 300 stars, 1024x1024 (best of 5)"]
+    for name, refine in ENGINES.items():
+        build, first, later = [], [], []
+        for _ in range(5):
+            start = time.perf_counter()
+            ours = Reference(reference, refine=refine)
+            made = time.perf_counter()
+            ours.measure(frames[0])
+            measured = time.perf_counter()
+            build.append(made - start)
+            first.append(measured - made)
+            later.append(timed(lambda ours=ours: ours.measure(frames[1]), repeat=3)[0])
+        lines.append(
+            f"  {name:18s} made {min(build) * 1e3:7.1f} ms, first {min(first) * 1e3:7.1f} ms, "
+            f"later {min(later) * 1e3:7.1f} ms: first/later {min(first) / min(later):.2f} "
+            "(target <= 3)"
+        )
     return lines
 
 
@@ -210,7 +331,10 @@ def main() -> None:
     parser.add_argument("--size", type=int, default=1024, help="frame side for accuracy")
     parser.add_argument("--speed-only", action="store_true", help="only the 2048x2048 timing")
     parser.add_argument("--only", default="", help="run the cases whose name holds this")
+    parser.add_argument("--quick", action="store_true", help="4 frames a case, no 2048 timing")
     args = parser.parse_args()
+    if args.quick:
+        args.trials = min(args.trials, 4)
     rng = np.random.default_rng(2026)
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
@@ -230,6 +354,10 @@ def main() -> None:
         for scenario in (s for s in SCENARIOS if args.only.lower() in s.name.lower()):
             for line in run_scenario(scenario, args.trials, (args.size, args.size), folder, rng):
                 print(line, flush=True)
+        for line in turned_fields(args.trials, rng) + fresh_reference(rng):
+            print(line, flush=True)
+        if args.quick:
+            return
         print("\nFull 2048x2048 frame, 600 stars, 500 hot pixels, 300 cosmic rays")
         for line in full_frame_speed(folder, rng):
             print(line, flush=True)

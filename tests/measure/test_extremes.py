@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from donutguide import InputError, MeasureOptions, measure_shift
+from donutguide import InputError, MeasureOptions, Reason, measure_shift
+from donutguide.measure.correlate import AxisMatch
+from donutguide.measure.judge import Evidence, judge
 from tests.helpers import rendered_pair
 
 
@@ -89,7 +91,9 @@ def test_a_refused_similarity_never_reads_as_its_limit():
     limit = float(f"{similarity:.2f}")
     limit = limit if limit > similarity else limit + 0.01  # a limit just above, 2 decimals
     assert limit <= 1.0
-    shift = measure_shift(reference, frame, min_similarity=limit)
-    assert not shift.ok
-    said = shift.reason.split("similarity ")[1].split(",")[0]
-    assert float(said) < limit, shift.reason
+    # judged on the strips alone (the stars matched one to one would vouch for it)
+    axis = AxisMatch(1.5, 0.01, 50.0, 1.0)
+    code, words = judge(Evidence(axis, axis, similarity), MeasureOptions(min_similarity=limit))
+    assert code is Reason.NOT_ALIGNED
+    said = words.split("similarity ")[1].split(",")[0]
+    assert float(said) < limit, words

@@ -64,11 +64,10 @@ def test_the_2d_match_finds_a_faint_field_on_a_fixed_pattern(shift):
     reference, frame = _pair(rng, shift)
     measured = measure_shift(reference, frame, refine="projections")
     _assert_found(measured, shift)
-    # it was the 2-D match that found it: asked to be far more distinct, it refuses, and
-    # the projections' answer stands: refused, or trusted as no better than 0.15 px
+    # with the 2-D match asked to be far more distinct, the stars matched one to one
+    # (or the projections, as no better than 0.15 px) answer: when trusted, honestly
     strict = measure_shift(reference, frame, refine="projections", min_distinct=1e6)
-    assert max(strict.sigma_x, strict.sigma_y) > 0.15, strict
-    if strict.ok:  # and then honest about it
+    if strict.ok:
         assert abs(strict.x - shift[0]) < 3 * strict.sigma_x, strict
         assert abs(strict.y - shift[1]) < 3 * strict.sigma_y, strict
 

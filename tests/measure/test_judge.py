@@ -16,7 +16,7 @@ from donutguide import Reason, Reference
 from donutguide.measure.correlate import AxisMatch
 from donutguide.measure.judge import Evidence, judge
 from donutguide.measure.options import MeasureOptions
-from donutguide.sim import Detector, Gaussian, Stars, render
+from donutguide.sim import Detector, Gaussian, Stars, random_stars, render
 
 SKY = 1000.0
 TRIALS = 40
@@ -81,6 +81,45 @@ def test_a_small_frame_of_the_same_field_is_trusted_and_right(size):
     assert max(errors) < 0.1
 
 
+def _sparse(shape, count, rng, stars=None) -> np.ndarray:
+    """A small frame of a guide camera: ``count`` stars of 2e4-6e5 e- (some off the edges)."""
+    detector = Detector(shape, seed=int(rng.integers(1 << 30)))
+    stars = random_stars(shape, count, rng, flux=(2e4, 6e5)) if stars is None else stars
+    return render(detector, stars, Gaussian(3.0), rng)
+
+
+@pytest.mark.parametrize("size", [32, 48, 64, 96, 128])
+def test_a_small_sparse_frame_of_another_field_is_never_trusted(size):
+    """Two or five stars: one of each frame lines up with one of the other somewhere."""
+    rng = np.random.default_rng(100 + size)
+    trusted = []
+    for count in (2, 5) * (TRIALS // 2):
+        shift = Reference(_sparse((size, size), count, rng)).measure(
+            _sparse((size, size), count, rng)
+        )
+        if shift.ok:
+            trusted.append((count, round(shift.x, 2), round(shift.y, 2)))
+    assert trusted == []
+
+
+@pytest.mark.parametrize("size", [64, 128])
+def test_a_small_sparse_frame_of_the_same_field_is_still_guided_on(size):
+    """Five stars moved by up to 3 px: trusted where the stars stay in view, and right."""
+    rng = np.random.default_rng(200 + size)
+    errors, refused = [], 0
+    for _ in range(TRIALS // 2):
+        stars = random_stars((size, size), 5, rng, flux=(2e4, 6e5), margin=12.0)
+        shift = rng.uniform(-3, 3, 2)
+        reference = Reference(_sparse((size, size), 5, rng, stars))
+        measured = reference.measure(_sparse((size, size), 5, rng, stars.moved(*shift)))
+        if measured.ok:
+            errors.append(max(abs(measured.x - shift[0]), abs(measured.y - shift[1])))
+        else:
+            refused += 1
+    assert refused <= TRIALS // 20
+    assert max(errors) < 0.1
+
+
 def test_a_long_strip_of_another_field_is_never_trusted():
     rng = np.random.default_rng(3)
     trusted = []
@@ -93,6 +132,7 @@ def test_a_long_strip_of_another_field_is_never_trusted():
 
 @pytest.mark.realdata
 def test_a_real_frame_never_matches_its_own_transpose_or_flip(real):
+    """A mirror is never trusted; a half turn only as what it is."""
     from donutguide.io import read_frame
 
     paths = [
@@ -101,18 +141,26 @@ def test_a_real_frame_never_matches_its_own_transpose_or_flip(real):
         *sorted((real / "nites-donuts").glob("*.fit"))[:2],
         *sorted((real / "m13-banding").glob("*.fit*"))[:1],
     ]
-    trusted = []
+    trusted, turned = [], []
     for path in paths:
         data = read_frame(path).data.astype(np.float32)
         reference = Reference(data)
-        others = [data[::-1], data[:, ::-1], data[::-1, ::-1]]
+        mirrors = [data[::-1], data[:, ::-1]]
         if data.shape[0] == data.shape[1]:
-            others.append(data.T)
-        for other in others:
+            mirrors.append(data.T)
+        for other in mirrors:
             shift = reference.measure(np.ascontiguousarray(other))
             if shift.ok:
                 trusted.append((path.name, round(shift.x, 1), round(shift.y, 1)))
+        # both flips at once are a half turn about the centre (a meridian flip): when
+        # trusted, it is measured as that
+        shift = reference.measure(np.ascontiguousarray(data[::-1, ::-1]))
+        if shift.ok:
+            turned.append((path.name, shift.x, shift.y, shift.rotation))
     assert trusted == []
+    for name, x, y, rotation in turned:
+        assert abs(x) < 0.1 and abs(y) < 0.1, (name, x, y)
+        assert abs(abs(rotation) - 180.0) < 0.05, (name, rotation)  # real, uneven stars
 
 
 def _turned_pair(rng, degrees: float, scale: float, size: int = 512):
@@ -160,7 +208,10 @@ def test_an_empty_frame_is_said_to_be_empty():
     reference = Reference(_frame((128, 128), rng))
     for value in (0, 1000):
         shift = reference.measure(np.full((128, 128), value, dtype=np.uint16))
-        assert shift.code is Reason.EMPTY and "empty" in shift.reason
+        assert shift.code is Reason.EMPTY and "the frame is empty" in shift.reason
+        constant = Reference(np.full((128, 128), value, dtype=np.uint16))
+        shift = constant.measure(_frame((128, 128), rng))
+        assert shift.code is Reason.EMPTY and "the reference is empty" in shift.reason
 
 
 def _axis(**given) -> AxisMatch:

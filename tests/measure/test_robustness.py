@@ -83,7 +83,9 @@ def test_thick_cloud_is_refused_not_guessed():
     )
     measured = Reference(reference).measure(frame)
     assert not measured.ok
-    assert any(words in measured.reason for words in ("uncertain", "correlation peak", "line up"))
+    # at 1 % no star stands out of the noise: the frame is blank, not another field
+    assert measured.code is Reason.BLANK, measured
+    assert "the frame shows no stars" in measured.reason
 
 
 def test_pure_noise_is_refused_with_a_reason():
@@ -92,9 +94,11 @@ def test_pure_noise_is_refused_with_a_reason():
     noise = rng.normal(1000.0, 10.0, reference.shape).astype(np.float32)
     measured = Reference(reference).measure(noise)
     assert not measured.ok
-    # no clear peak in the projections, and none standing out in 2-D either
-    assert measured.code in (Reason.NO_PEAK, Reason.AMBIGUOUS), measured
-    assert "correlation peak" in measured.reason or "lines up almost as well" in measured.reason
+    assert measured.code is Reason.BLANK, measured  # not another field: the loop waits
+    assert not measured.code.another_field
+    assert "the frame shows no stars, only noise" in measured.reason
+    backwards = Reference(noise).measure(reference)
+    assert backwards.code is Reason.BLANK and "the reference shows no stars" in backwards.reason
 
 
 def test_a_frame_without_stars_is_refused():
@@ -105,6 +109,7 @@ def test_a_frame_without_stars_is_refused():
     empty = render(detector, stars.scaled(0.0), Gaussian(3.0), rng)
     measured = Reference(reference).measure(empty)
     assert not measured.ok
+    assert measured.code is Reason.BLANK, measured
 
 
 @pytest.mark.parametrize("seed", [10, 11, 12])

@@ -8,8 +8,14 @@
 5. The evidence is judged in one place (`judge`): significance, uncertainty, 2-D
    agreement, and whether each frame's brightest stars are where the motion puts
    them in the other (`stars`).
-6. A frame refused for not lining up is measured once more without a band at its
+6. A frame the projections refuse, or measure only roughly (sparse faint fields,
+   turned fields), is matched by its stars (`starfield`): the turn and shift most
+   pairs of stars share, any turn, a similarity fitted to the stars matched.
+7. Failing that, a coarse 2-D correlation of the cleaned frames (`two_d`).
+8. A frame refused for not lining up is measured once more without a band at its
    edges, where stars come in and go out; that answer must line up clearly.
+9. A refusal with nothing to match says so: an empty reference, a frame or a
+   reference with no stars (`judge.nothing_to_match`).
 """
 
 from __future__ import annotations
@@ -21,13 +27,15 @@ import numpy as np
 
 from donutguide.errors import InputError
 from donutguide.measure.correlate import AxisMatch, AxisReference
-from donutguide.measure.judge import Evidence, clear, judge
+from donutguide.measure.fixed import detector_spike
+from donutguide.measure.judge import Evidence, clear, judge, nothing_to_match
 from donutguide.measure.options import MeasureOptions
 from donutguide.measure.overlap import refine_on_common_sky
 from donutguide.measure.pixels import PixelMatch, PixelReference
 from donutguide.measure.projections import Projections, project
 from donutguide.measure.scatter import on_strips
 from donutguide.measure.shift import Reason, Shift, frame_centre
+from donutguide.measure.starfield import StarList, StarMatch, find_stars, match_stars
 from donutguide.measure.stars import BrightPeaks, Stars, stars_in_place
 from donutguide.measure.tiles import clean_frame
 from donutguide.measure.two_d import FAINT, pattern_may_pull, two_d_evidence
@@ -41,6 +49,8 @@ _INNER_LEAST = 32  # px: a frame less its edge band must keep at least this much
 _A_TURN_MAY_EXPLAIN = (Reason.NOT_ALIGNED, Reason.STARS_MISSING, Reason.STARS_UNKNOWN)
 _PIXELS_AGREE = 2.0  # px: the pixels' answer is kept when within this of the projections'
 _CONFIRMED = 4.0  # and, resting on few tiles, within this many sigmas of it
+_STAR_PLACE = 0.1  # px: the least scatter of a found star's place taken (one frame's peaks)
+_TURN_SIGMAS = 4.0  # a turn or change of scale of the stars is kept from this many sigmas
 
 
 def _check_pixels(image: np.ndarray, what: str) -> None:
@@ -106,9 +116,11 @@ class ProjectionReference:
         self._reduced = _Reduced.of(project(self._image, options, excluded), options)
         self._edges = edges  # whether a refused frame is tried again without its edges
         self._inner: tuple[int, ProjectionReference] | None = None
-        self._peaks: BrightPeaks | None = None  # found at the first measurement
-        self._pixels: PixelReference | None = None  # made at the first measurement
         self._clean: np.ndarray | None = None  # cleaned pixels, made at the first 2-D match
+        self._stars_found: StarList | None = None  # made at the first match by stars
+        # what every measurement uses is made now, so the first costs what a later one does
+        self._peaks = BrightPeaks.of(self.projections)
+        self._pixels = PixelReference(self.projections) if self._refines else None
 
     @property
     def projections(self) -> Projections:
@@ -152,10 +164,24 @@ class ProjectionReference:
             frame = project(image, self.options, excluded)
         shift = self._match(reduced, frame)
         if shift.code is not Reason.EMPTY and (not shift.ok or _imprecise(shift)):
+            shift = self._by_stars(reduced, frame, shift)
+        if shift.code is not Reason.EMPTY and (not shift.ok or _imprecise(shift)):
             shift = self._in_two_d(reduced, frame, shift)
-        if shift.ok or not self._edges or not _edges_may_explain(shift):
-            return shift
-        return self._without_edges(image, shift)
+        if not shift.ok and self._edges and _edges_may_explain(shift):
+            shift = self._without_edges(image, shift)
+        return shift if shift.ok else self._said_blank(shift, frame)
+
+    def _said_blank(self, refused: Shift, frame: Projections) -> Shift:
+        """``refused`` with its reason replaced where there was nothing to match
+        (`judge.nothing_to_match`): an empty reference, no stars in either frame."""
+        if refused.code is Reason.EMPTY:
+            return refused
+        verdict = nothing_to_match(
+            _is_empty(self.projections), self.peaks.rows.size, BrightPeaks.of(frame).rows.size
+        )
+        if verdict is None:
+            return refused
+        return replace(refused, code=verdict[0], reason=verdict[1])
 
     def _without_edges(self, image: np.ndarray, refused: Shift) -> Shift:
         """Measure again without a band at every edge; keep the refusal unless trusted.
@@ -210,7 +236,13 @@ class ProjectionReference:
         along_x, along_y = refine_on_common_sky(reduced.projections, frame, first, self.options)
         along_x = replace(along_x, significance=found_x.significance)
         along_y = replace(along_y, significance=found_y.significance)
-        evidence = Evidence(along_x, along_y, similarity, fallback=fallback, empty=_is_empty(frame))
+        evidence = Evidence(
+            along_x,
+            along_y,
+            similarity,
+            fallback=fallback,
+            empty=_is_empty(frame),
+        )
         pixel = None
         if self._refines:
             pixel, evidence = self._on_pixels(reduced, frame, evidence)
@@ -306,6 +338,42 @@ class ProjectionReference:
         clear = shift.code not in (Reason.NO_PEAK, Reason.AMBIGUOUS)
         return shift if refused.code is Reason.UNCERTAIN and clear else refused
 
+    def _by_stars(self, reduced: _Reduced, frame: Projections, before: Shift) -> Shift:
+        """Match again from the motion the stars of both frames share (`starfield`), when
+        the projections failed or were trusted only as imprecise (sparse faint fields).
+
+        The answer replaces ``before`` when trusted and either ``before`` was refused or
+        is less precise.
+        """
+        if reduced is not self._reduced:
+            return before  # NaN pixels that differ from the reference's: the 2-D match
+        if self._stars_found is None:
+            self._stars_found = find_stars(self._clean_of(reduced), reduced.projections.sky.noise)
+        reach = self.options.max_shift or 0.5 * max(self.shape)
+        cleaned = clean_frame(frame)
+        found = find_stars(cleaned, frame.sky.noise)
+        match = match_stars(self._stars_found, found, self.shape, reach)
+        if match is None:
+            return before
+        sigma = max(match.spread, _STAR_PLACE) / math.sqrt(match.matched)
+        along = [
+            AxisMatch(value, sigma, match.significance, match.flux_ratio)
+            for value in (match.x, match.y)
+        ]
+        agreement = similarity(reduced.projections, frame, match.x, match.y)
+        # the stars' places, found on frames smoothed as a matched filter, are themselves
+        # near the photon limit of faint frames, where the fit on the pixels does not settle
+        evidence = Evidence(*along, agreement, matched=match.matched)
+        turn = _turn_of(match, sigma)
+        # a plain shift: refined on the pixels where their fit settles, unless a detector
+        # pattern both frames share would pull that fit toward no motion (`fixed`)
+        if turn is None and not detector_spike(self._clean_of(reduced), cleaned) > 0:
+            turn, _ = self._on_pixels(reduced, frame, evidence)
+        code, words, evidence = self._judged(reduced, frame, evidence, turn)
+        shift = self._shift(evidence, code, words, turn, frame.defects)
+        better = not before.ok or _worst_sigma(shift) < _worst_sigma(before)
+        return shift if shift.ok and better else before
+
     def _clean_of(self, reduced: _Reduced) -> np.ndarray:
         """The reference's pixels cleaned (`clean_frame`; the whole reference's made once)."""
         if reduced is not self._reduced:
@@ -323,7 +391,13 @@ class ProjectionReference:
 
         The stars are looked at only when all else holds.
         """
-        evidence = replace(evidence, reference_stars=Stars(), frame_stars=Stars())
+        evidence = replace(
+            evidence,
+            reference_stars=Stars(),
+            frame_stars=Stars(),
+            looked=False,
+            area=float(frame.pixels.size),
+        )
         if pixel is not None:
             evidence = replace(
                 evidence,
@@ -411,8 +485,6 @@ class ProjectionReference:
     @property
     def peaks(self) -> BrightPeaks:
         """The reference's brightest star-like peaks, brightest first (found once)."""
-        if self._peaks is None:
-            self._peaks = BrightPeaks.of(self._reduced.projections)
         return self._peaks
 
     def _stars(self, reduced: _Reduced, frame: Projections, evidence: Evidence, matrix) -> dict:
@@ -425,7 +497,7 @@ class ProjectionReference:
             _flux_ratio(evidence.x, evidence.y),
             matrix,
         )
-        return {"reference_stars": found, "frame_stars": known}
+        return {"reference_stars": found, "frame_stars": known, "looked": True}
 
 
 def _edges_may_explain(shift: Shift) -> bool:
@@ -461,6 +533,27 @@ def _on_strips(
         else:
             misfits[axis] = answer.misfit(match.shift)
     return replace(evidence, x=matches[0], y=matches[1], misfit=(misfits[0], misfits[1]))
+
+
+def _turn_of(match: StarMatch, sigma: float) -> PixelMatch | None:
+    """The stars' turn and change of scale as a turned match, or None where neither
+    stands `_TURN_SIGMAS` of its uncertainty out (the plain shift is then the answer)."""
+    turn = math.radians(match.rotation)
+    spread = _TURN_SIGMAS * max(match.turn_sigma, 1e-12)
+    if abs(turn) <= spread and abs(match.scale - 1.0) <= spread:
+        return None
+    return PixelMatch(
+        match.x,
+        match.y,
+        sigma,
+        sigma,
+        match.rotation,
+        match.scale,
+        match.matrix,
+        match.flux_ratio,
+        match.matched,
+        converged=True,
+    )
 
 
 def _worst_sigma(shift: Shift) -> float:

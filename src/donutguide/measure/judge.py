@@ -17,9 +17,12 @@ from donutguide.measure.options import MeasureOptions
 from donutguide.measure.shift import Reason, Shift
 from donutguide.measure.stars import Stars
 
-__all__ = ["Evidence", "clear", "judge", "shown_against"]
+__all__ = ["Evidence", "clear", "judge", "nothing_to_match", "shown_against"]
 
 _ANOTHER = "another field?"
+# a match that at most one star vouches for is trusted only for a move so small that a
+# star of another field falls that near by chance this rarely
+_CHANCE = 0.01
 
 
 @dataclass(frozen=True)
@@ -53,6 +56,13 @@ class Evidence:
         How far each axis's shift lies from the strips' answer beyond that answer's
         own uncertainty (see `donutguide.measure.scatter`): part of its uncertainty.
         Judged last, so that a frame of another field is refused as such.
+    matched : int
+        Stars matched one to one between the frames at the motion (`starfield`; 0: no
+        such match made): they line up in 2-D, whatever the strips say.
+    looked : bool
+        The stars were looked for (``reference_stars`` and ``frame_stars`` say what was found).
+    area : float
+        The frame's pixels (how far a match few stars vouch for may be trusted to move).
     """
 
     x: AxisMatch
@@ -66,6 +76,9 @@ class Evidence:
     reference_stars: Stars = field(default_factory=Stars)
     frame_stars: Stars = field(default_factory=Stars)
     misfit: tuple[float, float] = (0.0, 0.0)
+    matched: int = 0
+    looked: bool = False
+    area: float = math.inf
 
     def sigmas(self) -> tuple[float, float]:
         """Each axis's uncertainty with its misfit in it."""
@@ -181,9 +194,10 @@ def _distinct(evidence: Evidence, options: MeasureOptions) -> tuple[Reason, str]
 
 
 def _two_d(evidence: Evidence, options: MeasureOptions) -> tuple[Reason, str]:
-    """The strips' agreement, when they can judge (no turn measured, enough strips)."""
+    """The strips' agreement, when they can judge (no turn measured, enough strips, no
+    stars matched one to one: faint stars line up better than noisy strips say)."""
     similarity = evidence.similarity
-    if evidence.turned or math.isnan(similarity):
+    if evidence.turned or evidence.matched or math.isnan(similarity):
         return Reason.TRUSTED, ""
     brighter = max(evidence.x.amplitude, evidence.y.amplitude)
     if brighter > options.max_brighter and similarity < options.clear_similarity:
@@ -243,7 +257,54 @@ def _stars(evidence: Evidence, options: MeasureOptions) -> tuple[Reason, str]:
                 f"motion puts them (need {fewest}; min_stars={options.min_stars}): too few in "
                 f"common to tell the field, {_ANOTHER}"
             )
-    return Reason.TRUSTED, ""
+    return _lone_star(evidence, options)
+
+
+def _lone_star(evidence: Evidence, options: MeasureOptions) -> tuple[Reason, str]:
+    """A match that at most one star vouches for: trusted only for a small move, no brighter.
+
+    The stars vouching are those found both ways when the frame's were looked for. One
+    star of the reference and one of the frame line up at some shift whatever
+    the fields. With ``n`` stars in a frame of area ``A``, a star of another field
+    falls within ``r`` of a given place with a chance of about ``n pi r^2 / A``:
+    such a match is trusted only within the ``r`` that makes it `_CHANCE`, and
+    only when the frame holds no more than ``max_brighter`` times the reference's light.
+    """
+    found = evidence.reference_stars.found
+    if evidence.frame_stars.asked:  # both ways (the wings of one bright star hold several)
+        found = min(found, evidence.frame_stars.found)
+    if max(found, evidence.matched) > 1 or not evidence.looked:
+        return Reason.TRUSTED, ""
+    stars = max(evidence.reference_stars.known, evidence.frame_stars.known, 1)
+    reach = math.sqrt(_CHANCE * evidence.area / (math.pi * stars))
+    moved = math.hypot(evidence.x.shift, evidence.y.shift)
+    brighter = max(evidence.x.amplitude, evidence.y.amplitude)
+    if moved <= reach and brighter <= options.max_brighter:
+        return Reason.TRUSTED, ""
+    return Reason.AMBIGUOUS, (
+        f"at most one star vouches for the match, and a star of any field lines up with one "
+        f"somewhere: trusted only within {reach:.1f} px and {options.max_brighter:g}x the "
+        f"reference's light; it moved {moved:.1f} px with {brighter:.2f}x: {_ANOTHER}"
+    )
+
+
+def nothing_to_match(
+    reference_empty: bool, reference_stars: int, frame_stars: int
+) -> tuple[Reason, str] | None:
+    """Why a refused measurement had nothing to match, or None when both frames show stars.
+
+    An empty reference (constant pixels) says so; a frame or a reference with no
+    star-like peak standing out of its noise is blank.
+    """
+    if reference_empty:
+        return Reason.EMPTY, "the reference is empty: all its pixels have the same value"
+    for stars, whose in ((frame_stars, "frame"), (reference_stars, "reference")):
+        if stars == 0:
+            return Reason.BLANK, (
+                f"the {whose} shows no stars, only noise (a closed shutter, a dark, thick "
+                f"cloud or a lost focus?)"
+            )
+    return None
 
 
 def shown_against(value: float, limit: float, fewest: int = 2) -> str:

@@ -23,7 +23,8 @@ class Reason(str, enum.Enum):
     """
 
     TRUSTED = "trusted"
-    EMPTY = "empty"  #: the frame holds no variation at all (constant pixels)
+    EMPTY = "empty"  #: the frame (or the reference) holds no variation at all (constant pixels)
+    BLANK = "blank"  #: the frame (or the reference) shows no stars, only noise
     NO_PEAK = "no_peak"  #: no correlation peak stands out of the noise
     BEYOND_SEARCH = "beyond_search"  #: the peak lies at or past the edge of the search
     UNLIKE = "unlike"  #: the frame correlates negatively with the reference

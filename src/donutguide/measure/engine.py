@@ -367,8 +367,11 @@ class ProjectionReference:
         turn = _turn_of(match, sigma)
         # a plain shift: refined on the pixels where their fit settles, unless a detector
         # pattern both frames share would pull that fit toward no motion (`fixed`)
+        # and kept only where more precise than the stars' (faint stars: it is not)
         if turn is None and not detector_spike(self._clean_of(reduced), cleaned) > 0:
             turn, _ = self._on_pixels(reduced, frame, evidence)
+            if turn is not None and not max(turn.sigma_x, turn.sigma_y) < sigma:
+                turn = None
         code, words, evidence = self._judged(reduced, frame, evidence, turn)
         shift = self._shift(evidence, code, words, turn, frame.defects)
         better = not before.ok or _worst_sigma(shift) < _worst_sigma(before)

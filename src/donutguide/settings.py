@@ -51,6 +51,16 @@ class ControlSettings:
         Learn and predict the mount's error (drift, periodic error).
     pe_period : float or None
         Known periodic-error period (s); None: found from the data.
+    seeing_min_move : float
+        A predicted correction smaller than this fraction of the seeing measured on the
+        night (the error's frame-to-frame scatter) is not sent.
+    dec_reversal : float
+        With Dec backlash, a predicted Dec correction against the last Dec pulse goes out
+        at once only when it is this many times the seeing; otherwise once a second
+        frame asks for it too.
+    dec_backlash_ms : float
+        Dec backlash, ms of pulse: added to a Dec pulse that reverses the last one (0:
+        none; the guiding assistant measures it).
     dec_guiding : str
         ``"both"``, ``"north"`` or ``"south"`` (pulses in that direction only, for a
         mount with Dec backlash guided against its drift), or ``"off"``.
@@ -70,10 +80,13 @@ class ControlSettings:
     noise_deadband: float = 1.0
     max_pulse_ms: float = 3000.0
     pull_in_frames: int = 2
-    outlier_factor: float = 6.0
+    outlier_factor: float = 15.0
     outlier_floor_ms: float = 500.0
     predictive: bool = True
     pe_period: float | None = None
+    seeing_min_move: float = 0.2
+    dec_reversal: float = 3.0
+    dec_backlash_ms: float = 0.0
     dec_guiding: str = "both"
     dither_every: int = 0
     dither_amount: float = 5.0

@@ -91,10 +91,10 @@ def test_pulses_agree_with_their_guide_distances_and_the_rates(night):
     for e in pulsed_dec:  # South negative; PHD2 pulses South for positive Dec
         assert (e.decdur < 0) == (e.decguide > 0), e
         assert abs(e.decguide) == pytest.approx(abs(e.decdur) * session.y_rate / 1000, rel=0.15)
-    # and a pulse mostly corrects the error it is sent for (the guide distance
-    # has the sign of the raw distance, except where the prediction leads)
-    same = sum((e.raguide > 0) == (e.raraw > 0) for e in pulsed_ra) / len(pulsed_ra)
-    assert same > 0.75
+    # and the pulses keep the star at the lock position (they cancel the error predicted
+    # for the next frame, so their sign follows the error to come, not the one measured)
+    rms = math.sqrt(np.mean([e.raraw**2 for e in session.entries]))
+    assert rms < 0.15, rms
 
 
 def test_header_has_the_runs_declination_plate_scale_rates_and_duration(night):

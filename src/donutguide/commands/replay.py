@@ -12,7 +12,7 @@ import typer
 from donutguide.commands.common import fail
 from donutguide.errors import InputError
 from donutguide.guide.replay import read_guide_log
-from donutguide.guide.replay.night import CONTROLLERS, PERIODS, replay_log
+from donutguide.guide.replay.night import PERIODS, replay_log
 
 __all__ = ["replay"]
 
@@ -32,7 +32,7 @@ def _table(title: str, replayed) -> list[str]:
         f"  {'controller':<22}{'RA px':>7}{'Dec px':>8}{'total':>7}{'arcsec':>8}"
         f"{'first 10':>10}{'rest':>7}{'pulses':>8}{'pulse s':>9}",
     ]
-    for name in CONTROLLERS:
+    for name in replayed.names:
         a, early, rest = (replayed.summary(name, period) for period in PERIODS)
         lines.append(
             f"  {_NAMES[name]:<22}{a.rms_ra_px:7.3f}{a.rms_dec_px:8.3f}{a.rms_px:7.3f}"

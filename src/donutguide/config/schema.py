@@ -47,7 +47,16 @@ _CONTROL_BOUNDS = {
     "pe_period": POSITIVE,
     **dict.fromkeys(("proportional", "integral", "derivative"), NONNEGATIVE),
     **dict.fromkeys(
-        ("deadband_ms", "noise_deadband", "pull_in_frames", "outlier_floor_ms", "dither_every"),
+        (
+            "deadband_ms",
+            "noise_deadband",
+            "pull_in_frames",
+            "outlier_floor_ms",
+            "dither_every",
+            "seeing_min_move",
+            "dec_reversal",
+            "dec_backlash_ms",
+        ),
         NONNEGATIVE,
     ),
     "dither_amount": POSITIVE,
@@ -71,6 +80,12 @@ _CONTROL_WHAT = {
     "outlier_floor_ms": "ms; deviations smaller than this are never outliers",
     "predictive": "learn and predict the mount's error (drift, periodic error)",
     "pe_period": "s; known periodic-error period (left out: found from the data)",
+    "seeing_min_move": "fraction of the seeing measured; predicted corrections below it wait",
+    "dec_reversal": (
+        "seeings; a predicted Dec reversal this large goes at once, a smaller one when a "
+        "second frame agrees"
+    ),
+    "dec_backlash_ms": "ms; Dec backlash, added to a Dec pulse that reverses (0 = none)",
     "dec_guiding": 'Dec pulses: "both", "north" or "south" only, or "off"',
     "dither_every": "frames between dithers when no imaging program asks (0 = never)",
     "dither_amount": "px; the largest dither offset along each mount axis",

@@ -3,11 +3,14 @@
 Each axis (RA, Dec) has its own control, in milliseconds of guide pulse. The
 decision for a frame goes: reject outliers against recent history; during
 pull-in after a new reference, correct most of the error at once; then either
-predict the coming exposure's error from the learned mount error (the default,
-once the history allows) or use a PID on the measured error; drop corrections
-below the deadband (a predicted one is sent ahead of a growing error, see
-`AxisControl._ahead`); clamp the largest. What is requested, and what the mount
-really applied, are both kept.
+predict the next frame's open-loop error (the default: `SmootherBank`, the
+smoother that has predicted this night best lately) and cancel it, or use a PID
+on the measured error; drop a predicted correction below the minimum move, a
+fraction of the seeing measured on the night (and below the deadband; a predicted
+one is sent ahead of a growing error, see `AxisControl._ahead`); in Dec, on a mount
+with backlash, reverse only when the error on the other side is compelling (as
+PHD2's Resist Switch) and add the backlash's take-up to a reversing pulse; clamp the
+largest. What is requested, and what the mount really applied, are both kept.
 """
 
 from __future__ import annotations
@@ -18,9 +21,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from donutguide.guide.predictor import Predictor
+from donutguide.guide.smoothers import SmootherBank
 from donutguide.settings import DEC_GUIDING, ControlSettings
 
 __all__ = ["DEC_GUIDING", "AxisControl", "AxisDecision", "ControlSettings", "Controller"]
+
+LOST_GAP_S = 30.0  # s: a gap between frames beyond which the prediction counts it
 
 
 @dataclass(frozen=True)
@@ -46,6 +52,10 @@ class AxisControl:
     held: float | None = None
     recent: list[float] = field(default_factory=list)
     predictor: Predictor = field(default_factory=Predictor)
+    bank: SmootherBank = field(default_factory=SmootherBank)
+    side: int = 0  # the direction of the last pulse sent (Dec reversals)
+    times: list[float] = field(default_factory=list)  # the last frames' mid-exposure times
+    against: int = 0  # frames in a row that asked to reverse it
 
     def __post_init__(self) -> None:
         self.predictor = Predictor(period=self.settings.pe_period)
@@ -56,6 +66,9 @@ class AxisControl:
         self.held = None
         self.recent.clear()
         self.predictor.reset()
+        self.bank.reset()
+        self.against = 0
+        self.times.clear()
 
     def decide(
         self, error: float, t_mid: float, next_start: float, next_end: float, sigma: float = 0.0
@@ -64,16 +77,21 @@ class AxisControl:
         known to ``sigma`` ms."""
         s = self.settings
         uncorrected = error - self.applied_total
-        outlier = self._outlier(uncorrected, t_mid)
+        outlier = self._outlier(uncorrected)
         if outlier:
             return AxisDecision(0.0, "held", note=outlier)
+        self.bank.add(uncorrected, self._steps(t_mid))
         self.predictor.add(t_mid, uncorrected, sigma)
+        self.bank.offer(self._periodic(next_start, next_end))
         self.frames += 1
         if self.frames <= s.pull_in_frames:
             request, mode = -error, "pull-in"
-        elif s.predictive and self.predictor.ready():
-            request, mode = self._predicted(next_start, next_end), "predictive"
-            request = self._ahead(request, t_mid, next_start, next_end)
+        elif s.predictive and self.bank.ready():
+            request, mode = self._predicted(1.0), "predictive"
+            request = self._ahead(request)
+            small = self._small(request)
+            if small:
+                return AxisDecision(0.0, mode, note=small)
         else:
             request, mode = self._pid(error), "pid"
         noise = s.noise_deadband * sigma if np.isfinite(sigma) else 0.0
@@ -88,6 +106,8 @@ class AxisControl:
     def applied(self, milliseconds: float) -> None:
         """Record what the mount really applied (signed ms)."""
         self.applied_total += milliseconds
+        if milliseconds:
+            self.side = 1 if milliseconds > 0 else -1
 
     def _pid(self, error: float) -> float:
         s, k = self.settings, self.index
@@ -101,11 +121,45 @@ class AxisControl:
             self.integral = candidate
         return output
 
-    def _predicted(self, start: float, end: float) -> float:
-        """The pulse (ms) that cancels the error predicted over ``[start, end]``."""
-        return -(self.predictor.predict(start, end) + self.applied_total)
+    def _predicted(self, frames_ahead: float) -> float:
+        """The pulse (ms) that cancels the error predicted ``frames_ahead`` frames on."""
+        return -(self.bank.predict(frames_ahead) + self.applied_total)
 
-    def _ahead(self, request: float, t_mid: float, next_start: float, next_end: float) -> float:
+    def _steps(self, t_mid: float) -> float:
+        """Frame intervals since the last frame, when frames were lost for longer than
+        `LOST_GAP_S` (else 1: at fast cadences the intervals vary with the pulses and a
+        lost frame or two is short against the mount's own errors)."""
+        self.times.append(t_mid)
+        del self.times[:-21]
+        if len(self.times) < 4 or self.times[-1] - self.times[-2] <= LOST_GAP_S:
+            return 1.0
+        interval = float(np.median(np.diff(self.times)))
+        return (self.times[-1] - self.times[-2]) / interval if interval > 0 else 1.0
+
+    def _periodic(self, start: float, end: float) -> float | None:
+        """The periodic-error model's prediction over ``[start, end]``, when a period has
+        been found and at least two of its cycles are held; else None."""
+        p = self.predictor
+        if not p.found or p.times[-1] - p.times[0] < 2.0 * p.found or not p.ready():
+            return None
+        return p.predict(start, end)
+
+    def _small(self, request: float) -> str:
+        """Why a predicted ``request`` is not sent, or '': below the minimum move (a
+        fraction of the seeing measured), or a Dec reversal not yet compelling."""
+        s, seeing = self.settings, self.bank.seeing
+        if abs(request) < s.seeing_min_move * seeing:
+            return f"{request:+.0f} ms is within the seeing (±{seeing:.0f} ms)"
+        backlash = self.index == 1 and s.dec_backlash_ms > 0
+        if not (backlash and self.side != 0 and request * self.side < 0):
+            self.against = 0
+            return ""
+        self.against += 1
+        if abs(request) >= s.dec_reversal * seeing or self.against >= 2:
+            return ""
+        return f"{request:+.0f} ms would reverse Dec: waiting for a second frame to agree"
+
+    def _ahead(self, request: float) -> float:
         """A predicted request below the deadband, sent ahead of a growing error.
 
         Waiting for a steady drift to reach the deadband before correcting it would
@@ -116,8 +170,7 @@ class AxisControl:
         deadband = self.settings.deadband_ms
         if not 0.5 * deadband <= abs(request) < deadband:
             return request
-        cadence = next_start - t_mid + 0.5 * (next_end - next_start)
-        later = self._predicted(next_start + cadence, next_end + cadence)
+        later = self._predicted(2.0)
         if later * request > 0 and abs(later) > abs(request):
             return math.copysign(deadband, request)
         return request
@@ -130,19 +183,21 @@ class AxisControl:
                 return AxisDecision(0.0, mode, note=f"Dec guiding {s.dec_guiding}: not sent")
         if abs(request) < s.deadband_ms:
             return AxisDecision(0.0, mode, note=f"{request:+.0f} ms is within the deadband")
+        if self.index == 1 and s.dec_backlash_ms > 0 and self.side * request < 0:
+            request += math.copysign(s.dec_backlash_ms, request)  # the play taken up first
+            self.applied_total -= math.copysign(s.dec_backlash_ms, request)
         if abs(request) > s.max_pulse_ms:
             clamped = math.copysign(s.max_pulse_ms, request)
             return AxisDecision(clamped, mode, True, f"clamped from {request:+.0f} ms")
         return AxisDecision(request, mode)
 
-    def _outlier(self, uncorrected: float, t_mid: float) -> str:
+    def _outlier(self, uncorrected: float) -> str:
         """A reason to hold this frame back, or ''."""
         s = self.settings
-        if not self.predictor.found or not self.predictor.ready():
+        if not self.bank.ready():
             return ""  # no model of the error yet: nothing to call an outlier
-        expected = self.predictor.predict(t_mid, t_mid)
-        deviation = uncorrected - expected
-        scatter = max(self.predictor.spread, 1e-9)
+        deviation = uncorrected - self.bank.expected()
+        scatter = max(self.bank.spread, 1e-9)
         if abs(deviation) <= max(s.outlier_factor * scatter, s.outlier_floor_ms):
             self.held = None
             return ""

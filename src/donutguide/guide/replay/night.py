@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
+from donutguide.guide.replay.cadence import at_cadence
 from donutguide.guide.replay.guiders import DonutguideGuider, PHD2Guider
 from donutguide.guide.replay.log import GuideLog, LogSection
 from donutguide.guide.replay.phd2_rules import defaults
@@ -37,10 +38,13 @@ def _phd2(section: LogSection) -> PHD2Guider:
     return PHD2Guider(section, *defaults(_min_moves(section)))
 
 
-def guiders(settings: ControlSettings | None = None) -> dict[str, Callable]:
-    """The replayed controllers, each a function of a section giving a fresh guider."""
-    ours = settings or ControlSettings()
-    pid = replace(ours, predictive=False)
+def guiders(
+    settings: ControlSettings | None = None, backlash_dec_ms: float = 0.0
+) -> dict[str, Callable]:
+    """The replayed controllers, each a function of a section giving a fresh guider
+    (ours told the Dec backlash replayed, as the guiding assistant would measure it)."""
+    ours = settings or replace(ControlSettings(), dec_backlash_ms=backlash_dec_ms)
+    pid = replace(settings or ControlSettings(), predictive=False)  # the original, as it is
     return {
         "donutguide": lambda s: DonutguideGuider(s, ours),
         "pid": lambda s: DonutguideGuider(s, pid),
@@ -54,6 +58,11 @@ class SectionReplay:
 
     open_loop: OpenLoop
     runs: dict[str, Run]
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The controllers replayed, in `CONTROLLERS` order."""
+        return tuple(name for name in CONTROLLERS if name in self.runs)
 
     def parts(self, name: str, period: str):
         """The pooled-RMS sums of controller ``name`` over ``period`` of the section."""
@@ -75,6 +84,11 @@ class NightReplay:
 
     log: GuideLog
     sections: tuple[SectionReplay, ...]
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The controllers replayed in every section."""
+        return self.sections[0].names if self.sections else ()
 
     def summary(self, name: str, period: str = "all") -> Summary:
         """The night's pooled RMS and pulse totals of controller ``name``."""
@@ -100,7 +114,7 @@ class NightReplay:
 
 def _controllers(replayed) -> dict:
     controllers = {}
-    for name in CONTROLLERS:
+    for name in replayed.names:
         entry = replayed.summary(name).as_dict()
         for period in PERIODS[1:]:
             entry[period] = replayed.summary(name, period).as_dict()
@@ -109,23 +123,36 @@ def _controllers(replayed) -> dict:
 
 
 def replay_section(
-    section: LogSection, backlash_dec_ms: float = 0.0, settings: ControlSettings | None = None
+    section: LogSection,
+    backlash_dec_ms: float = 0.0,
+    settings: ControlSettings | None = None,
+    factor: int = 1,
 ) -> SectionReplay:
-    """One section rebuilt and guided again by every controller."""
-    open_loop = rebuild(section, backlash_dec_ms)
+    """One section rebuilt and guided again by every controller (at ``factor`` times its
+    cadence, `at_cadence`, when ``factor`` > 1: the log's own result then left out, as
+    it was guided at its own cadence)."""
+    open_loop = at_cadence(rebuild(section, backlash_dec_ms), factor)
+    section = open_loop.section
     runs = {
         name: replay(name, open_loop, make(section)) for name, make in guiders(settings).items()
     }
-    runs["logged"] = logged(open_loop)
+    if factor == 1:
+        runs["logged"] = logged(open_loop)
     runs["unguided"] = unguided(open_loop)
     return SectionReplay(open_loop, runs)
 
 
 def replay_log(
-    log: GuideLog, backlash_dec_ms: float = 0.0, settings: ControlSettings | None = None
+    log: GuideLog,
+    backlash_dec_ms: float = 0.0,
+    settings: ControlSettings | None = None,
+    factor: int = 1,
 ) -> NightReplay:
-    """Every section of ``log`` with at least two frames, replayed (see the module)."""
+    """Every section of ``log`` with at least ``2 * factor`` frames, replayed (see the
+    module; ``factor``: `replay_section`)."""
     sections = tuple(
-        replay_section(s, backlash_dec_ms, settings) for s in log.sections if s.frames >= 2
+        replay_section(s, backlash_dec_ms, settings, factor)
+        for s in log.sections
+        if s.frames >= 2 * factor
     )
     return NightReplay(log, sections)

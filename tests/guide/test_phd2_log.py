@@ -22,14 +22,15 @@ PLATE_SCALE = 2.06
 
 @pytest.fixture(scope="module")
 def night(tmp_path_factory):
-    """A guided hour and a half with a passing cloud; its log and its PHD2 export."""
+    """A guided hour and a half with a passing thick cloud (stars at 0.05 %: refused); its
+    log and its PHD2 export."""
     folder = tmp_path_factory.mktemp("night")
     base = NIGHTS["default"]
     simulated = replace(
         base,
         hours=1.4,
         plate_scale=PLATE_SCALE,
-        sky=replace(base.sky, clouds=((2000.0, 2400.0, 0.004),)),
+        sky=replace(base.sky, clouds=((2000.0, 2400.0, 0.0005),)),
     )
     simulate_night(simulated, folder, runs=("guided",))
     exported = folder / "phd2.txt"

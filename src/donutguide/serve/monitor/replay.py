@@ -245,10 +245,13 @@ def replay(
     timeline = [(row["t"] or 0.0, 0, i, row) for i, row in enumerate(notes)]
     timeline += [(row["t_start"] or 0.0, 1, i, row) for i, row in enumerate(frames)]
     previous, number, settling = "waiting", 0, False
-    marked = any(_mark(row) is not None for row in notes)
+    # settling as the live run told it: the frame rows' own flag where the log has it
+    by_rows = bool(frames) and "settling" in frames[0].keys()
     for _, kind, _, row in sorted(timeline, key=lambda item: item[:3]):
         if kind == 0 and _mark(row) is not None:
             event = _mark(row)
+            if by_rows and isinstance(event, (SettleBegin, SettleDone)):
+                continue
         elif kind == 0:
             current = row["state"] or previous
             event = StateChanged(current, previous, row["message"] or "", wall=row["wall"] or 0.0)
@@ -256,7 +259,7 @@ def replay(
         else:
             number += 1
             settle, settling = _settle(row, settling)
-            if settle is not None and not marked:  # a log without settling marks: its rows
+            if settle is not None:
                 state.apply(settle)
             event = _frame_event(row, corrections.get(row["id"], []), number, along)
             if last is not None and row["id"] == last[0]:

@@ -248,10 +248,11 @@ def replay(
     # settling as the live run told it: the frame rows' own flag where the log has it
     by_rows = bool(frames) and "settling" in frames[0].keys()
     for _, kind, _, row in sorted(timeline, key=lambda item: item[:3]):
-        if kind == 0 and _mark(row) is not None:
-            event = _mark(row)
-            if by_rows and isinstance(event, (SettleBegin, SettleDone)):
+        mark = _mark(row) if kind == 0 else None
+        if mark is not None:
+            if by_rows and isinstance(mark, (SettleBegin, SettleDone)):
                 continue
+            event = mark
         elif kind == 0:
             current = row["state"] or previous
             event = StateChanged(current, previous, row["message"] or "", wall=row["wall"] or 0.0)

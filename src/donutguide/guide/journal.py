@@ -29,6 +29,7 @@ from donutguide.guide.events import (
     SettleDone,
     StateChanged,
 )
+from donutguide.guide.phd2_log import settling_words
 from donutguide.guide.records import CorrectionRecord, EventRecord, FrameRecord, PointingRecord
 from donutguide.guide.store import Store
 from donutguide.measure.shift import Shift
@@ -53,10 +54,9 @@ def _mark(run: int, event: Dithered | SettleBegin | SettleDone, state: str) -> E
     if isinstance(event, Dithered):
         words = f"DITHER, new lock pos = {event.dx:.3f}, {event.dy:.3f} px from the original"
     elif isinstance(event, SettleBegin):
-        words = "SETTLING STATE CHANGE, Settling started"
+        words = settling_words(True)
     else:
-        done = "Settling complete" if event.status == 0 else f"Settling failed: {event.error}"
-        words = f"SETTLING STATE CHANGE, {done}"
+        words = settling_words(False, event.status, event.error)
     numbers = {k: v for k, v in dataclasses.asdict(event).items() if k not in ("wall", "t")}
     kind = type(event).__name__
     return EventRecord(run, event.when, event.wall, state, words, kind, json.dumps(numbers))

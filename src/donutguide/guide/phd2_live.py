@@ -34,6 +34,7 @@ from donutguide.guide.phd2_log import (
     GuideLogWriter,
     Section,
     file_name,
+    settling_words,
 )
 
 __all__ = ["LivePHD2Log"]
@@ -179,10 +180,9 @@ def _info(event: ev.Event, offset: tuple[float, float], lock: tuple[float, float
             f"new lock pos = {lock[0] + event.dx:.3f}, {lock[1] + event.dy:.3f}"
         )
     if isinstance(event, ev.SettleBegin):
-        return "SETTLING STATE CHANGE, Settling started"
+        return settling_words(True)
     if isinstance(event, ev.SettleDone):
-        done = "Settling complete" if event.status == 0 else f"Settling failed: {event.error}"
-        return f"SETTLING STATE CHANGE, {done}"
+        return settling_words(False, event.status, event.error)
     if isinstance(event, ev.MountLost):
         return f"MOUNT LOST: {event.message}"
     if isinstance(event, ev.MountBack):

@@ -46,6 +46,7 @@ __all__ = [
     "axes_of",
     "file_name",
     "local_stamp",
+    "settling_words",
     "short_status",
 ]
 
@@ -277,3 +278,12 @@ class GuideLogWriter:
         """End any open period and write ``Log closed at``."""
         self.end(when)
         self._write("", f"Log closed at {local_stamp(when)}")
+
+
+def settling_words(started: bool, status: int = 0, error: str = "") -> str:
+    """PHD2's INFO words for settling begun (``started``) or ended with ``status``
+    (0: complete; else failed, with ``error``)."""
+    if started:
+        return "SETTLING STATE CHANGE, Settling started"
+    done = "Settling complete" if status == 0 else f"Settling failed: {error}"
+    return f"SETTLING STATE CHANGE, {done}"

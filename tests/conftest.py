@@ -97,7 +97,8 @@ def data() -> Path:
 
 
 def pytest_runtest_logreport(report):
-    if report.skipped:
+    # An expected failure is reported as skipped too; it ran, so it is not one.
+    if report.skipped and not hasattr(report, "wasxfail"):
         _skipped.append(report.nodeid)
 
 

@@ -10,8 +10,8 @@ from donutguide.errors import InputError
 from donutguide.frames import Frame
 from donutguide.io import as_frame, as_mask, parse_section
 from donutguide.measure import MeasureOptions, ProjectionReference, Shift
+from donutguide.measure.clean.window import Window, choose_window
 from donutguide.measure.shift import frame_centre
-from donutguide.measure.window import Window, choose_window
 
 __all__ = ["Reference", "measure_shift"]
 

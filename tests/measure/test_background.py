@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from donutguide.measure.background import axis_background
+from donutguide.measure.clean.background import axis_background
+from donutguide.measure.clean.projections import project
 from donutguide.measure.options import MeasureOptions
-from donutguide.measure.projections import project
 from donutguide.sim import Detector, Gaussian, Stars, render
 
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from donutguide import InputError, MeasureOptions, Reason, measure_shift
-from donutguide.measure.correlate import AxisMatch
-from donutguide.measure.judge import Evidence, judge
+from donutguide.measure.coarse.correlate import AxisMatch
+from donutguide.measure.judge.verdict import Evidence, judge
 from tests.helpers import rendered_pair
 
 
@@ -80,7 +80,7 @@ def test_a_shift_beyond_max_shift_is_said_as_such():
     [(0.499, 0.5, "0.499"), (0.1504, 0.15, "0.1504"), (0.31, 0.5, "0.31"), (0.5, 0.5, "0.50")],
 )
 def test_a_value_near_its_limit_is_shown_with_the_digits_that_tell_them_apart(value, limit, shown):
-    from donutguide.measure.judge import shown_against as _against
+    from donutguide.measure.judge.verdict import shown_against as _against
 
     assert _against(value, limit) == shown
 

@@ -9,13 +9,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from donutguide.measure.correlate import frequencies
-from donutguide.measure.defects import find_defects, screen_candidates
-from donutguide.measure.robust import median, robust_spread, row_medians
-from donutguide.measure.sky import _least_squares, _samples, fit_sky
-from donutguide.measure.subpixel import FourierSeries
-from donutguide.measure.sums import pixel_sums
-from donutguide.measure.verify import strip_agreement
+from donutguide.measure.clean.defects import find_defects, screen_candidates
+from donutguide.measure.clean.sky import _least_squares, _samples, fit_sky
+from donutguide.measure.clean.sums import pixel_sums
+from donutguide.measure.coarse.correlate import frequencies
+from donutguide.measure.coarse.subpixel import FourierSeries
+from donutguide.measure.judge.agreement import strip_agreement
+from donutguide.measure.statistics import median, robust_spread, row_medians
 from donutguide.sim import Detector, Gaussian, random_stars, render
 
 DTYPES = [np.uint16, np.int16, np.uint8, np.int32, np.float32, np.float64]

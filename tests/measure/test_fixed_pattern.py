@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from donutguide import measure_shift
-from donutguide.measure.fixed import detector_spike
+from donutguide.measure.clean.detector import detector_spike
 from donutguide.sim import Detector, Gaussian, Stars, render
 
 SHAPE = (640, 768)

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from donutguide import Reason, Reference
-from donutguide.measure.correlate import AxisMatch
-from donutguide.measure.judge import Evidence, judge
+from donutguide.measure.coarse.correlate import AxisMatch
+from donutguide.measure.judge.verdict import Evidence, judge
 from donutguide.measure.options import MeasureOptions
 from donutguide.sim import Detector, Gaussian, Stars, random_stars, render
 

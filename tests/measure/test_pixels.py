@@ -267,9 +267,9 @@ def test_composed_motions_close_over_the_night(real):
 
 def _pixel_parts(shape, seed, n_stars=120, **detector):
     """A rendered pair's projections and the reference's tiles (the parts the fit uses)."""
+    from donutguide.measure.clean.projections import project
     from donutguide.measure.options import MeasureOptions
-    from donutguide.measure.pixels import PixelReference
-    from donutguide.measure.projections import project
+    from donutguide.measure.refine.pixels import PixelReference
 
     rng = np.random.default_rng(seed)
     camera = Detector(shape, read_noise=10.0, seed=seed, **detector)
@@ -285,8 +285,8 @@ def _pixel_parts(shape, seed, n_stars=120, **detector):
 
 def test_the_tiles_kept_hold_nearly_all_the_information_of_each_motion():
     """A fit touches only the tiles richest in information: fewer, losing < 1 % of it."""
-    import donutguide.measure.model as model
-    from donutguide.measure.fit import TileFit
+    import donutguide.measure.refine.model as model
+    from donutguide.measure.refine.fit import TileFit
 
     _, frame, pixels = _pixel_parts((1024, 1024), 3, n_stars=500)
     theta = np.array([3.4, -2.2, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0])
@@ -306,7 +306,7 @@ def test_the_tiles_kept_hold_nearly_all_the_information_of_each_motion():
 
 def test_the_fit_on_the_chosen_tiles_is_as_precise_as_on_all():
     """Leaving out the tiles poor in information costs no measurable precision."""
-    import donutguide.measure.model as model
+    import donutguide.measure.refine.model as model
 
     errors = {}
     for share in (1.0, model._INFORMATION):
@@ -324,7 +324,7 @@ def test_patches_are_cleaned_and_masked_as_the_whole_frame_would_be(hot_pixels):
     """Cleaning and masking only the patches gives what the whole frame's would, cut."""
     from scipy.ndimage import binary_dilation
 
-    from donutguide.measure.tiles import Patches, bad_patches, clean_frame, clean_patches
+    from donutguide.measure.refine.tiles import Patches, bad_patches, clean_frame, clean_patches
 
     _, frame, pixels = _pixel_parts((512, 512), 4, hot_columns=3, hot_pixels=hot_pixels)
     assert frame.corrections[0].size > 0.6 * hot_pixels  # hot pixels and cosmic rays
@@ -348,9 +348,9 @@ def test_a_frame_saturates_where_its_brightest_pixels_say():
     """The search for defects finds the brightest pixels; the whole frame agrees."""
     from dataclasses import replace
 
+    from donutguide.measure.clean.projections import project
     from donutguide.measure.options import MeasureOptions
-    from donutguide.measure.projections import project
-    from donutguide.measure.tiles import saturation
+    from donutguide.measure.refine.tiles import saturation
 
     rng = np.random.default_rng(6)
     for brightest, clips in ((3e6, True), (1e5, False)):
@@ -367,9 +367,9 @@ def test_a_frame_saturates_where_its_brightest_pixels_say():
 
 def test_no_tile_of_the_reference_holds_a_clipped_star_even_in_its_margin():
     """Smoothing would spread a clipped star's light from the margin into the tile."""
+    from donutguide.measure.clean.projections import project
     from donutguide.measure.options import MeasureOptions
-    from donutguide.measure.pixels import PixelReference
-    from donutguide.measure.projections import project
+    from donutguide.measure.refine.pixels import PixelReference
 
     rng = np.random.default_rng(12)
     detector = Detector((512, 512), read_noise=10.0, full_well=30000.0, seed=1)

@@ -7,8 +7,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from donutguide import measure_shift
-from donutguide.measure.correlate import AxisReference
-from donutguide.measure.subpixel import fourier_shift, parabola_peak
+from donutguide.measure.coarse.correlate import AxisReference
+from donutguide.measure.coarse.subpixel import fourier_shift, parabola_peak
 
 
 def _profile(seed: int, length: int) -> np.ndarray:

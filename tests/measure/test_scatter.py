@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from donutguide.measure.clean.projections import project
 from donutguide.measure.options import MeasureOptions
-from donutguide.measure.projections import project
-from donutguide.measure.scatter import _MIN_STRIPS, _line_sums, _moved_strips, on_strips
+from donutguide.measure.refine.strips import _MIN_STRIPS, _line_sums, _moved_strips, on_strips
 from donutguide.sim import Detector, Gaussian, random_stars, render
 
 

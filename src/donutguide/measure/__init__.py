@@ -5,11 +5,11 @@ and sharp defects removed), cross-correlated with the reference's by FFT
 without wrap-around, and the peaks refined to sub-pixel.
 """
 
+from donutguide.measure.coarse.subpixel import parabola_peak
 from donutguide.measure.engine import ProjectionReference
 from donutguide.measure.options import ESTIMATORS, MeasureOptions
 from donutguide.measure.profiles import profile_shift, shift_image
 from donutguide.measure.shift import Reason, Shift
-from donutguide.measure.subpixel import parabola_peak
 
 __all__ = [
     "ESTIMATORS",

@@ -26,20 +26,20 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from donutguide.errors import InputError
-from donutguide.measure.correlate import AxisMatch, AxisReference
-from donutguide.measure.fixed import detector_spike
-from donutguide.measure.judge import Evidence, clear, judge, nothing_to_match
+from donutguide.measure.clean.detector import detector_spike
+from donutguide.measure.clean.projections import Projections, project
+from donutguide.measure.coarse.correlate import AxisMatch, AxisReference
+from donutguide.measure.coarse.starfield import StarList, StarMatch, find_stars, match_stars
+from donutguide.measure.coarse.two_d import FAINT, pattern_may_pull, two_d_evidence
+from donutguide.measure.judge.agreement import similarity
+from donutguide.measure.judge.stars import BrightPeaks, Stars, stars_in_place
+from donutguide.measure.judge.verdict import Evidence, clear, judge, nothing_to_match
 from donutguide.measure.options import MeasureOptions
-from donutguide.measure.overlap import refine_on_common_sky
-from donutguide.measure.pixels import PixelMatch, PixelReference
-from donutguide.measure.projections import Projections, project
-from donutguide.measure.scatter import on_strips
+from donutguide.measure.refine.common_sky import refine_on_common_sky
+from donutguide.measure.refine.pixels import PixelMatch, PixelReference
+from donutguide.measure.refine.strips import on_strips
+from donutguide.measure.refine.tiles import clean_frame
 from donutguide.measure.shift import Reason, Shift, frame_centre
-from donutguide.measure.starfield import StarList, StarMatch, find_stars, match_stars
-from donutguide.measure.stars import BrightPeaks, Stars, stars_in_place
-from donutguide.measure.tiles import clean_frame
-from donutguide.measure.two_d import FAINT, pattern_may_pull, two_d_evidence
-from donutguide.measure.verify import similarity
 
 __all__ = ["MIN_SIZE", "ProjectionReference"]
 

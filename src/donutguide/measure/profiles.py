@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from donutguide.measure.correlate import AxisReference
-from donutguide.measure.subpixel import fourier_shift
+from donutguide.measure.coarse.correlate import AxisReference
+from donutguide.measure.coarse.subpixel import fourier_shift
 
 __all__ = ["profile_shift", "shift_image"]
 

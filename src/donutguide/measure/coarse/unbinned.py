@@ -27,7 +27,7 @@ import numpy as np
 from scipy import fft
 from scipy.ndimage import gaussian_filter
 
-from donutguide.measure.fixed import SPIKE_LAGS, spike_excess
+from donutguide.measure.clean.detector import SPIKE_LAGS, spike_excess
 
 __all__ = ["Refined", "refine_unbinned"]
 

@@ -30,11 +30,11 @@ import numpy as np
 from scipy import fft
 from scipy.ndimage import uniform_filter1d
 
-from donutguide.measure.correlate import AxisMatch
-from donutguide.measure.fixed import detector_spike
-from donutguide.measure.robust import MAD_TO_SIGMA
-from donutguide.measure.subpixel import parabola_peak
-from donutguide.measure.unbinned import refine_unbinned
+from donutguide.measure.clean.detector import detector_spike
+from donutguide.measure.coarse.correlate import AxisMatch
+from donutguide.measure.coarse.subpixel import parabola_peak
+from donutguide.measure.coarse.unbinned import refine_unbinned
+from donutguide.measure.statistics import MAD_TO_SIGMA
 
 __all__ = ["CoarseMatch", "coarse_match"]
 

@@ -13,7 +13,7 @@ from functools import lru_cache
 import numpy as np
 from scipy import fft
 
-from donutguide.measure.subpixel import fourier_peak, gaussian_peak, parabola_peak
+from donutguide.measure.coarse.subpixel import fourier_peak, gaussian_peak, parabola_peak
 
 __all__ = ["AxisCorrelation", "AxisMatch", "AxisReference", "frequencies", "taper"]
 

@@ -1,6 +1,6 @@
 """Sky, gradients and fixed patterns along one axis, from strip sums.
 
-The fitted sky surface (`donutguide.measure.sky`) is taken out first. What is
+The fitted sky surface (`donutguide.measure.clean.sky`) is taken out first. What is
 left in column ``x`` is the lower quartile, over horizontal strips, of the
 strip's mean in that column. Stars occupy few strips of a column, so the quartile
 sees the sky, its gradients and whatever runs the whole length of the column: a hot or
@@ -19,7 +19,7 @@ from itertools import pairwise
 
 import numpy as np
 
-from donutguide.measure.robust import median, robust_spread, row_medians
+from donutguide.measure.statistics import median, robust_spread, row_medians
 
 __all__ = ["MIN_STRIPS", "axis_background", "axis_levels", "smooth_profile"]
 

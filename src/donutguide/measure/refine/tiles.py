@@ -1,6 +1,6 @@
 """Tiles of a frame that carry starlight, cleaned, and moved by a sub-pixel shift.
 
-The 2-D refinement (`donutguide.measure.pixels`) touches only these: the empty
+The 2-D refinement (`donutguide.measure.refine.pixels`) touches only these: the empty
 sky between the stars holds no information on the shift. A tile is kept when the
 energy of its 4x4 binned pixels stands clearly above what the noise gives, which
 finds faint broad donuts as surely as bright compact stars.
@@ -15,7 +15,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 from numpy.polynomial.hermite_e import hermeval
 from scipy.ndimage import correlate1d
 
-from donutguide.measure.projections import Projections
+from donutguide.measure.clean.projections import Projections
 
 __all__ = [
     "Patches",

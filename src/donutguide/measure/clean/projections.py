@@ -1,6 +1,6 @@
 """From pixels to clean X and Y projections.
 
-One pass gathers the sums (`donutguide.measure.sums`); sharp defects and
+One pass gathers the sums (`donutguide.measure.clean.sums`); sharp defects and
 excluded pixels are then taken out of the sums, and the sky and fixed patterns
 found from the strip sums are subtracted. The frame itself is never modified.
 """
@@ -13,11 +13,11 @@ from functools import cached_property, partial
 import numpy as np
 
 from donutguide.errors import InputError
-from donutguide.measure.background import axis_background, axis_levels
-from donutguide.measure.defects import Defects, find_defects, screen_candidates
+from donutguide.measure.clean.background import axis_background, axis_levels
+from donutguide.measure.clean.defects import Defects, find_defects, screen_candidates
+from donutguide.measure.clean.sky import Sky, fit_sky
+from donutguide.measure.clean.sums import PixelSums, pixel_sums
 from donutguide.measure.options import MeasureOptions
-from donutguide.measure.sky import Sky, fit_sky
-from donutguide.measure.sums import PixelSums, pixel_sums
 
 __all__ = ["Projections", "project"]
 
@@ -63,7 +63,7 @@ class Projections:
         Flat indices of the NaN (or infinite) pixels.
     brightest : (float, int) or None
         The highest pixel value and how many pixels have it, when known from the
-        search for defects (see `donutguide.measure.sums.PixelSums`).
+        search for defects (see `donutguide.measure.clean.sums.PixelSums`).
     """
 
     x: np.ndarray

@@ -15,10 +15,10 @@ from functools import lru_cache
 
 import numpy as np
 
-from donutguide.measure.correlate import AxisMatch, AxisReference
+from donutguide.measure.clean.projections import Projections
+from donutguide.measure.coarse.correlate import AxisMatch, AxisReference
+from donutguide.measure.coarse.subpixel import fourier_shift
 from donutguide.measure.options import MeasureOptions
-from donutguide.measure.projections import Projections
-from donutguide.measure.subpixel import fourier_shift
 
 __all__ = ["common_projections", "coverage", "overlap", "refine_on_common_sky"]
 

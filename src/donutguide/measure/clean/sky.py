@@ -14,7 +14,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from donutguide.measure.robust import median, robust_spread
+from donutguide.measure.statistics import median, robust_spread
 
 __all__ = ["Sky", "fit_sky"]
 

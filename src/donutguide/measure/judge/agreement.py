@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from donutguide.measure.background import MIN_STRIPS
-from donutguide.measure.projections import Projections
+from donutguide.measure.clean.background import MIN_STRIPS
+from donutguide.measure.clean.projections import Projections
 
 __all__ = ["similarity", "strip_agreement"]
 

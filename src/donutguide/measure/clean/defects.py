@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from donutguide.measure.sky import Sky
+from donutguide.measure.clean.sky import Sky
 
 __all__ = ["Defects", "find_defects", "screen_candidates"]
 
@@ -56,7 +56,7 @@ def screen_candidates(
 ) -> np.ndarray:
     """Which candidates may be defects, from a cheap first look (see `_may_be_sharp`).
 
-    Meant to be made where the pixels are at hand (`donutguide.measure.sums`
+    Meant to be made where the pixels are at hand (`donutguide.measure.clean.sums`
     screens each band of the frame as it finds its bright pixels). Candidates
     on the outermost rows and columns always pass.
     """

@@ -1,10 +1,10 @@
 """Gauss–Newton steps of a frame's tiles against the reference's model of them.
 
-The reference's side is its `donutguide.measure.model.Model`. The frame's side
+The reference's side is its `donutguide.measure.refine.model.Model`. The frame's side
 (`TileFit`): its tiles cut at the whole pixels nearest the current motion, moved
 back by the rest, and the steps of the eight parameters (a shift at the frame
 centre, the frame's transmission, a 2x2 matrix about the centre, a change of
-seeing). Used by `donutguide.measure.pixels`.
+seeing). Used by `donutguide.measure.refine.pixels`.
 """
 
 from __future__ import annotations
@@ -14,9 +14,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from donutguide.measure.model import Model, blur_normals, frame_normals, informative
-from donutguide.measure.projections import Projections
-from donutguide.measure.tiles import (
+from donutguide.measure.clean.projections import Projections
+from donutguide.measure.refine.model import Model, blur_normals, frame_normals, informative
+from donutguide.measure.refine.tiles import (
     Patches,
     bad_patches,
     clean_patches,
@@ -26,7 +26,7 @@ from donutguide.measure.tiles import (
 )
 
 if TYPE_CHECKING:
-    from donutguide.measure.pixels import PixelReference
+    from donutguide.measure.refine.pixels import PixelReference
 
 __all__ = ["FitState", "TileFit"]
 

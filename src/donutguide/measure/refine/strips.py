@@ -27,9 +27,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import fft
 
-from donutguide.measure.correlate import frequencies, taper
-from donutguide.measure.overlap import overlap
-from donutguide.measure.projections import Projections
+from donutguide.measure.clean.projections import Projections
+from donutguide.measure.coarse.correlate import frequencies, taper
+from donutguide.measure.refine.common_sky import overlap
 
 __all__ = ["StripAnswer", "on_strips"]
 

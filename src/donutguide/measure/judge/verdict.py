@@ -12,10 +12,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from donutguide.measure.correlate import AxisMatch
+from donutguide.measure.coarse.correlate import AxisMatch
+from donutguide.measure.judge.stars import Stars
 from donutguide.measure.options import MeasureOptions
 from donutguide.measure.shift import Reason, Shift
-from donutguide.measure.stars import Stars
 
 __all__ = ["Evidence", "clear", "judge", "nothing_to_match", "shown_against"]
 
@@ -54,7 +54,7 @@ class Evidence:
         reference's alone are too few to settle it).
     misfit : (float, float)
         How far each axis's shift lies from the strips' answer beyond that answer's
-        own uncertainty (see `donutguide.measure.scatter`): part of its uncertainty.
+        own uncertainty (see `donutguide.measure.refine.strips`): part of its uncertainty.
         Judged last, so that a frame of another field is refused as such.
     matched : int
         Stars matched one to one between the frames at the motion (`starfield`; 0: no

@@ -5,7 +5,7 @@ they lie, and the normal matrices of the eight parameters of the fit (a shift at
 frame centre, the frame's transmission, a 2x2 matrix about the centre, a change of
 seeing), less what the reference's own noise adds to them. The functions here make
 those matrices, correct them for a frame's bad pixels and for a blur, and choose the
-tiles that carry the information. Used by `donutguide.measure.fit`.
+tiles that carry the information. Used by `donutguide.measure.refine.fit`.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from donutguide.measure.tiles import noise_gains
+from donutguide.measure.refine.tiles import noise_gains
 
 __all__ = [
     "Model",

@@ -3,7 +3,7 @@
 The projections find the shift to a fraction of a pixel; the pixels hold several
 times more information than the projections (eight times more in a sky-limited
 field), and they see a field turn. The reference is cut into tiles and only those
-that carry starlight are kept (`donutguide.measure.tiles`). Both frames are
+that carry starlight are kept (`donutguide.measure.refine.tiles`). Both frames are
 smoothed by a Gaussian of 1.5 to 2 px (broader for broad stars: noise in the slopes
 of faint broad stars would otherwise bias the fit); the reference's smoothed tiles
 and their exact slopes are made once. For each frame, only the tiles that hold
@@ -32,18 +32,16 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from donutguide.measure.fit import FitState, TileFit
-from donutguide.measure.model import (
+from donutguide.measure.clean.projections import Projections
+from donutguide.measure.refine.fit import FitState, TileFit
+from donutguide.measure.refine.model import (
     Model,
     information,
     noise_normals,
     signal_normals,
     with_normals,
 )
-from donutguide.measure.projections import Projections
-from donutguide.measure.robust import MAD_TO_SIGMA
-from donutguide.measure.shift import frame_centre
-from donutguide.measure.tiles import (
+from donutguide.measure.refine.tiles import (
     TILE,
     Patches,
     bad_patches,
@@ -56,6 +54,8 @@ from donutguide.measure.tiles import (
     smoothed_gradient,
     smoothed_laplacian,
 )
+from donutguide.measure.shift import frame_centre
+from donutguide.measure.statistics import MAD_TO_SIGMA
 
 __all__ = ["PixelMatch", "PixelReference"]
 

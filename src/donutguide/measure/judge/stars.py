@@ -1,6 +1,6 @@
 """A pixel-level check of a shift: are the reference's brightest stars where it says?
 
-The strip check (`donutguide.measure.verify`) compares coarse strips, 16 px or more
+The strip check (`donutguide.measure.judge.agreement`) compares coarse strips, 16 px or more
 across; two unrelated sparse fields whose few brightest stars happen to line up in
 both projections can pass it. This check looks at the pixels themselves: the light
 in a small box around each of the reference's brightest peaks must be found, moved
@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from donutguide.measure.projections import Projections
+from donutguide.measure.clean.projections import Projections
 from donutguide.measure.shift import frame_centre
 
 __all__ = ["BrightPeaks", "Stars", "found_in", "stars_in_place"]

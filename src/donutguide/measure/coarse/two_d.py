@@ -14,15 +14,15 @@ from dataclasses import replace
 
 import numpy as np
 
-from donutguide.measure.coarse import coarse_match
-from donutguide.measure.fixed import detector_spike
-from donutguide.measure.judge import Evidence, judge
+from donutguide.measure.clean.detector import detector_spike
+from donutguide.measure.clean.projections import Projections
+from donutguide.measure.coarse.binned import coarse_match
+from donutguide.measure.judge.agreement import similarity
+from donutguide.measure.judge.verdict import Evidence, judge
 from donutguide.measure.options import MeasureOptions
-from donutguide.measure.overlap import refine_on_common_sky
-from donutguide.measure.projections import Projections
+from donutguide.measure.refine.common_sky import refine_on_common_sky
+from donutguide.measure.refine.tiles import clean_frame
 from donutguide.measure.shift import Reason
-from donutguide.measure.tiles import clean_frame
-from donutguide.measure.verify import similarity
 
 __all__ = ["FAINT", "faint", "pattern_may_pull", "two_d_evidence"]
 

@@ -1,19 +1,27 @@
-"""Medians of small arrays, for a fraction of the cost of ``np.median``.
+"""The measurement's statistics: medians, the robust spread, the sandwich covariance.
 
-A measurement takes a dozen medians of a few thousand values or fewer; most of
-what ``np.median`` costs on those is its generality (axes, dtypes, output
-arrays), ~20 us a call. These give the same values, NaN included (a NaN
-anywhere gives NaN, as ``np.median`` does), for float arrays.
+Medians of small arrays cost a fraction of ``np.median``: a measurement takes a
+dozen medians of a few thousand values or fewer, and most of what ``np.median``
+costs on those is its generality (axes, dtypes, output arrays), ~20 us a call.
+These give the same values, NaN included (a NaN anywhere gives NaN, as
+``np.median`` does), for float arrays.
+
+The uncertainty of every answer that rests on parts of the frames (the pixels' tiles,
+the projections' strips, the 2-D match's tiles) is one cluster-robust sandwich
+(`sandwich`): the scatter of the parts' scores, whatever the noise's correlation
+within a part, and whatever misfit the model leaves.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["median", "robust_spread", "row_medians"]
+__all__ = ["MAD_TO_SIGMA", "MOST_LEVERAGE", "median", "robust_spread", "row_medians", "sandwich"]
 
 # the spread of normal noise from its median absolute deviation
 MAD_TO_SIGMA = 1.4826
+# a part's share of the information counted at most in `sandwich` (its score x5)
+MOST_LEVERAGE = 0.8
 
 
 def median(values: np.ndarray) -> float:
@@ -45,3 +53,36 @@ def row_medians(values: np.ndarray) -> np.ndarray:
 def robust_spread(values: np.ndarray) -> float:
     """Standard deviation of normal noise from the median absolute deviation."""
     return MAD_TO_SIGMA * median(np.abs(values - median(values)))
+
+
+def sandwich(
+    inverse: np.ndarray,
+    scores: np.ndarray,
+    free: int,
+    *,
+    leverage: np.ndarray | None = None,
+    centred: bool = False,
+) -> np.ndarray:
+    """Cluster-robust (sandwich) covariance of a fit from its parts' scores.
+
+    Parameters
+    ----------
+    inverse : ndarray, shape (k, k)
+        The inverse of the fit's normal matrix (or of its Jacobian): the bread.
+    scores : ndarray, shape (n, k)
+        Each part's score (its contribution to the fit's gradient) where the fit ended.
+    free : int
+        Parameters fitted: the meat is scaled by ``n / (n - free)`` (at most ``n``).
+    leverage : ndarray, shape (n, k), or None
+        Each part's share of the information. A part holding much of it pulls the fit
+        toward itself, and its score is smaller than its error by that share: each is
+        scaled back up by it (the jackknife's correction), at most `MOST_LEVERAGE`.
+    centred : bool
+        Whether the scores are centred on their mean first.
+    """
+    if leverage is not None:
+        scores = scores / (1.0 - np.clip(leverage, 0.0, MOST_LEVERAGE))
+    if centred:
+        scores = scores - scores.mean(axis=0)
+    n = scores.shape[0]
+    return inverse @ (scores.T @ scores * (n / max(n - free, 1))) @ inverse.T

@@ -34,7 +34,7 @@ from donutguide.measure.clean.detector import detector_spike
 from donutguide.measure.coarse.correlate import AxisMatch
 from donutguide.measure.coarse.subpixel import parabola_peak
 from donutguide.measure.coarse.unbinned import refine_unbinned
-from donutguide.measure.statistics import MAD_TO_SIGMA
+from donutguide.measure.statistics import median, robust_spread
 
 __all__ = ["CoarseMatch", "coarse_match"]
 
@@ -183,8 +183,8 @@ def _peak(correlation: np.ndarray, lags: np.ndarray) -> tuple[float, ...]:
     window = correlation[np.ix_(lags % correlation.shape[0], lags % correlation.shape[1])]
     row, col = np.unravel_index(int(np.argmax(window)), window.shape)
     peak = float(window[row, col])
-    level = float(np.median(window))
-    spread = MAD_TO_SIGMA * float(np.median(np.abs(window - level)))
+    level = median(window.ravel())
+    spread = robust_spread(window.ravel())
     away = window.copy()
     away[max(row - _APART, 0) : row + _APART + 1, max(col - _APART, 0) : col + _APART + 1] = -np.inf
     runner_up = float(away.max()) if np.isfinite(away.max()) else level

@@ -28,6 +28,7 @@ from scipy import fft
 from scipy.ndimage import gaussian_filter
 
 from donutguide.measure.clean.detector import SPIKE_LAGS, spike_excess
+from donutguide.measure.statistics import sandwich
 
 __all__ = ["Refined", "refine_unbinned"]
 
@@ -174,9 +175,7 @@ def _newton(patches: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     if not np.all(np.abs(step) <= 1.0):
         return None
     scores = gradients + hessians @ step  # each tile's score where the peak is (they sum to 0)
-    count = scores.shape[0]
-    meat = scores.T @ scores * count / (count - 2)
-    return step, inverse @ meat @ inverse.T
+    return step, sandwich(inverse, scores, 2)
 
 
 def _own_peak(reference: np.ndarray, top: np.ndarray, left: np.ndarray) -> float:

@@ -55,7 +55,7 @@ from donutguide.measure.refine.tiles import (
     smoothed_laplacian,
 )
 from donutguide.measure.shift import frame_centre
-from donutguide.measure.statistics import MAD_TO_SIGMA
+from donutguide.measure.statistics import MAD_TO_SIGMA, sandwich
 
 __all__ = ["PixelMatch", "PixelReference"]
 
@@ -65,7 +65,6 @@ _MIN_SMOOTHING = 1.5  # px: and at least (below, sampling the kernel would alias
 _MIN_BIN = 4
 _FEW_TILES = 12  # with fewer, the scatter of the tiles is not trusted alone
 _VOUCHING = 2.0  # with fewer, in effect one tile: it cannot vouch for itself at all
-_MOST_LEVERAGE = 0.8  # a tile's share of the information counted at most (its score x5)
 _OUTLIER_SIGMAS = 8.0  # a tile's score this far out of the others' spread is left out
 _MIN_SPAN = 0.25  # the tiles must spread over this share of the frame to fit a turn
 # the motions fitted, as combinations of the 8 parameters (t_x, t_y, amplitude, m11, m12,
@@ -304,21 +303,17 @@ def _covariance(state: FitState, jacobian: np.ndarray | None = None) -> np.ndarr
     """Sandwich covariance of the fitted combinations (amplitude-scaled), from the tiles'
     scores (each tile a block).
 
-    A tile that holds much of the information pulls the fit toward itself, and its
-    score left at the fit's end is smaller than its error by the share it holds (its
-    leverage): each is scaled back up by it (the jackknife's correction), or the few
+    Each tile's score is scaled up by its leverage (`statistics.sandwich`), or the few
     bright stars that carry most fields' light would be trusted too much.
     """
-    scores = state.scores
-    n, k = scores.shape
     inverse = np.linalg.inv(state.normal)
+    leverage = None
     if state.normals is not None:
         leverage = np.einsum("tij,ji->ti", state.normals, inverse)  # diagonals of each product
-        scores = scores / (1.0 - np.clip(leverage, 0.0, _MOST_LEVERAGE))
     if jacobian is not None:
         inverse = np.linalg.inv(jacobian)
-    centred = scores - scores.mean(axis=0)
-    return inverse @ (centred.T @ centred * (n / max(n - k, 1))) @ inverse.T
+    free = state.scores.shape[1]
+    return sandwich(inverse, state.scores, free, leverage=leverage, centred=True)
 
 
 def _effective_tiles(state: FitState, normals: np.ndarray) -> float:

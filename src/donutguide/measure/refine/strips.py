@@ -30,12 +30,12 @@ from scipy import fft
 from donutguide.measure.clean.projections import Projections
 from donutguide.measure.coarse.correlate import frequencies, taper
 from donutguide.measure.refine.common_sky import overlap
+from donutguide.measure.statistics import sandwich
 
 __all__ = ["StripAnswer", "on_strips"]
 
 _EDGE = 8  # px: taper at each end of a strip, as on the common sky
 _MIN_STRIPS = 4  # fewer strips give no scatter worth the name
-_MOST_LEVERAGE = 0.8  # a strip's share of the information counted at most
 _STEPS = 2  # Newton steps: the second moves the answer by well under its sigma
 
 
@@ -162,7 +162,7 @@ class _Spectra:
     def refine(self, start: float) -> StripAnswer | None:
         """Newton steps from ``start`` on the strips' summed correlation; None when its
         curvature there is not that of a peak."""
-        shift, count = start, self.cross.shape[0]
+        shift = start
         for _ in range(_STEPS):
             at = self.cross * np.exp(1j * self.omega * shift)
             slopes = -(at.imag @ (self.weight * self.omega))  # each strip's, at the shift
@@ -173,6 +173,7 @@ class _Spectra:
             step = float(slopes.sum()) / total
             shift += step
         # the scores where the last step ended: theirs less the step's share
-        scores = slopes - curvatures * step
-        scores /= 1.0 - np.clip(curvatures / total, 0.0, _MOST_LEVERAGE)
-        return StripAnswer(shift, float(np.sqrt(np.sum(scores**2) * count / (count - 1)) / total))
+        scores = (slopes - curvatures * step)[:, None]
+        leverage = (curvatures / total)[:, None]
+        variance = sandwich(np.array([[1.0 / total]]), scores, 1, leverage=leverage)
+        return StripAnswer(shift, float(np.sqrt(variance[0, 0])))

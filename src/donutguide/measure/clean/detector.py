@@ -13,10 +13,11 @@ smooth peak.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
-__all__ = ["SPIKE_LAGS", "detector_spike", "spike_excess"]
+__all__ = ["SPIKE_LAGS", "detector_spike", "spike", "spike_excess"]
 
 # (dy, dx): zero lag, the four lags one pixel away, the four two pixels away
 SPIKE_LAGS = ((0, 0), (0, 1), (0, -1), (1, 0), (-1, 0), (0, 2), (0, -2), (2, 0), (-2, 0))
@@ -64,10 +65,20 @@ def _lagged(reference: np.ndarray, frame: np.ndarray, dy: int, dx: int) -> float
     return float(np.vdot(ours, theirs))
 
 
+def spike(correlation: Callable[[int, int], np.ndarray], ours, theirs) -> np.ndarray:
+    """`spike_excess` of ``n`` parts of two frames, each part's correlation at a lag
+    ``(dy, dx)`` given by ``correlation`` (n values), at each of `SPIKE_LAGS`.
+
+    ``ours`` and ``theirs`` are the parts' pixels at zero lag, which give the noise
+    of their summed correlation at one lag.
+    """
+    lagged = np.array([correlation(dy, dx) for dy, dx in SPIKE_LAGS])
+    noise = math.sqrt(float(np.vdot(ours**2, theirs**2)))
+    return spike_excess(lagged, noise)
+
+
 def detector_spike(reference: np.ndarray, frame: np.ndarray) -> float:
     """The detector's share of the two whole frames' zero-lag correlation (0: none seen)."""
     if min(reference.shape) < 5:
         return 0.0
-    lagged = [[_lagged(reference, frame, dy, dx)] for dy, dx in SPIKE_LAGS]
-    noise = math.sqrt(float(np.vdot(reference**2, frame**2)))
-    return float(spike_excess(np.array(lagged), noise)[0])
+    return float(spike(lambda dy, dx: [_lagged(reference, frame, dy, dx)], reference, frame)[0])

@@ -27,7 +27,8 @@ import numpy as np
 from scipy import fft
 from scipy.ndimage import gaussian_filter
 
-from donutguide.measure.clean.detector import SPIKE_LAGS, spike_excess
+from donutguide.measure.clean.detector import spike
+from donutguide.measure.refine.tiles import gaussian_taps
 from donutguide.measure.statistics import sandwich
 
 __all__ = ["Refined", "refine_unbinned"]
@@ -85,16 +86,12 @@ def _spikes(reference, frame, top, left) -> np.ndarray:
     rows, cols = (top[:, None] + span)[:, :, None], (left[:, None] + span)[:, None, :]
     ours = reference[rows, cols]
     height, width = frame.shape
-    lagged = [
-        np.einsum(
-            "nij,nij->n",
-            ours,
-            frame[(rows + dy).clip(0, height - 1), (cols + dx).clip(0, width - 1)],
-        )
-        for dy, dx in SPIKE_LAGS
-    ]
-    noise = math.sqrt(float(np.vdot(ours**2, frame[rows, cols] ** 2)))
-    return spike_excess(np.array(lagged), noise)
+
+    def correlation(dy: int, dx: int) -> np.ndarray:
+        theirs = frame[(rows + dy).clip(0, height - 1), (cols + dx).clip(0, width - 1)]
+        return np.einsum("nij,nij->n", ours, theirs)
+
+    return spike(correlation, ours, frame[rows, cols])
 
 
 def refine_unbinned(
@@ -156,9 +153,11 @@ def _taps(length: int) -> np.ndarray:
     """
     offsets = np.arange(length)[None, :] - np.arange(length)[:, None]
     radius = int(_REACH * _SMOOTHING + 0.5)
-    weights = np.exp(-0.5 * (offsets / _SMOOTHING) ** 2) * (np.abs(offsets) <= radius)
-    full = np.exp(-0.5 * (np.arange(-radius, radius + 1) / _SMOOTHING) ** 2).sum()
-    return weights / full
+    kernel = gaussian_taps(np.arange(-radius, radius + 1), _SMOOTHING)
+    near = np.abs(offsets) <= radius
+    weights = np.zeros((length, length))
+    weights[near] = kernel[offsets[near] + radius]
+    return weights
 
 
 def _newton(patches: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:

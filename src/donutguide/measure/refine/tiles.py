@@ -23,6 +23,7 @@ __all__ = [
     "clean_frame",
     "clean_patches",
     "find_tiles",
+    "gaussian_taps",
     "margin",
     "moved",
     "moved_each",
@@ -83,8 +84,7 @@ def _kernel(shift: float, sigma: float, derivative: int = 0) -> np.ndarray:
     """
     half = margin(sigma) - 2
     u = np.arange(-half, half + 1) + shift
-    taps = np.exp(-0.5 * (u / sigma) ** 2)
-    taps /= taps.sum()
+    taps = gaussian_taps(u, sigma)
     if derivative:
         taps *= hermeval(u / sigma, [0.0] * derivative + [1.0]) / sigma**derivative
     return taps
@@ -115,9 +115,13 @@ def moved(patches: np.ndarray, shift_x: float, shift_y: float, sigma: float) -> 
 def _kernels(shifts: np.ndarray, sigma: float) -> np.ndarray:
     """`_kernel` for each of ``shifts``: (n, taps)."""
     half = margin(sigma) - 2
-    u = np.arange(-half, half + 1)[None, :] + shifts[:, None]
-    taps = np.exp(-0.5 * (u / sigma) ** 2)
-    return taps / taps.sum(axis=1, keepdims=True)
+    return gaussian_taps(np.arange(-half, half + 1)[None, :] + shifts[:, None], sigma)
+
+
+def gaussian_taps(offsets: np.ndarray, sigma: float) -> np.ndarray:
+    """A Gaussian of ``sigma`` sampled at ``offsets`` (px), each row summing to 1."""
+    taps = np.exp(-0.5 * (offsets / sigma) ** 2)
+    return taps / taps.sum(axis=-1, keepdims=True)
 
 
 def _first_tap(size: int, inner: int, count: int) -> int:

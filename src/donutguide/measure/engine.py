@@ -29,11 +29,12 @@ from donutguide.errors import InputError
 from donutguide.measure.clean.detector import detector_spike
 from donutguide.measure.clean.projections import Projections, project
 from donutguide.measure.coarse.correlate import AxisMatch, AxisReference
-from donutguide.measure.coarse.starfield import StarList, StarMatch, find_stars, match_stars
-from donutguide.measure.coarse.two_d import FAINT, pattern_may_pull, two_d_evidence
+from donutguide.measure.coarse.starfield import StarList, find_stars, match_stars
+from donutguide.measure.coarse.two_d import two_d_evidence
+from donutguide.measure.judge import choices
 from donutguide.measure.judge.agreement import similarity
 from donutguide.measure.judge.stars import BrightPeaks, Stars, stars_in_place
-from donutguide.measure.judge.verdict import Evidence, clear, judge, nothing_to_match
+from donutguide.measure.judge.verdict import Evidence, judge, nothing_to_match
 from donutguide.measure.options import MeasureOptions
 from donutguide.measure.refine.common_sky import refine_on_common_sky
 from donutguide.measure.refine.pixels import PixelMatch, PixelReference
@@ -45,12 +46,6 @@ __all__ = ["MIN_SIZE", "ProjectionReference"]
 
 MIN_SIZE = 4
 _INNER_LEAST = 32  # px: a frame less its edge band must keep at least this much
-# refusals that a turn or a change of scale, unseen by the projections, may explain
-_A_TURN_MAY_EXPLAIN = (Reason.NOT_ALIGNED, Reason.STARS_MISSING, Reason.STARS_UNKNOWN)
-_PIXELS_AGREE = 2.0  # px: the pixels' answer is kept when within this of the projections'
-_CONFIRMED = 4.0  # and, resting on few tiles, within this many sigmas of it
-_STAR_PLACE = 0.1  # px: the least scatter of a found star's place taken (one frame's peaks)
-_TURN_SIGMAS = 4.0  # a turn or change of scale of the stars is kept from this many sigmas
 
 
 def _check_pixels(image: np.ndarray, what: str) -> None:
@@ -163,11 +158,11 @@ class ProjectionReference:
             reduced = _Reduced.of(project(self._image, self.options, excluded), self.options)
             frame = project(image, self.options, excluded)
         shift = self._match(reduced, frame)
-        if shift.code is not Reason.EMPTY and (not shift.ok or _imprecise(shift)):
+        if choices.look_further(shift):
             shift = self._by_stars(reduced, frame, shift)
-        if shift.code is not Reason.EMPTY and (not shift.ok or _imprecise(shift)):
+        if choices.look_further(shift):
             shift = self._in_two_d(reduced, frame, shift)
-        if not shift.ok and self._edges and _edges_may_explain(shift):
+        if not shift.ok and self._edges and choices.edges_may_explain(shift):
             shift = self._without_edges(image, shift)
         return shift if shift.ok else self._said_blank(shift, frame)
 
@@ -199,7 +194,7 @@ class ProjectionReference:
             return refused
         band, reference = inner
         retried = reference.measure(image[band:-band, band:-band])
-        return retried if clear(retried, self.options) else refused
+        return retried if choices.clear(retried, self.options) else refused
 
     def _inner_reference(self) -> tuple[int, ProjectionReference] | None:
         """The reference less its edge band (made once), or None when too small."""
@@ -226,8 +221,8 @@ class ProjectionReference:
     def _match(self, reduced: _Reduced, frame: Projections) -> Shift:
         found_x = reduced.x.correlate(frame.x, frame.noise_x)
         found_y = reduced.y.correlate(frame.y, frame.noise_y)
-        start_x, start_y, similarity, fallback = self._choose(
-            reduced.projections, frame, found_x.candidates, found_y.candidates
+        start_x, start_y, similarity, fallback = choices.best_lags(
+            reduced.projections, frame, found_x.candidates, found_y.candidates, self.options
         )
         first = (
             _first_guess(reduced.x, found_x, start_x, frame.noise_x),
@@ -246,7 +241,7 @@ class ProjectionReference:
         pixel = None
         if self._refines:
             pixel, evidence = self._on_pixels(reduced, frame, evidence)
-        if pixel is not None and pattern_may_pull(
+        if pixel is not None and choices.pattern_may_pull(
             evidence, lambda: self._clean_of(reduced), frame, self.options
         ):
             pixel = None  # the 2-D match, which takes the detector's pattern out, takes over
@@ -261,31 +256,22 @@ class ProjectionReference:
 
     def _pixels_if_needed(self, reduced: _Reduced, frame: Projections, evidence, verdict):
         """With ``refine="projections"``, the pixels where the projections cannot say
-        enough: ``(pixel, code, words, evidence)``, pixel None where they are not used.
-
-        A refusal that a turn may explain, which the projections cannot see, is judged
-        against the turn the pixels measure. An answer too imprecise to stand alone
-        (faint stars, broad donuts: `two_d.FAINT`), trusted or refused for it, takes
-        the pixels' answer when that is trusted, as the default does; else the 2-D
-        match that follows may do better.
-        """
+        enough (`choices.pixels_asked`): ``(pixel, code, words, evidence)``, pixel None
+        where they are not used (`choices.pixels_taken`)."""
         code, words = verdict
-        turn = code in _A_TURN_MAY_EXPLAIN
-        imprecise = (
-            code in (Reason.TRUSTED, Reason.UNCERTAIN) and not max(evidence.sigmas()) <= FAINT
-        )
+        asked = choices.pixels_asked(code, evidence)
         unchanged = (None, code, words, evidence)
-        if not (turn or imprecise):
+        if not any(asked):
             return unchanged
         pixel, _ = self._on_pixels(reduced, frame, evidence)
-        if pixel is None or (turn and not pixel.turned):
+        if pixel is None or not choices.pixels_taken(asked, pixel, None):
             return unchanged
-        if imprecise and pattern_may_pull(
+        if asked[1] and choices.pattern_may_pull(
             evidence, lambda: self._clean_of(reduced), frame, self.options
         ):
             return unchanged
         judged = self._judged(reduced, frame, evidence, pixel)
-        if imprecise and judged[0] is not Reason.TRUSTED:
+        if not choices.pixels_taken(asked, pixel, judged[0]):
             return unchanged
         return (pixel, *judged)
 
@@ -313,14 +299,8 @@ class ProjectionReference:
         )
 
     def _in_two_d(self, reduced: _Reduced, frame: Projections, refused: Shift) -> Shift:
-        """Match again from a coarse 2-D correlation (`coarse`), when the projections failed
-        or were trusted only as imprecise.
-
-        The answer replaces a refusal when trusted; when the projections found no
-        clear peak (the 2-D numbers are then the nearer the truth); and when they
-        found one too imprecise to trust and the 2-D match a clear one. It replaces
-        an imprecise trusted answer when trusted and more precise.
-        """
+        """Match again from a coarse 2-D correlation (`binned`), when the projections failed
+        or were trusted only as imprecise; the answer kept is `choices.two_d_kept`'s."""
         found = two_d_evidence(reduced.projections, frame, self._clean_of(reduced), self.options)
         if found is None:
             return refused
@@ -331,19 +311,12 @@ class ProjectionReference:
             pixel, evidence = self._on_pixels(reduced, frame, evidence)
         code, words, evidence = self._judged(reduced, frame, evidence, pixel)
         shift = self._shift(evidence, code, words, pixel, frame.defects)
-        if refused.ok:
-            return shift if shift.ok and _worst_sigma(shift) < _worst_sigma(refused) else refused
-        if shift.ok or refused.code is Reason.NO_PEAK:
-            return shift
-        clear = shift.code not in (Reason.NO_PEAK, Reason.AMBIGUOUS)
-        return shift if refused.code is Reason.UNCERTAIN and clear else refused
+        return choices.two_d_kept(refused, shift)
 
     def _by_stars(self, reduced: _Reduced, frame: Projections, before: Shift) -> Shift:
         """Match again from the motion the stars of both frames share (`starfield`), when
-        the projections failed or were trusted only as imprecise (sparse faint fields).
-
-        The answer replaces ``before`` when trusted and either ``before`` was refused or
-        is less precise.
+        the projections failed or were trusted only as imprecise (sparse faint fields);
+        the answer kept is `choices.stars_kept`'s.
         """
         if reduced is not self._reduced:
             return before  # NaN pixels that differ from the reference's: the 2-D match
@@ -355,7 +328,7 @@ class ProjectionReference:
         match = match_stars(self._stars_found, found, self.shape, reach)
         if match is None:
             return before
-        sigma = max(match.spread, _STAR_PLACE) / math.sqrt(match.matched)
+        sigma = choices.stars_sigma(match)
         along = [
             AxisMatch(value, sigma, match.significance, match.flux_ratio)
             for value in (match.x, match.y)
@@ -364,18 +337,16 @@ class ProjectionReference:
         # the stars' places, found on frames smoothed as a matched filter, are themselves
         # near the photon limit of faint frames, where the fit on the pixels does not settle
         evidence = Evidence(*along, agreement, matched=match.matched)
-        turn = _turn_of(match, sigma)
+        turn = choices.turn_of(match, sigma)
         # a plain shift: refined on the pixels where their fit settles, unless a detector
         # pattern both frames share would pull that fit toward no motion (`fixed`)
         # and kept only where more precise than the stars' (faint stars: it is not)
         if turn is None and not detector_spike(self._clean_of(reduced), cleaned) > 0:
             turn, _ = self._on_pixels(reduced, frame, evidence)
-            if turn is not None and not max(turn.sigma_x, turn.sigma_y) < sigma:
-                turn = None
+            turn = choices.pixels_over_stars(turn, sigma)
         code, words, evidence = self._judged(reduced, frame, evidence, turn)
         shift = self._shift(evidence, code, words, turn, frame.defects)
-        better = not before.ok or _worst_sigma(shift) < _worst_sigma(before)
-        return shift if shift.ok and better else before
+        return choices.stars_kept(before, shift)
 
     def _clean_of(self, reduced: _Reduced) -> np.ndarray:
         """The reference's pixels cleaned (`clean_frame`; the whole reference's made once)."""
@@ -431,13 +402,7 @@ class ProjectionReference:
         """The projections' shift refined on the pixels near stars (or None), and ``evidence``.
 
         None when no tile of the reference carries starlight where the frame has it, or
-        when the fit does not converge within 2 px of the projections' answer (compared
-        on the tiles' mean motion, which is what the projections see), or, resting on
-        too few tiles to vouch for itself, not within 4 sigmas of it: the projections'
-        answer stands. A fit that does not settle says the frame's stars are not the
-        reference's moved (a donut that changed shape): the projections' answer is
-        then known no better than where the fit's mean motion went, and its
-        uncertainty in ``evidence`` is widened to that.
+        where the projections' answer stands (`choices.pixels_kept`).
         """
         if reduced is self._reduced:
             if self._pixels is None:
@@ -449,41 +414,7 @@ class ProjectionReference:
         match = pixels.refine(frame, (along_x.shift, along_y.shift))  # at the centre
         if match is None:
             return None, evidence
-        plain_x, plain_y = match.plain  # the mean motion, as the projections see it
-        apart = (abs(plain_x - along_x.shift), abs(plain_y - along_y.shift))
-        if not match.converged:
-            return None, replace(
-                evidence,
-                x=replace(along_x, sigma=float(np.fmax(along_x.sigma, apart[0]))),
-                y=replace(along_y, sigma=float(np.fmax(along_y.sigma, apart[1]))),
-                unsettled=True,
-            )
-        if not match.vouched:  # too few tiles to vouch for it: the projections must agree
-            sigmas = (
-                np.hypot(match.sigma_x, along_x.sigma),
-                np.hypot(match.sigma_y, along_y.sigma),
-            )
-            if any(d > _CONFIRMED * s for d, s in zip(apart, sigmas, strict=True)):
-                return None, evidence
-        return (match if max(apart) <= _PIXELS_AGREE else None), evidence
-
-    def _choose(self, reference: Projections, frame: Projections, xs, ys):
-        """The pair of candidate lags whose 2-D check agrees best, and whether it was a fallback.
-
-        The highest peaks are tried first; the others only when those fail the
-        check, so the common case costs one check. The judge asks more of a pair
-        found that way (`MeasureOptions.clear_similarity`).
-        """
-        best = (int(xs[0]), int(ys[0]))
-        best_similarity = similarity(reference, frame, *best)
-        if not best_similarity < self.options.min_similarity:
-            return (*best, best_similarity, False)
-        for x in xs:
-            for y in ys:
-                agreement = similarity(reference, frame, float(x), float(y))
-                if agreement > best_similarity:
-                    best, best_similarity = (int(x), int(y)), agreement
-        return (*best, best_similarity, True)
+        return choices.pixels_kept(match, evidence)
 
     @property
     def peaks(self) -> BrightPeaks:
@@ -503,69 +434,15 @@ class ProjectionReference:
         return {"reference_stars": found, "frame_stars": known, "looked": True}
 
 
-def _edges_may_explain(shift: Shift) -> bool:
-    """Whether a refusal could come from what crossed the frame's edges.
-
-    The stars not lining up in 2-D, a wrong match, or a shift that is not a
-    number: yes. Too little starlight or no peak at all (cloud, an empty frame):
-    no, a smaller frame would only hold less.
-    """
-    return shift.code in (Reason.NOT_ALIGNED, Reason.WRONG_MATCH, Reason.NOT_FINITE) or not (
-        math.isfinite(shift.x) and math.isfinite(shift.y)
-    )
-
-
 def _on_strips(
     reference: Projections, frame: Projections, evidence: Evidence, options: MeasureOptions
 ) -> Evidence:
-    """``evidence`` with the strips' answer (`scatter.on_strips`) along each axis where
-    it is the more precise; elsewhere with the projections' misfit beside it.
-
-    Projections too imprecise to trust alone (faint stars, broad donuts: `two_d.FAINT`)
-    keep their answer: the 2-D match that follows does better than the strips there.
-    """
-    matches, misfits = [evidence.x, evidence.y], [0.0, 0.0]
-    if not all(np.isfinite(m.shift) for m in matches):
+    """``evidence`` with the strips' answer (`strips.on_strips`) where `choices.strips_kept`
+    takes it."""
+    if not (np.isfinite(evidence.x.shift) and np.isfinite(evidence.y.shift)):
         return evidence
-    answers = on_strips(reference, frame, (matches[0].shift, matches[1].shift), options.lowpass)
-    for axis, (match, answer) in enumerate(zip(matches, answers, strict=True)):
-        if answer is None:
-            continue
-        if answer.sigma < match.sigma <= FAINT:
-            matches[axis] = replace(match, shift=answer.shift, sigma=answer.sigma)
-        else:
-            misfits[axis] = answer.misfit(match.shift)
-    return replace(evidence, x=matches[0], y=matches[1], misfit=(misfits[0], misfits[1]))
-
-
-def _turn_of(match: StarMatch, sigma: float) -> PixelMatch | None:
-    """The stars' turn and change of scale as a turned match, or None where neither
-    stands `_TURN_SIGMAS` of its uncertainty out (the plain shift is then the answer)."""
-    turn = math.radians(match.rotation)
-    spread = _TURN_SIGMAS * max(match.turn_sigma, 1e-12)
-    if abs(turn) <= spread and abs(match.scale - 1.0) <= spread:
-        return None
-    return PixelMatch(
-        match.x,
-        match.y,
-        sigma,
-        sigma,
-        match.rotation,
-        match.scale,
-        match.matrix,
-        match.flux_ratio,
-        match.matched,
-        converged=True,
-    )
-
-
-def _worst_sigma(shift: Shift) -> float:
-    return max(shift.sigma_x, shift.sigma_y)
-
-
-def _imprecise(shift: Shift) -> bool:
-    """Whether a trusted answer is so uncertain that a 2-D match may do better (faint frames)."""
-    return shift.ok and not _worst_sigma(shift) <= FAINT
+    shift = (evidence.x.shift, evidence.y.shift)
+    return choices.strips_kept(evidence, on_strips(reference, frame, shift, options.lowpass))
 
 
 def _flux_ratio(along_x: AxisMatch, along_y: AxisMatch) -> float:

@@ -24,14 +24,13 @@ highest peak away from it: another field gives many peaks of about the same heig
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 from scipy import fft
 from scipy.ndimage import uniform_filter1d
 
 from donutguide.measure.clean.detector import detector_spike
-from donutguide.measure.coarse.correlate import AxisMatch
 from donutguide.measure.coarse.subpixel import parabola_peak
 from donutguide.measure.coarse.unbinned import refine_unbinned
 from donutguide.measure.statistics import median, robust_spread
@@ -40,7 +39,6 @@ __all__ = ["CoarseMatch", "coarse_match"]
 
 _SIDE = 256  # px: the binned frames are at most this long a side
 _APART = 2  # bins: peaks closer than this to the highest are part of it
-_NEAR = 1.0  # px: the projections' refinement of a match is kept only this near it
 _FEWEST = 8  # bins: a binned frame shorter than this a side holds too little to match
 _BROAD = 16.0  # px: structure broader than this (Gaussian sigma) is taken out before matching
 
@@ -63,29 +61,6 @@ class CoarseMatch:
     sigma_y: float = math.nan
     flux_ratio: float = math.nan
     pattern: bool = False
-
-    def axes(self, along_x: AxisMatch, along_y: AxisMatch) -> tuple[AxisMatch, AxisMatch]:
-        """The axes to judge, from the projections' refinement of this match (``along_*``).
-
-        The projections of a faint frame wander from a good start: a match that
-        knows its uncertainty (refined on the unbinned pixels) is the better answer;
-        one that does not is refined on the projections if they stay within `_NEAR`
-        px of it (else it stands, with no uncertainty to trust it by). The
-        significance is the 2-D match's, and so is the flux ratio when measured.
-        """
-        near = max(abs(along_x.shift - self.x), abs(along_y.shift - self.y)) <= _NEAR
-        known = math.isfinite(self.sigma_x + self.sigma_y)
-        axes = []
-        for along, shift, sigma in (
-            (along_x, self.x, self.sigma_x),
-            (along_y, self.y, self.sigma_y),
-        ):
-            if known or not near:
-                along = replace(along, shift=shift, sigma=sigma)
-            if math.isfinite(self.flux_ratio):
-                along = replace(along, amplitude=self.flux_ratio)
-            axes.append(replace(along, significance=self.significance))
-        return axes[0], axes[1]
 
 
 def _binned(image: np.ndarray, factor: int) -> np.ndarray:

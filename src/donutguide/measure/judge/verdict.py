@@ -1,5 +1,8 @@
 """The one place where a measurement is trusted or refused, and why in words.
 
+(Which of two answers stands, when two ways of measuring both answer, is said in
+`choices`.)
+
 The engine gathers the evidence (`Evidence`): each axis's correlation peak, the
 strips' 2-D agreement, whether the pixels measured a turn, and whether the stars
 of each frame are where the fitted motion puts them in the other. `judge` weighs
@@ -15,9 +18,9 @@ from dataclasses import dataclass, field
 from donutguide.measure.coarse.correlate import AxisMatch
 from donutguide.measure.judge.stars import Stars
 from donutguide.measure.options import MeasureOptions
-from donutguide.measure.shift import Reason, Shift
+from donutguide.measure.shift import Reason
 
-__all__ = ["Evidence", "clear", "judge", "nothing_to_match", "shown_against"]
+__all__ = ["Evidence", "judge", "nothing_to_match", "shown_against"]
 
 _ANOTHER = "another field?"
 # a match that at most one star vouches for is trusted only for a move so small that a
@@ -100,17 +103,6 @@ def judge(evidence: Evidence, options: MeasureOptions) -> tuple[Reason, str]:
         if code is not Reason.TRUSTED:
             return code, words
     return Reason.TRUSTED, ""
-
-
-def clear(shift: Shift, options: MeasureOptions) -> bool:
-    """Whether a second answer (found without the frame's edges) may replace a refusal.
-
-    It must be trusted, line up clearly in 2-D, and hold no more than the largest
-    trusted excess of the reference's starlight: with the edges gone, a frame
-    should hold no more light than the reference (clouds: less).
-    """
-    lines_up = shift.similarity >= options.clear_similarity or shift.rotation or shift.scale != 1
-    return shift.ok and bool(lines_up) and shift.flux_ratio <= options.max_brighter
 
 
 def _empty(evidence: Evidence, options: MeasureOptions) -> tuple[Reason, str]:

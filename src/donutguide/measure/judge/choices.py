@@ -1,0 +1,329 @@
+"""The one place where the engine chooses between competing answers, and why.
+
+The verdict on one answer (`verdict.judge`: trusted, or refused and why) is the
+judge's; when two ways of measuring both answer, the rules here say which stands.
+In the order a frame meets them:
+
+- the candidate lags of the projections: the highest peaks, or the pair whose
+  strips line up best (`best_lags`);
+- the strips' answer or the projections' (`strips_kept`: the more precise, unless
+  the projections find the frame faint);
+- the pixels' answer or the projections' (`pixels_kept`: within `PIXELS_AGREE` px
+  of it, and within `CONFIRMED` sigmas when few tiles vouch for it; a fit that did
+  not settle widens the projections' uncertainty), and not at all where a
+  detector pattern both frames share may have pulled it (`pattern_may_pull`);
+  with ``refine="projections"``, when the pixels are asked (`pixels_asked`) and
+  kept (`pixels_taken`);
+- whether to look further, by stars and in 2-D (`look_further`: a refusal, or an
+  answer less precise than `FAINT`);
+- the match by stars: its uncertainty (`stars_sigma`, each star placed no better
+  than `STAR_PLACE`), its turn (`turn_of`, from `TURN_SIGMAS`), the pixels'
+  refinement of its plain shift (`pixels_over_stars`), and its answer against the
+  one before it (`stars_kept`);
+- the 2-D match against the answer before it (`two_d_kept`), and its axes against
+  the projections' refinement of them (`two_d_axes`, within `NEAR` px);
+- the answer without the frame's edges against the refusal (`edges_may_explain`,
+  `clear`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import replace
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from donutguide.measure.clean.detector import detector_spike
+from donutguide.measure.clean.projections import Projections
+from donutguide.measure.coarse.correlate import AxisMatch
+from donutguide.measure.coarse.starfield import StarMatch
+from donutguide.measure.judge.agreement import similarity
+from donutguide.measure.judge.verdict import Evidence, judge
+from donutguide.measure.options import MeasureOptions
+from donutguide.measure.refine.pixels import PixelMatch
+from donutguide.measure.refine.tiles import clean_frame
+from donutguide.measure.shift import Reason, Shift
+
+if TYPE_CHECKING:
+    from donutguide.measure.coarse.binned import CoarseMatch
+
+__all__ = [
+    "CONFIRMED",
+    "FAINT",
+    "NEAR",
+    "PIXELS_AGREE",
+    "STAR_PLACE",
+    "TURN_SIGMAS",
+    "best_lags",
+    "clear",
+    "edges_may_explain",
+    "faint",
+    "look_further",
+    "pattern_may_pull",
+    "pixels_asked",
+    "pixels_kept",
+    "pixels_over_stars",
+    "pixels_taken",
+    "stars_kept",
+    "stars_sigma",
+    "strips_kept",
+    "turn_of",
+    "two_d_axes",
+    "two_d_kept",
+    "worst_sigma",
+]
+
+FAINT = 0.15  # px: projections no more precise than this find a frame faint (see `faint`)
+PIXELS_AGREE = 2.0  # px: the pixels' answer is kept when within this of the projections'
+CONFIRMED = 4.0  # and, resting on few tiles, within this many sigmas of it
+STAR_PLACE = 0.1  # px: the least scatter of a found star's place taken (one frame's peaks)
+TURN_SIGMAS = 4.0  # a turn or change of scale of the stars is kept from this many sigmas
+NEAR = 1.0  # px: the projections' refinement of a 2-D match is kept only this near it
+# refusals that a turn or a change of scale, unseen by the projections, may explain
+_A_TURN_MAY_EXPLAIN = (Reason.NOT_ALIGNED, Reason.STARS_MISSING, Reason.STARS_UNKNOWN)
+
+
+def worst_sigma(shift: Shift) -> float:
+    """The larger of a shift's two uncertainties."""
+    return max(shift.sigma_x, shift.sigma_y)
+
+
+def _imprecise(shift: Shift) -> bool:
+    """Whether a trusted answer is so uncertain that a 2-D match may do better (faint frames)."""
+    return shift.ok and not worst_sigma(shift) <= FAINT
+
+
+def look_further(shift: Shift) -> bool:
+    """Whether to match again (by stars, then in 2-D): refused, or trusted but imprecise,
+    and not an empty frame."""
+    return shift.code is not Reason.EMPTY and (not shift.ok or _imprecise(shift))
+
+
+def best_lags(reference: Projections, frame: Projections, xs, ys, options: MeasureOptions):
+    """The pair of candidate lags whose 2-D check agrees best, and whether it was a fallback.
+
+    The highest peaks are tried first; the others only when those fail the
+    check, so the common case costs one check. The judge asks more of a pair
+    found that way (`MeasureOptions.clear_similarity`).
+    """
+    best = (int(xs[0]), int(ys[0]))
+    best_similarity = similarity(reference, frame, *best)
+    if not best_similarity < options.min_similarity:
+        return (*best, best_similarity, False)
+    for x in xs:
+        for y in ys:
+            agreement = similarity(reference, frame, float(x), float(y))
+            if agreement > best_similarity:
+                best, best_similarity = (int(x), int(y)), agreement
+    return (*best, best_similarity, True)
+
+
+def strips_kept(evidence: Evidence, answers) -> Evidence:
+    """``evidence`` with the strips' ``answers`` (`strips.on_strips`) along each axis where
+    they are the more precise; elsewhere with the projections' misfit beside it.
+
+    Projections too imprecise to trust alone (faint stars, broad donuts: `FAINT`)
+    keep their answer: the 2-D match that follows does better than the strips there.
+    """
+    matches, misfits = [evidence.x, evidence.y], [0.0, 0.0]
+    for axis, (match, answer) in enumerate(zip(matches, answers, strict=True)):
+        if answer is None:
+            continue
+        if answer.sigma < match.sigma <= FAINT:
+            matches[axis] = replace(match, shift=answer.shift, sigma=answer.sigma)
+        else:
+            misfits[axis] = answer.misfit(match.shift)
+    return replace(evidence, x=matches[0], y=matches[1], misfit=(misfits[0], misfits[1]))
+
+
+def pixels_kept(match: PixelMatch, evidence: Evidence) -> tuple[PixelMatch | None, Evidence]:
+    """The pixels' ``match`` where it stands beside the projections' ``evidence`` (or None),
+    and that evidence.
+
+    None when the fit does not converge within `PIXELS_AGREE` px of the projections'
+    answer (compared on the tiles' mean motion, which is what the projections see),
+    or, resting on too few tiles to vouch for itself, not within `CONFIRMED` sigmas
+    of it: the projections' answer stands. A fit that does not settle says the
+    frame's stars are not the reference's moved (a donut that changed shape): the
+    projections' answer is then known no better than where the fit's mean motion
+    went, and its uncertainty in ``evidence`` is widened to that.
+    """
+    along_x, along_y = evidence.x, evidence.y
+    plain_x, plain_y = match.plain  # the mean motion, as the projections see it
+    apart = (abs(plain_x - along_x.shift), abs(plain_y - along_y.shift))
+    if not match.converged:
+        return None, replace(
+            evidence,
+            x=replace(along_x, sigma=float(np.fmax(along_x.sigma, apart[0]))),
+            y=replace(along_y, sigma=float(np.fmax(along_y.sigma, apart[1]))),
+            unsettled=True,
+        )
+    if not match.vouched:  # too few tiles to vouch for it: the projections must agree
+        sigmas = (
+            np.hypot(match.sigma_x, along_x.sigma),
+            np.hypot(match.sigma_y, along_y.sigma),
+        )
+        if any(d > CONFIRMED * s for d, s in zip(apart, sigmas, strict=True)):
+            return None, evidence
+    return (match if max(apart) <= PIXELS_AGREE else None), evidence
+
+
+def faint(evidence: Evidence, options: MeasureOptions) -> bool:
+    """Whether the projections find no clear peak, or one no more precise than `FAINT`."""
+    strict = replace(options, max_sigma=min(options.max_sigma, FAINT))
+    return judge(evidence, strict)[0] in (Reason.UNCERTAIN, Reason.NO_PEAK)
+
+
+def pattern_may_pull(
+    evidence: Evidence,
+    clean: Callable[[], np.ndarray],
+    frame: Projections,
+    options: MeasureOptions,
+) -> bool:
+    """Whether a detector pattern both frames share may have pulled the pixels' fit.
+
+    Asked only of a frame the projections alone (``evidence``) find faint (`faint`):
+    the pixels' fit then rests on little starlight, and a pattern fixed at the
+    same pixels of both frames (`detector`) pulls it toward no motion; the 2-D match,
+    which takes the detector's pattern out, takes over. ``clean`` gives the
+    reference's pixels cleaned, called only for such a frame (it cleans the whole
+    frame, which the other frames need not pay for).
+    """
+    if not faint(evidence, options):
+        return False
+    return detector_spike(clean(), clean_frame(frame)) > 0
+
+
+def pixels_asked(code: Reason, evidence: Evidence) -> tuple[bool, bool]:
+    """With ``refine="projections"``, whether the pixels are asked: ``(turn, imprecise)``.
+
+    A refusal that a turn may explain, which the projections cannot see, is judged
+    against the turn the pixels measure (``turn``). An answer too imprecise to stand
+    alone (faint stars, broad donuts: `FAINT`), trusted or refused for it, takes the
+    pixels' answer when that is trusted, as the default does (``imprecise``); else
+    the 2-D match that follows may do better.
+    """
+    turn = code in _A_TURN_MAY_EXPLAIN
+    imprecise = code in (Reason.TRUSTED, Reason.UNCERTAIN) and not max(evidence.sigmas()) <= FAINT
+    return turn, imprecise
+
+
+def pixels_taken(asked: tuple[bool, bool], pixel: PixelMatch, code: Reason | None) -> bool:
+    """Whether the pixels' answer asked for (`pixels_asked`) replaces the projections'.
+
+    ``code`` is the verdict on the pixels' answer (None: not judged yet, when the
+    answer is first looked at).
+    """
+    turn, imprecise = asked
+    if turn and not pixel.turned:
+        return False
+    return code is None or not imprecise or code is Reason.TRUSTED
+
+
+def stars_sigma(match: StarMatch) -> float:
+    """The uncertainty of the stars' motion: their scatter about it, each star placed no
+    better than `STAR_PLACE`, over the root of the stars matched."""
+    return max(match.spread, STAR_PLACE) / math.sqrt(match.matched)
+
+
+def turn_of(match: StarMatch, sigma: float) -> PixelMatch | None:
+    """The stars' turn and change of scale as a turned match, or None where neither
+    stands `TURN_SIGMAS` of its uncertainty out (the plain shift is then the answer)."""
+    turn = math.radians(match.rotation)
+    spread = TURN_SIGMAS * max(match.turn_sigma, 1e-12)
+    if abs(turn) <= spread and abs(match.scale - 1.0) <= spread:
+        return None
+    return PixelMatch(
+        match.x,
+        match.y,
+        sigma,
+        sigma,
+        match.rotation,
+        match.scale,
+        match.matrix,
+        match.flux_ratio,
+        match.matched,
+        converged=True,
+    )
+
+
+def pixels_over_stars(pixel: PixelMatch | None, sigma: float) -> PixelMatch | None:
+    """The pixels' refinement of the stars' plain shift, kept only where more precise than
+    the stars' own ``sigma`` (faint stars: it is not)."""
+    if pixel is not None and not max(pixel.sigma_x, pixel.sigma_y) < sigma:
+        return None
+    return pixel
+
+
+def stars_kept(before: Shift, shift: Shift) -> Shift:
+    """The stars' answer ``shift`` when trusted and ``before`` was refused or is less
+    precise; else ``before``."""
+    better = not before.ok or worst_sigma(shift) < worst_sigma(before)
+    return shift if shift.ok and better else before
+
+
+def two_d_kept(refused: Shift, shift: Shift) -> Shift:
+    """The 2-D match's answer ``shift`` or the one before it (``refused``).
+
+    The answer replaces a refusal when trusted; when the projections found no
+    clear peak (the 2-D numbers are then the nearer the truth); and when they
+    found one too imprecise to trust and the 2-D match a clear one. It replaces
+    an imprecise trusted answer when trusted and more precise.
+    """
+    if refused.ok:
+        return shift if shift.ok and worst_sigma(shift) < worst_sigma(refused) else refused
+    if shift.ok or refused.code is Reason.NO_PEAK:
+        return shift
+    distinct = shift.code not in (Reason.NO_PEAK, Reason.AMBIGUOUS)
+    return shift if refused.code is Reason.UNCERTAIN and distinct else refused
+
+
+def two_d_axes(
+    coarse: CoarseMatch, along_x: AxisMatch, along_y: AxisMatch
+) -> tuple[AxisMatch, AxisMatch]:
+    """The axes to judge, from a 2-D match and the projections' refinement of it (``along_*``).
+
+    The projections of a faint frame wander from a good start: a match that
+    knows its uncertainty (refined on the unbinned pixels) is the better answer;
+    one that does not is refined on the projections if they stay within `NEAR`
+    px of it (else it stands, with no uncertainty to trust it by). The
+    significance is the 2-D match's, and so is the flux ratio when measured.
+    """
+    near = max(abs(along_x.shift - coarse.x), abs(along_y.shift - coarse.y)) <= NEAR
+    known = math.isfinite(coarse.sigma_x + coarse.sigma_y)
+    axes = []
+    for along, shift, sigma in (
+        (along_x, coarse.x, coarse.sigma_x),
+        (along_y, coarse.y, coarse.sigma_y),
+    ):
+        if known or not near:
+            along = replace(along, shift=shift, sigma=sigma)
+        if math.isfinite(coarse.flux_ratio):
+            along = replace(along, amplitude=coarse.flux_ratio)
+        axes.append(replace(along, significance=coarse.significance))
+    return axes[0], axes[1]
+
+
+def edges_may_explain(shift: Shift) -> bool:
+    """Whether a refusal could come from what crossed the frame's edges.
+
+    The stars not lining up in 2-D, a wrong match, or a shift that is not a
+    number: yes. Too little starlight or no peak at all (cloud, an empty frame):
+    no, a smaller frame would only hold less.
+    """
+    return shift.code in (Reason.NOT_ALIGNED, Reason.WRONG_MATCH, Reason.NOT_FINITE) or not (
+        math.isfinite(shift.x) and math.isfinite(shift.y)
+    )
+
+
+def clear(shift: Shift, options: MeasureOptions) -> bool:
+    """Whether a second answer (found without the frame's edges) may replace a refusal.
+
+    It must be trusted, line up clearly in 2-D, and hold no more than the largest
+    trusted excess of the reference's starlight: with the edges gone, a frame
+    should hold no more light than the reference (clouds: less).
+    """
+    lines_up = shift.similarity >= options.clear_similarity or shift.rotation or shift.scale != 1
+    return shift.ok and bool(lines_up) and shift.flux_ratio <= options.max_brighter

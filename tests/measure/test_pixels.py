@@ -324,7 +324,12 @@ def test_patches_are_cleaned_and_masked_as_the_whole_frame_would_be(hot_pixels):
     """Cleaning and masking only the patches gives what the whole frame's would, cut."""
     from scipy.ndimage import binary_dilation
 
-    from donutguide.measure.refine.tiles import Patches, bad_patches, clean_frame, clean_patches
+    from donutguide.measure.clean.starlight import (
+        Patches,
+        bad_patches,
+        starlight,
+        starlight_patches,
+    )
 
     _, frame, pixels = _pixel_parts((512, 512), 4, hot_columns=3, hot_pixels=hot_pixels)
     assert frame.corrections[0].size > 0.6 * hot_pixels  # hot pixels and cosmic rays
@@ -334,8 +339,8 @@ def test_patches_are_cleaned_and_masked_as_the_whole_frame_would_be(hot_pixels):
     whole = frame.pixels - frame.sky.at(every[:, None], every[None, :])
     whole -= frame.level_x[None, :] + frame.level_y[:, None]
     np.subtract.at(whole, frame.corrections[:2], frame.corrections[2])
-    assert np.allclose(clean_frame(frame), whole)
-    cut = clean_patches(frame, patches, dy, dx)
+    assert np.allclose(starlight(frame), whole)
+    cut = starlight_patches(frame, patches, dy, dx)
     assert np.allclose(cut, Patches(patches.rows, patches.cols, patches.size).of(whole, dy, dx))
     bad = np.zeros((512, 512), dtype=bool)
     bad[frame.corrections[0], frame.corrections[1]] = True
@@ -349,8 +354,8 @@ def test_a_frame_saturates_where_its_brightest_pixels_say():
     from dataclasses import replace
 
     from donutguide.measure.clean.projections import project
+    from donutguide.measure.clean.starlight import saturation
     from donutguide.measure.options import MeasureOptions
-    from donutguide.measure.refine.tiles import saturation
 
     rng = np.random.default_rng(6)
     for brightest, clips in ((3e6, True), (1e5, False)):

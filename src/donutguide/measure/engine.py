@@ -28,6 +28,7 @@ import numpy as np
 from donutguide.errors import InputError
 from donutguide.measure.clean.detector import detector_spike
 from donutguide.measure.clean.projections import Projections, project
+from donutguide.measure.clean.starlight import starlight
 from donutguide.measure.coarse.correlate import AxisMatch, AxisReference
 from donutguide.measure.coarse.starfield import StarList, find_stars, match_stars
 from donutguide.measure.coarse.two_d import two_d_evidence
@@ -39,7 +40,6 @@ from donutguide.measure.options import MeasureOptions
 from donutguide.measure.refine.common_sky import refine_on_common_sky
 from donutguide.measure.refine.pixels import PixelMatch, PixelReference
 from donutguide.measure.refine.strips import on_strips
-from donutguide.measure.refine.tiles import clean_frame
 from donutguide.measure.shift import Reason, Shift, frame_centre
 
 __all__ = ["MIN_SIZE", "ProjectionReference"]
@@ -111,7 +111,7 @@ class ProjectionReference:
         self._reduced = _Reduced.of(project(self._image, options, excluded), options)
         self._edges = edges  # whether a refused frame is tried again without its edges
         self._inner: tuple[int, ProjectionReference] | None = None
-        self._clean: np.ndarray | None = None  # cleaned pixels, made at the first 2-D match
+        self._starlight: np.ndarray | None = None  # its starlight, made at the first 2-D match
         self._stars_found: StarList | None = None  # made at the first match by stars
         # what every measurement uses is made now, so the first costs what a later one does
         self._peaks = BrightPeaks.of(self.projections)
@@ -242,7 +242,7 @@ class ProjectionReference:
         if self._refines:
             pixel, evidence = self._on_pixels(reduced, frame, evidence)
         if pixel is not None and choices.pattern_may_pull(
-            evidence, lambda: self._clean_of(reduced), frame, self.options
+            evidence, lambda: self._starlight_of(reduced), frame, self.options
         ):
             pixel = None  # the 2-D match, which takes the detector's pattern out, takes over
         if pixel is None:
@@ -267,7 +267,7 @@ class ProjectionReference:
         if pixel is None or not choices.pixels_taken(asked, pixel, None):
             return unchanged
         if asked[1] and choices.pattern_may_pull(
-            evidence, lambda: self._clean_of(reduced), frame, self.options
+            evidence, lambda: self._starlight_of(reduced), frame, self.options
         ):
             return unchanged
         judged = self._judged(reduced, frame, evidence, pixel)
@@ -301,7 +301,8 @@ class ProjectionReference:
     def _in_two_d(self, reduced: _Reduced, frame: Projections, refused: Shift) -> Shift:
         """Match again from a coarse 2-D correlation (`binned`), when the projections failed
         or were trusted only as imprecise; the answer kept is `choices.two_d_kept`'s."""
-        found = two_d_evidence(reduced.projections, frame, self._clean_of(reduced), self.options)
+        ours = self._starlight_of(reduced)
+        found = two_d_evidence(reduced.projections, frame, ours, self.options)
         if found is None:
             return refused
         evidence, pattern = found
@@ -321,9 +322,10 @@ class ProjectionReference:
         if reduced is not self._reduced:
             return before  # NaN pixels that differ from the reference's: the 2-D match
         if self._stars_found is None:
-            self._stars_found = find_stars(self._clean_of(reduced), reduced.projections.sky.noise)
+            ours = self._starlight_of(reduced)
+            self._stars_found = find_stars(ours, reduced.projections.sky.noise)
         reach = self.options.max_shift or 0.5 * max(self.shape)
-        cleaned = clean_frame(frame)
+        cleaned = starlight(frame)
         found = find_stars(cleaned, frame.sky.noise)
         match = match_stars(self._stars_found, found, self.shape, reach)
         if match is None:
@@ -341,20 +343,20 @@ class ProjectionReference:
         # a plain shift: refined on the pixels where their fit settles, unless a detector
         # pattern both frames share would pull that fit toward no motion (`fixed`)
         # and kept only where more precise than the stars' (faint stars: it is not)
-        if turn is None and not detector_spike(self._clean_of(reduced), cleaned) > 0:
+        if turn is None and not detector_spike(self._starlight_of(reduced), cleaned) > 0:
             turn, _ = self._on_pixels(reduced, frame, evidence)
             turn = choices.pixels_over_stars(turn, sigma)
         code, words, evidence = self._judged(reduced, frame, evidence, turn)
         shift = self._shift(evidence, code, words, turn, frame.defects)
         return choices.stars_kept(before, shift)
 
-    def _clean_of(self, reduced: _Reduced) -> np.ndarray:
-        """The reference's pixels cleaned (`clean_frame`; the whole reference's made once)."""
+    def _starlight_of(self, reduced: _Reduced) -> np.ndarray:
+        """The reference's `starlight` (the whole reference's made once)."""
         if reduced is not self._reduced:
-            return clean_frame(reduced.projections)
-        if self._clean is None:
-            self._clean = clean_frame(reduced.projections)
-        return self._clean
+            return starlight(reduced.projections)
+        if self._starlight is None:
+            self._starlight = starlight(reduced.projections)
+        return self._starlight
 
     @property
     def _refines(self) -> bool:

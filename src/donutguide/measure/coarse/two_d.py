@@ -12,13 +12,13 @@ from __future__ import annotations
 import numpy as np
 
 from donutguide.measure.clean.projections import Projections
+from donutguide.measure.clean.starlight import starlight
 from donutguide.measure.coarse.binned import coarse_match
 from donutguide.measure.judge.agreement import similarity
 from donutguide.measure.judge.choices import two_d_axes
 from donutguide.measure.judge.verdict import Evidence
 from donutguide.measure.options import MeasureOptions
 from donutguide.measure.refine.common_sky import refine_on_common_sky
-from donutguide.measure.refine.tiles import clean_frame
 
 __all__ = ["two_d_evidence"]
 
@@ -33,7 +33,7 @@ def two_d_evidence(
     reference, frame : Projections
         The reference's and the frame's projections (their pixels, sky, patterns).
     clean : ndarray
-        The reference's pixels cleaned (`clean_frame`).
+        The reference's `starlight`.
     options : MeasureOptions
 
     Returns
@@ -43,7 +43,7 @@ def two_d_evidence(
     """
     reach = options.max_shift or 0.5 * max(reference.pixels.shape)
     noise = (reference.sky.noise, frame.sky.noise)
-    coarse = coarse_match(clean, clean_frame(frame), reach, noise)
+    coarse = coarse_match(clean, starlight(frame), reach, noise)
     if coarse is None or not np.isfinite(coarse.x + coarse.y):
         return None
     along = refine_on_common_sky(reference, frame, (coarse.x, coarse.y), options)

@@ -37,13 +37,13 @@ import numpy as np
 
 from donutguide.measure.clean.detector import detector_spike
 from donutguide.measure.clean.projections import Projections
+from donutguide.measure.clean.starlight import starlight
 from donutguide.measure.coarse.correlate import AxisMatch
 from donutguide.measure.coarse.starfield import StarMatch
 from donutguide.measure.judge.agreement import similarity
 from donutguide.measure.judge.verdict import Evidence, judge
 from donutguide.measure.options import MeasureOptions
 from donutguide.measure.refine.pixels import PixelMatch
-from donutguide.measure.refine.tiles import clean_frame
 from donutguide.measure.shift import Reason, Shift
 
 if TYPE_CHECKING:
@@ -193,7 +193,7 @@ def pattern_may_pull(
     """
     if not faint(evidence, options):
         return False
-    return detector_spike(clean(), clean_frame(frame)) > 0
+    return detector_spike(clean(), starlight(frame)) > 0
 
 
 def pixels_asked(code: Reason, evidence: Evidence) -> tuple[bool, bool]:

@@ -15,15 +15,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from donutguide.measure.clean.projections import Projections
+from donutguide.measure.clean.starlight import Patches, bad_patches, saturation, starlight_patches
 from donutguide.measure.refine.model import Model, blur_normals, frame_normals, informative
-from donutguide.measure.refine.tiles import (
-    Patches,
-    bad_patches,
-    clean_patches,
-    margin,
-    moved_each,
-    saturation,
-)
+from donutguide.measure.refine.tiles import margin, moved_each
 
 if TYPE_CHECKING:
     from donutguide.measure.refine.pixels import PixelReference
@@ -163,7 +157,7 @@ class TileFit:
         p = reference.patches
         keep = ~self.dropped & self._inside(theta)
         tiles = np.flatnonzero(keep)
-        seen = clean_patches(self.frame, p.subset(tiles), dy[tiles], dx[tiles])
+        seen = starlight_patches(self.frame, p.subset(tiles), dy[tiles], dx[tiles])
         bright = seen.max(axis=(1, 2), initial=-np.inf) >= self.level
         if bright.any():  # saturated, or nearly so: not linear
             self.dropped[tiles[bright]] = True

@@ -33,6 +33,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from donutguide.measure.clean.projections import Projections
+from donutguide.measure.clean.starlight import Patches, bad_patches, saturation, starlight
 from donutguide.measure.refine.fit import FitState, TileFit
 from donutguide.measure.refine.model import (
     Model,
@@ -43,14 +44,10 @@ from donutguide.measure.refine.model import (
 )
 from donutguide.measure.refine.tiles import (
     TILE,
-    Patches,
-    bad_patches,
-    clean_frame,
     find_tiles,
     margin,
     moved,
     rms_width,
-    saturation,
     smoothed_gradient,
     smoothed_laplacian,
 )
@@ -151,7 +148,7 @@ class PixelReference:
         self._subset: tuple | None = None  # the last `subset` made: key, model, normals
         if tile < _MIN_BIN or not noise > 0:
             return
-        clean = clean_frame(reference)
+        clean = starlight(reference)
         rows, cols = find_tiles(clean[start:-start, start:-start], noise, tile)
         if rows.size == 0:
             return

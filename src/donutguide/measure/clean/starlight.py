@@ -158,21 +158,27 @@ def starlight(projections: Projections) -> np.ndarray:
     return _cleaned(projections, block, np.arange(height)[None, :], np.arange(width)[None, :])[0]
 
 
-def starlight_patches(projections: Projections, patches: Patches, dy=0, dx=0) -> np.ndarray:
+def starlight_patches(
+    projections: Projections, patches: Patches, dy=0, dx=0, *, shared: bool = True
+) -> np.ndarray:
     """The starlight of patches of the frame's pixels moved by whole pixels (dx, dy).
 
     ``dx`` and ``dy`` are one offset for all patches or one for each. Only the
-    patches' pixels are read.
+    patches' pixels are read. ``shared``: only the pattern both halves of the strips
+    see is taken out (`Projections.shared_levels`, as for the whole frame); else all
+    the background the projections took out (`Projections.level_x`, ``level_y``).
     """
     block = patches.of(projections.pixels, dy, dx).astype(np.float64)
     span = np.arange(patches.size)
     rows, cols = (patches.rows + dy)[:, None] + span, (patches.cols + dx)[:, None] + span
-    return _cleaned(projections, block, rows, cols)
+    return _cleaned(projections, block, rows, cols, shared)
 
 
-def _cleaned(projections: Projections, block, row_index, col_index) -> np.ndarray:
+def _cleaned(projections: Projections, block, row_index, col_index, shared=True) -> np.ndarray:
     """``block`` (n, a, b), at rows ``row_index[k]`` by columns ``col_index[k]``, cleaned."""
-    level_x, level_y = projections.shared_levels
+    level_x, level_y = (
+        projections.shared_levels if shared else (projections.level_x, projections.level_y)
+    )
     levels = (level_y[row_index], level_x[col_index])
     block -= projections.sky.on_grids(row_index, col_index, levels)
     defect_rows, defect_cols, excess = projections.corrections

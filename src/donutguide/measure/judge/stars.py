@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from donutguide.measure.clean.projections import Projections
+from donutguide.measure.clean.starlight import Patches, starlight_patches
 from donutguide.measure.shift import frame_centre
 
 __all__ = ["BrightPeaks", "Stars", "found_in", "stars_in_place"]
@@ -110,26 +111,10 @@ def _box_pixels(image: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.nda
 
 
 def _clean_boxes(projections: Projections, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-    """The box around each (row, col) less the sky surface and the fixed pattern, defects
-    repaired: (n, size, size), in float64."""
-    offsets = np.arange(-_HALF, _HALF + 1)
-    at_rows, at_cols = np.broadcast_arrays(
-        rows[:, None, None] + offsets[None, :, None], cols[:, None, None] + offsets[None, None, :]
-    )
-    boxes = projections.pixels[at_rows, at_cols].astype(np.float64)
-    boxes -= projections.sky.at(at_rows, at_cols)
-    boxes -= projections.level_x[at_cols] + projections.level_y[at_rows]
-    defect_rows, defect_cols, excess = projections.corrections
-    if defect_rows.size and boxes.size:
-        width = projections.pixels.shape[1]
-        marked, index = np.unique(defect_rows * width + defect_cols, return_inverse=True)
-        total = np.bincount(index, excess)
-        wanted = (at_rows * width + at_cols).ravel()
-        where = np.minimum(np.searchsorted(marked, wanted), marked.size - 1)
-        hit = marked[where] == wanted
-        flat = boxes.reshape(-1)
-        flat[hit] -= total[where[hit]]
-    return boxes
+    """The starlight of the box around each (row, col), all the background the projections
+    took out taken out: (n, size, size), in float64."""
+    boxes = Patches(rows - _HALF, cols - _HALF, 2 * _HALF + 1)
+    return starlight_patches(projections, boxes, shared=False)
 
 
 def _centroids(boxes: np.ndarray) -> np.ndarray:

@@ -1,8 +1,12 @@
 """Layer 1, measurement: pure numpy/scipy, no I/O, no time, no mount.
 
-Frames are reduced to clean X and Y projections (sky, gradients, fixed pattern
-and sharp defects removed), cross-correlated with the reference's by FFT
-without wrap-around, and the peaks refined to sub-pixel.
+Its sub-packages are the stages a frame meets, in order (`engine` draws them):
+``clean/`` (sky, gradients, fixed pattern and sharp defects out: clean X and Y
+projections, and the frame's starlight), ``coarse/`` (the projections
+cross-correlated with the reference's by FFT without wrap-around; for faint,
+sparse or turned fields the match by stars and the 2-D match), ``refine/`` (to
+sub-pixel on the common sky, the strips and the pixels near stars) and ``judge/``
+(the verdict, and in `judge.choices` every rule that chooses between answers).
 """
 
 from donutguide.measure.coarse.subpixel import parabola_peak

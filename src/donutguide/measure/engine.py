@@ -1,21 +1,37 @@
 """The measurement on arrays: a reference's projections, matched to a frame's.
 
-1. Both frames are reduced to clean projections (`projections`).
-2. Each axis is correlated over the whole frame; the best few whole-pixel
-   lags are kept (`correlate`).
-3. A coarse 2-D check picks the pair of lags whose strips agree (`verify`).
-4. Each axis is refined to sub-pixel on the sky both frames cover (`overlap`).
-5. The evidence is judged in one place (`judge`): significance, uncertainty, 2-D
-   agreement, and whether each frame's brightest stars are where the motion puts
-   them in the other (`stars`).
-6. A frame the projections refuse, or measure only roughly (sparse faint fields,
-   turned fields), is matched by its stars (`starfield`): the turn and shift most
-   pairs of stars share, any turn, a similarity fitted to the stars matched.
-7. Failing that, a coarse 2-D correlation of the cleaned frames (`two_d`).
-8. A frame refused for not lining up is measured once more without a band at its
-   edges, where stars come in and go out; that answer must line up clearly.
-9. A refusal with nothing to match says so: an empty reference, a frame or a
-   reference with no stars (`judge.nothing_to_match`).
+A frame meets the stages of `donutguide.measure` (its sub-packages) in this order::
+
+    frame (2-D pixels, any dtype)
+      |
+      v
+    clean/    sums (one pass) -> sky -> defects -> background (fixed pattern)
+      |       = Projections: clean X and Y projections, strips, sky, what was repaired;
+      |         the frame's starlight (starlight.py) when a later stage asks for it
+      v
+    coarse/   correlate: each axis by FFT, no wrap-around -> the best whole-pixel lags,
+      |       the pair whose strips line up (judge/agreement, choices.best_lags)
+      v
+    refine/   common_sky: each axis to sub-pixel on the sky both frames cover
+      |       strips: the same from the strips, its scatter the uncertainty
+      |       pixels (tiles, model, fit): the motion, turn and scale near the stars
+      v
+    judge/    verdict: trusted, or refused and why (stars: each frame's brightest
+      |       stars where the motion puts them in the other)
+      |
+      +-- refused, or trusted but imprecise (choices.look_further):
+      |     coarse/starfield  the motion most pairs of stars share, any turn
+      |     coarse/two_d      a binned 2-D match (binned, unbinned)
+      |     each refined and judged again; choices.stars_kept, choices.two_d_kept
+      +-- refused for what crossed the edges (choices.edges_may_explain):
+      |     measured again without a band at the edges (choices.clear)
+      v
+    Shift     x, y, sigma, rotation, scale, ok, reason, code
+
+Every rule that chooses between two answers is in `judge.choices`; the medians,
+the robust spread and the sandwich covariance they rest on in `statistics`. A
+refusal with nothing to match says so: an empty reference, a frame or a reference
+with no stars (`verdict.nothing_to_match`).
 """
 
 from __future__ import annotations
@@ -341,7 +357,7 @@ class ProjectionReference:
         evidence = Evidence(*along, agreement, matched=match.matched)
         turn = choices.turn_of(match, sigma)
         # a plain shift: refined on the pixels where their fit settles, unless a detector
-        # pattern both frames share would pull that fit toward no motion (`fixed`)
+        # pattern both frames share would pull that fit toward no motion (`clean.detector`)
         # and kept only where more precise than the stars' (faint stars: it is not)
         if turn is None and not detector_spike(self._starlight_of(reduced), cleaned) > 0:
             turn, _ = self._on_pixels(reduced, frame, evidence)

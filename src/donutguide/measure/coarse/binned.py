@@ -10,7 +10,7 @@ peak a wide hump with no clear top.
 
 An uncalibrated detector's own pattern, the same at the same pixels in every
 frame, correlates at zero lag alone: when the unbinned frames show that spike
-(`fixed`), its height is taken out of the binned correlation at zero lag; the
+(`clean.detector`), its height is taken out of the binned correlation at zero lag; the
 stars' own peak, at zero lag or elsewhere, stays. A binned answer is then refined
 on the unbinned pixels (`unbinned`).
 

@@ -1,6 +1,6 @@
 """The evidence of a 2-D match, for frames whose projections find no precise peak.
 
-The cleaned frames are matched in 2-D (`coarse`); the projections of the sky both
+The cleaned frames are matched in 2-D (`binned`); the projections of the sky both
 frames cover refine that match where they can (`CoarseMatch.axes`), and the
 strips' agreement is taken at it. A faint frame that the pixels' fit would
 measure precisely, where the projections alone do not, is sent here too when the frames

@@ -1,6 +1,6 @@
 """The binned 2-D match refined on the unbinned pixels, with an uncertainty from the tiles.
 
-The binned match (`coarse`) finds a faint field's motion to about a bin. Here the
+The binned match (`binned`) finds a faint field's motion to about a bin. Here the
 reference is cut into `_TILE` px tiles and each is correlated with the frame at
 the lags within a bin of that answer (one stacked FFT), so the correlation is a
 sum of the tiles' own. The detector's zero-lag spike (`detector_spike`) is taken

@@ -21,13 +21,13 @@ from scipy.ndimage import uniform_filter
 
 from donutguide.guide.events import GuideStar
 from donutguide.measure.shift import Shift
+from donutguide.measure.statistics import median, robust_spread
 
 __all__ = ["guide_star", "measure_star"]
 
 _HALF = 24  # px: the box is (2 * _HALF + 1) square, room for a defocused star
 _SIGMAS = 3.0
 _FOUND = 6.0  # sigmas of a 3 x 3 patch's light: a star is there
-_MAD = 1.4826  # MAD to standard deviation, normal noise
 
 
 def measure_star(image: np.ndarray, at: tuple[float, float]) -> GuideStar | None:
@@ -45,8 +45,8 @@ def measure_star(image: np.ndarray, at: tuple[float, float]) -> GuideStar | None
     edge = edge[np.isfinite(edge)]
     if edge.size == 0:
         return None
-    sky = float(np.median(edge))
-    noise = _MAD * float(np.median(np.abs(edge - sky)))
+    sky = median(edge)
+    noise = robust_spread(edge)
     light = np.nan_to_num(box - sky, nan=0.0)
     noise = max(noise, 1e-12)
     if uniform_filter(light, 3, mode="constant").max() * 3.0 < _FOUND * noise:

@@ -42,7 +42,6 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from donutguide.errors import InputError
-from donutguide.measure.clean.detector import detector_spike
 from donutguide.measure.clean.projections import Projections, project
 from donutguide.measure.clean.starlight import starlight
 from donutguide.measure.coarse.correlate import AxisMatch, AxisReference
@@ -241,8 +240,8 @@ class ProjectionReference:
             reduced.projections, frame, found_x.candidates, found_y.candidates, self.options
         )
         first = (
-            _first_guess(reduced.x, found_x, start_x, frame.noise_x),
-            _first_guess(reduced.y, found_y, start_y, frame.noise_y),
+            choices.first_guess(reduced.x.refine(found_x, start_x, frame.noise_x), start_x),
+            choices.first_guess(reduced.y.refine(found_y, start_y, frame.noise_y), start_y),
         )
         along_x, along_y = refine_on_common_sky(reduced.projections, frame, first, self.options)
         along_x = replace(along_x, significance=found_x.significance)
@@ -356,10 +355,8 @@ class ProjectionReference:
         # near the photon limit of faint frames, where the fit on the pixels does not settle
         evidence = Evidence(*along, agreement, matched=match.matched)
         turn = choices.turn_of(match, sigma)
-        # a plain shift: refined on the pixels where their fit settles, unless a detector
-        # pattern both frames share would pull that fit toward no motion (`clean.detector`)
-        # and kept only where more precise than the stars' (faint stars: it is not)
-        if turn is None and not detector_spike(self._starlight_of(reduced), cleaned) > 0:
+        # a plain shift: refined on the pixels where their fit settles (`choices`)
+        if choices.stars_on_pixels(turn, self._starlight_of(reduced), cleaned):
             turn, _ = self._on_pixels(reduced, frame, evidence)
             turn = choices.pixels_over_stars(turn, sigma)
         code, words, evidence = self._judged(reduced, frame, evidence, turn)
@@ -471,9 +468,3 @@ def _flux_ratio(along_x: AxisMatch, along_y: AxisMatch) -> float:
 def _is_empty(frame: Projections) -> bool:
     """Whether the frame has no variation at all (its projections are flat)."""
     return all(np.ptp(v) <= 1e-9 * (np.abs(v).max() + 1.0) for v in (frame.x, frame.y))
-
-
-def _first_guess(axis: AxisReference, found, start: int, noise: float) -> float:
-    """The sub-pixel peak of the whole-frame correlation, or ``start`` if it fails."""
-    guess = axis.refine(found, start, noise).shift
-    return guess if np.isfinite(guess) and abs(guess - start) <= 1.0 else float(start)

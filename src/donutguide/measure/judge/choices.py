@@ -5,7 +5,8 @@ judge's; when two ways of measuring both answer, the rules here say which stands
 In the order a frame meets them:
 
 - the candidate lags of the projections: the highest peaks, or the pair whose
-  strips line up best (`best_lags`);
+  strips line up best (`best_lags`), and the sub-pixel peak or the whole lag
+  (`first_guess`);
 - the strips' answer or the projections' (`strips_kept`: the more precise, unless
   the projections find the frame faint);
 - the pixels' answer or the projections' (`pixels_kept`: within `PIXELS_AGREE` px
@@ -18,8 +19,8 @@ In the order a frame meets them:
   answer less precise than `FAINT`);
 - the match by stars: its uncertainty (`stars_sigma`, each star placed no better
   than `STAR_PLACE`), its turn (`turn_of`, from `TURN_SIGMAS`), the pixels'
-  refinement of its plain shift (`pixels_over_stars`), and its answer against the
-  one before it (`stars_kept`);
+  refinement of its plain shift (`stars_on_pixels`, `pixels_over_stars`), and its
+  answer against the one before it (`stars_kept`);
 - the 2-D match against the answer before it (`two_d_kept`), and its axes against
   the projections' refinement of them (`two_d_axes`, within `NEAR` px);
 - the answer without the frame's edges against the refusal (`edges_may_explain`,
@@ -60,6 +61,7 @@ __all__ = [
     "clear",
     "edges_may_explain",
     "faint",
+    "first_guess",
     "look_further",
     "pattern_may_pull",
     "pixels_asked",
@@ -67,6 +69,7 @@ __all__ = [
     "pixels_over_stars",
     "pixels_taken",
     "stars_kept",
+    "stars_on_pixels",
     "stars_sigma",
     "strips_kept",
     "turn_of",
@@ -99,6 +102,13 @@ def look_further(shift: Shift) -> bool:
     """Whether to match again (by stars, then in 2-D): refused, or trusted but imprecise,
     and not an empty frame."""
     return shift.code is not Reason.EMPTY and (not shift.ok or _imprecise(shift))
+
+
+def first_guess(refined: AxisMatch, start: int) -> float:
+    """The sub-pixel peak of the whole-frame correlation (``refined`` from the whole lag
+    ``start``), or ``start`` where it fails or strays more than a pixel."""
+    guess = refined.shift
+    return guess if np.isfinite(guess) and abs(guess - start) <= 1.0 else float(start)
 
 
 def best_lags(reference: Projections, frame: Projections, xs, ys, options: MeasureOptions):
@@ -247,6 +257,13 @@ def turn_of(match: StarMatch, sigma: float) -> PixelMatch | None:
         match.matched,
         converged=True,
     )
+
+
+def stars_on_pixels(turn: PixelMatch | None, ours: np.ndarray, theirs: np.ndarray) -> bool:
+    """Whether the stars' plain shift (``turn`` None: they did not turn) is refined on the
+    pixels: not where a detector pattern both frames' starlight (``ours``, ``theirs``)
+    share would pull that fit toward no motion (`clean.detector`)."""
+    return turn is None and not detector_spike(ours, theirs) > 0
 
 
 def pixels_over_stars(pixel: PixelMatch | None, sigma: float) -> PixelMatch | None:

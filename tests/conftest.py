@@ -53,6 +53,7 @@ SLOW = (  # whole nights, real servers, browsers, the CLI run again and again: m
     "tests/measure/test_real_frames.py::test_every_frame_of_the_turning_microobservatory",
     "tests/measure/test_real_frames.py::test_microobservatory_shifts_close_on_themselves",
     "tests/measure/test_real_frames.py::test_auxtel_donut_pairs_agree_with_each_other",
+    "tests/measure/test_real_frames.py::test_auxtel_changed_donut_moves_as_its_light",
     "tests/measure/test_real_frames.py::test_m13_drift_is_found_despite_the_banding",
     "tests/measure/test_pixels.py::test_the_pixels_reach_the_photon_bound",
     "tests/measure/test_accuracy.py::test_uncertainty_tracks_the_scatter",

@@ -130,39 +130,71 @@ def test_m13_drift_is_found_despite_the_banding(real):
     assert abs(strict.x - shifts[0, 1].x) < 1e-9 and abs(strict.y - shifts[0, 1].y) < 1e-9
 
 
-@pytest.mark.realdata
-def test_auxtel_donut_pairs_agree_with_each_other(real):
-    """Intra- and extra-focal pairs 220 s apart saw the same motion (~(+4.6, +56.8) px).
+def _light_centroid(path) -> np.ndarray:
+    """(x, y) of the light above 5 noise sigmas of the median sky (MAD), weighted by itself."""
+    image = fits.getdata(path).astype(float)
+    light = image - np.median(image)
+    noise = 1.4826 * np.median(np.abs(light))
+    weights = np.where(light > 5 * noise, light, 0.0)
+    rows, cols = np.indices(image.shape)
+    return np.array([(weights * cols).sum(), (weights * rows).sum()]) / weights.sum()
 
-    One bright star whose ring changed shape between the frames: the pairs' centroid
-    motions differ by (0.6, 1.8) px, so the motion is known to about a pixel. The pixels
-    see the change and say so: on the extra-focal pair +-0.6 px; on the intra-focal pair
-    their fit does not settle, and the projections' answer is known no better than where
-    it went (+-1.8 px), not to the 0.001 px of their correlation peak. Both are more
-    than the default `max_sigma`; with no limit on the uncertainty both are measured.
+
+AUXTEL_PAIRS = {
+    "intra": ("1579925613-16Pup_intra-0-1.fits", "1579925833-16Pup_intra-0-1.fits"),
+    "extra": ("1579925662-16Pup_extra-0-1.fits", "1579925882-16Pup_extra-0-1.fits"),
+}
+
+
+@pytest.mark.realdata
+@pytest.mark.parametrize("pair", sorted(AUXTEL_PAIRS))
+def test_auxtel_changed_donut_moves_as_its_light(real, pair):
+    """One bright star whose ring changed shape in 220 s: trusted, as its light moved.
+
+    The fits that line up the ring's edges disagree (the pixels' creeps ~0.03 px a
+    step and does not settle, 2.5 px from the light on the intra-focal pair; the
+    projections' peak lies 0.7 px from it). The light's centroid moved by about
+    (+4.8, +56.0) and (+4.3, +57.7) px. The answer must lie within 0.75 px of it,
+    within 3 sigmas, with sigma <= 0.5 px, and the uncertainty must hold the shape
+    change: the projections' answer lies within 2 sigmas of it.
     """
     folder = real / "auxtel-donuts"
-    intra = measure_shift(
-        folder / "1579925613-16Pup_intra-0-1.fits",
-        folder / "1579925833-16Pup_intra-0-1.fits",
-        max_sigma=np.inf,
+    before, after = (folder / name for name in AUXTEL_PAIRS[pair])
+    moved = _light_centroid(after) - _light_centroid(before)
+    shift = measure_shift(before, after)
+    assert shift.ok, shift.reason
+    projected = measure_shift(before, after, refine="projections", max_sigma=np.inf)
+    axes = zip(
+        (shift.x, shift.y),
+        (shift.sigma_x, shift.sigma_y),
+        moved,
+        (projected.x, projected.y),
+        strict=True,
     )
-    extra = measure_shift(
-        folder / "1579925662-16Pup_extra-0-1.fits",
-        folder / "1579925882-16Pup_extra-0-1.fits",
-        max_sigma=np.inf,
+    for value, sigma, truth, other in axes:
+        assert sigma <= 0.5, shift
+        assert abs(value - truth) <= min(0.75, 3 * sigma), (shift, moved)
+        assert abs(value - other) <= 2 * sigma, (shift, projected)
+
+
+@pytest.mark.realdata
+def test_auxtel_donut_pairs_agree_with_each_other(real):
+    """Intra- and extra-focal pairs 220 s apart saw about the same motion (~(+4.6, +56.8) px).
+
+    Their light centroids' motions differ by (0.45, 1.7) px. With no limit on the
+    uncertainty the fits' answers stand, each with an uncertainty that says so.
+    """
+    folder = real / "auxtel-donuts"
+    intra, extra = (
+        measure_shift(*(folder / name for name in AUXTEL_PAIRS[pair]), max_sigma=np.inf)
+        for pair in ("intra", "extra")
     )
     assert intra.ok and extra.ok, (intra.reason, extra.reason)
     assert abs(intra.x - extra.x) < 1.5 and abs(intra.y - extra.y) < 2.5
     assert abs(intra.x - 4.9) < 1.0 and abs(intra.y - 55.9) < 1.0
     assert abs(extra.x - 4.3) < 1.0 and abs(extra.y - 57.7) < 1.0
-    for shift in (intra, extra):  # the uncertainty says the motion is known to ~a pixel
-        assert max(shift.sigma_x, shift.sigma_y) > 0.5, shift
-    refused = measure_shift(
-        folder / "1579925613-16Pup_intra-0-1.fits", folder / "1579925833-16Pup_intra-0-1.fits"
-    )
-    assert not refused.ok and refused.code is Reason.UNCERTAIN, refused
-    assert "changed shape" in refused.reason, refused.reason
+    for shift in (intra, extra):  # the fits' uncertainty says the shape changed
+        assert max(shift.sigma_x, shift.sigma_y) > 0.4, shift
 
 
 @pytest.mark.realdata

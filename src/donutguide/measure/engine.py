@@ -14,8 +14,11 @@
 7. Failing that, a coarse 2-D correlation of the cleaned frames (`two_d`).
 8. A frame refused for not lining up is measured once more without a band at its
    edges, where stars come in and go out; that answer must line up clearly.
-9. A refusal with nothing to match says so: an empty reference, a frame or a
-   reference with no stars (`judge.nothing_to_match`).
+9. A frame refused as too uncertain that holds one star alone (a defocused donut
+   that changed shape, where the fits do not settle) is measured by its light's
+   centroid (`light`), with the shape change in its uncertainty.
+10. A refusal with nothing to match says so: an empty reference, a frame or a
+    reference with no stars (`judge.nothing_to_match`).
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ from donutguide.errors import InputError
 from donutguide.measure.correlate import AxisMatch, AxisReference
 from donutguide.measure.fixed import detector_spike
 from donutguide.measure.judge import Evidence, clear, judge, nothing_to_match
+from donutguide.measure.light import light_motion, with_projections
 from donutguide.measure.options import MeasureOptions
 from donutguide.measure.overlap import refine_on_common_sky
 from donutguide.measure.pixels import PixelMatch, PixelReference
@@ -169,6 +173,8 @@ class ProjectionReference:
             shift = self._in_two_d(reduced, frame, shift)
         if not shift.ok and self._edges and _edges_may_explain(shift):
             shift = self._without_edges(image, shift)
+        if shift.code is Reason.UNCERTAIN:
+            shift = self._by_light(reduced, frame, shift)
         return shift if shift.ok else self._said_blank(shift, frame)
 
     def _said_blank(self, refused: Shift, frame: Projections) -> Shift:
@@ -223,7 +229,8 @@ class ProjectionReference:
             self._inner = (band, ProjectionReference(image, options, excluded, edges=False))
         return self._inner
 
-    def _match(self, reduced: _Reduced, frame: Projections) -> Shift:
+    def _projected(self, reduced: _Reduced, frame: Projections) -> Evidence:
+        """The projections' answer: each axis correlated, checked in 2-D, refined."""
         found_x = reduced.x.correlate(frame.x, frame.noise_x)
         found_y = reduced.y.correlate(frame.y, frame.noise_y)
         start_x, start_y, similarity, fallback = self._choose(
@@ -236,13 +243,10 @@ class ProjectionReference:
         along_x, along_y = refine_on_common_sky(reduced.projections, frame, first, self.options)
         along_x = replace(along_x, significance=found_x.significance)
         along_y = replace(along_y, significance=found_y.significance)
-        evidence = Evidence(
-            along_x,
-            along_y,
-            similarity,
-            fallback=fallback,
-            empty=_is_empty(frame),
-        )
+        return Evidence(along_x, along_y, similarity, fallback=fallback, empty=_is_empty(frame))
+
+    def _match(self, reduced: _Reduced, frame: Projections) -> Shift:
+        evidence = self._projected(reduced, frame)
         pixel = None
         if self._refines:
             pixel, evidence = self._on_pixels(reduced, frame, evidence)
@@ -376,6 +380,29 @@ class ProjectionReference:
         shift = self._shift(evidence, code, words, turn, frame.defects)
         better = not before.ok or _worst_sigma(shift) < _worst_sigma(before)
         return shift if shift.ok and better else before
+
+    def _by_light(self, reduced: _Reduced, frame: Projections, refused: Shift) -> Shift:
+        """Measure a lone star's light (`light`) where the fits refused as too uncertain.
+
+        A star whose shape changed (a donut brighter on one side) moves as its light's
+        centroid does; the fits that line up its edges then disagree and do not settle.
+        The answer must lie within 2 px of the projections' (one star, not another),
+        its uncertainty holds the shape change (`light.with_projections`), and it
+        replaces the refusal only when trusted.
+        """
+        noise = (reduced.projections.sky.noise, frame.sky.noise)
+        light = light_motion(self._clean_of(reduced), clean_frame(frame), noise)
+        if light is None:
+            return refused
+        evidence = self._projected(reduced, frame)
+        along = with_projections(light, evidence.x, evidence.y)
+        if along is None:
+            return refused
+        agreement = similarity(reduced.projections, frame, along[0].shift, along[1].shift)
+        evidence = replace(evidence, x=along[0], y=along[1], similarity=agreement)
+        code, words, evidence = self._judged(reduced, frame, evidence, None)
+        shift = self._shift(evidence, code, words, None, frame.defects)
+        return shift if shift.ok else refused
 
     def _clean_of(self, reduced: _Reduced) -> np.ndarray:
         """The reference's pixels cleaned (`clean_frame`; the whole reference's made once)."""

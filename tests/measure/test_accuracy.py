@@ -171,8 +171,9 @@ def test_the_projections_uncertainty_holds_in_a_crowded_field():
         np.mean(np.square(sigmas), axis=0)
     )
     assert np.all((ratio > 0.5) & (ratio < 2.0)), ratio
-    # the strips' answer, where more precise, replaces the projections' (0.05 px off here)
-    assert np.max(np.sqrt(np.mean(np.square(errors), axis=0))) < 0.04, errors
+    # the strips' answer replaces the projections' where more precise, or where they lie
+    # clearly off it (0.05-0.15 px here): 0.011 and 0.012 px RMS (0.011, 0.028 without)
+    assert np.max(np.sqrt(np.mean(np.square(errors), axis=0))) < 0.02, errors
 
 
 def test_broad_donuts_too_imprecise_for_the_projections_are_measured_on_the_pixels():

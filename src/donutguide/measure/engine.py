@@ -55,6 +55,13 @@ _PIXELS_AGREE = 2.0  # px: the pixels' answer is kept when within this of the pr
 _CONFIRMED = 4.0  # and, resting on few tiles, within this many sigmas of it
 _STAR_PLACE = 0.1  # px: the least scatter of a found star's place taken (one frame's peaks)
 _TURN_SIGMAS = 4.0  # a turn or change of scale of the stars is kept from this many sigmas
+# the strips' answer replaces the projections' lying off it by more than this many of its
+# sigmas and this many px (noise-free, the strips of broad donuts err by 0.005 px)
+_MISFIT_SIGMAS = 2.0
+_MISFIT_ACTED = 0.02
+# and resting on this many strips in effect: one star over two or three strips (a donut
+# that changed shape) is weighed otherwise by them, no better (a crowded field: 14)
+_MISFIT_STRIPS = 8.0
 
 
 def _check_pixels(image: np.ndarray, what: str) -> None:
@@ -546,7 +553,9 @@ def _on_strips(
     reference: Projections, frame: Projections, evidence: Evidence, options: MeasureOptions
 ) -> Evidence:
     """``evidence`` with the strips' answer (`scatter.on_strips`) along each axis where
-    it is the more precise; elsewhere with the projections' misfit beside it.
+    it is the more precise, or where the projections lie clearly off it (in a crowded
+    field their noise alone says 0.005 px where they err by 0.1 px, and the strips'
+    0.01 px holds); elsewhere with the projections' misfit beside it.
 
     Projections too imprecise to trust alone (faint stars, broad donuts: `two_d.FAINT`)
     keep their answer: the 2-D match that follows does better than the strips there.
@@ -558,10 +567,13 @@ def _on_strips(
     for axis, (match, answer) in enumerate(zip(matches, answers, strict=True)):
         if answer is None:
             continue
-        if answer.sigma < match.sigma <= FAINT:
+        misfit = answer.misfit(match.shift)
+        apart = misfit > max(_MISFIT_ACTED, _MISFIT_SIGMAS * answer.sigma)
+        apart = apart and answer.strips >= _MISFIT_STRIPS
+        if (answer.sigma < match.sigma or apart) and match.sigma <= FAINT:
             matches[axis] = replace(match, shift=answer.shift, sigma=answer.sigma)
         else:
-            misfits[axis] = answer.misfit(match.shift)
+            misfits[axis] = misfit
     return replace(evidence, x=matches[0], y=matches[1], misfit=(misfits[0], misfits[1]))
 
 

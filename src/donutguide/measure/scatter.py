@@ -45,6 +45,7 @@ class StripAnswer:
 
     shift: float
     sigma: float
+    strips: float = float("inf")  # how many strips carry it, in effect (Kish's number)
 
     def misfit(self, shift: float) -> float:
         """How far ``shift`` lies from this answer beyond what its error explains (px)."""
@@ -70,7 +71,7 @@ def on_strips(
             pair = _Spectra.of(ours[:, seen_reference], theirs[:, seen_frame], lowpass)
             answer = None if pair is None else pair.refine(shift[axis] - along)
             if answer is not None:
-                answer = StripAnswer(along + answer.shift, answer.sigma)
+                answer = StripAnswer(along + answer.shift, answer.sigma, answer.strips)
         answers.append(answer)
     return answers[0], answers[1]
 
@@ -175,4 +176,6 @@ class _Spectra:
         # the scores where the last step ended: theirs less the step's share
         scores = slopes - curvatures * step
         scores /= 1.0 - np.clip(curvatures / total, 0.0, _MOST_LEVERAGE)
-        return StripAnswer(shift, float(np.sqrt(np.sum(scores**2) * count / (count - 1)) / total))
+        sigma = float(np.sqrt(np.sum(scores**2) * count / (count - 1)) / total)
+        carried = np.clip(curvatures, 0.0, None)
+        return StripAnswer(shift, sigma, total**2 / max(float(carried @ carried), 1e-300))

@@ -175,6 +175,9 @@ def test_auxtel_changed_donut_moves_as_its_light(real, pair):
         assert sigma <= 0.5, shift
         assert abs(value - truth) <= min(0.75, 3 * sigma), (shift, moved)
         assert abs(value - other) <= 2 * sigma, (shift, projected)
+    alone = measure_shift(before, after, refine="projections")  # trusted, near the light
+    assert alone.ok, alone.reason
+    assert np.all(np.abs(np.subtract((alone.x, alone.y), moved)) <= 0.75), (alone, moved)
 
 
 @pytest.mark.realdata

@@ -278,7 +278,8 @@ class ProjectionReference:
         against the turn the pixels measure. An answer too imprecise to stand alone
         (faint stars, broad donuts: `two_d.FAINT`), trusted or refused for it, takes
         the pixels' answer when that is trusted, as the default does; else the 2-D
-        match that follows may do better.
+        match that follows may do better. Where the pixels' fit does not settle (the
+        stars changed shape), the answer is judged with the uncertainty it widened.
         """
         code, words = verdict
         turn = code in _A_TURN_MAY_EXPLAIN
@@ -288,7 +289,9 @@ class ProjectionReference:
         unchanged = (None, code, words, evidence)
         if not (turn or imprecise):
             return unchanged
-        pixel, _ = self._on_pixels(reduced, frame, evidence)
+        pixel, widened = self._on_pixels(reduced, frame, evidence)
+        if pixel is None and imprecise and widened.unsettled:  # the stars changed shape
+            return (None, *self._judged(reduced, frame, widened, None))
         if pixel is None or (turn and not pixel.turned):
             return unchanged
         if imprecise and pattern_may_pull(

@@ -25,6 +25,8 @@ A frame meets the stages of `donutguide.measure` (its sub-packages) in this orde
       |     each refined and judged again; choices.stars_kept, choices.two_d_kept
       +-- refused for what crossed the edges (choices.edges_may_explain):
       |     measured again without a band at the edges (choices.clear)
+      +-- refused as too uncertain, one star alone (a donut that changed shape):
+      |     the light's centroid (light), the shape change in its uncertainty
       v
     Shift     x, y, sigma, rotation, scale, ok, reason, code
 
@@ -51,6 +53,7 @@ from donutguide.measure.judge import choices
 from donutguide.measure.judge.agreement import similarity
 from donutguide.measure.judge.stars import BrightPeaks, Stars, stars_in_place
 from donutguide.measure.judge.verdict import Evidence, judge, nothing_to_match
+from donutguide.measure.refine.light import light_motion, with_projections
 from donutguide.measure.options import MeasureOptions
 from donutguide.measure.refine.common_sky import refine_on_common_sky
 from donutguide.measure.refine.pixels import PixelMatch, PixelReference
@@ -179,6 +182,8 @@ class ProjectionReference:
             shift = self._in_two_d(reduced, frame, shift)
         if not shift.ok and self._edges and choices.edges_may_explain(shift):
             shift = self._without_edges(image, shift)
+        if shift.code is Reason.UNCERTAIN:
+            shift = self._by_light(reduced, frame, shift)
         return shift if shift.ok else self._said_blank(shift, frame)
 
     def _said_blank(self, refused: Shift, frame: Projections) -> Shift:
@@ -233,7 +238,8 @@ class ProjectionReference:
             self._inner = (band, ProjectionReference(image, options, excluded, edges=False))
         return self._inner
 
-    def _match(self, reduced: _Reduced, frame: Projections) -> Shift:
+    def _projected(self, reduced: _Reduced, frame: Projections) -> Evidence:
+        """The projections' answer: each axis correlated, checked in 2-D, refined."""
         found_x = reduced.x.correlate(frame.x, frame.noise_x)
         found_y = reduced.y.correlate(frame.y, frame.noise_y)
         start_x, start_y, similarity, fallback = choices.best_lags(
@@ -246,13 +252,10 @@ class ProjectionReference:
         along_x, along_y = refine_on_common_sky(reduced.projections, frame, first, self.options)
         along_x = replace(along_x, significance=found_x.significance)
         along_y = replace(along_y, significance=found_y.significance)
-        evidence = Evidence(
-            along_x,
-            along_y,
-            similarity,
-            fallback=fallback,
-            empty=_is_empty(frame),
-        )
+        return Evidence(along_x, along_y, similarity, fallback=fallback, empty=_is_empty(frame))
+
+    def _match(self, reduced: _Reduced, frame: Projections) -> Shift:
+        evidence = self._projected(reduced, frame)
         pixel = None
         if self._refines:
             pixel, evidence = self._on_pixels(reduced, frame, evidence)
@@ -272,13 +275,17 @@ class ProjectionReference:
     def _pixels_if_needed(self, reduced: _Reduced, frame: Projections, evidence, verdict):
         """With ``refine="projections"``, the pixels where the projections cannot say
         enough (`choices.pixels_asked`): ``(pixel, code, words, evidence)``, pixel None
-        where they are not used (`choices.pixels_taken`)."""
+        where they are not used (`choices.pixels_taken`). Where the pixels' fit does not
+        settle (the stars changed shape), the answer is judged with the uncertainty it
+        widened."""
         code, words = verdict
         asked = choices.pixels_asked(code, evidence)
         unchanged = (None, code, words, evidence)
         if not any(asked):
             return unchanged
-        pixel, _ = self._on_pixels(reduced, frame, evidence)
+        pixel, widened = self._on_pixels(reduced, frame, evidence)
+        if pixel is None and asked[1] and widened.unsettled:  # the stars changed shape
+            return (None, *self._judged(reduced, frame, widened, None))
         if pixel is None or not choices.pixels_taken(asked, pixel, None):
             return unchanged
         if asked[1] and choices.pattern_may_pull(
@@ -362,6 +369,29 @@ class ProjectionReference:
         code, words, evidence = self._judged(reduced, frame, evidence, turn)
         shift = self._shift(evidence, code, words, turn, frame.defects)
         return choices.stars_kept(before, shift)
+
+    def _by_light(self, reduced: _Reduced, frame: Projections, refused: Shift) -> Shift:
+        """Measure a lone star's light (`light`) where the fits refused as too uncertain.
+
+        A star whose shape changed (a donut brighter on one side) moves as its light's
+        centroid does; the fits that line up its edges then disagree and do not settle.
+        The answer must lie within 2 px of the projections' (one star, not another),
+        its uncertainty holds the shape change (`light.with_projections`), and it
+        replaces the refusal only when trusted.
+        """
+        noise = (reduced.projections.sky.noise, frame.sky.noise)
+        light = light_motion(self._starlight_of(reduced), starlight(frame), noise)
+        if light is None:
+            return refused
+        evidence = self._projected(reduced, frame)
+        along = with_projections(light, evidence.x, evidence.y)
+        if along is None:
+            return refused
+        agreement = similarity(reduced.projections, frame, along[0].shift, along[1].shift)
+        evidence = replace(evidence, x=along[0], y=along[1], similarity=agreement)
+        code, words, evidence = self._judged(reduced, frame, evidence, None)
+        shift = self._shift(evidence, code, words, None, frame.defects)
+        return shift if shift.ok else refused
 
     def _starlight_of(self, reduced: _Reduced) -> np.ndarray:
         """The reference's `starlight` (the whole reference's made once)."""

@@ -84,6 +84,13 @@ CONFIRMED = 4.0  # and, resting on few tiles, within this many sigmas of it
 STAR_PLACE = 0.1  # px: the least scatter of a found star's place taken (one frame's peaks)
 TURN_SIGMAS = 4.0  # a turn or change of scale of the stars is kept from this many sigmas
 NEAR = 1.0  # px: the projections' refinement of a 2-D match is kept only this near it
+# the strips' answer replaces the projections' lying off it by more than this many of its
+# sigmas and this many px (noise-free, the strips of broad donuts err by 0.005 px)
+MISFIT_SIGMAS = 2.0
+MISFIT_ACTED = 0.02
+# and resting on this many strips in effect: one star over two or three strips (a donut
+# that changed shape) is weighed otherwise by them, no better (a crowded field: 14)
+MISFIT_STRIPS = 8.0
 # refusals that a turn or a change of scale, unseen by the projections, may explain
 _A_TURN_MAY_EXPLAIN = (Reason.NOT_ALIGNED, Reason.STARS_MISSING, Reason.STARS_UNKNOWN)
 
@@ -132,7 +139,10 @@ def best_lags(reference: Projections, frame: Projections, xs, ys, options: Measu
 
 def strips_kept(evidence: Evidence, answers) -> Evidence:
     """``evidence`` with the strips' ``answers`` (`strips.on_strips`) along each axis where
-    they are the more precise; elsewhere with the projections' misfit beside it.
+    they are the more precise, or where the projections lie clearly off them (in a
+    crowded field their noise alone says 0.005 px where they err by 0.1 px, and the
+    strips' 0.01 px holds: `MISFIT_SIGMAS`, `MISFIT_ACTED`, `MISFIT_STRIPS`); elsewhere
+    with the projections' misfit beside it.
 
     Projections too imprecise to trust alone (faint stars, broad donuts: `FAINT`)
     keep their answer: the 2-D match that follows does better than the strips there.
@@ -141,10 +151,13 @@ def strips_kept(evidence: Evidence, answers) -> Evidence:
     for axis, (match, answer) in enumerate(zip(matches, answers, strict=True)):
         if answer is None:
             continue
-        if answer.sigma < match.sigma <= FAINT:
+        misfit = answer.misfit(match.shift)
+        apart = misfit > max(MISFIT_ACTED, MISFIT_SIGMAS * answer.sigma)
+        apart = apart and answer.strips >= MISFIT_STRIPS
+        if (answer.sigma < match.sigma or apart) and match.sigma <= FAINT:
             matches[axis] = replace(match, shift=answer.shift, sigma=answer.sigma)
         else:
-            misfits[axis] = answer.misfit(match.shift)
+            misfits[axis] = misfit
     return replace(evidence, x=matches[0], y=matches[1], misfit=(misfits[0], misfits[1]))
 
 

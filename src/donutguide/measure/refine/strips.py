@@ -45,6 +45,7 @@ class StripAnswer:
 
     shift: float
     sigma: float
+    strips: float = float("inf")  # how many strips carry it, in effect (Kish's number)
 
     def misfit(self, shift: float) -> float:
         """How far ``shift`` lies from this answer beyond what its error explains (px)."""
@@ -70,7 +71,7 @@ def on_strips(
             pair = _Spectra.of(ours[:, seen_reference], theirs[:, seen_frame], lowpass)
             answer = None if pair is None else pair.refine(shift[axis] - along)
             if answer is not None:
-                answer = StripAnswer(along + answer.shift, answer.sigma)
+                answer = StripAnswer(along + answer.shift, answer.sigma, answer.strips)
         answers.append(answer)
     return answers[0], answers[1]
 
@@ -176,4 +177,9 @@ class _Spectra:
         scores = (slopes - curvatures * step)[:, None]
         leverage = (curvatures / total)[:, None]
         variance = sandwich(np.array([[1.0 / total]]), scores, 1, leverage=leverage)
-        return StripAnswer(shift, float(np.sqrt(variance[0, 0])))
+        carried = np.clip(curvatures, 0.0, None)
+        return StripAnswer(
+            shift,
+            float(np.sqrt(variance[0, 0])),
+            total**2 / max(float(carried @ carried), 1e-300),
+        )

@@ -118,8 +118,9 @@ def _store(config: Config) -> Store:
         ) from None
 
 
-def _phd2_log(config: Config, settings: GuideSettings) -> LivePHD2Log | None:
-    """PHD2's guide log in the run folder (``run.phd2_log``), or None (said why)."""
+def _phd2_log(config: Config, settings: GuideSettings, opened: float) -> LivePHD2Log | None:
+    """PHD2's guide log in the run folder (``run.phd2_log``) opened at the run's start
+    (``opened``), or None (said why)."""
     if not config.run.phd2_log:
         return None
     logged = {
@@ -128,7 +129,7 @@ def _phd2_log(config: Config, settings: GuideSettings) -> LivePHD2Log | None:
         "max_shift": settings.max_shift,
     }
     try:
-        log = LivePHD2Log(config.run.folder, logged)
+        log = LivePHD2Log(config.run.folder, logged, opened)
     except (InputError, OSError) as error:
         say(f"no PHD2 guide log: {error}")
         return None
@@ -219,7 +220,7 @@ def guide(
         ReferenceLibrary(settings.run.folder / "references"),
         guide_settings,
     )
-    phd2_log = _phd2_log(settings, guide_settings)
+    phd2_log = _phd2_log(settings, guide_settings, store.started or time.time())
     if phd2_log is not None:
         guider.events.subscribe(phd2_log)
 
@@ -267,9 +268,10 @@ def guide(
             server.close()
         if camera is not None:
             camera.stop()
-        summary = store.summary()
+        summary, ended = store.summary(), time.time()
+        store.end_run(ended)  # the PHD2 log and its export close at the same time
         if phd2_log is not None:
-            phd2_log.close()
+            phd2_log.close(ended)
         mount.close()
         if exposing is not None:
             exposing.close()

@@ -12,7 +12,7 @@ import math
 from donutguide.guide.calibration import Calibration
 from donutguide.guide.control import Controller
 from donutguide.guide.dither import LockOffset, dither_move
-from donutguide.guide.events import Alert, StateChanged
+from donutguide.guide.events import Alert, LockPositionSet, StateChanged
 from donutguide.guide.gate import Gate, GateLimits
 from donutguide.guide.states import Cause, StateMachine
 from donutguide.reference import Reference
@@ -91,9 +91,13 @@ class GuiderControls:
         self.hold_until = t + took / 1000.0
         return corrections
 
-    def set_lock(self, offset: LockOffset) -> None:
-        """Hold the stars at ``offset`` from the reference's lock (the control moves them)."""
+    def set_lock(self, offset: LockOffset, at: tuple[float, float], t: float) -> None:
+        """Hold the stars at ``offset`` from the reference's lock, (``at``: x, y px in the
+        frame) from ``t`` (the control moves them; told as PHD2 logs it)."""
         self.lock_offset = offset
+        x, y = at
+        message = f"SET LOCK POSITION, new lock pos = {x:.3f}, {y:.3f}"
+        self._publish(LockPositionSet(x, y, offset.dx, offset.dy, message, t=t))
 
     def set_output(self, enabled: bool) -> None:
         """Send pulses (True) or only measure and decide (False)."""

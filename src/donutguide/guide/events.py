@@ -35,6 +35,7 @@ __all__ = [
     "FrameMeasured",
     "FrameRefused",
     "GuideStar",
+    "LockPositionSet",
     "MountBack",
     "MountLost",
     "PulsesSent",
@@ -205,6 +206,18 @@ class Dithered(Event):
 
 
 @dataclass(frozen=True)
+class LockPositionSet(Event):
+    """A client set the lock position: (``x``, ``y``) px in the frame, (``dx``, ``dy``) px
+    from the reference's lock; the mount is not moved (the control brings the stars)."""
+
+    x: float
+    y: float
+    dx: float
+    dy: float
+    message: str = ""
+
+
+@dataclass(frozen=True)
 class PulsesSent(Event):
     """Pulses not tied to a frame (a dither's move...), one `Correction` each, by ``source``."""
 
@@ -215,11 +228,16 @@ class PulsesSent(Event):
 @dataclass(frozen=True)
 class StarLost(Event):
     """The stars of a reference confirmed tonight are gone from ``frames`` frames in a row;
-    ``policy`` is what the guider does (``"wait"`` or ``"reacquire"``)."""
+    ``policy`` is what the guider does (``"wait"`` or ``"reacquire"``). ``number`` is the
+    frame (PHD2's ``Frame``) they were found lost in, exposed from ``t_start``; ``star``
+    the guide star's numbers there (None: none found)."""
 
     message: str
     frames: int = 0
     policy: str = "reacquire"
+    number: int = 0
+    t_start: float | None = None
+    star: GuideStar | None = None
 
 
 @dataclass(frozen=True)
@@ -320,6 +338,7 @@ class EventBus:
         self._inline: list[Callable[[Event], None]] = []
         self._queues: list[Subscription] = []
         self._lock = threading.Lock()
+        self._local = threading.local()  # this thread's events published while delivering
 
     def subscribe(self, handler: Callable[[Event], None]) -> None:
         """Call ``handler(event)`` on the publishing thread, in order, for every event."""
@@ -343,9 +362,22 @@ class EventBus:
 
     def publish(self, event: Event) -> None:
         """Deliver ``event``: to the queues (never blocking), then to the inline handlers
-        (an error in one propagates). The queues first: the events an inline handler
-        publishes in turn (a frame's ``Settling``) reach every queue after the event
-        that caused them, in the order the inline handlers see them."""
+        (an error in one propagates). An event an inline handler publishes in turn (a
+        frame's ``Settling``) is delivered once every handler has had the event that
+        caused it: every consumer, the log and the PHD2 log alike, sees the events in
+        one order."""
+        waiting = getattr(self._local, "waiting", None)
+        if waiting is not None:  # published by a handler: after the event being delivered
+            waiting.append(event)
+            return
+        self._local.waiting = waiting = collections.deque([event])
+        try:
+            while waiting:
+                self._deliver(waiting.popleft())
+        finally:
+            self._local.waiting = None
+
+    def _deliver(self, event: Event) -> None:
         with self._lock:
             inline, queues = list(self._inline), list(self._queues)
         for subscription in queues:

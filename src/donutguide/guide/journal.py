@@ -3,8 +3,10 @@
 `Journal` turns each event into the log's records: a measured or refused frame
 into its frame row with its corrections (one transaction), pulses not tied to a
 frame (`PulsesSent`: a dither's move) into correction rows of their own, a new reference taken
-from a frame into that frame's row, and every event with a message into a row of
-the events table.
+from a frame into that frame's row, and every event with a message, every state change,
+dither and settling into a row of the events table, named by its kind and with its
+fields (`donutguide.guide.stored` tells them again). Settling is recorded there only:
+the frame rows do not repeat it.
 """
 
 from __future__ import annotations
@@ -21,6 +23,8 @@ from donutguide.guide.events import (
     Event,
     FrameMeasured,
     FrameRefused,
+    GuideStar,
+    LockPositionSet,
     MountBack,
     MountLost,
     PulsesSent,
@@ -32,12 +36,13 @@ from donutguide.guide.events import (
 from donutguide.guide.phd2_log import settling_words
 from donutguide.guide.records import CorrectionRecord, EventRecord, FrameRecord, PointingRecord
 from donutguide.guide.store import Store
+from donutguide.guide.stored import KINDS, event_data
 from donutguide.measure.shift import Shift
 
 __all__ = ["Journal", "correction_record"]
 
-_MARKS = (Dithered, SettleBegin, SettleDone)  # kept with their numbers, for a replay
-_SAID = (Alert, FrameRefused, MountBack, MountLost, ReferenceChanged, StateChanged)  # a message
+_MARKS = (Dithered, SettleBegin, SettleDone)  # in PHD2's words
+_SAID = (Alert, FrameRefused, LockPositionSet, MountBack, MountLost, ReferenceChanged)
 
 
 def correction_record(correction: Correction) -> CorrectionRecord:
@@ -49,17 +54,25 @@ def correction_record(correction: Correction) -> CorrectionRecord:
     return CorrectionRecord(**{**columns, "frame": 0, "clamped": int(correction.clamped)})
 
 
-def _mark(run: int, event: Dithered | SettleBegin | SettleDone, state: str) -> EventRecord:
-    """The events row of a dither or settling, in PHD2's words, with its numbers."""
+def _words(event: Event) -> str:
+    """The events row's words: a dither or settling in PHD2's, others their message."""
     if isinstance(event, Dithered):
-        words = f"DITHER, new lock pos = {event.dx:.3f}, {event.dy:.3f} px from the original"
-    elif isinstance(event, SettleBegin):
-        words = settling_words(True)
-    else:
-        words = settling_words(False, event.status, event.error)
-    numbers = {k: v for k, v in dataclasses.asdict(event).items() if k not in ("wall", "t")}
+        return f"DITHER, new lock pos = {event.dx:.3f}, {event.dy:.3f} px from the original"
+    if isinstance(event, SettleBegin):
+        return settling_words(True)
+    if isinstance(event, SettleDone):
+        return settling_words(False, event.status, event.error)
+    return event.message if isinstance(event, (*_SAID, StateChanged)) else ""
+
+
+def _row(run: int, event: Event, state: str) -> EventRecord | None:
+    """The events row of ``event`` (None for one the table does not keep)."""
+    words = _words(event)
+    if not words and not isinstance(event, (*_MARKS, StateChanged)):
+        return None
     kind = type(event).__name__
-    return EventRecord(run, event.when, event.wall, state, words, kind, json.dumps(numbers))
+    data = event_data(event) if kind in KINDS else None
+    return EventRecord(run, event.when, event.wall, state, words, kind, data)
 
 
 def _measured(shift: Shift | None) -> dict:
@@ -72,12 +85,18 @@ def _measured(shift: Shift | None) -> dict:
     return {name: numbers[name] for name in names}
 
 
+def _star(star: GuideStar | None) -> dict:
+    """The frame row's columns of the guide star (none when it was not found)."""
+    if star is None:
+        return {}
+    return {"star_mass": star.mass, "star_snr": star.snr, "star_hfd": star.hfd}
+
+
 class Journal:
     """Writes the guider's events into a `Store`; ``state()`` is the guider's state now."""
 
     def __init__(self, store: Store, state: Callable[[], str]):
         self.store, self.state = store, state
-        self.settling = False  # between a SettleBegin and its SettleDone
 
     def __call__(self, event: Event) -> None:
         if isinstance(event, FrameMeasured):
@@ -87,17 +106,12 @@ class Journal:
         elif isinstance(event, FrameRefused):
             along = {"used": 0} if event.shift is not None else {}
             self._frame(event, 0, event.exposure, event.shift, (), along)
-        elif isinstance(event, (SettleBegin, SettleDone)):
-            self.settling = isinstance(event, SettleBegin)
         elif isinstance(event, PulsesSent):
             rows = [replace(correction_record(c), t=event.when) for c in event.corrections]
             self.store.write_pulses(rows)
-        message = event.message if isinstance(event, _SAID) else ""
-        if message:
-            record = EventRecord(self.store.run, event.when, event.wall, self.state(), message)
+        record = _row(self.store.run, event, self.state())
+        if record is not None:
             self.store.write_event(record)
-        if isinstance(event, _MARKS):
-            self.store.write_event(_mark(self.store.run, event, self.state()))
         if isinstance(event, ReferenceChanged) and event.calibration:
             calibration = json.dumps(event.calibration)
             self.store.write_pointing(PointingRecord(self.store.run, event.when, calibration))
@@ -125,7 +139,7 @@ class Journal:
             reference=event.reference or None,
             **_measured(shift),
             **(along or {}),
-            settling=int(self.settling),
+            **_star(event.star),
         )
         rows = [correction_record(c) for c in corrections]
         self.store.write_frame(record, rows, row=event.row)

@@ -326,7 +326,9 @@ class Guider(GuiderControls):
                 else "the frame becomes the reference (star_lost = reacquire)"
             )
             message = f"the stars of the reference are lost ({shift.reason}): {then}"
-            self._publish(StarLost(message, self.keeping.fields.in_a_row, policy, t=t))
+            star = guide_star(frame.data, self.reference.stars(1), shift)
+            in_a_row, number = self.keeping.fields.in_a_row, self._frames + 1
+            self._publish(StarLost(message, in_a_row, policy, number, t, star, t=t))
             self._publish(Alert(message, "warning", t=t))
         if lost and policy == "wait":
             return None

@@ -1,139 +1,91 @@
 """The SQLite guide log exported as PHD2's guide log (see `phd2_log`).
 
-One section per guiding period: a run of the guider, cut where it took a new
-reference (a new field or pointing, as a PHD2 user stops, slews and starts
-again), with the calibration it guided that field with. Trusted frames are
-rows with their pulses, refused and unreadable frames are ``DROP`` rows, the
-run's events are ``INFO:`` lines.
+The run's rows are told again as the guider's events (`donutguide.guide.stored`) and
+fed to `phd2_record.PHD2Record`, the code the live log is written by: one section
+per field guided, a row per frame, the run's events as ``INFO:`` lines, so the
+export of a run says what its live log said. A log older than the events' kinds
+(no ``ReferenceChanged`` rows) gets a section wherever its frames' reference
+changes, with the calibration of its pointing and no lock or frame size (0).
 """
 
 from __future__ import annotations
 
 import json
-import statistics
+import math
 import time
+from dataclasses import replace
 from pathlib import Path
 
-from donutguide.errors import InputError
-from donutguide.guide.calibration import Calibration
-from donutguide.guide.phd2_log import (
-    STAR_ERROR,
-    STAR_LOWSNR,
-    GuideLogWriter,
-    Section,
-    StepRow,
-    axes_of,
-)
+from donutguide.guide.events import Event, FrameMeasured, FrameRefused, ReferenceChanged
+from donutguide.guide.phd2_log import GuideLogWriter
+from donutguide.guide.phd2_record import DEC_MODES, PHD2Record, section_of
 from donutguide.guide.store import Store
+from donutguide.guide.stored import column, event_of, frame_event, in_order
 
 __all__ = ["DEC_MODES", "export_phd2", "section_of"]
 
-DEC_MODES = {"both": "Auto", "north": "North", "south": "South", "off": "Off"}
-_SIMULATED = 1e8  # frame times below this count from the start of a simulated night
+_SIMULATED = 1e8  # times below this count from the start of a simulated night (older logs)
 
 
-def section_of(
-    started: float, calibration: Calibration, settings: dict, exposure: float, **given
-) -> Section:
-    """The header of a guiding period from the run's settings and the calibration in use."""
-    optics = {**settings.get("optics", {}), **{k: v for k, v in given.items() if v is not None}}
-    if optics.get("plate_scale") is None:
-        msg = "the run does not record its plate scale: give it (--plate-scale, arcsec per pixel)"
-        raise InputError(msg)
-    control = settings.get("control", {})
-    longest = float(control.get("max_pulse_ms", 0.0))
-    return Section(
-        started=started,
-        axes=axes_of(calibration),
-        plate_scale=float(optics["plate_scale"]),
-        focal_length=float(optics.get("focal_length") or 0.0),
-        exposure_ms=exposure * 1000.0,
-        declination=calibration.declination,
-        pier_side=calibration.pier_side,
-        binning=calibration.binning,
-        mount=str(optics.get("mount") or "donutguide"),
-        camera=str(optics.get("camera") or "science camera"),
-        min_move_ms=float(control.get("deadband_ms", 0.0)),
-        max_ms=(longest, longest),
-        dec_mode=DEC_MODES.get(control.get("dec_guiding", "both"), "Auto"),
-        search_region=float(settings.get("max_shift") or 0.0),
-    )
-
-
-def _calibration(data: dict) -> Calibration:
+def _calibration(data: dict) -> dict:
     """A logged calibration (logs of old runs say neither declination nor pier side)."""
-    return Calibration.from_dict({"declination": 0.0, "pier_side": "unknown", **data})
+    return {"declination": 0.0, "pier_side": "unknown", **data}
 
 
-def _periods(store: Store, run: int, base: Calibration, frames: list) -> list[tuple]:
-    """(calibration, frames) for each stretch of the run guided on one reference.
+class _References:
+    """An older log's `ReferenceChanged` events (it kept none): one wherever its frames'
+    reference changes, from its reference row's time when it has one, with the
+    calibration of the pointing in use then."""
 
-    The guider takes a new reference only for a new field, filter, binning, size
-    or pier side: where a PHD2 user stops, slews and starts guiding again.
-    """
-    changes = [
-        (row["t"], _calibration(json.loads(row["calibration"])))
-        for row in store.rows("pointings", run)
-        if row["t"] is not None
-    ]
-    periods: list[tuple] = []
-    reference = None
-    for frame in frames:
-        new = frame["reference"] is not None and frame["reference"] != reference
-        if new or not periods:
-            reference = frame["reference"] or reference
-            before = [c for t, c in changes if t <= frame["t_start"]]
-            periods.append((before[-1] if before else base, []))
-        periods[-1][1].append(frame)
-    return periods
+    def __init__(self, store: Store, run):
+        self.base = _calibration(json.loads(run["settings"]).get("calibration", {}))
+        self.changes = [
+            (row["t"], _calibration(json.loads(row["calibration"])))
+            for row in store.rows("pointings", run["id"])
+            if row["t"] is not None
+        ]
+        self.reference: str | None = None
 
-
-def _step(number: int, at: float, frame, pulses: dict, axes) -> StepRow:
-    """A trusted frame's row: its distance from the lock in effect (``dx``, ``dy`` as the
-    guider measured it; a log older than them: the shift, the lock the reference's)."""
-    sent = {axis: (float(p["sent_ms"] or 0.0), p["direction"]) for axis, p in pulses.items()}
-    dx, dy = _column(frame, "dx"), _column(frame, "dy")
-    if dx is None or dy is None:
-        dx, dy = frame["x"], frame["y"]
-    return axes.row(number, at, dx, dy, sent)
+    def told(self, row) -> ReferenceChanged | None:
+        """The event before frame ``row`` (a reference row names its own), if any."""
+        name = row["reference"] or (row["file"] if row["reason"] == "reference" else None)
+        if self.reference is not None and (not name or name == self.reference):
+            return None
+        self.reference = name or ""
+        before = [c for t, c in self.changes if t <= row["t_start"]]
+        calibration = before[-1] if before else self.base
+        t = row["t_start"]
+        return ReferenceChanged(
+            self.reference, "", self.reference, (0, 0), calibration=calibration, t=t
+        )
 
 
-def _column(frame, name: str):
-    """A frame row's ``name``, None where the log is older than the column."""
-    return frame[name] if name in frame.keys() else None
-
-
-def _drop_code(frame) -> int:
-    """PHD2's error code of a frame not used: no measurement at all, or one not trusted
-    (a refused frame whose shift was not a number has no x either, but was measured)."""
-    measured = _column(frame, "used") is not None or frame["x"] is not None
-    return STAR_LOWSNR if measured else STAR_ERROR
-
-
-def _write_period(writer, section, frames, events, pulses, epoch) -> int:
-    """One section: its rows in time order, the events among them as INFO lines."""
-    writer.begin(section)
-    pending = list(events)
+def _told(store: Store, run, corrections: dict) -> list[Event]:
+    """One run's events as the guider told them (times of an older simulated night moved
+    to the run's start)."""
+    frames = [f for f in store.rows("frames", run["id"]) if f["t_start"] is not None]
+    if not frames:
+        return []
+    notes = store.rows("events", run["id"])
+    epoch = run["started"] if frames[0]["t_start"] < _SIMULATED else 0.0
+    older = not any(column(n, "kind") == "ReferenceChanged" for n in notes)
+    references = _References(store, run) if older else None
+    told: list[Event] = []
     number = 0
-    for frame in frames:
-        when = frame["t_start"] + epoch
-        while pending and pending[0][0] <= when:
-            writer.info(pending.pop(0)[1])
-        if frame["reason"] == "reference" and frame["x"] is None:
-            continue  # the reference frame itself: nothing measured
-        number += 1
-        at = when - section.started
-        if not frame["ok"] or frame["x"] is None:
-            code = _drop_code(frame)
-            words = "shift not trusted" if code == STAR_LOWSNR else "frame not measured"
-            writer.drop(number, at, frame["reason"] or words, code)
-        else:
-            writer.step(_step(number, at, frame, pulses.get(frame["id"], {}), section.axes))
-    for _, text in pending:
-        writer.info(text)
-    last = frames[-1]
-    writer.end(last["t_start"] + epoch + (last["exposure"] or 0.0))
-    return number
+    for is_frame, row in in_order(frames, notes):
+        events: list[Event | None] = []
+        if is_frame and references is not None:
+            events.append(references.told(row))
+        if is_frame and row["reason"] != "reference":
+            number += 1
+            rows = corrections.get(row["id"], [])
+            events.append(frame_event(row, rows, number, lambda x, y: (math.nan, math.nan)))
+        elif not is_frame:
+            events.append(event_of(row))
+        for event in filter(None, events):
+            moved = event.when + (epoch if event.when < _SIMULATED else 0.0)
+            told.append(replace(event, t=moved))
+    return told
 
 
 def export_phd2(
@@ -148,41 +100,28 @@ def export_phd2(
     ``plate_scale`` (arcsec/px) and ``focal_length`` (mm) replace what the run
     recorded; the plate scale is needed when the run did not record it.
     """
-    pulses: dict = {}
+    corrections: dict = {}
     for row in store.rows("corrections"):
-        pulses.setdefault(row["frame"], {})[row["axis"]] = row
+        if row["frame"]:
+            corrections.setdefault(row["frame"], []).append(row)
     runs = store.rows("runs")
     written, closed = 0, time.time()
     with open(path, "w", encoding="utf-8") as stream:
         writer = GuideLogWriter(stream)
         writer.open(runs[0]["started"] if runs else closed)
         for run in runs:
-            frames = [f for f in store.rows("frames", run["id"]) if f["t_start"] is not None]
+            told = _told(store, run, corrections)
+            frames = [e for e in told if isinstance(e, (FrameMeasured, FrameRefused))]
             if not frames:
                 continue
             settings = json.loads(run["settings"])
-            base = _calibration(settings["calibration"])
-            epoch = run["started"] if frames[0]["t_start"] < _SIMULATED else 0.0
-            events = [
-                (e["t"] + (epoch if e["t"] < _SIMULATED else 0.0), e["message"])
-                for e in store.rows("events", run["id"])
-                if e["t"] is not None
-            ]
-            periods = _periods(store, run["id"], base, frames)
-            starts = [stretch[0]["t_start"] + epoch for _, stretch in periods]
-            for k, (calibration, stretch) in enumerate(periods):
-                following = starts[k + 1] if k + 1 < len(starts) else float("inf")
-                exposures = [f["exposure"] for f in stretch if f["exposure"]]
-                section = section_of(
-                    starts[k],
-                    calibration,
-                    settings,
-                    statistics.median(exposures) if exposures else 0.0,
-                    plate_scale=plate_scale,
-                    focal_length=focal_length,
-                )
-                mine = [e for e in events if (k == 0 or starts[k] <= e[0]) and e[0] < following]
-                written += _write_period(writer, section, stretch, mine, pulses, epoch)
-                closed = stretch[-1]["t_start"] + epoch + (stretch[-1]["exposure"] or 0.0)
+            given = {"plate_scale": plate_scale, "focal_length": focal_length}
+            record = PHD2Record(writer, settings, **given)
+            for event in told:
+                record(event)
+            ended = run["ended"] if "ended" in run.keys() else None
+            closed = ended or frames[-1].when + (frames[-1].exposure or 0.0)
+            writer.end(closed)
+            written += record.frames
         writer.close(closed)
     return written

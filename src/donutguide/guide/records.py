@@ -28,10 +28,12 @@ _SQL_TYPES = {int: "INTEGER", bool: "INTEGER", float: "REAL", str: "TEXT"}
 
 @dataclass(frozen=True)
 class RunRecord:
-    """One run of the guider: when it started, and its settings (JSON)."""
+    """One run of the guider: when it started, its settings (JSON), and when it ended
+    (None while it runs, and in logs older than the column)."""
 
     started: float
     settings: str
+    ended: float | None = None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -43,7 +45,11 @@ class FrameRecord:
     the calibration of its pointing, pier side included) and in the frame (``dx``,
     ``dy``); ``used`` 1 when it was corrected from, 0 when measured but not (refused,
     held back, not guiding), None when nothing was measured (unreadable, skipped);
-    ``settling`` 1 for a frame while settling. Keyword-only: the columns
+    ``settling`` 1 for a frame while settling (logs before the settle events said it
+    with their frame: newer logs leave it NULL, settling is told by the ``SettleBegin``
+    and ``SettleDone`` events alone); ``star_mass``, ``star_snr``, ``star_hfd`` the
+    guide star's numbers (`donutguide.guide.events.GuideStar`), None where no star was
+    found (and in older logs). Keyword-only: the columns
     keep the order of the first logs, new ones last (added to an older log when it
     opens)."""
 
@@ -71,6 +77,9 @@ class FrameRecord:
     settling: int | None = None
     significance_x: float | None = None
     significance_y: float | None = None
+    star_mass: float | None = None
+    star_snr: float | None = None
+    star_hfd: float | None = None
 
 
 @dataclass(frozen=True)
@@ -95,7 +104,13 @@ class CorrectionRecord:
 
 @dataclass(frozen=True)
 class EventRecord:
-    """Something said during the night, at the night's time ``t`` (and ``wall``)."""
+    """Something said during the night, at the night's time ``t`` (and ``wall``).
+
+    ``kind`` names the event (`donutguide.guide.events`) and ``data`` holds its fields
+    (JSON) so that it can be told again (`donutguide.guide.stored`); ``after_frame`` is
+    the last frame row written before it (0 for none): the order the guider told them.
+    Older logs have neither for every row (NULL).
+    """
 
     run: int
     t: float | None = None
@@ -104,6 +119,7 @@ class EventRecord:
     message: str | None = None
     kind: str | None = None
     data: str | None = None
+    after_frame: int | None = None
 
 
 @dataclass(frozen=True)

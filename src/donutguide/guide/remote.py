@@ -105,6 +105,7 @@ class GuiderControl:
         self.shape: tuple[int, int] | None = None
         self.lock = (0.0, 0.0)
         self.star: tuple[float, float] | None = None
+        self.exposure: float | None = None  # s, of the last frame that said it
         guider.idle_hooks.append(self.idle)
         guider.events.subscribe(self._heard)
 
@@ -124,6 +125,7 @@ class GuiderControl:
                 self.shape = (event.shape[1], event.shape[0])
                 self.lock = event.lock
             elif isinstance(event, (ev.FrameMeasured, ev.FrameRefused)):
+                self.exposure = event.exposure or self.exposure
                 self._follow(event)
         except Exception as error:
             self.guider.note(self.clock(), f"remote control: {type(error).__name__}: {error}")
@@ -225,6 +227,8 @@ class GuiderControl:
     def exposure_ms(self) -> int:
         if self.camera is not None:
             return round(self.camera.exposure * 1000)
+        if self.exposure:  # the frames' own, as the PHD2 log's header says it
+            return round(self.exposure * 1000)
         return round(self.guider.cadence * 1000)
 
     def frame_size(self) -> tuple[int, int] | None:
@@ -355,8 +359,7 @@ class GuiderControl:
                 f"the reference's: beyond max_shift = {largest:g} px, its stars would be lost"
             )
             raise InputError(msg)
-        self.guider.set_lock(offset)
-        self.guider.note(self.clock(), f"lock position set to ({x:.2f}, {y:.2f}) by a client")
+        self.guider.set_lock(offset, (x, y), self.clock())
 
     def clear_calibration(self) -> None:
         self._act(

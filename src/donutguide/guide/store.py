@@ -33,6 +33,7 @@ from donutguide.guide.records import (
     values,
 )
 from donutguide.guide.rms import counted, guide_rms
+from donutguide.guide.stored import settling_rows
 
 __all__ = ["Store"]
 
@@ -57,7 +58,9 @@ class Store:
                 for statement in missing_columns(table, present):
                     self.connection.execute(statement)
         self.run: int | None = None
+        self.started: float | None = None  # when this run started (unix s)
         self._last_frame: int | None = None
+        self._written = 0  # the last frame row written (or waiting to be)
         self.pending = PendingWrites(self.connection, on_problem or (lambda message: None))
 
     @property
@@ -80,7 +83,8 @@ class Store:
 
     def start_run(self, settings: dict) -> int:
         """Begin a run with these settings (kept as JSON); return its number."""
-        record = RunRecord(time.time(), json.dumps(settings, default=str))
+        self.started = time.time()
+        record = RunRecord(self.started, json.dumps(settings, default=str))
         last = self.connection.execute("SELECT MAX(id) FROM runs").fetchone()[0]
         waiting = sum(
             sql.startswith("INSERT INTO runs") for t in self.pending.waiting for sql, _ in t
@@ -88,6 +92,11 @@ class Store:
         self.run = int(last or 0) + waiting + 1
         self.pending.write([self._insert("runs", record, self.run)])
         return self.run
+
+    def end_run(self, when: float) -> None:
+        """Say when this run ended (unix s)."""
+        if self.run is not None:
+            self.pending.write([("UPDATE runs SET ended = ? WHERE id = ?", (when, self.run))])
 
     def reserve_frame(self) -> int:
         """The row number the next frame will be written at."""
@@ -112,6 +121,7 @@ class Store:
         ]
         self.pending.write(statements)
         self._last_frame = max(self._last_frame or 0, row)
+        self._written = row
         return row
 
     def write_pulses(self, corrections: Iterable[CorrectionRecord]) -> None:
@@ -121,7 +131,8 @@ class Store:
             self.pending.write([self._insert("corrections", row) for row in rows])
 
     def write_event(self, event: EventRecord) -> None:
-        """Write one event of the night."""
+        """Write one event of the night (``after_frame``: the last frame row written)."""
+        event = dataclasses.replace(event, after_frame=self._written)
         self.pending.write([self._insert("events", event)])
 
     def write_pointing(self, pointing: PointingRecord) -> None:
@@ -168,11 +179,13 @@ class Store:
             if run is not None
             else self.connection.execute("SELECT MAX(id) FROM runs").fetchone()[0]
         )
-        rows = self.connection.execute(
-            "SELECT x, ok, used, settling, state, reason, ra_px, dec_px, similarity "
-            "FROM frames WHERE run = ? AND COALESCE(reason, '') != 'reference'",
-            (run,),
-        ).fetchall()
+        frames = [f for f in self.rows("frames", run) if (f["reason"] or "") != "reference"]
+        settling = settling_rows(frames, self.rows("events", run))
+        names = ("x", "ok", "used", "settling", "state", "reason", "ra_px", "dec_px", "similarity")
+        rows = [
+            tuple(f["id"] in settling if name == "settling" else f[name] for name in names)
+            for f in frames
+        ]
         measured = [row for row in rows if _measured_row(*row[:3], row[8])]
         good = [row for row in measured if row[1]]
         rms = guide_rms((row[6], row[7]) for row in good if _guided(*row[1:6]))

@@ -102,7 +102,9 @@ class Control(Protocol):
         """Arcsec per pixel, None when not known."""
 
     def exposure_ms(self) -> int:
-        """The time from one frame to the next, ms."""
+        """The exposure duration, ms, as PHD2's ``get_exposure`` answers (its requested
+        exposure): the guide camera's; without one, the exposure of the last frame (its
+        header, as the PHD2 log's header says it), or the cadence before any frame."""
 
     def frame_size(self) -> tuple[int, int] | None:
         """The frames' (width, height) px, None before the first frame."""

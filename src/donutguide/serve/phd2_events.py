@@ -54,6 +54,7 @@ class Phd2Events:
         self.avg_dist = 0.0
         self.started: float | None = None
         self.state = "Stopped"
+        self.lost_frame = -1  # the frame a StarLost was told for
 
     def message(self, name: str, timestamp: float, **fields) -> dict:
         """One PHD2 event: ``Event``, ``Timestamp``, ``Host``, ``Inst`` and ``fields``."""
@@ -68,6 +69,8 @@ class Phd2Events:
             ev.StateChanged: self._state,
             ev.ReferenceChanged: self._reference,
             ev.Dithered: self._dithered,
+            ev.LockPositionSet: self._lock_moved,
+            ev.StarLost: self._star_lost,
             ev.SettleBegin: self._settle_begin,
             ev.Settling: self._settling,
             ev.SettleDone: self._settle_done,
@@ -77,7 +80,7 @@ class Phd2Events:
         }.get(type(event))
         return handler(event) if handler is not None else []
 
-    def _time(self, event: ev.FrameMeasured | ev.FrameRefused) -> float:
+    def _time(self, event: ev.FrameMeasured | ev.FrameRefused | ev.StarLost) -> float:
         if self.started is None:
             self.started = event.t_start
         return round(event.t_start - self.started, 3)
@@ -113,18 +116,29 @@ class Phd2Events:
         return [m("GuideStep", event.wall, **fields)]
 
     def _refused(self, event: ev.FrameRefused) -> list[dict]:
-        return [
-            self.message(
-                "StarLost",
-                event.wall,
-                Frame=event.number,
-                Time=self._time(event),
-                **_quality(event.star),
-                AvgDist=round(self.avg_dist, 2),
-                ErrorCode=1,
-                Status=event.reason,
-            )
-        ]
+        if event.number == self.lost_frame:
+            return []  # its StarLost was told as the guider found the stars gone
+        return [self._lost(event.wall, event.number, self._time(event), event.star, event.reason)]
+
+    def _star_lost(self, event: ev.StarLost) -> list[dict]:
+        """The reference's stars are gone: PHD2's ``StarLost`` (its ``Alert`` follows, from
+        the guider's own)."""
+        self.lost_frame = event.number
+        at = self._time(event) if event.t_start is not None else 0.0
+        return [self._lost(event.wall, event.number, at, event.star, event.message)]
+
+    def _lost(self, wall: float, number: int, at: float, star, status: str) -> dict:
+        """PHD2's ``StarLost``: Frame, Time, StarMass, SNR, HFD, AvgDist, ErrorCode, Status."""
+        return self.message(
+            "StarLost",
+            wall,
+            Frame=number,
+            Time=at,
+            **_quality(star),
+            AvgDist=round(self.avg_dist, 2),
+            ErrorCode=1,
+            Status=status,
+        )
 
     def _state(self, event: ev.StateChanged) -> list[dict]:
         state, before = app_state(event.state), self.state
@@ -162,6 +176,10 @@ class Phd2Events:
             "GuidingDithered", event.wall, dx=round(moved[0], 3), dy=round(moved[1], 3)
         )
         return [dithered, self._lock_set(event.wall)]
+
+    def _lock_moved(self, event: ev.LockPositionSet) -> list[dict]:
+        self.offset = (event.dx, event.dy)
+        return [self._lock_set(event.wall)]
 
     def _settle_begin(self, event: ev.SettleBegin) -> list[dict]:
         return [self.message("SettleBegin", event.wall)]

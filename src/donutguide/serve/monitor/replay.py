@@ -1,7 +1,8 @@
 """A finished run's log (``guide.sqlite``) replayed into the monitor's state.
 
 The log's rows are turned back into the guider's events (frames, corrections,
-state changes) and applied in order, so a night looked back at is shown by
+state changes; `donutguide.guide.stored`, as the PHD2 export does) and applied in
+the order the guider told them, so a night looked back at is shown by
 the same code as a night watched live. The log is opened read-only.
 """
 
@@ -16,19 +17,10 @@ from pathlib import Path
 import numpy as np
 
 from donutguide.errors import InputError
-from donutguide.guide.events import (
-    Correction,
-    Dithered,
-    Event,
-    FrameMeasured,
-    FrameRefused,
-    SettleBegin,
-    SettleDone,
-    StateChanged,
-)
+from donutguide.guide.events import Dithered, SettleBegin, SettleDone, StateChanged
 from donutguide.guide.preview import preview
+from donutguide.guide.stored import event_of, frame_event, in_order, settling_rows
 from donutguide.io import read_frame
-from donutguide.measure.shift import Shift
 from donutguide.serve.monitor.state import MonitorState
 
 __all__ = ["find_log", "replay"]
@@ -80,94 +72,6 @@ def _axes(settings: dict):
         return float(ra_ms * scales[0]), float(dec_ms * scales[1])
 
     return along
-
-
-_MEASURED = ("x", "y", "sigma_x", "sigma_y", "rotation", "scale")
-_MARKS = {kind.__name__: kind for kind in (Dithered, SettleBegin, SettleDone)}
-
-
-def _logged(row: sqlite3.Row, column: str) -> float:
-    """A frame row's ``column``, NaN where the log (older than it) or the frame lacks it."""
-    value = row[column] if column in row.keys() else None
-    return math.nan if value is None else value
-
-
-def _frame_event(row: sqlite3.Row, corrections: list[sqlite3.Row], number: int, along) -> Event:
-    shift = None
-    # a frame measured, even where its shift is not a number (its row holds NULL there,
-    # as the live monitor shows it)
-    if any(column in row.keys() and row[column] is not None for column in _MEASURED):
-        shift = Shift(
-            _logged(row, "x"),
-            _logged(row, "y"),
-            ok=bool(row["ok"]),
-            reason=row["reason"] or "",
-            sigma_x=_logged(row, "sigma_x"),
-            sigma_y=_logged(row, "sigma_y"),
-            rotation=_logged(row, "rotation"),
-            scale=_logged(row, "scale"),
-            flux_ratio=_logged(row, "flux_ratio"),
-            significance_x=_logged(row, "significance_x"),
-            significance_y=_logged(row, "significance_y"),
-        )
-    common = {"number": number, "row": row["id"], "file": row["file"] or "", "wall": 0.0}
-    common.update(t_start=row["t_start"] or 0.0, state=row["state"] or "")
-    if not row["ok"] or shift is None:
-        return FrameRefused(**common, reason=row["reason"] or "not measured", shift=shift)
-    ra_px, dec_px = _logged(row, "ra_px"), _logged(row, "dec_px")
-    if math.isnan(ra_px) or math.isnan(dec_px):  # a log older than these columns
-        ra_px, dec_px = along(shift.x, shift.y)
-    decided = tuple(
-        Correction(
-            axis=c["axis"],
-            mode=c["mode"] or "",
-            requested_ms=c["requested_ms"] or 0.0,
-            sent_ms=c["sent_ms"] or 0.0,
-            applied_ms=c["applied_ms"] or 0.0,
-            direction=c["direction"] or "",
-            clamped=bool(c["clamped"]),
-            note=c["note"] or "",
-        )
-        for c in corrections
-    )
-    reason = row["reason"] or ""
-    used = _logged(row, "used")
-    if math.isnan(used):  # a log older than the column: corrected from in these states
-        used = not reason and (row["state"] or "") in ("guiding", "pull-in")
-    dx, dy = _logged(row, "dx"), _logged(row, "dy")
-    if math.isnan(dx) or math.isnan(dy):  # an older log: the lock was the reference's
-        dx, dy = shift.x, shift.y
-    return FrameMeasured(
-        **common,
-        exposure=row["exposure"] or 0.0,
-        shift=shift,
-        used=bool(used),
-        reason=reason,
-        ra_px=ra_px,
-        dec_px=dec_px,
-        dx=dx,
-        dy=dy,
-        corrections=decided,
-    )
-
-
-def _settle(row: sqlite3.Row, settling: bool) -> tuple[Event | None, bool]:
-    """The settle event to apply before a frame row (as the live run told it), if any."""
-    now = "settling" in row.keys() and bool(row["settling"])
-    if now == settling:
-        return None, settling
-    return (SettleBegin(0.0, 0.0, 0.0) if now else SettleDone(0)), now
-
-
-def _mark(row: sqlite3.Row) -> Event | None:
-    """The dither or settling an events row records (None for any other row)."""
-    kind = row["kind"] if "kind" in row.keys() else None
-    if kind not in _MARKS:
-        return None
-    try:
-        return _MARKS[kind](**json.loads(row["data"] or "{}"), wall=row["wall"] or 0.0)
-    except (TypeError, ValueError):
-        return None  # a row this version cannot read: shown as its words
 
 
 def _last_picture(frames: list[sqlite3.Row], folder: Path) -> tuple[int, np.ndarray] | None:
@@ -242,29 +146,28 @@ def replay(
     state = MonitorState(mode="replay", title=f"{path} (run {run})", plate_scale=plate_scale)
     along = _axes(settings)
     last = _last_picture(frames, path.parent)
-    timeline = [(row["t"] or 0.0, 0, i, row) for i, row in enumerate(notes)]
-    timeline += [(row["t_start"] or 0.0, 1, i, row) for i, row in enumerate(frames)]
-    previous, number, settling = "waiting", 0, False
-    # settling as the live run told it: the frame rows' own flag where the log has it
-    by_rows = bool(frames) and "settling" in frames[0].keys()
-    for _, kind, _, row in sorted(timeline, key=lambda item: item[:3]):
-        mark = _mark(row) if kind == 0 else None
-        if mark is not None:
-            if by_rows and isinstance(mark, (SettleBegin, SettleDone)):
-                continue
-            event = mark
-        elif kind == 0:
-            current = row["state"] or previous
-            event = StateChanged(current, previous, row["message"] or "", wall=row["wall"] or 0.0)
-            previous = current
-        else:
-            number += 1
-            settle, settling = _settle(row, settling)
-            if settle is not None:
-                state.apply(settle)
-            event = _frame_event(row, corrections.get(row["id"], []), number, along)
-            if last is not None and row["id"] == last[0]:
-                event = dataclasses.replace(event, preview=last[1])
+    settling = settling_rows(frames, notes)
+    previous, number, was_settling = "waiting", 0, False
+    for is_frame, row in in_order(frames, notes):
+        if not is_frame:
+            event = event_of(row)
+            if isinstance(event, (SettleBegin, SettleDone)):
+                continue  # told with the frames below (an older log: by their own flag)
+            if not isinstance(event, (Dithered, StateChanged)):
+                current = row["state"] or previous
+                message = row["message"] or ""
+                event = StateChanged(current, previous, message, wall=row["wall"] or 0.0)
+            previous = event.state if isinstance(event, StateChanged) else previous
+            state.apply(event)
+            continue
+        number += 1
+        now = row["id"] in settling
+        if now != was_settling:
+            state.apply(SettleBegin(0.0, 0.0, 0.0) if now else SettleDone(0))
+            was_settling = now
+        event = frame_event(row, corrections.get(row["id"], []), number, along)
+        if last is not None and row["id"] == last[0]:
+            event = dataclasses.replace(event, preview=last[1])
         state.apply(event)
     state.apply(StateChanged("stopped", previous, "the end of the log"))
     return state

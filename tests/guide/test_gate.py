@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from donutguide.errors import InputError
+from donutguide.guide import events as ev
 from donutguide.guide.dither import LockOffset
 from donutguide.guide.gate import Gate, GateLimits, Refused
 from donutguide.guide.settle import Settle
@@ -165,3 +166,33 @@ def test_a_simulated_mount_waited_for_finishes_its_pulses():
     mount = SimulatedMount(MountModel())
     mount.pulse_guide(Direction.WEST, 1500.0)
     assert mount.wait_pulses(5.0) and not mount.is_pulse_guiding()
+
+
+def test_the_dec_guide_mode_is_lifted_for_a_dither_only_as_phd2_does():
+    north = GateLimits(dec_guiding="north")
+    assert north.allows("dec", -200.0, "dither") and not north.allows("dec", -200.0, "guide")
+    assert not GateLimits(dec_guiding="off").allows("dec", 200.0, "dither")
+    mount = _Recording()
+    corrections = Gate(mount, lambda: north).move((0.0, -400.0), source="dither")
+    assert mount.sent == [(Direction.SOUTH, 400.0)]
+    assert "Dec guiding north lifted for a dither" in corrections[0].note
+
+
+@pytest.mark.parametrize("mode", ["north", "south"])
+def test_under_a_one_way_dec_guide_mode_dithers_move_dec_both_ways_and_guiding_does_not(
+    tmp_path, mode
+):
+    rig = Rig(tmp_path, replace(ControlSettings(), dec_guiding=mode))
+    rig.frames(10)
+    for _ in range(4):
+        rig.control._dither(5.0, False, Settle(1.5, 0.0, 100.0))
+        rig.frames(3)
+    rows = rig.guider.store.rows("corrections")
+    dec = [r for r in rows if r["axis"] == "dec" and r["sent_ms"]]
+    dithered = {r["direction"] for r in dec if r["source"] == "dither"}
+    assert dithered == {"N", "S"}  # the lock moved in Dec both ways, as PHD2's dithers do
+    assert all("lifted for a dither" in r["note"] for r in dec if r["source"] == "dither"
+               and r["direction"] != mode[0].upper())  # fmt: skip
+    guided = {r["direction"] for r in dec if r["source"] == "guide"}
+    assert guided <= {mode[0].upper()}  # the control stays one way
+    assert any(abs(d.dy) > 0.05 for d in rig.of(ev.Dithered))

@@ -3,7 +3,10 @@
 The control's corrections, dithers, calibration steps and remote requests all reach
 the mount through a `Gate`. It sends a pulse only when it is a finite number of
 milliseconds, no longer than the mount's maximum per pulse, on an axis and in a
-direction the Dec guide mode allows, and while guide output is enabled. A move
+direction the Dec guide mode allows, and while guide output is enabled. As in PHD2
+(which applies its Dec guide mode to the guide algorithm's moves only), a dither's Dec
+move goes out in either direction under ``north`` or ``south`` (its rows say so);
+``off`` stops every Dec pulse. A move
 longer than the maximum (a dither, a calibration step) is split into pulses sent
 one after the other, each waited for; a move that would need more than
 `GateLimits.max_pieces` of them is refused. A refusal raises `Refused`, naming the
@@ -26,6 +29,7 @@ from donutguide.settings import DEC_GUIDING
 __all__ = ["AXES", "Gate", "GateLimits", "Refused"]
 
 AXES = ("ra", "dec")
+_ONE_WAY_LIFTED = ("dither",)  # sources a north or south Dec guide mode does not hold
 _PULSE_GRACE_S = 30.0  # s a split move's pulse may outlast its length before it is given up
 
 
@@ -62,11 +66,20 @@ class GateLimits:
             msg = f"dec_guiding must be one of {', '.join(DEC_GUIDING)}, got {self.dec_guiding!r}"
             raise InputError(msg)
 
-    def allows(self, axis: str, milliseconds: float) -> bool:
-        """Whether a pulse of ``milliseconds`` (signed: + West / + North) may go on ``axis``."""
+    def allows(self, axis: str, milliseconds: float, source: str = "") -> bool:
+        """Whether a pulse of ``milliseconds`` (signed: + West / + North) may go on ``axis``
+        for ``source`` (a dither's Dec moves either way under ``north`` or ``south``)."""
         if axis == "ra" or self.dec_guiding == "both":
             return True
+        if self.dec_guiding != "off" and source in _ONE_WAY_LIFTED:
+            return True
         return {"north": milliseconds > 0, "south": milliseconds < 0}.get(self.dec_guiding, False)
+
+    def lifted(self, axis: str, milliseconds: float, source: str) -> str:
+        """The row's note where ``source`` passes the Dec guide mode ('' where it does not)."""
+        if self.allows(axis, milliseconds) or not self.allows(axis, milliseconds, source):
+            return ""
+        return f"Dec guiding {self.dec_guiding} lifted for a {source}, as PHD2"
 
 
 class Gate:
@@ -107,7 +120,7 @@ class Gate:
                 f"maximum, control.max_pulse_ms = {limits.max_pulse_ms:.0f} ms"
             )
             raise Refused(msg)
-        if not limits.allows(axis, milliseconds):
+        if not limits.allows(axis, milliseconds, source):
             mode = limits.dec_guiding
             msg = f"refused a {what} pulse of {milliseconds:+.0f} ms: Dec guiding {mode}"
             raise Refused(msg)
@@ -173,6 +186,7 @@ def _row(
 ) -> Correction:
     """The log's row of one pulse of a move."""
     held = "" if limits.enabled else "guide output disabled"
+    lifted = limits.lifted(axis, milliseconds, source)
     return Correction(
         axis=axis,
         mode=source,
@@ -180,6 +194,6 @@ def _row(
         sent_ms=abs(milliseconds) if pulse is not None and pulse.sent else 0.0,
         applied_ms=pulse.applied_ms if pulse else 0.0,
         direction=pulse.direction.value if pulse else "",
-        note="; ".join(n for n in (note, held, pulse.note if pulse else "") if n),
+        note="; ".join(n for n in (note, lifted, held, pulse.note if pulse else "") if n),
         source=source,
     )

@@ -297,8 +297,8 @@ class GuiderControl:
         if guider.state not in _GUIDING or guider.reference is None or guider.paused:
             msg = f"cannot dither while {self.state()}: start guiding first"
             raise RemoteError(msg)
-        if guider.controller.settings.dec_guiding != "both":
-            ra_only = True  # as PHD2 with a Dec guide mode other than Auto
+        if guider.controller.settings.dec_guiding == "off":
+            ra_only = True  # north or south: the gate lets a dither's Dec move go, as PHD2
         old = guider.lock_offset
         new = dither_offset(abs(amount), guider.calibration, self.rng, ra_only=ra_only, keep=old)
         moved = guider.move_lock(new, self.clock())

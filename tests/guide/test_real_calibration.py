@@ -1,4 +1,5 @@
-"""`donutguide calibrate` against the real INDI simulator, from frames in the watched folder."""
+"""`donutguide calibrate` against the real INDI simulator, from frames in the watched folder;
+each of its pulses is a correction row of the run folder's SQLite log."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import numpy as np
 import pytest
 
 from donutguide.guide.calibration import Calibration
+from donutguide.guide.store import Store
 from tests.guide.test_real_servers import DEC, indi_observatory
 from tests.helpers import run_cli
 
@@ -51,3 +53,17 @@ def test_calibrate_measures_the_optics_through_the_real_mount(tmp_path):
         assert error <= 0.1 * np.linalg.norm(expected.matrix[:, axis]), saved.matrix
     assert saved.declination == pytest.approx(DEC, abs=0.01)
     assert "saved" in result.stdout and "camera.calibration" in result.stdout
+    # every pulse is a correction row of the run folder's log, naming its source
+    told = [line for line in result.stdout.splitlines() if "calibration pulse" in line]
+    log = Store(tmp_path / "run" / "guide.sqlite")
+    try:
+        (run,) = log.rows("runs")
+        rows = [r for r in log.rows("corrections") if r["run"] == run["id"]]
+    finally:
+        log.close()
+    assert len(told) >= 12 and len(rows) == len(told)
+    assert {r["source"] for r in rows} == {"calibration"} and all(r["frame"] == 0 for r in rows)
+    assert {r["direction"] for r in rows} == {"N", "S", "E", "W"}
+    assert sum(r["applied_ms"] for r in rows) == pytest.approx(
+        sum(float(line.split()[-2]) for line in told)
+    )

@@ -5,7 +5,9 @@ is the reference; after each pulse the mount is waited for, and the first
 frame that started after the pulse ended (plus the settle time) gives the star
 position. `calibrate` does the pulsing pattern and the checks. The pulses pass the
 `Gate` like every other: a step longer than the mount's maximum pulse is sent as
-several pulses, one after the other, each told to ``report`` as a correction.
+several pulses, one after the other, each told to ``report`` and published as
+`PulsesSent` (source ``"calibration"``: the log's `Journal` writes each as a correction
+row of the run, as it does the guider's).
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from dataclasses import replace
 import numpy as np
 
 from donutguide.guide.calibration import Calibration, CalibrationError, calibrate
-from donutguide.guide.events import Correction
+from donutguide.guide.events import Correction, Event, PulsesSent
 from donutguide.guide.gate import Gate, GateLimits
 from donutguide.guide.watch import exposure_start
 from donutguide.mounts.base import SIDEREAL_ARCSEC_PER_S, Direction, Mount
@@ -79,10 +81,11 @@ def suggested_pulse_ms(
     return float(np.clip(round(walk_px / (pulses * px_per_ms), -1), 50.0, 5000.0))
 
 
-def _told(report: Callable[[str], None]):
-    """What the gate tells of a step's pulses, as ``report`` lines (the corrections)."""
+def _told(report: Callable[[str], None], publish: Callable[[Event], None]):
+    """What the gate tells of a step's pulses: ``report`` lines, and `PulsesSent` published."""
 
     def tell(source: str, corrections: tuple[Correction, ...]) -> None:
+        publish(PulsesSent(source, corrections))
         for c in corrections:
             report(
                 f"  {source} pulse {c.direction or '-'} {c.sent_ms:.0f} ms sent, "
@@ -131,6 +134,7 @@ def calibrate_from_folder(
     binning_keyword: str = "XBINNING",
     report: Callable[[str], None] | None = None,
     max_pulse_ms: float = 3000.0,
+    publish: Callable[[Event], None] | None = None,
 ) -> Calibration:
     """Measure the calibration with ``mount`` and the frames arriving in ``source``.
 
@@ -155,6 +159,9 @@ def calibrate_from_folder(
     max_pulse_ms : float
         The longest pulse the mount is sent (``control.max_pulse_ms``); a longer step
         goes out as several pulses.
+    publish : callable(Event) or None
+        Given a `PulsesSent` for each step's pulses (an `EventBus`'s ``publish``, with the
+        log's `Journal` subscribed: the run's correction rows).
 
     Raises
     ------
@@ -163,7 +170,7 @@ def calibrate_from_folder(
         measured, or the result fails its checks.
     """
     report = report or (lambda message: None)
-    gate = Gate(mount, lambda: GateLimits(max_pulse_ms), _told(report))
+    gate = Gate(mount, lambda: GateLimits(max_pulse_ms), _told(report, publish or (lambda e: None)))
     frames = _Frames(source, frame_timeout)
     try:
         first = frames.next()

@@ -13,7 +13,6 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import replace
 from pathlib import Path
 
 from donutguide.guide.events import Event, FrameMeasured, FrameRefused, ReferenceChanged
@@ -23,8 +22,6 @@ from donutguide.guide.store import Store
 from donutguide.guide.stored import column, event_of, frame_event, in_order
 
 __all__ = ["DEC_MODES", "export_phd2", "section_of"]
-
-_SIMULATED = 1e8  # times below this count from the start of a simulated night (older logs)
 
 
 def _calibration(data: dict) -> dict:
@@ -61,13 +58,11 @@ class _References:
 
 
 def _told(store: Store, run, corrections: dict) -> list[Event]:
-    """One run's events as the guider told them (times of an older simulated night moved
-    to the run's start)."""
+    """One run's events as the guider told them."""
     frames = [f for f in store.rows("frames", run["id"]) if f["t_start"] is not None]
     if not frames:
         return []
     notes = store.rows("events", run["id"])
-    epoch = run["started"] if frames[0]["t_start"] < _SIMULATED else 0.0
     older = not any(column(n, "kind") == "ReferenceChanged" for n in notes)
     references = _References(store, run) if older else None
     told: list[Event] = []
@@ -82,9 +77,7 @@ def _told(store: Store, run, corrections: dict) -> list[Event]:
             events.append(frame_event(row, rows, number, lambda x, y: (math.nan, math.nan)))
         elif not is_frame:
             events.append(event_of(row))
-        for event in filter(None, events):
-            moved = event.when + (epoch if event.when < _SIMULATED else 0.0)
-            told.append(replace(event, t=moved))
+        told.extend(filter(None, events))
     return told
 
 
@@ -116,11 +109,12 @@ def export_phd2(
                 continue
             settings = json.loads(run["settings"])
             given = {"plate_scale": plate_scale, "focal_length": focal_length}
-            record = PHD2Record(writer, settings, **given)
+            record = PHD2Record(writer, settings, run["started"], **given)
             for event in told:
                 record(event)
             ended = run["ended"] if "ended" in run.keys() else None
-            closed = ended or frames[-1].when + (frames[-1].exposure or 0.0)
+            last = frames[-1]
+            closed = record.at(ended or last.when + (last.exposure or 0.0))
             writer.end(closed)
             written += record.frames
         writer.close(closed)

@@ -56,7 +56,7 @@ class LivePHD2Log:
         self._stream = open(self.path, "a", encoding="utf-8")
         self.writer = GuideLogWriter(self._stream)
         self.writer.open(opened)
-        self.record = PHD2Record(self.writer, settings)
+        self.record = PHD2Record(self.writer, settings, opened)
         self._lost = 0  # records not written since the log failed (0: it works)
 
     def __call__(self, event: ev.Event) -> None:
@@ -96,7 +96,7 @@ class LivePHD2Log:
         try:
             if self._lost:
                 self._reopen()
-            self.writer.close(time.time() if when is None else when)
+            self.record.close(time.time() if when is None else when)
         except (OSError, ValueError):
             pass
         try:

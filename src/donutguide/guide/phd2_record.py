@@ -31,6 +31,7 @@ from donutguide.guide.phd2_log import (
 
 __all__ = ["DEC_MODES", "PHD2Record", "section_of"]
 
+_SIMULATED = 1e8  # times below this count from the start of a simulated night
 DEC_MODES = {"both": "Auto", "north": "North", "south": "South", "off": "Off"}
 
 
@@ -71,12 +72,16 @@ class PHD2Record:
         Where the records go (its version line written by the caller).
     settings : dict
         The run's settings as logged (``control``, ``optics``, ``max_shift``).
+    started : float
+        When the run started (unix s): times before 1e8 s (a simulated night's, counted
+        from 0) are taken from it.
     **given
         Optics that replace the run's (``plate_scale``, ``focal_length``; None: the run's).
     """
 
-    def __init__(self, writer: GuideLogWriter, settings: dict, **given):
+    def __init__(self, writer: GuideLogWriter, settings: dict, started: float = 0.0, **given):
         self.writer, self.settings, self.given = writer, settings, given
+        self.started = started
         self._field: str | None = None
         self._pending: tuple[ev.ReferenceChanged, Calibration] | None = None
         self._lock = (0.0, 0.0)  # the lock position's offset from the reference's (dither)
@@ -86,6 +91,7 @@ class PHD2Record:
 
     def __call__(self, event: ev.Event) -> None:
         """Write what ``event`` means (nothing for an event PHD2 does not log)."""
+        event = self.moved(event)
         if isinstance(event, ev.ReferenceChanged):
             self._reference(event)
         elif isinstance(event, (ev.FrameMeasured, ev.FrameRefused)):
@@ -96,6 +102,18 @@ class PHD2Record:
                 self._lock = (event.dx, event.dy)
             if text:
                 self.writer.info(text)
+
+    def at(self, when: float) -> float:
+        """The night's time ``when`` (a simulated night's counted from the run start)."""
+        return when + self.started if when < _SIMULATED else when
+
+    def moved(self, event: ev.Event) -> ev.Event:
+        """``event`` at the night's time (see `at`)."""
+        return replace(event, t=self.at(event.when)) if event.when < _SIMULATED else event
+
+    def close(self, when: float) -> None:
+        """End any open section and write ``Log closed at`` (``when`` as in `at`)."""
+        self.writer.close(self.at(when))
 
     def _reference(self, event: ev.ReferenceChanged) -> None:
         if event.field == self._field and self.writer.section is not None:

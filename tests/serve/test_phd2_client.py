@@ -140,7 +140,11 @@ def test_nina_and_ekos_drive_the_simulated_guider_their_own_ways(guiding):
         done = events.event("SettleDone", timeout=90)
         assert (done["Status"], done["DroppedFrames"] <= done["TotalFrames"]) == (0, True)
         ekos.send({"jsonrpc": "2.0", "method": "get_exposure", "id": 7})
-        assert ekos.answer() == {"jsonrpc": "2.0", "result": 1000, "id": 7}
+        # the frames' exposure, as the live PHD2 log's header states it (not the cadence)
+        (log,) = guiding.database.parent.glob("PHD2_GuideLog_*.txt")
+        stated = re.search(r"^Exposure = (\d+) ms$", log.read_text(), re.M)
+        assert ekos.answer() == {"jsonrpc": "2.0", "result": int(stated[1]), "id": 7}
+        assert int(stated[1]) != round(CADENCE * 1000)
         frame = ekos.call("get_camera_frame_size", request_id=8)["result"]
         assert frame == [256, 256]
         lock = ekos.call("get_lock_position", request_id=9)["result"]

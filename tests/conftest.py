@@ -35,6 +35,10 @@ SLOW = (  # whole nights, real servers, browsers, the CLI run again and again: m
     "tests/guide/test_guide_cli.py",
     "tests/guide/test_real_servers.py",
     "tests/guide/test_real_calibration.py",
+    "tests/guide/test_phd2_log.py",  # a simulated night of 1.4 hours, guided
+    "tests/guide/replay/test_controller_nights.py",  # four real nights, three controllers each
+    "tests/serve/test_gate_wire.py",  # `guide --simulate` served and dithered in real time
+    "tests/serve/test_simulate_wire.py",  # the same, started anew for each client
     "tests/align/test_align_cli.py",
     "tests/align/test_align_comforts.py",
     "tests/align/test_cluster.py",
@@ -57,10 +61,11 @@ SLOW = (  # whole nights, real servers, browsers, the CLI run again and again: m
     "tests/measure/test_pixels.py::test_the_pixels_reach_the_photon_bound",
     "tests/measure/test_accuracy.py::test_uncertainty_tracks_the_scatter",
     "tests/align/test_aligned_fits.py::test_panoptes_aligned_frame_keeps_every_star",
-    "tests/guide/test_phd2_log.py::test_the_viewer_includes_exactly_the_trusted_frames",
     "tests/guide/test_control.py::test_a_second_a_frame_the_period_is_still_found",
     "tests/guide/test_control.py::test_a_steady_drift_below_the_deadband_is_held",
     "tests/sources/test_folder.py::test_pre_allocated_file_filled_in_slowly",
+    # a simulated half-hour unguided, then the backlash measured on it
+    "tests/guide/test_assist.py::test_the_assistant_finds_the_simulated_polar_error_periodic",
     "tests/test_config.py::test_config_check_on_a_bad_file_is_one_clear_message",
     "tests/test_config.py::test_config_init_then_check",
     "tests/test_config.py::test_config_init_refuses_to_overwrite",

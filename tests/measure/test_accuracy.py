@@ -18,27 +18,43 @@ PSFS = {
 }
 
 
+@pytest.fixture(scope="module")
+def noise_free_pairs():
+    """Each PSF's six noise-free pairs, rendered once for both refinements."""
+    rendered = {}
+
+    def pairs(name):
+        if name not in rendered:
+            psf = PSFS[name]
+            sparse = name == "donut40"
+            detector = Detector((512, 512), dtype=np.float64, full_well=1e12)
+            rendered[name] = []
+            for k, fraction in enumerate(np.linspace(0.0, 0.9, 6)):
+                shift = (3.0 + fraction, -7.0 - fraction)
+                reference, frame, _ = rendered_pair(
+                    shift,
+                    psf=psf,
+                    detector=detector,
+                    noise=False,
+                    n_stars=25 if sparse else 60,
+                    flux=(1e4, 1e6),
+                    seed=k,
+                    margin=psf.radius + 10,
+                )
+                reference.flags.writeable = frame.flags.writeable = False  # shared: kept as made
+                rendered[name].append((shift, reference, frame))
+        return rendered[name]
+
+    return pairs
+
+
 @pytest.mark.parametrize("refine", ["projections", "pixels"])
 @pytest.mark.parametrize("name", list(PSFS))
-def test_noise_free_systematic_error_is_below_five_thousandths(name, refine):
+def test_noise_free_systematic_error_is_below_five_thousandths(noise_free_pairs, name, refine):
     """The estimator itself, with every star inside both frames (the pixels: 0.002 at 1.5 px)."""
     limit = 0.002 if (refine, name) == ("pixels", "fwhm1.5") else 0.005
-    psf = PSFS[name]
-    sparse = name == "donut40"
-    detector = Detector((512, 512), dtype=np.float64, full_well=1e12)
     errors = []
-    for k, fraction in enumerate(np.linspace(0.0, 0.9, 6)):
-        shift = (3.0 + fraction, -7.0 - fraction)
-        reference, frame, _ = rendered_pair(
-            shift,
-            psf=psf,
-            detector=detector,
-            noise=False,
-            n_stars=25 if sparse else 60,
-            flux=(1e4, 1e6),
-            seed=k,
-            margin=psf.radius + 10,
-        )
+    for shift, reference, frame in noise_free_pairs(name):
         measured = Reference(reference, refine=refine).measure(frame)
         errors.append((measured.x - shift[0], measured.y - shift[1]))
     assert np.max(np.abs(errors)) <= limit, errors

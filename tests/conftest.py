@@ -54,6 +54,8 @@ SLOW = (  # whole nights, real servers, browsers, the CLI run again and again: m
     "tests/measure/test_judge.py::test_a_long_strip_of_another_field_is_never_trusted",
     "tests/measure/test_judge.py::test_a_turned_or_scaled_field_is_measured_or_refused",
     "tests/measure/test_robustness.py::test_another_sparse_field_is_never_trusted",
+    "tests/measure/test_sparse_faint.py::test_a_sparse_faint_field_of_another_field_is_never",
+    "tests/measure/test_judge.py::test_a_small_sparse_frame_of_another_field_is_never_trusted[128]",
     "tests/measure/test_real_frames.py::test_every_frame_of_the_turning_microobservatory",
     "tests/measure/test_real_frames.py::test_microobservatory_shifts_close_on_themselves",
     "tests/measure/test_real_frames.py::test_auxtel_donut_pairs_agree_with_each_other",

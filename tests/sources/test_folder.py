@@ -230,7 +230,8 @@ def test_a_frame_ending_in_a_dead_row_is_waited_for_not_refused(tmp_path):
     data = image(8)
     data[-1] = 0
     data[:, 5] = 0  # a dead column too
-    with watching(FolderSource(tmp_path, settle=SETTLE)) as watcher:
+    # give_up bounds the wait for a zero last row (the full wait: the pre-allocated file)
+    with watching(FolderSource(tmp_path, settle=SETTLE, give_up=1.0)) as watcher:
         write(tmp_path / "dead_row.fits", fits_bytes(data))
         arrival = watcher.next()
         watcher.nothing()
@@ -252,7 +253,7 @@ def test_corrupt_file_is_an_error_and_the_next_file_still_comes(tmp_path):
 
 
 def test_blank_image_is_an_error(tmp_path):
-    with watching(FolderSource(tmp_path, settle=SETTLE)) as watcher:
+    with watching(FolderSource(tmp_path, settle=SETTLE, give_up=1.0)) as watcher:
         write(tmp_path / "blank.fits", fits_bytes(np.zeros((64, 64), np.int16)))
         arrival = watcher.next()
     assert arrival.status == "error"

@@ -73,6 +73,11 @@ SLOW = (  # whole nights, real servers, browsers, the CLI run again and again: m
     "tests/test_config.py::test_config_init_refuses_to_overwrite",
     "tests/test_config_limits.py::test_config_check_refuses_a_watch_folder",
     "tests/test_cli.py::test_measure_shows_the_turn_of_a_field_that_turned",
+    # the same command run again: quick keeps measure's pipe, terminal and --json runs and
+    # replay's --json and bad-option runs
+    "tests/test_cli.py::test_measure_prints_a_table_of_shifts",
+    "tests/guide/replay/test_replay_cli.py::test_the_table_names_each_controller_and_the_night",
+    "tests/guide/replay/test_replay_cli.py::test_bad_input_is_one_sentence_and_exit_2[args1-",
 )
 """Test files, folders or tests (the start of their pytest ids) marked ``slow``:
 ``pytest -m "not slow"`` leaves them out (the quick subset of the README); CI runs

@@ -35,6 +35,10 @@ SLOW = (  # whole nights, real servers, browsers, the CLI run again and again: m
     "tests/guide/test_guide_cli.py",
     "tests/guide/test_real_servers.py",
     "tests/guide/test_real_calibration.py",
+    "tests/guide/test_phd2_log.py",  # a simulated night of 1.4 hours, guided
+    "tests/guide/replay/test_controller_nights.py",  # four real nights, three controllers each
+    "tests/serve/test_gate_wire.py",  # `guide --simulate` served and dithered in real time
+    "tests/serve/test_simulate_wire.py",  # the same, started anew for each client
     "tests/align/test_align_cli.py",
     "tests/align/test_align_comforts.py",
     "tests/align/test_cluster.py",
@@ -50,6 +54,8 @@ SLOW = (  # whole nights, real servers, browsers, the CLI run again and again: m
     "tests/measure/test_judge.py::test_a_long_strip_of_another_field_is_never_trusted",
     "tests/measure/test_judge.py::test_a_turned_or_scaled_field_is_measured_or_refused",
     "tests/measure/test_robustness.py::test_another_sparse_field_is_never_trusted",
+    "tests/measure/test_sparse_faint.py::test_a_sparse_faint_field_of_another_field_is_never",
+    "tests/measure/test_judge.py::test_a_small_sparse_frame_of_another_field_is_never_trusted[128]",
     "tests/measure/test_real_frames.py::test_every_frame_of_the_turning_microobservatory",
     "tests/measure/test_real_frames.py::test_microobservatory_shifts_close_on_themselves",
     "tests/measure/test_real_frames.py::test_auxtel_donut_pairs_agree_with_each_other",
@@ -58,15 +64,21 @@ SLOW = (  # whole nights, real servers, browsers, the CLI run again and again: m
     "tests/measure/test_pixels.py::test_the_pixels_reach_the_photon_bound",
     "tests/measure/test_accuracy.py::test_uncertainty_tracks_the_scatter",
     "tests/align/test_aligned_fits.py::test_panoptes_aligned_frame_keeps_every_star",
-    "tests/guide/test_phd2_log.py::test_the_viewer_includes_exactly_the_trusted_frames",
     "tests/guide/test_control.py::test_a_second_a_frame_the_period_is_still_found",
     "tests/guide/test_control.py::test_a_steady_drift_below_the_deadband_is_held",
     "tests/sources/test_folder.py::test_pre_allocated_file_filled_in_slowly",
+    # a simulated half-hour unguided, then the backlash measured on it
+    "tests/guide/test_assist.py::test_the_assistant_finds_the_simulated_polar_error_periodic",
     "tests/test_config.py::test_config_check_on_a_bad_file_is_one_clear_message",
     "tests/test_config.py::test_config_init_then_check",
     "tests/test_config.py::test_config_init_refuses_to_overwrite",
     "tests/test_config_limits.py::test_config_check_refuses_a_watch_folder",
     "tests/test_cli.py::test_measure_shows_the_turn_of_a_field_that_turned",
+    # the same command run again: quick keeps measure's pipe, terminal and --json runs and
+    # replay's --json and bad-option runs
+    "tests/test_cli.py::test_measure_prints_a_table_of_shifts",
+    "tests/guide/replay/test_replay_cli.py::test_the_table_names_each_controller_and_the_night",
+    "tests/guide/replay/test_replay_cli.py::test_bad_input_is_one_sentence_and_exit_2[args1-",
 )
 """Test files, folders or tests (the start of their pytest ids) marked ``slow``:
 ``pytest -m "not slow"`` leaves them out (the quick subset of the README); CI runs

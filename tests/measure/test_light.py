@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from donutguide import measure_shift
-from donutguide.measure.refine.light import light_motion
-from donutguide.measure.options import MeasureOptions
-from donutguide.measure.projections import project
+from donutguide.measure.clean.projections import project
 from donutguide.measure.clean.starlight import starlight
+from donutguide.measure.options import MeasureOptions
+from donutguide.measure.refine.light import light_motion
 from donutguide.sim import Detector, Donut, Gaussian, Stars, random_stars, render, star_electrons
 
 SHAPE = (300, 360)

@@ -53,9 +53,9 @@ from donutguide.measure.judge import choices
 from donutguide.measure.judge.agreement import similarity
 from donutguide.measure.judge.stars import BrightPeaks, Stars, stars_in_place
 from donutguide.measure.judge.verdict import Evidence, judge, nothing_to_match
-from donutguide.measure.refine.light import light_motion, with_projections
 from donutguide.measure.options import MeasureOptions
 from donutguide.measure.refine.common_sky import refine_on_common_sky
+from donutguide.measure.refine.light import light_motion, with_projections
 from donutguide.measure.refine.pixels import PixelMatch, PixelReference
 from donutguide.measure.refine.strips import on_strips
 from donutguide.measure.shift import Reason, Shift, frame_centre

@@ -9,7 +9,6 @@ finds faint broad donuts as surely as bright compact stars.
 from __future__ import annotations
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 from numpy.polynomial.hermite_e import hermeval
 from scipy.ndimage import correlate1d
 
@@ -97,44 +96,37 @@ def _first_tap(size: int, inner: int, count: int) -> int:
 
 
 def _banded(taps: np.ndarray, size: int, inner: int) -> np.ndarray:
-    """The matrix (inner, size) whose product with a line applies ``taps`` (one row of them).
+    """The matrices (n, inner, size) whose products with lines apply ``taps`` (n, count).
 
-    Row ``i`` holds the taps from column ``i + offset`` on, the offset centring them
-    in the margin: ``matrix @ line`` is the line moved and smoothed, less its margins.
+    Row ``i`` of matrix ``k`` holds the taps ``taps[k]`` from column ``i + offset`` on, the
+    offset centring them in the margin: ``matrix @ line`` is the line moved and smoothed,
+    less its margins.
     """
-    count = taps.size
+    n, count = taps.shape
     offset = _first_tap(size, inner, count)
-    out = np.zeros((inner, size))
+    out = np.zeros((n, inner, size))
     at = offset + np.arange(inner)[:, None] + np.arange(count)[None, :]  # (inner, taps)
-    out[np.arange(inner)[:, None], at] = taps
+    out[:, np.arange(inner)[:, None], at] = taps[:, None, :]
     return out
 
 
 def moved_each(patches: np.ndarray, shift_x: np.ndarray, shift_y: np.ndarray, sigma: float):
     """As `moved`, each patch by its own (shift_x, shift_y).
 
-    Patches that all move alike (a field that did not turn) are moved by two
-    products with one banded matrix each, rows then columns, made as one large
-    product each. Otherwise each patch's lines are weighed by its own taps (a
-    sum over the taps of sliding windows).
+    Each patch is moved by two products with a banded matrix each, rows then columns:
+    one matrix for all patches when they all move alike (a field that did not turn),
+    one per patch otherwise. The products are made as a stack of small ones in one
+    call: a large product is shared out among threads, which wait on each other
+    where the processor is busy with other programs.
     """
     n, size = patches.shape[:2]
     inner = size - 2 * margin(sigma)
     shift_x, shift_y = np.asarray(shift_x, dtype=float), np.asarray(shift_y, dtype=float)
     if n and np.all(shift_x == shift_x[0]) and np.all(shift_y == shift_y[0]):
-        along_x = _banded(_kernels(shift_x[:1], sigma)[0], size, inner)
-        along_y = _banded(_kernels(shift_y[:1], sigma)[0], size, inner)
-        rows = (patches.reshape(n * size, size) @ along_x.T).reshape(n, size, inner)
-        columns = along_y @ rows.transpose(1, 0, 2).reshape(size, n * inner)
-        return np.ascontiguousarray(columns.reshape(inner, n, inner).transpose(1, 0, 2))
-    taps_x, taps_y = _kernels(shift_x, sigma), _kernels(shift_y, sigma)
-    count = taps_x.shape[1]
-    first = _first_tap(size, inner, count)
-    span = slice(first, first + inner + count - 1)
-    windows = sliding_window_view(patches[:, :, span], count, axis=2)  # (n, size, inner, taps)
-    rows = np.einsum("nrwk,nk->nrw", windows, taps_x)
-    windows = sliding_window_view(rows[:, span, :], count, axis=1)  # (n, inner, inner, taps)
-    return np.einsum("nhwk,nk->nhw", windows, taps_y)
+        shift_x, shift_y = shift_x[:1], shift_y[:1]
+    along_x = _banded(_kernels(shift_x, sigma), size, inner)
+    along_y = _banded(_kernels(shift_y, sigma), size, inner)
+    return along_y @ (patches @ np.swapaxes(along_x, 1, 2))
 
 
 def smoothed_derivative(patches: np.ndarray, sigma: float, along_x: int, along_y: int):

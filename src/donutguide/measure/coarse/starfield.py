@@ -35,6 +35,7 @@ _SHARE = 0.5  # of the fewer stars of the two frames, at least this share must b
 _ACROSS = 3.0  # px: the matched stars must spread this far across their narrowest direction
 _LONG = 30.0  # px: pairs of stars at least this far apart tell the turn
 _TURN_BIN = math.radians(0.5)  # the turn's votes are counted in bins this wide
+_FEW_ABOVE = 64  # pixels above the threshold are few when fewer than this share of the frame
 
 
 @dataclass(frozen=True)
@@ -109,12 +110,7 @@ def find_stars(clean: np.ndarray, noise: float) -> StarList:
         return StarList(np.empty(0), np.empty(0), np.empty(0))
     smooth = gaussian_filter(clean, _SMOOTHING, mode="nearest")
     level = _THRESHOLD * noise / (math.sqrt(4.0 * math.pi) * _SMOOTHING)
-    inner = smooth[_EDGE:-_EDGE, _EDGE:-_EDGE]
-    peaks = (inner > level) & (
-        inner == maximum_filter(smooth, _NEIGHBOURS)[_EDGE:-_EDGE, _EDGE:-_EDGE]
-    )
-    rows, cols = np.nonzero(peaks)
-    rows, cols = rows + _EDGE, cols + _EDGE
+    rows, cols = _local_maxima(smooth, level)
     height = smooth[rows, cols]
     keep = np.argsort(height)[::-1][:_MOST]
     rows, cols, height = rows[keep], cols[keep], height[keep]
@@ -123,6 +119,29 @@ def find_stars(clean: np.ndarray, noise: float) -> StarList:
         rows + _vertex(smooth[rows - 1, cols], height, smooth[rows + 1, cols]),
         height,
     )
+
+
+def _local_maxima(smooth: np.ndarray, level: float) -> tuple[np.ndarray, np.ndarray]:
+    """Rows and columns of the pixels above ``level``, `_EDGE` px or more from the edges,
+    that are the highest of the `_NEIGHBOURS` px box about them.
+
+    Only the pixels above ``level`` are looked at when they are few (a faint field:
+    a few thousand, where the box's maximum over the whole frame would cost a hundred
+    sums over it); the box lies within the frame, so the answer is the same.
+    """
+    inner = smooth[_EDGE:-_EDGE, _EDGE:-_EDGE]
+    above = inner > level
+    rows, cols = np.nonzero(above)
+    rows, cols = rows + _EDGE, cols + _EDGE
+    if rows.size > smooth.size // _FEW_ABOVE:
+        highest = maximum_filter(smooth, _NEIGHBOURS)[_EDGE:-_EDGE, _EDGE:-_EDGE]
+        rows, cols = np.nonzero(above & (inner == highest))
+        return rows + _EDGE, cols + _EDGE
+    box = np.arange(_NEIGHBOURS) - _NEIGHBOURS // 2
+    boxes = smooth[(rows[:, None] + box)[:, :, None], (cols[:, None] + box)[:, None, :]]
+    highest = boxes.reshape(rows.size, _NEIGHBOURS**2).max(axis=1, initial=-np.inf)
+    peak = smooth[rows, cols] == highest
+    return rows[peak], cols[peak]
 
 
 def _vertex(before: np.ndarray, at: np.ndarray, after: np.ndarray) -> np.ndarray:
@@ -241,9 +260,28 @@ def _shared_motion(p: np.ndarray, q: np.ndarray, reach: float):
     motions = np.stack((dx[near], dy[near]), axis=1)
     if motions.shape[0] < _FEWEST:
         return None
-    apart = np.abs(motions[:, None, :] - motions[None, :, :]).max(axis=2)
-    best = motions[int(np.argmax((apart <= _PAIRED).sum(axis=1)))]
+    best = motions[int(np.argmax(_agreeing(motions)))]
     return _one_to_one(dx - best[0], dy - best[1])
+
+
+def _agreeing(motions: np.ndarray) -> np.ndarray:
+    """For each motion (n, 2), how many of them lie within `_PAIRED` px of it on both axes.
+
+    The motions sorted along x, each is compared only with those within `_PAIRED` px
+    of it along x (a few of the n, not all n).
+    """
+    order = np.argsort(motions[:, 0], kind="stable")
+    along, across = motions[order, 0], motions[order, 1]
+    low = np.searchsorted(along, along - _PAIRED, side="left")
+    high = np.searchsorted(along, along + _PAIRED, side="right")
+    counts = high - low
+    first = np.repeat(np.arange(along.size), counts)
+    other = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts) + low[first]
+    near = np.abs(across[other] - across[first]) <= _PAIRED
+    near &= np.abs(along[other] - along[first]) <= _PAIRED
+    agreeing = np.empty(along.size, dtype=np.int64)
+    agreeing[order] = np.bincount(first[near], minlength=along.size)
+    return agreeing
 
 
 def _similarity(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

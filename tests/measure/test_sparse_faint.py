@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from donutguide import Reason, Reference
+from donutguide.measure import MeasureOptions, ProjectionReference
+from donutguide.measure.judge import choices
 from donutguide.sim import Detector, Gaussian, Stars, render
 
 SHAPE = (1024, 1024)
@@ -47,3 +49,17 @@ def test_a_sparse_faint_field_of_another_field_is_never_trusted():
         measured = reference.measure(_frame(_faint_field(rng), rng))
         assert not measured.ok, measured
         assert measured.code is not Reason.TRUSTED
+
+
+def test_only_a_sparse_faint_reference_is_matched_by_its_stars_first():
+    rng = np.random.default_rng(13)
+    faint = ProjectionReference(_frame(_faint_field(rng), rng), MeasureOptions())
+    assert choices.stars_first(faint.peaks, faint.projections.sky.noise)
+    inside = (10.0, SHAPE[0] - 10.0)
+    flux = np.exp(rng.uniform(np.log(3e3), np.log(3e5), 300))
+    crowded = Stars(rng.uniform(*inside, 300), rng.uniform(*inside, 300), flux)
+    rich = ProjectionReference(_frame(crowded, rng), MeasureOptions())
+    assert not choices.stars_first(rich.peaks, rich.projections.sky.noise)
+    bright = _faint_field(rng).scaled(100.0)  # as sparse, but bright
+    sparse = ProjectionReference(_frame(bright, rng), MeasureOptions())
+    assert not choices.stars_first(sparse.peaks, sparse.projections.sky.noise)

@@ -60,6 +60,8 @@ from donutguide.measure.shift import Reason, Shift, frame_centre
 __all__ = ["MIN_SIZE", "ProjectionReference"]
 
 MIN_SIZE = 4
+# no answer yet: what the match by stars, tried first, is weighed against
+_NOT_YET = Shift(math.nan, math.nan, ok=False, reason="not measured yet", code=Reason.NO_PEAK)
 _INNER_LEAST = 32  # px: a frame less its edge band must keep at least this much
 
 
@@ -172,14 +174,27 @@ class ProjectionReference:
             excluded = _union(self.excluded, invalid, self.shape[1])
             reduced = _Reduced.of(project(self._image, self.options, excluded), self.options)
             frame = project(image, self.options, excluded)
-        shift = self._match(reduced, frame)
-        if choices.look_further(shift):
-            shift = self._by_stars(reduced, frame, shift)
+        shift = self._matched(reduced, frame)
         if choices.look_further(shift):
             shift = self._in_two_d(reduced, frame, shift)
         if not shift.ok and self._edges and choices.edges_may_explain(shift):
             shift = self._without_edges(image, shift)
         return shift if shift.ok else self._said_blank(shift, frame)
+
+    def _matched(self, reduced: _Reduced, frame: Projections) -> Shift:
+        """The projections' answer, or the stars' where `choices.stars_kept` takes it.
+
+        A sparse faint field (`choices.stars_first`) is matched by its stars first, and
+        the projections are tried only when that gives no precise trusted answer.
+        """
+        tried = reduced is self._reduced and self._sparse_faint
+        early = self._by_stars(reduced, frame, _NOT_YET) if tried else _NOT_YET
+        if early.ok and not choices.look_further(early):
+            return early
+        shift = self._match(reduced, frame)
+        if not choices.look_further(shift):
+            return shift
+        return choices.stars_kept(shift, early) if tried else self._by_stars(reduced, frame, shift)
 
     def _said_blank(self, refused: Shift, frame: Projections) -> Shift:
         """``refused`` with its reason replaced where there was nothing to match
@@ -356,7 +371,7 @@ class ProjectionReference:
         evidence = Evidence(*along, agreement, matched=match.matched)
         turn = choices.turn_of(match, sigma)
         # a plain shift: refined on the pixels where their fit settles (`choices`)
-        if choices.stars_on_pixels(turn, self._starlight_of(reduced), cleaned):
+        if choices.stars_on_pixels(turn, self._sparse_faint, self._starlight_of(reduced), cleaned):
             turn, _ = self._on_pixels(reduced, frame, evidence)
             turn = choices.pixels_over_stars(turn, sigma)
         code, words, evidence = self._judged(reduced, frame, evidence, turn)
@@ -370,6 +385,11 @@ class ProjectionReference:
         if self._starlight is None:
             self._starlight = starlight(reduced.projections)
         return self._starlight
+
+    @property
+    def _sparse_faint(self) -> bool:
+        """Whether the reference is a sparse faint field (`choices.stars_first`)."""
+        return choices.stars_first(self.peaks, self.projections.sky.noise)
 
     @property
     def _refines(self) -> bool:

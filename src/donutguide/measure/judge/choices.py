@@ -16,7 +16,9 @@ In the order a frame meets them:
   with ``refine="projections"``, when the pixels are asked (`pixels_asked`) and
   kept (`pixels_taken`);
 - whether to look further, by stars and in 2-D (`look_further`: a refusal, or an
-  answer less precise than `FAINT`);
+  answer less precise than `FAINT`), and whether the match by stars comes first
+  (`stars_first`: a sparse faint field, fewer than `SPARSE` bright peaks, the
+  brightest under `DIM` sigmas);
 - the match by stars: its uncertainty (`stars_sigma`, each star placed no better
   than `STAR_PLACE`), its turn (`turn_of`, from `TURN_SIGMAS`), the pixels'
   refinement of its plain shift (`stars_on_pixels`, `pixels_over_stars`), and its
@@ -42,6 +44,7 @@ from donutguide.measure.clean.starlight import starlight
 from donutguide.measure.coarse.correlate import AxisMatch
 from donutguide.measure.coarse.starfield import StarMatch
 from donutguide.measure.judge.agreement import similarity
+from donutguide.measure.judge.stars import BrightPeaks
 from donutguide.measure.judge.verdict import Evidence, judge
 from donutguide.measure.options import MeasureOptions
 from donutguide.measure.refine.pixels import PixelMatch
@@ -52,9 +55,11 @@ if TYPE_CHECKING:
 
 __all__ = [
     "CONFIRMED",
+    "DIM",
     "FAINT",
     "NEAR",
     "PIXELS_AGREE",
+    "SPARSE",
     "STAR_PLACE",
     "TURN_SIGMAS",
     "best_lags",
@@ -68,6 +73,7 @@ __all__ = [
     "pixels_kept",
     "pixels_over_stars",
     "pixels_taken",
+    "stars_first",
     "stars_kept",
     "stars_on_pixels",
     "stars_sigma",
@@ -84,6 +90,9 @@ CONFIRMED = 4.0  # and, resting on few tiles, within this many sigmas of it
 STAR_PLACE = 0.1  # px: the least scatter of a found star's place taken (one frame's peaks)
 TURN_SIGMAS = 4.0  # a turn or change of scale of the stars is kept from this many sigmas
 NEAR = 1.0  # px: the projections' refinement of a 2-D match is kept only this near it
+SPARSE = 32  # a reference with fewer bright star-like peaks than this is a sparse field
+DIM = 100.0  # and faint when its brightest peak's box holds less than this many sigmas
+_FEWEST_PEAKS = 5  # a match by stars needs this many stars at least
 # refusals that a turn or a change of scale, unseen by the projections, may explain
 _A_TURN_MAY_EXPLAIN = (Reason.NOT_ALIGNED, Reason.STARS_MISSING, Reason.STARS_UNKNOWN)
 
@@ -102,6 +111,21 @@ def look_further(shift: Shift) -> bool:
     """Whether to match again (by stars, then in 2-D): refused, or trusted but imprecise,
     and not an empty frame."""
     return shift.code is not Reason.EMPTY and (not shift.ok or _imprecise(shift))
+
+
+def stars_first(peaks: BrightPeaks, noise: float) -> bool:
+    """Whether the match by stars is tried before the projections: a sparse faint field.
+
+    Its projections hold little more than noise; they and the pixels' fit from their
+    start cost a frame's measurement and fail, where the match by stars answers. The
+    reference's bright peaks (``peaks``, found once; ``noise``: a pixel's) tell such a
+    field: fewer than `SPARSE`, the brightest under `DIM` sigmas of its box's noise,
+    and enough for a match by stars. When the stars give no trusted answer precise
+    enough (`look_further`), the projections follow, and that answer is weighed
+    against theirs as when it comes after them (`stars_kept`).
+    """
+    count = peaks.rows.size
+    return _FEWEST_PEAKS <= count < SPARSE and peaks.brightest(noise) < DIM
 
 
 def first_guess(refined: AxisMatch, start: int) -> float:
@@ -259,11 +283,16 @@ def turn_of(match: StarMatch, sigma: float) -> PixelMatch | None:
     )
 
 
-def stars_on_pixels(turn: PixelMatch | None, ours: np.ndarray, theirs: np.ndarray) -> bool:
+def stars_on_pixels(
+    turn: PixelMatch | None, sparse_faint: bool, ours: np.ndarray, theirs: np.ndarray
+) -> bool:
     """Whether the stars' plain shift (``turn`` None: they did not turn) is refined on the
-    pixels: not where a detector pattern both frames' starlight (``ours``, ``theirs``)
-    share would pull that fit toward no motion (`clean.detector`)."""
-    return turn is None and not detector_spike(ours, theirs) > 0
+    pixels: not in a sparse faint field (``sparse_faint``, `stars_first`), where that fit
+    is less precise than the stars (`pixels_over_stars` drops it: 0.05-0.12 px against
+    the stars' 0.024-0.035 on ten frames of 20 stars of SNR 10-30), and not where a
+    detector pattern both frames' starlight (``ours``, ``theirs``) share would pull that
+    fit toward no motion (`clean.detector`)."""
+    return turn is None and not sparse_faint and not detector_spike(ours, theirs) > 0
 
 
 def pixels_over_stars(pixel: PixelMatch | None, sigma: float) -> PixelMatch | None:

@@ -101,6 +101,12 @@ class BrightPeaks:
         keep = np.array(picked, dtype=np.int64)
         return cls(rows[keep], cols[keep], light[keep], _centroids(boxes[keep]))
 
+    def brightest(self, noise: float) -> float:
+        """The brightest peak's box light over the box's noise (``noise``: a pixel's; 0: none)."""
+        if self.light.size == 0 or not noise > 0:
+            return 0.0
+        return float(self.light.max() / (noise * (2 * _HALF + 1)))
+
 
 def _box_pixels(image: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
     """The pixels of the box centred on each (row, col), all inside: (n, size, size)."""

@@ -22,10 +22,29 @@ _SAMPLES = 1 << 10
 _MIN_FOR_SURFACE = 64
 _CLIP = 3.0
 _ROUNDS = 3
+_SMALL = 1 << 16  # multiplications in one product made by one thread
 # powers of (x, y) in each term of the surface
 _POWERS = ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2))
 # for each axis summed over, the power of the coordinate across it in each term
 _ACROSS = tuple(np.array([powers[1 - axis] for powers in _POWERS], dtype=float) for axis in (0, 1))
+
+
+def _in_small_products(left: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """``left @ right`` ((n, a, k) by (n, k, b)) as a stack of products of a few rows each.
+
+    A whole frame's surface as one product is shared out among threads, which wait
+    on each other where the processor is busy with other programs (4-5 times the
+    time); a stack of small products is made by one.
+    """
+    n, rows, inner = left.shape
+    step = max(1, _SMALL // (inner * right.shape[2]))
+    if rows <= step:
+        return left @ right
+    blocks = -(-rows // step)
+    padded = np.zeros((n, blocks * step, inner))
+    padded[:, :rows] = left
+    out = padded.reshape(n, blocks, step, inner) @ right[:, None]
+    return out.reshape(n, blocks * step, right.shape[2])[:, :rows]
 
 
 def _scaled(index: np.ndarray, length: int) -> np.ndarray:
@@ -70,7 +89,7 @@ class Sky:
         by_row, by_col = (np.zeros_like(v), np.zeros_like(u)) if along is None else along
         powers_u = np.stack((ones_u, u, u * u, ones_u, by_col), axis=-1)
         powers_v = np.stack((ones_v, v, v * v, by_row, ones_v), axis=-1)
-        return (powers_v @ terms) @ np.swapaxes(powers_u, -1, -2)
+        return _in_small_products(powers_v @ terms, np.swapaxes(powers_u, -1, -2))
 
     def sums(self, axis: int, start: int = 0, stop: int | None = None) -> np.ndarray:
         """Sums of the surface over rows ``start:stop`` (axis 0) or columns (axis 1).

@@ -236,14 +236,10 @@ def _turn(p: np.ndarray, q: np.ndarray) -> float:
         return 0.0
     order = np.argsort(lengths[1])
     sorted_lengths, sorted_angles = lengths[1][order], angles[1][order]
-    low = np.searchsorted(sorted_lengths, lengths[0] - _PAIRED)
-    high = np.searchsorted(sorted_lengths, lengths[0] + _PAIRED)
-    counts = high - low
-    if not counts.sum():
+    first, other = _near_in_sorted(sorted_lengths, lengths[0], "left")
+    if not first.size:
         return 0.0
-    first = np.repeat(np.arange(lengths[0].size), counts)
-    inside = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
-    turns = np.mod(sorted_angles[low[first] + inside] - angles[0][first], 2 * math.pi)
+    turns = np.mod(sorted_angles[other] - angles[0][first], 2 * math.pi)
     bins = round(2 * math.pi / _TURN_BIN)
     votes = np.bincount((turns / _TURN_BIN).astype(np.int64) % bins, minlength=bins)
     votes = votes + np.roll(votes, 1) + np.roll(votes, -1)
@@ -272,16 +268,26 @@ def _agreeing(motions: np.ndarray) -> np.ndarray:
     """
     order = np.argsort(motions[:, 0], kind="stable")
     along, across = motions[order, 0], motions[order, 1]
-    low = np.searchsorted(along, along - _PAIRED, side="left")
-    high = np.searchsorted(along, along + _PAIRED, side="right")
-    counts = high - low
-    first = np.repeat(np.arange(along.size), counts)
-    other = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts) + low[first]
+    first, other = _near_in_sorted(along, along, "right")
     near = np.abs(across[other] - across[first]) <= _PAIRED
     near &= np.abs(along[other] - along[first]) <= _PAIRED
     agreeing = np.empty(along.size, dtype=np.int64)
     agreeing[order] = np.bincount(first[near], minlength=along.size)
     return agreeing
+
+
+def _near_in_sorted(sorted_values: np.ndarray, values: np.ndarray, upper: str):
+    """Every pair ``(i, k)`` with ``sorted_values[k]`` within `_PAIRED` of ``values[i]``.
+
+    ``upper`` is the side (``"left"``: the bound left out, ``"right"``: kept) of
+    ``np.searchsorted`` for the upper bound. Returns the two index arrays.
+    """
+    low = np.searchsorted(sorted_values, values - _PAIRED)
+    high = np.searchsorted(sorted_values, values + _PAIRED, side=upper)
+    counts = high - low
+    first = np.repeat(np.arange(values.size), counts)
+    inside = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+    return first, low[first] + inside
 
 
 def _similarity(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -46,12 +46,6 @@ def test_the_nites_night_beats_a_plain_pid(nites):
     assert nites["unguided_rms_px"] > 5 * nites["guided_rms_px"]
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known regression: the controller that wins on real nights weighs the periodic "
-    "fit only once two cycles are held and it predicts best; a periodic error sampled "
-    "7 times a period is guided to 1.03 px (0.72 px before)",
-)
 def test_the_nites_night_is_held_within_a_pixel(nites):
     assert nites["guided_rms_px"] <= 1.0
 

@@ -10,7 +10,7 @@ import pytest
 from donutguide.guide.calibration import Calibration
 from donutguide.guide.control import AxisControl, ControlSettings
 from donutguide.guide.correct import sigmas_in_ms
-from donutguide.guide.predictor import Predictor, _local_lines
+from donutguide.guide.predictor import Predictor, _harmonic_residuals, _local_lines
 
 
 def _axis(**settings) -> AxisControl:
@@ -198,3 +198,52 @@ def test_a_second_a_frame_the_period_is_still_found():
         predictor.add(float(k), 120.0 * math.sin(2 * math.pi * k / 480.0) + 0.05 * k)
     assert predictor.found is not None and abs(predictor.found - 480.0) < 25.0
     assert predictor.searched >= 1499.0 - 5.0
+
+
+def test_the_period_search_leaves_what_a_fit_for_each_period_would():
+    rng = np.random.default_rng(7)
+    t = 3000.0 + np.cumsum(rng.uniform(0.5, 40.0, 300))
+    v = 80.0 * np.sin(2 * math.pi * t / 333.0) + 0.02 * t + rng.normal(0.0, 30.0, t.size)
+    periods = np.geomspace(90.0, 1200.0, 25)
+    left, base = _harmonic_residuals(t, v, periods)
+    for period, got in zip(periods, left, strict=True):
+        design = np.stack(
+            [np.ones_like(t), t / 3600.0]
+            + [f(2 * math.pi * h * t / period) for h in (1, 2) for f in (np.cos, np.sin)],
+            axis=1,
+        )
+        assert math.isclose(got, np.linalg.lstsq(design, v)[1][0], rel_tol=1e-6)
+    assert math.isclose(base, np.linalg.lstsq(design[:, :2], v)[1][0], rel_tol=1e-9)
+
+
+def test_the_hindcast_predicts_each_frame_from_the_frames_before_it_only():
+    predictor = Predictor(period=240.0)
+    times = 35.0 * np.arange(14) + 15.0
+    moments = times[:, None] + np.linspace(-15.0, 15.0, 5)  # each a 30 s exposure's mean
+    values = np.mean(600.0 * np.sin(2 * math.pi * moments / 240.0) + 0.1 * moments, axis=1)
+    values[-1] += 50.0  # the last frame off the model: only its own error shows it
+    for t, v in zip(times, values, strict=True):
+        predictor.add(float(t), float(v))
+    errors = predictor.hindcast(3, 30.0)
+    before = Predictor(period=240.0)
+    for t, v in zip(times[:-1], values[:-1], strict=True):
+        before.add(float(t), float(v))
+    expected = values[-1] - before.predict(times[-1] - 15.0, times[-1] + 15.0)
+    assert errors.size == 3 and math.isclose(errors[-1], expected, rel_tol=1e-9)
+    assert abs(errors[-1] - 50.0) < 1.0 and np.all(np.abs(errors[:-1]) < 1.0)
+
+
+def test_a_periodic_error_sampled_seven_times_a_cycle_is_cancelled_from_its_second_cycle():
+    """35 s frames of a 4-minute, +-600 ms periodic error (the NITES night): the smoothers
+    cannot follow it; the periodic fit, with its record, takes over within 1.4 cycles."""
+    axis, errors = AxisControl(0, ControlSettings()), []
+    for k in range(40):
+        start = 35.0 * k
+        moments = start + np.linspace(0.0, 30.0, 31)
+        open_loop = float(np.mean(600.0 * np.sin(2 * math.pi * moments / 240.0) + moments / 6))
+        error = open_loop + axis.applied_total
+        errors.append(error)
+        decision = axis.decide(error, start + 15.0, start + 35.0, start + 65.0)
+        axis.applied(decision.requested_ms)
+    assert np.sqrt(np.mean(np.square(errors[:10]))) > 250.0  # before: hardly held
+    assert np.max(np.abs(errors[12:])) < 30.0, np.round(errors).tolist()

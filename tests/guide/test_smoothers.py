@@ -66,3 +66,30 @@ def test_with_dec_backlash_a_small_reversal_waits_and_a_reversing_pulse_takes_up
     assert small.requested_ms == 0.0 and "reverse" in small.note
     again = axis.decide(axis.applied_total + 800.0 - 60.0, t + 2, t + 4, t + 5)
     assert again.requested_ms > 300.0  # the reversal, with the play added
+
+
+def _fast_periodic_bank() -> SmootherBank:
+    """A bank fed a periodic error sampled 7 times a cycle, which it cannot follow."""
+    bank = SmootherBank()
+    for k in range(20):
+        bank.add(600.0 * math.sin(2 * math.pi * k / 7.0))
+    return bank
+
+
+def test_a_newcomer_with_a_good_record_weighs_at_once_and_one_with_a_bad_record_not():
+    truth = 600.0 * math.sin(2 * math.pi * 20 / 7.0)
+    good = _fast_periodic_bank()
+    good.offer(truth, record=[3.0, -4.0])
+    assert abs(good.predict(1.0) - truth) < 1.0
+    bad = _fast_periodic_bank()
+    own = bad.predict(1.0)
+    bad.offer(truth, record=[900.0, -800.0])
+    assert abs(bad.predict(1.0) - own) < 1.0 and abs(own - truth) > 100.0
+
+
+def test_a_newcomers_score_is_the_mean_of_its_squared_errors_the_newest_counting_most():
+    bank = _fast_periodic_bank()
+    bank.offer(0.0, record=[3.0, 4.0])
+    assert math.isclose(bank.other_score, (0.99 * 9.0 + 16.0) / 1.99)
+    bank.add(0.0)  # its prediction, 0, was right: the score falls
+    assert math.isclose(bank.other_score, (0.99**2 * 9.0 + 0.99 * 16.0) / (1 + 0.99 + 0.99**2))

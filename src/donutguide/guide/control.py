@@ -27,6 +27,8 @@ from donutguide.settings import DEC_GUIDING, ControlSettings
 __all__ = ["DEC_GUIDING", "AxisControl", "AxisDecision", "ControlSettings", "Controller"]
 
 LOST_GAP_S = 30.0  # s: a gap between frames beyond which the prediction counts it
+CYCLES = 1.25  # periods held before the periodic fit is offered to the bank
+HINDCAST = 10  # frames of its record it starts with
 
 
 @dataclass(frozen=True)
@@ -82,7 +84,7 @@ class AxisControl:
             return AxisDecision(0.0, "held", note=outlier)
         self.bank.add(uncorrected, self._steps(t_mid))
         self.predictor.add(t_mid, uncorrected, sigma)
-        self.bank.offer(self._periodic(next_start, next_end))
+        self.bank.offer(*self._periodic(next_start, next_end))
         self.frames += 1
         if self.frames <= s.pull_in_frames:
             request, mode = -error, "pull-in"
@@ -136,13 +138,16 @@ class AxisControl:
         interval = float(np.median(np.diff(self.times)))
         return (self.times[-1] - self.times[-2]) / interval if interval > 0 else 1.0
 
-    def _periodic(self, start: float, end: float) -> float | None:
+    def _periodic(self, start: float, end: float) -> tuple[float | None, np.ndarray | None]:
         """The periodic-error model's prediction over ``[start, end]``, when a period has
-        been found and at least two of its cycles are held; else None."""
+        been found and `CYCLES` of its cycles are held (else None), and, when it starts
+        offering, its record: its errors on the last frames, each predicted from the ones
+        before."""
         p = self.predictor
-        if not p.found or p.times[-1] - p.times[0] < 2.0 * p.found or not p.ready():
-            return None
-        return p.predict(start, end)
+        if not p.found or p.times[-1] - p.times[0] < CYCLES * p.found or not p.ready():
+            return None, None
+        record = None if self.bank.other_frames else p.hindcast(HINDCAST, end - start)
+        return p.predict(start, end), record
 
     def _small(self, request: float) -> str:
         """Why a predicted ``request`` is not sent, or '': below the minimum move (a

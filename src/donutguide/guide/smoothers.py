@@ -14,8 +14,13 @@ effect the smoother that has predicted this night best lately, blended near ties
 Only frames up to now are used.
 
 A model from elsewhere (the periodic-error fit of `Predictor`) may join the bank: it
-offers (`offer`) its prediction for the next frame and is scored like the smoothers, so it
-weighs only once and while it predicts this night better than they do.
+offers (`offer`) its prediction for the next frame, and when it starts, its record (its
+errors on the last frames held, each predicted from the frames before it only); it is
+scored by the mean of its squared errors, recent ones weighing more, so that a newcomer's
+few count fully and it weighs at once, and only while, it predicts this night better than
+the smoothers do (at a cadence that samples a period a few times, the smoothers cannot
+follow the periodic error, and waiting for the fit to prove itself on new frames costs
+most of a cycle).
 
 It also says what it cannot predict: ``seeing``, the typical error of the best
 prediction lately (seeing and whatever else moves faster than a frame or two), which
@@ -57,6 +62,7 @@ _MEMORY = 0.99  # per frame: the last ~100 frames' errors score a smoother
 _POWER = 8.0  # how steeply a worse score loses weight
 _START = int(np.argmin(np.abs(_ALPHA - 0.5)))  # used alone until scores mean something
 WARM_FRAMES = 5  # frames before the scores are used
+OTHER_FRAMES = 2  # frames the other model's record must hold before it weighs
 
 
 @dataclass
@@ -71,6 +77,7 @@ class SmootherBank:
     offered: float = math.nan  # the other model's prediction for the next frame
     other_score: float = math.inf
     other_frames: int = 0  # frames the other model has been scored on
+    other_memory: float = 0.0  # the sum of the weights of its score's errors
     recent: list = field(default_factory=list)  # the last values, for the quadratics
     curved: np.ndarray = field(default_factory=lambda: np.full(len(_SPANS), np.nan))
     curved_score: np.ndarray = field(default_factory=lambda: np.full(len(_SPANS), np.inf))
@@ -80,12 +87,19 @@ class SmootherBank:
         self.level[:] = self.trend[:] = self.score[:] = 0.0
         self.frames, self.last = 0, 0.0
         self.offered, self.other_score, self.other_frames = math.nan, math.inf, 0
+        self.other_memory = 0.0
         self.recent.clear()
         self.curved[:], self.curved_score[:] = np.nan, np.inf
 
-    def offer(self, prediction: float | None) -> None:
-        """The other model's prediction for the next frame (None: it has none)."""
+    def offer(self, prediction: float | None, record=None) -> None:
+        """The other model's prediction for the next frame (None: it has none), and, when
+        it starts offering, ``record``: its errors on the last frames, each predicted from
+        the frames before it only (its honest record so far; None: none)."""
         self.offered = math.nan if prediction is None else float(prediction)
+        if self.other_frames or not math.isfinite(self.offered) or record is None:
+            return
+        for error in np.asarray(record, float):
+            self._score_other_error(float(error))
 
     def ready(self) -> bool:
         """Whether the scores have seen enough frames to choose between smoothers."""
@@ -127,13 +141,17 @@ class SmootherBank:
 
     def _score_other(self, value: float) -> None:
         if not math.isfinite(self.offered):
-            self.other_score, self.other_frames = math.inf, 0
+            self.other_score, self.other_frames, self.other_memory = math.inf, 0, 0.0
             return
-        squared = (value - self.offered) ** 2
-        known = self.other_frames > 0 and math.isfinite(self.other_score)
-        self.other_score = (
-            _MEMORY * self.other_score + (1.0 - _MEMORY) * squared if known else squared
-        )
+        self._score_other_error(value - self.offered)
+
+    def _score_other_error(self, error: float) -> None:
+        """The other model's score: the mean of its squared errors, each weighed by
+        ``_MEMORY`` to the power of its age (the newest errors of a newcomer count fully)."""
+        if not self.other_frames:
+            self.other_score, self.other_memory = 0.0, 0.0
+        self.other_memory = _MEMORY * self.other_memory + 1.0
+        self.other_score += (error * error - self.other_score) / self.other_memory
         self.other_frames += 1
 
     def _curved_ahead(self, frames_ahead: float) -> np.ndarray:
@@ -152,7 +170,7 @@ class SmootherBank:
         )
 
     def _other_counts(self) -> bool:
-        return math.isfinite(self.offered) and self.other_frames > WARM_FRAMES
+        return math.isfinite(self.offered) and self.other_frames >= OTHER_FRAMES
 
     def weights(self) -> np.ndarray:
         """Each smoother's share of the prediction (summing to 1)."""

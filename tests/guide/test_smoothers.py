@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from donutguide.guide.control import AxisControl
-from donutguide.guide.smoothers import SmootherBank
+from donutguide.guide.smoothers import _GAINS, SmootherBank
 from donutguide.settings import ControlSettings
 
 
@@ -62,17 +62,17 @@ def test_with_dec_backlash_a_small_reversal_waits_and_a_reversing_pulse_takes_up
         axis.applied(decision.requested_ms)
     assert axis.side == -1
     t = 80.0
-    small = axis.decide(axis.applied_total + 800.0 - 30.0, t, t + 2, t + 3)  # 30 ms back
+    small = axis.decide(axis.applied_total + 800.0 - 50.0, t, t + 2, t + 3)  # 50 ms back
     assert small.requested_ms == 0.0 and "reverse" in small.note
-    again = axis.decide(axis.applied_total + 800.0 - 60.0, t + 2, t + 4, t + 5)
+    again = axis.decide(axis.applied_total + 800.0 - 100.0, t + 2, t + 4, t + 5)
     assert again.requested_ms > 300.0  # the reversal, with the play added
 
 
 def _fast_periodic_bank() -> SmootherBank:
-    """A bank fed a periodic error sampled 7 times a cycle, which it cannot follow."""
-    bank = SmootherBank()
+    """A bank fed a periodic error sampled 7 times a cycle under seeing: it cannot follow."""
+    bank, seeing = SmootherBank(), np.random.default_rng(4).normal(0.0, 100.0, 20)
     for k in range(20):
-        bank.add(600.0 * math.sin(2 * math.pi * k / 7.0))
+        bank.add(600.0 * math.sin(2 * math.pi * k / 7.0) + seeing[k])
     return bank
 
 
@@ -93,3 +93,12 @@ def test_a_newcomers_score_is_the_mean_of_its_squared_errors_the_newest_counting
     assert math.isclose(bank.other_score, (0.99 * 9.0 + 16.0) / 1.99)
     bank.add(0.0)  # its prediction, 0, was right: the score falls
     assert math.isclose(bank.other_score, (0.99**2 * 9.0 + 0.99 * 16.0) / (1 + 0.99 + 0.99**2))
+
+
+def test_the_smoothers_scores_are_means_the_first_frame_not_weighing_more():
+    bank = SmootherBank()
+    for v in (0.0, 10.0, 10.0, 30.0):
+        bank.add(v)
+    # the gain-1 level smoother (no trend) predicts the last value: it missed by 10, 0, 20
+    mean = (0.99**2 * 100.0 + 0.99 * 0.0 + 400.0) / (0.99**2 + 0.99 + 1.0)
+    assert math.isclose(bank.score[_GAINS.size - 1], mean)

@@ -8,9 +8,11 @@ one chases the seeing, a low one lags the mount. The bank runs, side by side, le
 smoothers of gains from 0.03 to 1 per frame, each with and without a trend (the drift,
 whose slow changes the trend follows), and quadratics and cubics through the last
 few frames (the drift's curvature); every frame, each is scored by the error of the
-prediction it made for that frame (an exponential memory of ~100 frames), and the
-prediction sent is their mean weighted by a steep inverse power of those scores: in
-effect the smoother that has predicted this night best lately, blended near ties.
+prediction it made for that frame (the mean of its squared errors, each weighed by 0.99
+to the power of its age: a memory of ~100 frames in which no frame, not even the first,
+weighs more than a newer one), and the prediction sent is their mean weighted by a
+steep inverse power of those scores: in effect the smoother that has predicted this
+night best lately, blended near ties.
 Only frames up to now are used.
 
 A model from elsewhere (the periodic-error fit of `Predictor`) may join the bank: it
@@ -81,13 +83,16 @@ class SmootherBank:
     recent: list = field(default_factory=list)  # the last values, for the quadratics
     curved: np.ndarray = field(default_factory=lambda: np.full(len(_SPANS), np.nan))
     curved_score: np.ndarray = field(default_factory=lambda: np.full(len(_SPANS), np.inf))
+    memory: float = 0.0  # the sum of the weights of the smoothers' scores' errors
+    curved_memory: np.ndarray = field(default_factory=lambda: np.zeros(len(_SPANS)))
 
     def reset(self) -> None:
         """Forget everything (a new reference)."""
         self.level[:] = self.trend[:] = self.score[:] = 0.0
         self.frames, self.last = 0, 0.0
         self.offered, self.other_score, self.other_frames = math.nan, math.inf, 0
-        self.other_memory = 0.0
+        self.other_memory = self.memory = 0.0
+        self.curved_memory[:] = 0.0
         self.recent.clear()
         self.curved[:], self.curved_score[:] = np.nan, np.inf
 
@@ -123,9 +128,8 @@ class SmootherBank:
             ahead = self.level + self.trend * (steps if lost else 1.0)
             miss = value - ahead
             squared = miss * miss
-            self.score = (
-                squared if self.frames == 1 else (_MEMORY * self.score + (1.0 - _MEMORY) * squared)
-            )
+            self.memory = _MEMORY * self.memory + 1.0 if self.frames > 1 else 1.0
+            self.score = self.score + (squared - self.score) / self.memory
             self.level = ahead + _ALPHA * miss
             self.trend = self.trend + _ALPHA * _BETA * miss
             self._score_other(value)
@@ -164,10 +168,10 @@ class SmootherBank:
     def _score_curved(self, value: float) -> None:
         squared = (value - self.curved) ** 2
         fresh = ~np.isfinite(self.curved_score)
-        blended = _MEMORY * self.curved_score + (1.0 - _MEMORY) * squared
-        self.curved_score = np.where(
-            np.isfinite(self.curved), np.where(fresh, squared, blended), np.inf
-        )
+        self.curved_memory = np.where(fresh, 1.0, _MEMORY * self.curved_memory + 1.0)
+        known = np.where(fresh, 0.0, self.curved_score)
+        blended = known + (squared - known) / self.curved_memory
+        self.curved_score = np.where(np.isfinite(self.curved), blended, np.inf)
 
     def _other_counts(self) -> bool:
         return math.isfinite(self.offered) and self.other_frames >= OTHER_FRAMES

@@ -11,9 +11,9 @@ reference (not the measured ones) give the RMS, and the mean over the second hal
 (once the periodic error is learnt) the bias the controller leaves. The controller's
 own time per frame is printed beside the measurement's.
 
-Measured on the ``small`` night (true RMS, px; 1"/px): 1 s 0.91 prediction / 0.72 PID /
-6.9 unguided; 2 s 0.86 / 0.62 / 10.8; 5 s 0.80 / 0.61 / 21.1; 25 s 1.01 / 1.24 / 65.7;
-60 s 2.02 / 2.36 / 139. The seeing's tip-tilt alone is 0.42-0.15" per axis (exposures 0.8-48 s).
+Measured on the ``small`` night (true RMS, px; 1"/px): 1 s 0.603 prediction / 0.715 PID /
+6.9 unguided; 2 s 0.596 / 0.616 / 10.8; 5 s 0.587 / 0.606 / 21.1; 25 s 0.772 / 1.242 / 65.7;
+60 s 1.317 / 2.359 / 139. The seeing's tip-tilt alone is 0.42-0.15" per axis (exposures 0.8-48 s).
 """
 
 from __future__ import annotations

@@ -18,6 +18,7 @@ from donutguide.align.series import group_frames
 from donutguide.measure.shift import frame_centre
 from donutguide.sim import Detector, Gaussian, random_stars, render
 from donutguide.sim.field import Stars
+from tests.align.stars import bright_inner, star_positions
 
 SHAPE = (384, 448)
 CENTRE = frame_centre(SHAPE)
@@ -83,32 +84,6 @@ def test_the_table_holds_each_frames_turn_and_scale(series, tmp_path):
     assert Table.read(csv, format="ascii.csv").colnames == table.colnames
 
 
-def _star_positions(image: np.ndarray, near: np.ndarray, radius: int = 5) -> np.ndarray:
-    """Flux-weighted centroids of ``image`` around each (x, y) of ``near``."""
-    sky = np.nanmedian(image)
-    found = []
-    for x, y in near:
-        cx, cy = round(x), round(y)
-        cut = image[cy - radius : cy + radius + 1, cx - radius : cx + radius + 1] - sky
-        rows, columns = np.mgrid[-radius : radius + 1, -radius : radius + 1]
-        weight = np.clip(np.nan_to_num(cut), 0, None)
-        total = weight.sum()
-        found.append((cx + (weight * columns).sum() / total, cy + (weight * rows).sum() / total))
-    return np.array(found)
-
-
-def _bright_inner(stars: Stars, count: int = 25, margin: float = 40.0) -> np.ndarray:
-    points = np.column_stack([stars.x, stars.y])
-    inside = (
-        (points[:, 0] > margin)
-        & (points[:, 0] < SHAPE[1] - margin)
-        & (points[:, 1] > margin)
-        & (points[:, 1] < SHAPE[0] - margin)
-    )
-    order = np.argsort(stars.flux[inside])[::-1][:count]
-    return points[inside][order]
-
-
 def test_aligned_frames_of_the_measured_hdu_put_turned_stars_back(series, tmp_path):
     folder, frames, stars = series
     out = tmp_path / "aligned"
@@ -118,13 +93,13 @@ def test_aligned_frames_of_the_measured_hdu_put_turned_stars_back(series, tmp_pa
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
     rows = json.loads((tmp_path / "s.json").read_text())
-    targets = _bright_inner(stars)
-    reference_positions = _star_positions(frames[0].astype(float), targets)
+    targets = bright_inner(stars, SHAPE)
+    reference_positions = star_positions(frames[0].astype(float), targets)
     for k, row in enumerate(rows):
         aligned = fits.getdata(out / f"t{k}-aligned.fits").astype(float)
         with fits.open(out / f"t{k}-aligned.fits") as hdus:
             assert abs(hdus[0].header["DG_ROT"] + TRUTH[k][2]) < 0.005
-        positions = _star_positions(aligned, targets)
+        positions = star_positions(aligned, targets)
         error = np.hypot(*(positions - reference_positions).T)
         # stars back where the reference has them, not the other field's HDU
         assert np.median(error) < 0.05 and error.max() < 0.2, (k, row, error)
@@ -136,8 +111,8 @@ def test_a_stacked_reference_undoes_each_frames_turn(series):
     options = {"hdu": "SCI", "refine": "pixels"}
     stacked = stacked_reference(groups[0].members, len(TRUTH), options)
     assert np.isfinite(stacked).all()
-    targets = _bright_inner(stars)
-    error = np.hypot(*(_star_positions(stacked, targets) - _star_positions(frames[0], targets)).T)
+    targets = bright_inner(stars, SHAPE)
+    error = np.hypot(*(star_positions(stacked, targets) - star_positions(frames[0], targets)).T)
     assert np.median(error) < 0.05 and error.max() < 0.2
     # a turned frame measured against the stack: the turn against the first frame
     shift = Reference(stacked, refine="pixels").measure(frames[2])

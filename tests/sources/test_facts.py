@@ -61,12 +61,12 @@ def test_the_camera_softwares_own_keywords_are_read():
     assert (facts.field, facts.pier_side, facts.declination) == ("NGC 7000", "east", 44.3)
 
 
-def test_the_aligner_groups_frames_by_the_guiders_reference_key(tmp_path):
+def test_the_aligner_groups_frames_by_the_guiders_reference_key_less_the_pier_side(tmp_path):
     image = np.zeros((8, 10), np.float32)
     headers = {
         "a.fits": {"OBJECT": "F", "XBINNING": 2.0, "PIERSIDE": "WEST"},
-        "b.fits": {"OBJECT": "F", "XBINNING": "2", "PIERSIDE": "west"},  # the same field
-        "c.fits": {"OBJECT": "F", "XBINNING": 2, "PIERSIDE": "EAST"},  # after a flip
+        "b.fits": {"OBJECT": "F", "XBINNING": "2", "PIERSIDE": "EAST"},  # after a flip
+        "c.fits": {"OBJECT": "F", "XBINNING": 1, "PIERSIDE": "EAST"},  # binned otherwise
     }
     for name, header in headers.items():
         fits.PrimaryHDU(image, fits.Header(header)).writeto(tmp_path / name)
@@ -74,8 +74,8 @@ def test_the_aligner_groups_frames_by_the_guiders_reference_key(tmp_path):
     assert not bad
     assert [[m.path.name for m in g.members] for g in groups] == [["a.fits", "b.fits"], ["c.fits"]]
     guide_key = frame_facts(headers["a.fits"]).reference_key(image.shape)
-    assert json.loads(groups[0].key) == guide_key
-    assert groups[0].label == "field F, filter (none), bin 2, 10x8, pier west"
+    assert json.loads(groups[0].key) == dict(guide_key, pier_side="")
+    assert groups[0].label == "field F, filter (none), bin 2, 10x8"
 
 
 def test_an_aligned_groups_label_names_its_sub_frame_origin(tmp_path):

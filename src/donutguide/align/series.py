@@ -1,6 +1,7 @@
 """Finding the frames of a series, putting them in time order, and sorting out
-frames of different fields, filters, binnings, sizes or pier sides into groups (by the
-guider's own rule: `FrameFacts.reference_key`).
+frames of different fields, filters, binnings or sizes into groups (by the guider's own
+rule, `FrameFacts.reference_key`, less the pier side: the measurement takes the half
+turn of a meridian flip, so one reference serves the frames of both sides).
 """
 
 from __future__ import annotations
@@ -49,8 +50,8 @@ def discover(inputs: list[str]) -> list[Path]:
 class Member:
     """One file: where it is, when it was taken, and what it is (or why unreadable).
 
-    ``key`` is its `FrameFacts.reference_key` as text: the frames that share it can
-    share a reference.
+    ``key`` is its `FrameFacts.reference_key` as text, the pier side left out: the
+    frames that share it can share a reference.
     """
 
     path: Path
@@ -95,7 +96,7 @@ def _member(path: Path) -> Member:
     except Exception as error:
         return Member(path, error=f"could not read {path} ({type(error).__name__}: {error})")
     exposure = facts.exposure if facts.exposure is not None else math.nan
-    key = json.dumps(facts.reference_key(shape), sort_keys=True)
+    key = json.dumps(dict(facts.reference_key(shape), pier_side=""), sort_keys=True)
     return Member(path, _mjd(facts.start), exposure, facts.filter, key)
 
 

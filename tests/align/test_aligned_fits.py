@@ -104,7 +104,9 @@ def _sip_header(shape: tuple[int, int]) -> fits.Header:
     return header
 
 
-@pytest.mark.parametrize("rotation, scale", [(0.0, 1.0), (0.35, 1.0015), (-1.2, 0.997)])
+@pytest.mark.parametrize(
+    "rotation, scale", [(0.0, 1.0), (0.35, 1.0015), (-1.2, 0.997), (179.8, 1.0), (-179.9, 1.001)]
+)
 def test_a_similarity_moves_pixels_and_tan_sip_wcs_together(rotation, scale):
     shape = (300, 320)
     centre = ((shape[1] - 1) / 2, (shape[0] - 1) / 2)

@@ -4,6 +4,7 @@ that suits the series."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -69,5 +70,18 @@ def test_a_field_that_turned_gets_its_rotation_and_scale_panel():
         ppm = scale.get_lines()[0].get_ydata()
         assert ppm[-1] == pytest.approx(0.02 * 7, rel=1e-6)
         assert not math.isnan(shift.get_xlim()[1])
+    finally:
+        plt.close(figure)
+
+
+def test_turns_near_a_half_turn_are_drawn_as_one_run():
+    turns = [0.0, 0.1, -179.8, 179.85, -179.7, 179.9]  # the last four after a meridian flip
+    rows = [replace(row, rotation=turn) for row, turn in zip(_rows(0.0, 6), turns, strict=True)]
+    rows[3] = replace(rows[3], ok=True)
+    figure = plot_figure(rows)
+    try:
+        drawn = figure.axes[1].get_lines()[0].get_ydata()
+        assert np.all(np.abs(np.diff(drawn[2:])) < 1.0), drawn  # no jump of 360 degrees
+        assert np.allclose((drawn - turns + 180.0) % 360.0 - 180.0, 0.0, atol=1e-9)
     finally:
         plt.close(figure)

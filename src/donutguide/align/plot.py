@@ -51,7 +51,9 @@ def _turn(axis, rows, t, label) -> None:
     good = np.array([r.ok for r in rows])
     rotation = np.array([r.rotation for r in rows], dtype=float)
     ppm = (np.array([r.scale for r in rows], dtype=float) - 1.0) * 1e6
-    axis.plot(t[good], rotation[good], ".-", color="tab:green", label="rotation (°)")
+    # a turn near ±180° (after a meridian flip) is drawn as one run, not a zigzag of ±360°
+    drawn = np.degrees(np.unwrap(np.radians(rotation[good])))
+    axis.plot(t[good], drawn, ".-", color="tab:green", label="rotation (°)")
     axis.set(xlabel=label, ylabel="rotation (° from +x toward +y)")
     axis.grid(alpha=0.3)
     twin = axis.twinx()

@@ -82,6 +82,7 @@ def test_every_frame_of_the_night_is_measured_against_the_one_reference(aligned)
         assert row["ok"], row
         assert abs(row["x"] - x) < X_BOUND and abs(row["y"] - y) < X_BOUND, row
         assert _turn_error(row["rotation"], rotation) < TURN_BOUND, row
+        assert -180.0 < row["rotation"] <= 180.0, row  # one way of writing each turn
         assert abs(row["scale"] - 1.0) < 1e-4, row
 
 

@@ -28,12 +28,22 @@ def long_night(data, tmp_path):
     return folder
 
 
+def _interruptible() -> None:
+    """Ctrl-C as a terminal gives it: a test run started in the background inherits an
+    ignored SIGINT, which Python then leaves ignored in the child."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.parametrize("jobs", ["1", "2"])
 def test_ctrl_c_during_align_keeps_a_partial_table_and_says_so(long_night, tmp_path, jobs):
     table = tmp_path / "partial.json"
     command = [sys.executable, "-m", "donutguide.cli", "align", str(long_night), "-o", str(table)]
     with subprocess.Popen(
-        [*command, "--jobs", jobs], stderr=subprocess.PIPE, text=True, env=os.environ.copy()
+        [*command, "--jobs", jobs],
+        stderr=subprocess.PIPE,
+        text=True,
+        env=os.environ.copy(),
+        preexec_fn=_interruptible,
     ) as process:
         try:
             for line in process.stderr:

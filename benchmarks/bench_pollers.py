@@ -1,0 +1,282 @@
+"""Whether web-monitor and PHD2 clients slow the guide loop of ``guide --simulate``.
+
+The real guider (simulated mount and camera, its web monitor and PHD2-compatible server
+on ephemeral ports of 127.0.0.1) runs in a child process, a frame every ``--cadence`` s
+(0.2 s: the smallest the command allows). Each ``Guider.step`` is timed there. Rounds
+alternate without and with ``--pollers`` clients (A B A B ...), each with a fresh guider,
+so that the machine's load falls on both alike. The clients run in one other process,
+one thread each, without pause: ``GET /api/frames?since=0``, ``/api/status``,
+``/api/frame.png``, and PHD2 JSON-RPC ``get_app_state`` and ``get_lock_position`` on a
+connection kept open; each also reads ``/api/events`` (server-sent events) all along.
+
+Printed: per round, the frames saved by the camera and measured per second (fewer measured
+than saved: the guider skipped stale ones), the step's median and 95th percentile (ms), the
+lag from the end of each exposure to the end of its step, and the clients' answered
+requests and events per second (and 503s); then the medians of the rounds of each kind and
+their ratio.
+
+Run by hand from the repository's root::
+
+    PYTHONPATH=$PWD/src python benchmarks/bench_pollers.py [--seconds 30] [--rounds 2]
+        [--pollers 4] [--cadence 0.2] [--warmup 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import http.client
+import json
+import signal
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["main"]
+
+_ROUTES = ("/api/frames?since=0", "/api/status", "/api/frame.png")
+_RPC = ("get_app_state", "get_lock_position")
+
+
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+# --- the guider's side (the child process) ---------------------------------------------
+
+
+def _serve(out: Path, cadence: float, phd2_port: int, monitor_port: int) -> None:
+    """Guide the simulated night with each step timed; the times written to
+    ``out/steps.json`` once stopped (SIGTERM)."""
+    from donutguide.commands.guide import guide
+    from donutguide.guide.loop import Guider
+
+    steps: list[tuple[float, float, float]] = []  # (wall at end, step s, lag s)
+    original = Guider.step
+
+    def timed(self, frame, start, exposure, **options):
+        begun = time.perf_counter()
+        try:
+            return original(self, frame, start, exposure, **options)
+        finally:
+            ended = time.time()
+            steps.append((ended, time.perf_counter() - begun, ended - start - exposure))
+
+    Guider.step = timed
+    try:
+        guide(
+            simulate=True,
+            cadence=cadence,
+            out=out,
+            phd2_port=phd2_port,
+            monitor_port=monitor_port,
+            host="127.0.0.1",
+        )
+    finally:
+        (out / "steps.json").write_text(json.dumps(steps))
+
+
+# --- the clients (the pollers' process) --------------------------------------------------
+
+
+class _Counts:
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.answered = 0
+        self.refused = 0
+        self.events = 0
+
+    def add(self, answered: int = 0, refused: int = 0, events: int = 0) -> None:
+        with self.lock:
+            self.answered += answered
+            self.refused += refused
+            self.events += events
+
+
+def _get(port: int, route: str) -> int:
+    connection = http.client.HTTPConnection("127.0.0.1", port, timeout=10)
+    try:
+        connection.request("GET", route)
+        response = connection.getresponse()
+        response.read()
+        return response.status
+    finally:
+        connection.close()
+
+
+def _rpc(stream, method: str, number: int) -> None:
+    """One JSON-RPC call on the PHD2 connection; its events read past until the answer."""
+    stream.write(json.dumps({"method": method, "id": number}).encode() + b"\r\n")
+    stream.flush()
+    while True:
+        line = stream.readline()
+        if not line:
+            raise ConnectionError("the PHD2 server closed the connection")
+        if json.loads(line).get("id") == number:
+            return
+
+
+def _events(port: int, counts: _Counts, stop: threading.Event) -> None:
+    """Read the monitor's event stream until ``stop``, counting its events."""
+    with socket.create_connection(("127.0.0.1", port), timeout=2) as sock:
+        sock.sendall(b"GET /api/events?since=0 HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n")
+        while not stop.is_set():
+            try:
+                data = sock.recv(65536)
+            except TimeoutError:
+                continue
+            if not data:
+                return
+            counts.add(events=data.count(b"\nevent: ") + data.startswith(b"event: "))
+
+
+def _poll(monitor: int, phd2: int, counts: _Counts, stop: threading.Event) -> None:
+    """One client without pause: the monitor's routes, then two PHD2 calls, again."""
+    streaming = threading.Thread(target=_events, args=(monitor, counts, stop), daemon=True)
+    streaming.start()
+    with socket.create_connection(("127.0.0.1", phd2), timeout=10) as sock:
+        stream = sock.makefile("rwb")
+        number = 0
+        while not stop.is_set():
+            for route in _ROUTES:
+                status = _get(monitor, route)
+                counts.add(answered=status in (200, 404), refused=status == 503)
+            for method in _RPC:
+                number += 1
+                _rpc(stream, method, number)
+                counts.add(answered=1)
+
+
+def _pollers(monitor: int, phd2: int, clients: int, seconds: float) -> None:
+    """Run ``clients`` pollers for ``seconds``; print their counts as JSON."""
+    counts, stop = _Counts(), threading.Event()
+    threads = [
+        threading.Thread(target=_poll, args=(monitor, phd2, counts, stop), daemon=True)
+        for _ in range(clients)
+    ]
+    begun = time.time()
+    for thread in threads:
+        thread.start()
+    stop.wait(seconds)
+    stop.set()
+    lasted = time.time() - begun
+    print(json.dumps({"answered": counts.answered / lasted, "refused": counts.refused,
+                      "events": counts.events / lasted}))  # fmt: skip
+
+
+# --- the rounds ---------------------------------------------------------------------------
+
+
+def _wait_for_frames(port: int, frames: int, limit: float = 90.0) -> None:
+    """Wait until the monitor answers and has seen ``frames`` frames."""
+    deadline = time.time() + limit
+    while time.time() < deadline:
+        try:
+            connection = http.client.HTTPConnection("127.0.0.1", port, timeout=2)
+            connection.request("GET", "/api/status")
+            if json.loads(connection.getresponse().read()).get("frames", 0) >= frames:
+                return
+        except (OSError, ValueError):
+            pass
+        time.sleep(0.5)
+    msg = f"the guider's monitor on port {port} showed no {frames} frames in {limit:g} s"
+    raise RuntimeError(msg)
+
+
+def _child(*arguments: str, log: Path | None = None) -> subprocess.Popen:
+    output = open(log, "w") if log is not None else subprocess.PIPE
+    return subprocess.Popen(
+        [sys.executable, __file__, *arguments], stdout=output, stderr=subprocess.STDOUT
+    )
+
+
+def _round(options: argparse.Namespace, clients: int, folder: Path) -> dict:
+    """One guider run; ``clients`` pollers (0: none) through its measured window."""
+    monitor, phd2 = _free_port(), _free_port()
+    arguments = ["--serve", str(folder), str(options.cadence), str(phd2), str(monitor)]
+    guider = _child(*arguments, log=folder.with_suffix(".log"))
+    try:
+        _wait_for_frames(monitor, 3)
+        time.sleep(options.warmup)
+        begun = time.time()
+        answered = {}
+        if clients:
+            poller = _child("--poll", str(monitor), str(phd2), str(clients), str(options.seconds))
+            answered = json.loads(poller.communicate(timeout=options.seconds + 60)[0])
+        else:
+            time.sleep(options.seconds)
+        ended = time.time()
+    finally:
+        guider.send_signal(signal.SIGTERM)
+        guider.wait(timeout=60)
+    return _measured(folder, begun, ended) | answered
+
+
+def _measured(folder: Path, begun: float, ended: float) -> dict:
+    """The guider's numbers inside the window [begun, ended]."""
+    steps = np.array(json.loads((folder / "steps.json").read_text())).reshape(-1, 3)
+    inside = steps[(steps[:, 0] >= begun) & (steps[:, 0] <= ended)]
+    saved = [path.stat().st_mtime for path in (folder / "frames").glob("*.fits")]
+    written = sum(begun <= t <= ended for t in saved)
+    return {
+        "fps": len(inside) / (ended - begun),
+        "written": written / (ended - begun),
+        "step_median": 1e3 * float(np.median(inside[:, 1])),
+        "step_p95": 1e3 * float(np.percentile(inside[:, 1], 95)),
+        "lag_median": float(np.median(inside[:, 2])),
+    }
+
+
+def _table(rounds: list[tuple[int, dict]], clients: int) -> None:
+    head = f"{'pollers':>7} {'saved/s':>7} {'frames/s':>8} {'step med':>9} {'step p95':>9}"
+    print(f"{head} {'lag med':>8} {'answered/s':>10} {'events/s':>8} {'503s':>5}")
+    for count, row in rounds:
+        print(
+            f"{count:7d} {row['written']:7.2f} {row['fps']:8.2f} {row['step_median']:7.1f}ms "
+            f"{row['step_p95']:7.1f}ms {row['lag_median']:7.2f}s {row.get('answered', 0):10.1f} "
+            f"{row.get('events', 0):8.1f} {row.get('refused', 0):5d}"
+        )
+    print(f"\nmedian of rounds  {'0 pollers':>10} {f'{clients} pollers':>10} {'ratio':>6}")
+    for key, name in (("fps", "frames/s"), ("step_median", "step med ms"),
+                      ("step_p95", "step p95 ms"), ("lag_median", "lag med s")):  # fmt: skip
+        quiet = statistics.median(row[key] for count, row in rounds if count == 0)
+        busy = statistics.median(row[key] for count, row in rounds if count)
+        print(f"{name:<17} {quiet:10.3f} {busy:10.3f} {busy / quiet:6.2f}")
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=30.0, help="measured per round")
+    parser.add_argument("--rounds", type=int, default=2, help="pairs of rounds (A B)")
+    parser.add_argument("--pollers", type=int, default=4, help="clients in the busy rounds")
+    parser.add_argument("--cadence", type=float, default=0.2, help="s from frame to frame")
+    parser.add_argument("--warmup", type=float, default=5.0, help="s before measuring")
+    options = parser.parse_args(argv)
+    rounds = []
+    with tempfile.TemporaryDirectory(prefix="bench-pollers-") as temporary:
+        for k in range(2 * options.rounds):
+            clients = options.pollers if k % 2 else 0
+            rounds.append((clients, _round(options, clients, Path(temporary) / f"run{k}")))
+            print(f"round {k + 1}: {clients} pollers, {rounds[-1][1]['fps']:.2f} frames/s",
+                  file=sys.stderr)  # fmt: skip
+    print(f"cadence {options.cadence:g} s, {options.seconds:g} s a round, in the order run:")
+    _table(rounds, options.pollers)
+
+
+if __name__ == "__main__":
+    if sys.argv[1:2] == ["--serve"]:
+        folder, cadence, phd2, monitor = sys.argv[2:6]
+        _serve(Path(folder), float(cadence), int(phd2), int(monitor))
+    elif sys.argv[1:2] == ["--poll"]:
+        monitor, phd2, clients, seconds = sys.argv[2:6]
+        _pollers(int(monitor), int(phd2), int(clients), float(seconds))
+    else:
+        main()

@@ -42,6 +42,8 @@ __all__ = ["main"]
 
 _ROUTES = ("/api/frames?since=0", "/api/status", "/api/frame.png")
 _RPC = ("get_app_state", "get_lock_position")
+_KINDS = ("none", "clients", "spin")
+"""What runs beside the guider in a round: nothing, the clients, one core kept busy."""
 
 
 def _free_port() -> int:
@@ -59,16 +61,17 @@ def _serve(out: Path, cadence: float, phd2_port: int, monitor_port: int) -> None
     from donutguide.commands.guide import guide
     from donutguide.guide.loop import Guider
 
-    steps: list[tuple[float, float, float]] = []  # (wall at end, step s, lag s)
+    steps: list[tuple[float, ...]] = []  # wall at end, step s, lag s, step CPU s, process CPU s
     original = Guider.step
 
     def timed(self, frame, start, exposure, **options):
-        begun = time.perf_counter()
+        begun, cpu = time.perf_counter(), time.thread_time()
         try:
             return original(self, frame, start, exposure, **options)
         finally:
-            ended = time.time()
-            steps.append((ended, time.perf_counter() - begun, ended - start - exposure))
+            ended, took = time.time(), time.perf_counter() - begun
+            used = time.thread_time() - cpu
+            steps.append((ended, took, ended - start - exposure, used, time.process_time()))
 
     Guider.step = timed
     try:
@@ -172,6 +175,14 @@ def _pollers(monitor: int, phd2: int, clients: int, seconds: float) -> None:
                       "events": counts.events / lasted}))  # fmt: skip
 
 
+def _spin(seconds: float) -> None:
+    """Keep one core busy for ``seconds``: the load of the clients' process without them."""
+    ending, count = time.time() + seconds, 0
+    while time.time() < ending:
+        count += sum(range(1000))
+    print(json.dumps({}))
+
+
 # --- the rounds ---------------------------------------------------------------------------
 
 
@@ -198,8 +209,8 @@ def _child(*arguments: str, log: Path | None = None) -> subprocess.Popen:
     )
 
 
-def _round(options: argparse.Namespace, clients: int, folder: Path) -> dict:
-    """One guider run; ``clients`` pollers (0: none) through its measured window."""
+def _round(options: argparse.Namespace, kind: str, folder: Path) -> dict:
+    """One guider run with ``kind`` (`_KINDS`) through its measured window."""
     monitor, phd2 = _free_port(), _free_port()
     arguments = ["--serve", str(folder), str(options.cadence), str(phd2), str(monitor)]
     guider = _child(*arguments, log=folder.with_suffix(".log"))
@@ -208,11 +219,12 @@ def _round(options: argparse.Namespace, clients: int, folder: Path) -> dict:
         time.sleep(options.warmup)
         begun = time.time()
         answered = {}
-        if clients:
-            poller = _child("--poll", str(monitor), str(phd2), str(clients), str(options.seconds))
-            answered = json.loads(poller.communicate(timeout=options.seconds + 60)[0])
-        else:
+        if kind == "none":
             time.sleep(options.seconds)
+        else:
+            clients = ("--poll", str(monitor), str(phd2), str(options.pollers))
+            loader = _child(*(clients if kind == "clients" else ("--spin",)), str(options.seconds))
+            answered = json.loads(loader.communicate(timeout=options.seconds + 60)[0])
         ended = time.time()
     finally:
         guider.send_signal(signal.SIGTERM)
@@ -222,7 +234,7 @@ def _round(options: argparse.Namespace, clients: int, folder: Path) -> dict:
 
 def _measured(folder: Path, begun: float, ended: float) -> dict:
     """The guider's numbers inside the window [begun, ended]."""
-    steps = np.array(json.loads((folder / "steps.json").read_text())).reshape(-1, 3)
+    steps = np.array(json.loads((folder / "steps.json").read_text())).reshape(-1, 5)
     inside = steps[(steps[:, 0] >= begun) & (steps[:, 0] <= ended)]
     saved = [path.stat().st_mtime for path in (folder / "frames").glob("*.fits")]
     written = sum(begun <= t <= ended for t in saved)
@@ -232,24 +244,30 @@ def _measured(folder: Path, begun: float, ended: float) -> dict:
         "step_median": 1e3 * float(np.median(inside[:, 1])),
         "step_p95": 1e3 * float(np.percentile(inside[:, 1], 95)),
         "lag_median": float(np.median(inside[:, 2])),
+        "step_cpu": 1e3 * float(np.median(inside[:, 3])),
+        "guider_cpu": 100 * (inside[-1, 4] - inside[0, 4]) / (inside[-1, 0] - inside[0, 0]),
     }
 
 
-def _table(rounds: list[tuple[int, dict]], clients: int) -> None:
-    head = f"{'pollers':>7} {'saved/s':>7} {'frames/s':>8} {'step med':>9} {'step p95':>9}"
-    print(f"{head} {'lag med':>8} {'answered/s':>10} {'events/s':>8} {'503s':>5}")
-    for count, row in rounds:
+def _table(rounds: list[tuple[str, dict]]) -> None:
+    head = f"{'load':>7} {'saved/s':>7} {'frames/s':>8} {'step med':>9} {'step p95':>9}"
+    print(f"{head} {'step CPU':>9} {'guider CPU':>10} {'lag med':>8} {'answered/s':>10}", end="")
+    print(f" {'events/s':>8} {'503s':>5}")
+    for kind, row in rounds:
         print(
-            f"{count:7d} {row['written']:7.2f} {row['fps']:8.2f} {row['step_median']:7.1f}ms "
-            f"{row['step_p95']:7.1f}ms {row['lag_median']:7.2f}s {row.get('answered', 0):10.1f} "
+            f"{kind:>7} {row['written']:7.2f} {row['fps']:8.2f} {row['step_median']:7.1f}ms "
+            f"{row['step_p95']:7.1f}ms {row['step_cpu']:7.1f}ms {row['guider_cpu']:9.0f}% "
+            f"{row['lag_median']:7.2f}s {row.get('answered', 0):10.1f} "
             f"{row.get('events', 0):8.1f} {row.get('refused', 0):5d}"
         )
-    print(f"\nmedian of rounds  {'0 pollers':>10} {f'{clients} pollers':>10} {'ratio':>6}")
+    kinds = [kind for kind in _KINDS if any(kind == done for done, _ in rounds)]
+    print(f"\nmedian of rounds {''.join(f'{kind:>10}' for kind in kinds)}  ratio to none")
     for key, name in (("fps", "frames/s"), ("step_median", "step med ms"),
-                      ("step_p95", "step p95 ms"), ("lag_median", "lag med s")):  # fmt: skip
-        quiet = statistics.median(row[key] for count, row in rounds if count == 0)
-        busy = statistics.median(row[key] for count, row in rounds if count)
-        print(f"{name:<17} {quiet:10.3f} {busy:10.3f} {busy / quiet:6.2f}")
+                      ("step_p95", "step p95 ms"), ("step_cpu", "step CPU ms"),
+                      ("lag_median", "lag med s")):  # fmt: skip
+        medians = [statistics.median(row[key] for done, row in rounds if done == k) for k in kinds]
+        ratios = " ".join(f"{value / medians[0]:5.2f}" for value in medians[1:])
+        print(f"{name:<16} {''.join(f'{value:10.3f}' for value in medians)}  {ratios}")
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -259,22 +277,30 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--pollers", type=int, default=4, help="clients in the busy rounds")
     parser.add_argument("--cadence", type=float, default=0.2, help="s from frame to frame")
     parser.add_argument("--warmup", type=float, default=5.0, help="s before measuring")
+    parser.add_argument(
+        "--control", action="store_true", help="also rounds with one core kept busy ('spin')"
+    )
     options = parser.parse_args(argv)
+    cycle = _KINDS if options.control else _KINDS[:2]
     rounds = []
     with tempfile.TemporaryDirectory(prefix="bench-pollers-") as temporary:
-        for k in range(2 * options.rounds):
-            clients = options.pollers if k % 2 else 0
-            rounds.append((clients, _round(options, clients, Path(temporary) / f"run{k}")))
-            print(f"round {k + 1}: {clients} pollers, {rounds[-1][1]['fps']:.2f} frames/s",
-                  file=sys.stderr)  # fmt: skip
-    print(f"cadence {options.cadence:g} s, {options.seconds:g} s a round, in the order run:")
-    _table(rounds, options.pollers)
+        for k in range(len(cycle) * options.rounds):
+            kind = cycle[k % len(cycle)]
+            rounds.append((kind, _round(options, kind, Path(temporary) / f"run{k}")))
+            print(f"round {k + 1}: {kind}, {rounds[-1][1]['fps']:.2f} frames/s", file=sys.stderr)
+    print(
+        f"cadence {options.cadence:g} s, {options.seconds:g} s a round, in the order run; "
+        f"clients: {options.pollers}"
+    )
+    _table(rounds)
 
 
 if __name__ == "__main__":
     if sys.argv[1:2] == ["--serve"]:
         folder, cadence, phd2, monitor = sys.argv[2:6]
         _serve(Path(folder), float(cadence), int(phd2), int(monitor))
+    elif sys.argv[1:2] == ["--spin"]:
+        _spin(float(sys.argv[2]))
     elif sys.argv[1:2] == ["--poll"]:
         monitor, phd2, clients, seconds = sys.argv[2:6]
         _pollers(int(monitor), int(phd2), int(clients), float(seconds))

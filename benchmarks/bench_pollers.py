@@ -18,7 +18,10 @@ their ratio.
 Run by hand from the repository's root::
 
     PYTHONPATH=$PWD/src python benchmarks/bench_pollers.py [--seconds 30] [--rounds 2]
-        [--pollers 4] [--cadence 0.2] [--warmup 5]
+        [--pollers 4] [--cadence 0.2] [--warmup 5] [--control] [--switch MS]
+
+``--control`` adds rounds with one core kept busy and no clients (A B C ...): what the
+machine's load alone does. ``--switch`` sets the guider process's thread switch interval.
 """
 
 from __future__ import annotations
@@ -55,9 +58,10 @@ def _free_port() -> int:
 # --- the guider's side (the child process) ---------------------------------------------
 
 
-def _serve(out: Path, cadence: float, phd2_port: int, monitor_port: int) -> None:
+def _serve(out: Path, cadence: float, phd2_port: int, monitor_port: int, switch: float) -> None:
     """Guide the simulated night with each step timed; the times written to
-    ``out/steps.json`` once stopped (SIGTERM)."""
+    ``out/steps.json`` once stopped (SIGTERM). ``switch``: the interpreter's thread
+    switch interval (s; 0: Python's own)."""
     from donutguide.commands.guide import guide
     from donutguide.guide.loop import Guider
 
@@ -74,6 +78,8 @@ def _serve(out: Path, cadence: float, phd2_port: int, monitor_port: int) -> None
             steps.append((ended, took, ended - start - exposure, used, time.process_time()))
 
     Guider.step = timed
+    if switch > 0:
+        sys.setswitchinterval(switch)
     try:
         guide(
             simulate=True,
@@ -213,6 +219,7 @@ def _round(options: argparse.Namespace, kind: str, folder: Path) -> dict:
     """One guider run with ``kind`` (`_KINDS`) through its measured window."""
     monitor, phd2 = _free_port(), _free_port()
     arguments = ["--serve", str(folder), str(options.cadence), str(phd2), str(monitor)]
+    arguments.append(str(options.switch / 1e3))
     guider = _child(*arguments, log=folder.with_suffix(".log"))
     try:
         _wait_for_frames(monitor, 3)
@@ -280,6 +287,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--control", action="store_true", help="also rounds with one core kept busy ('spin')"
     )
+    parser.add_argument(
+        "--switch", type=float, default=0.0, help="the guider's thread switch interval, ms"
+    )
     options = parser.parse_args(argv)
     cycle = _KINDS if options.control else _KINDS[:2]
     rounds = []
@@ -290,15 +300,16 @@ def main(argv: list[str] | None = None) -> None:
             print(f"round {k + 1}: {kind}, {rounds[-1][1]['fps']:.2f} frames/s", file=sys.stderr)
     print(
         f"cadence {options.cadence:g} s, {options.seconds:g} s a round, in the order run; "
-        f"clients: {options.pollers}"
+        f"clients: {options.pollers}; switch interval "
+        f"{f'{options.switch:g} ms' if options.switch > 0 else 'Python default (5 ms)'}"
     )
     _table(rounds)
 
 
 if __name__ == "__main__":
     if sys.argv[1:2] == ["--serve"]:
-        folder, cadence, phd2, monitor = sys.argv[2:6]
-        _serve(Path(folder), float(cadence), int(phd2), int(monitor))
+        folder, cadence, phd2, monitor, switch = sys.argv[2:7]
+        _serve(Path(folder), float(cadence), int(phd2), int(monitor), float(switch))
     elif sys.argv[1:2] == ["--spin"]:
         _spin(float(sys.argv[2]))
     elif sys.argv[1:2] == ["--poll"]:

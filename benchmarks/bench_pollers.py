@@ -5,9 +5,10 @@ on ephemeral ports of 127.0.0.1) runs in a child process, a frame every ``--cade
 (0.2 s: the smallest the command allows). Each ``Guider.step`` is timed there. Rounds
 alternate without and with ``--pollers`` clients (A B A B ...), each with a fresh guider,
 so that the machine's load falls on both alike. The clients run in one other process,
-one thread each, without pause: ``GET /api/frames?since=0``, ``/api/status``,
-``/api/frame.png``, and PHD2 JSON-RPC ``get_app_state`` and ``get_lock_position`` on a
-connection kept open; each also reads ``/api/events`` (server-sent events) all along.
+one thread each, without pause (``--pause``: seconds between a client's rounds):
+``GET /api/frames?since=0``, ``/api/status``, ``/api/frame.png``, and PHD2 JSON-RPC
+``get_app_state`` and ``get_lock_position`` on a connection kept open; each also reads
+``/api/events`` (server-sent events) all along.
 
 Printed: per round, the frames saved by the camera and measured per second (fewer measured
 than saved: the guider skipped stale ones), the step's median and 95th percentile (ms), the
@@ -18,7 +19,7 @@ their ratio.
 Run by hand from the repository's root::
 
     PYTHONPATH=$PWD/src python benchmarks/bench_pollers.py [--seconds 30] [--rounds 2]
-        [--pollers 4] [--cadence 0.2] [--warmup 5] [--control] [--switch MS]
+        [--pollers 4] [--pause 0] [--cadence 0.2] [--warmup 5] [--control] [--switch MS]
 
 ``--control`` adds rounds with one core kept busy and no clients (A B C ...): what the
 machine's load alone does. ``--switch`` sets the guider process's thread switch interval.
@@ -147,8 +148,8 @@ def _events(port: int, counts: _Counts, stop: threading.Event) -> None:
             counts.add(events=data.count(b"\nevent: ") + data.startswith(b"event: "))
 
 
-def _poll(monitor: int, phd2: int, counts: _Counts, stop: threading.Event) -> None:
-    """One client without pause: the monitor's routes, then two PHD2 calls, again."""
+def _poll(monitor: int, phd2: int, counts: _Counts, stop: threading.Event, pause: float) -> None:
+    """One client: the monitor's routes, then two PHD2 calls, again after ``pause`` s."""
     streaming = threading.Thread(target=_events, args=(monitor, counts, stop), daemon=True)
     streaming.start()
     with socket.create_connection(("127.0.0.1", phd2), timeout=10) as sock:
@@ -162,13 +163,14 @@ def _poll(monitor: int, phd2: int, counts: _Counts, stop: threading.Event) -> No
                 number += 1
                 _rpc(stream, method, number)
                 counts.add(answered=1)
+            stop.wait(pause)
 
 
-def _pollers(monitor: int, phd2: int, clients: int, seconds: float) -> None:
+def _pollers(monitor: int, phd2: int, clients: int, pause: float, seconds: float) -> None:
     """Run ``clients`` pollers for ``seconds``; print their counts as JSON."""
     counts, stop = _Counts(), threading.Event()
     threads = [
-        threading.Thread(target=_poll, args=(monitor, phd2, counts, stop), daemon=True)
+        threading.Thread(target=_poll, args=(monitor, phd2, counts, stop, pause), daemon=True)
         for _ in range(clients)
     ]
     begun = time.time()
@@ -229,7 +231,7 @@ def _round(options: argparse.Namespace, kind: str, folder: Path) -> dict:
         if kind == "none":
             time.sleep(options.seconds)
         else:
-            clients = ("--poll", str(monitor), str(phd2), str(options.pollers))
+            clients = ("--poll", str(monitor), str(phd2), str(options.pollers), str(options.pause))
             loader = _child(*(clients if kind == "clients" else ("--spin",)), str(options.seconds))
             answered = json.loads(loader.communicate(timeout=options.seconds + 60)[0])
         ended = time.time()
@@ -283,6 +285,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--rounds", type=int, default=2, help="pairs of rounds (A B)")
     parser.add_argument("--pollers", type=int, default=4, help="clients in the busy rounds")
     parser.add_argument("--cadence", type=float, default=0.2, help="s from frame to frame")
+    parser.add_argument(
+        "--pause", type=float, default=0.0, help="s each client waits between its rounds"
+    )
     parser.add_argument("--warmup", type=float, default=5.0, help="s before measuring")
     parser.add_argument(
         "--control", action="store_true", help="also rounds with one core kept busy ('spin')"
@@ -300,7 +305,7 @@ def main(argv: list[str] | None = None) -> None:
             print(f"round {k + 1}: {kind}, {rounds[-1][1]['fps']:.2f} frames/s", file=sys.stderr)
     print(
         f"cadence {options.cadence:g} s, {options.seconds:g} s a round, in the order run; "
-        f"clients: {options.pollers}; switch interval "
+        f"clients: {options.pollers}, pausing {options.pause:g} s; switch interval "
         f"{f'{options.switch:g} ms' if options.switch > 0 else 'Python default (5 ms)'}"
     )
     _table(rounds)
@@ -313,7 +318,7 @@ if __name__ == "__main__":
     elif sys.argv[1:2] == ["--spin"]:
         _spin(float(sys.argv[2]))
     elif sys.argv[1:2] == ["--poll"]:
-        monitor, phd2, clients, seconds = sys.argv[2:6]
-        _pollers(int(monitor), int(phd2), int(clients), float(seconds))
+        monitor, phd2, clients, pause, seconds = sys.argv[2:7]
+        _pollers(int(monitor), int(phd2), int(clients), float(pause), float(seconds))
     else:
         main()

@@ -233,7 +233,10 @@ def _round(options: argparse.Namespace, kind: str, folder: Path) -> dict:
         else:
             clients = ("--poll", str(monitor), str(phd2), str(options.pollers), str(options.pause))
             loader = _child(*(clients if kind == "clients" else ("--spin",)), str(options.seconds))
-            answered = json.loads(loader.communicate(timeout=options.seconds + 60)[0])
+            try:
+                answered = json.loads(loader.communicate(timeout=options.seconds + 60)[0])
+            finally:
+                loader.kill()  # nothing if it has ended; else it is stopped with the round
         ended = time.time()
     finally:
         guider.send_signal(signal.SIGTERM)

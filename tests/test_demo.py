@@ -32,10 +32,10 @@ def test_the_default_night_is_held_to_a_few_hundredths(tmp_path):
     frames = connection.execute("SELECT COUNT(*) FROM frames").fetchone()[0]
     assert frames == summary["guided_frames"] + 1  # and the reference
     rejected = connection.execute("SELECT COUNT(*) FROM frames WHERE ok = 0").fetchone()[0]
-    # the cloud passage (0.5 % of the light for 5 min) is measured by the stars or
-    # refused, frame by frame; the store and the summary count the refusals alike,
-    # and the true motion (not the measured one) stays held through it
-    assert rejected == summary["rejected"]
+    # the cloud passage (0.5 % of the light for 5 min) is measured by the stars, its
+    # thick minute (0.05 %) refused; the store and the summary count the refusals
+    # alike, and the true motion (not the measured one) stays held through it
+    assert rejected == summary["rejected"] > 0
     assert summary["guided_true_rms_px"] <= 0.15
 
 

@@ -62,7 +62,13 @@ NIGHTS = {
             min_pulse_ms=5.0,
             declination=35.0,
         ),
-        Sky(fwhm=3.0, fwhm_wander=0.05, clouds=((4200.0, 4500.0, 0.005),)),
+        # a 5-min cloud passing (0.5 % of the light, which the stars still measure) with a
+        # thick minute in it (0.05 %: nothing to measure, frames refused)
+        Sky(
+            fwhm=3.0,
+            fwhm_wander=0.05,
+            clouds=((4320.0, 4380.0, 0.0005), (4200.0, 4500.0, 0.005)),
+        ),
     ),
     # the paper's NITES on-sky test: +-6 px periodic error with a 4-minute period
     "nites": Night(

@@ -41,7 +41,7 @@ def _in_small_products(left: np.ndarray, right: np.ndarray) -> np.ndarray:
     if rows <= step:
         return left @ right
     blocks = -(-rows // step)
-    padded = np.zeros((n, blocks * step, inner))
+    padded = np.zeros((n, blocks * step, inner), dtype=left.dtype)
     padded[:, :rows] = left
     out = padded.reshape(n, blocks, step, inner) @ right[:, None]
     return out.reshape(n, blocks * step, right.shape[2])[:, :rows]
@@ -71,13 +71,13 @@ class Sky:
             for c, (a, b) in zip(self.coefficients, _POWERS, strict=False)
         ) + np.zeros_like(u)
 
-    def on_grids(self, rows: np.ndarray, cols: np.ndarray, along=None) -> np.ndarray:
+    def on_grids(self, rows: np.ndarray, cols: np.ndarray, along=None, dtype=float) -> np.ndarray:
         """The surface on grids: ``rows`` (n, a) by ``cols`` (n, b) gives (n, a, b).
 
         Each term is a power of x times a power of y, so the surface on a grid is
         a product of two small matrices: far cheaper than `at` on every pixel.
         ``along``: values (n, a) and (n, b) to add along each row and each column
-        of the grids, in the same products.
+        of the grids, in the same products. ``dtype``: of those products.
         """
         u = _scaled(np.asarray(cols, dtype=float), self.shape[1])
         v = _scaled(np.asarray(rows, dtype=float), self.shape[0])
@@ -89,7 +89,8 @@ class Sky:
         by_row, by_col = (np.zeros_like(v), np.zeros_like(u)) if along is None else along
         powers_u = np.stack((ones_u, u, u * u, ones_u, by_col), axis=-1)
         powers_v = np.stack((ones_v, v, v * v, by_row, ones_v), axis=-1)
-        return _in_small_products(powers_v @ terms, np.swapaxes(powers_u, -1, -2))
+        left = (powers_v @ terms).astype(dtype, copy=False)
+        return _in_small_products(left, np.swapaxes(powers_u, -1, -2).astype(dtype, copy=False))
 
     def sums(self, axis: int, start: int = 0, stop: int | None = None) -> np.ndarray:
         """Sums of the surface over rows ``start:stop`` (axis 0) or columns (axis 1).

@@ -123,15 +123,30 @@ def bad_patches(projections: Projections, patches: Patches) -> np.ndarray | None
     if _dense(shape, rows.size):
         frame = np.zeros((shape[0] + 2 * reach, shape[1] + 2 * reach), dtype=bool)
         frame[rows + reach, cols + reach] = True
-        bad = wide.of(frame, reach, reach)
-    else:
-        patch, i, j, _ = _inside(wide, rows, cols)
-        if patch.size == 0:
-            return None
-        bad = np.zeros((patches.rows.size, wide.size, wide.size), dtype=bool)
-        bad[patch, i, j] = True
-    bad = _grown(bad, reach)[:, reach:-reach, reach:-reach]
-    return bad if bad.any() else None
+        bad = _grown(wide.of(frame, reach, reach), reach)[:, reach:-reach, reach:-reach]
+        return bad if bad.any() else None
+    patch, i, j, _ = _inside(wide, rows, cols)
+    if patch.size == 0:
+        return None
+    # few bad pixels: each marks the pixels within reach of it (a diamond), in its patch
+    di, dj = _DIAMOND[reach]
+    patch, i, j = patch[:, None], i[:, None] + di - reach, j[:, None] + dj - reach
+    inside = (i >= 0) & (i < patches.size) & (j >= 0) & (j < patches.size)
+    if not inside.any():
+        return None
+    bad = np.zeros((patches.rows.size, patches.size, patches.size), dtype=bool)
+    bad[np.broadcast_to(patch, i.shape)[inside], i[inside], j[inside]] = True
+    return bad
+
+
+def _diamond(steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """Row and column offsets within ``steps`` steps along rows and columns of a pixel."""
+    di, dj = np.mgrid[-steps : steps + 1, -steps : steps + 1]
+    near = np.abs(di) + np.abs(dj) <= steps
+    return di[near], dj[near]
+
+
+_DIAMOND = {_BAD_REACH: _diamond(_BAD_REACH)}
 
 
 def _grown(bad: np.ndarray, steps: int) -> np.ndarray:
@@ -159,7 +174,13 @@ def starlight(projections: Projections) -> np.ndarray:
 
 
 def starlight_patches(
-    projections: Projections, patches: Patches, dy=0, dx=0, *, shared: bool = True
+    projections: Projections,
+    patches: Patches,
+    dy=0,
+    dx=0,
+    *,
+    shared: bool = True,
+    dtype=np.float64,
 ) -> np.ndarray:
     """The starlight of patches of the frame's pixels moved by whole pixels (dx, dy).
 
@@ -167,8 +188,9 @@ def starlight_patches(
     patches' pixels are read. ``shared``: only the pattern both halves of the strips
     see is taken out (`Projections.shared_levels`, as for the whole frame); else all
     the background the projections took out (`Projections.level_x`, ``level_y``).
+    ``dtype``: of the patches returned (the cleaning is reckoned in float64).
     """
-    block = patches.of(projections.pixels, dy, dx).astype(np.float64)
+    block = patches.of(projections.pixels, dy, dx).astype(dtype)
     span = np.arange(patches.size)
     rows, cols = (patches.rows + dy)[:, None] + span, (patches.cols + dx)[:, None] + span
     return _cleaned(projections, block, rows, cols, shared)
@@ -180,7 +202,7 @@ def _cleaned(projections: Projections, block, row_index, col_index, shared=True)
         projections.shared_levels if shared else (projections.level_x, projections.level_y)
     )
     levels = (level_y[row_index], level_x[col_index])
-    block -= projections.sky.on_grids(row_index, col_index, levels)
+    block -= projections.sky.on_grids(row_index, col_index, levels, dtype=block.dtype)
     defect_rows, defect_cols, excess = projections.corrections
     shape = projections.pixels.shape
     if _dense(shape, defect_rows.size):

@@ -21,6 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import gaussian_filter, maximum_filter
 
+from donutguide.measure.arrays import nonzero
+
 __all__ = ["StarList", "StarMatch", "find_stars", "match_stars"]
 
 _SMOOTHING = 1.2  # px: the Gaussian that sums a star's light (FWHM ~3 px stars)
@@ -131,11 +133,11 @@ def _local_maxima(smooth: np.ndarray, level: float) -> tuple[np.ndarray, np.ndar
     """
     inner = smooth[_EDGE:-_EDGE, _EDGE:-_EDGE]
     above = inner > level
-    rows, cols = np.nonzero(above)
+    rows, cols = nonzero(above)
     rows, cols = rows + _EDGE, cols + _EDGE
     if rows.size > smooth.size // _FEW_ABOVE:
         highest = maximum_filter(smooth, _NEIGHBOURS)[_EDGE:-_EDGE, _EDGE:-_EDGE]
-        rows, cols = np.nonzero(above & (inner == highest))
+        rows, cols = nonzero(above & (inner == highest))
         return rows + _EDGE, cols + _EDGE
     box = np.arange(_NEIGHBOURS) - _NEIGHBOURS // 2
     boxes = smooth[(rows[:, None] + box)[:, :, None], (cols[:, None] + box)[:, None, :]]
@@ -305,7 +307,7 @@ def _one_to_one(dx: np.ndarray, dy: np.ndarray):
     """Pairs (reference index, frame index) whose residual motion (``dx``, ``dy``) lies
     within `_PAIRED` px, each star in one pair at most (the nearest first)."""
     off = np.maximum(np.abs(dx), np.abs(dy))
-    i, j = np.nonzero(off <= _PAIRED)
+    i, j = nonzero(off <= _PAIRED)
     order = np.argsort(off[i, j])
     used_i, used_j, kept_i, kept_j = set(), set(), [], []
     for k in order:

@@ -30,6 +30,10 @@ _STEPS = 30
 # left is below 3e-4 px where the noise alone is 0.02 px, and far below elsewhere.
 _CONVERGED = 0.01
 _REGATHER = 0.75  # px: a tile moved this far from its whole-pixel cut is cut again
+# the frame's tiles are moved in float32: twice as fast as in float64, and the rounding
+# (6e-8 of a star's peak) is a thousand times below the photon noise of the faintest
+# tile kept; the model, the scores and the steps are float64
+_FRAME_DTYPE = np.float32
 # the parameters whose columns are made of the reference scaled by the amplitude: the
 # motion, in pixels (per `length`), and the blur
 _SCALED = [0, 1, 3, 4, 5, 6, 7]
@@ -157,7 +161,9 @@ class TileFit:
         p = reference.patches
         keep = ~self.dropped & self._inside(theta)
         tiles = np.flatnonzero(keep)
-        seen = starlight_patches(self.frame, p.subset(tiles), dy[tiles], dx[tiles])
+        seen = starlight_patches(
+            self.frame, p.subset(tiles), dy[tiles], dx[tiles], dtype=_FRAME_DTYPE
+        )
         bright = seen.max(axis=(1, 2), initial=-np.inf) >= self.level
         if bright.any():  # saturated, or nearly so: not linear
             self.dropped[tiles[bright]] = True
@@ -240,15 +246,15 @@ class TileFit:
         motion_x, motion_y = self._motion(theta)
         fraction_x, fraction_y = (motion_x - cut.dx)[cut.tiles], (motion_y - cut.dy)[cut.tiles]
         residual = moved_each(cut.seen, -fraction_x, -fraction_y, self.reference.smoothing)
-        amplitude = theta[2]
+        amplitude = float(theta[2])  # a Python float: the products keep the tiles' dtype
         residual -= amplitude * model.base
         if theta[7]:
-            residual -= (amplitude * theta[7]) * model.curvature
+            residual -= (amplitude * float(theta[7])) * model.curvature
         if np.any(theta[3:]):
             # the current transform moves a tile's pixels a little more than its centre
             lu, lv = model.local[None, None, :], model.local[None, :, None]
-            within_x = amplitude * (theta[3] * lu + theta[4] * lv)
-            within_y = amplitude * (theta[5] * lu + theta[6] * lv)
+            within_x = (amplitude * (theta[3] * lu + theta[4] * lv)).astype(residual.dtype)
+            within_y = (amplitude * (theta[5] * lu + theta[6] * lv)).astype(residual.dtype)
             residual += model.gx * within_x + model.gy * within_y
         residual -= residual.mean(axis=(1, 2), keepdims=True)
         return residual

@@ -14,6 +14,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from donutguide.measure.arrays import nonzero
 from donutguide.measure.refine.tiles import noise_gains
 
 __all__ = [
@@ -30,6 +31,10 @@ __all__ = [
 
 _INFORMATION = 0.99  # share of the information on each motion that the tiles kept hold
 _FEW_KEPT = 96  # tiles kept at least (all when there are fewer)
+# the tiles' values are kept in float32, as the frame's tiles are moved (`fit`): each
+# step's products then cost a quarter of float64's; the normal matrices are float64
+_TILE_DTYPE = np.float32
+_TILE_VALUES = ("base", "gx", "gy", "curvature", "curvature_x", "curvature_y")
 
 
 @dataclass(frozen=True)
@@ -87,7 +92,7 @@ def _columns_and_means(model: Model, tiles: slice | np.ndarray, blurred: bool = 
         values = model.curvature_x, model.curvature_y, model.curvature, None
     else:
         values = model.gx, model.gy, model.base, model.curvature
-    gx, gy, base, curvature = (None if a is None else a[tiles] for a in values)
+    gx, gy, base, curvature = (None if a is None else a[tiles].astype(float) for a in values)
     columns = _raw_columns(gx, gy, base, np.zeros_like(base) if blurred else curvature, u, v)
     means = columns.mean(axis=(2, 3))
     return columns - means[:, :, None, None], means
@@ -99,7 +104,13 @@ def model_columns(model: Model, tiles: slice | np.ndarray) -> np.ndarray:
 
 
 def with_normals(model: Model, noise: np.ndarray) -> Model:
-    """``model`` with each tile's normal matrix, its columns' means and ``noise`` set."""
+    """``model`` with each tile's normal matrix, its columns' means and ``noise`` set, its
+    tiles' values in float32 (the normal matrices are made from them as they are then)."""
+    values = {
+        name: None if a is None else a.astype(_TILE_DTYPE)
+        for name, a in ((name, getattr(model, name)) for name in _TILE_VALUES)
+    }
+    model = replace(model, **values)
     normals, means = [], []
     for start in range(0, model.u.size, 256):  # a few tiles at a time: less memory
         columns, mean = _columns_and_means(model, slice(start, start + 256))
@@ -112,7 +123,10 @@ def _columns_at(model: Model, t: np.ndarray, i: np.ndarray, j: np.ndarray) -> np
     """The 8 model columns at pixels (i, j) of tiles t, less their tile means: (8, points)."""
     u, v = model.u[t] + model.local[j], model.v[t] + model.local[i]
     at = (t, i, j)
-    columns = _raw_columns(model.gx[at], model.gy[at], model.base[at], model.curvature[at], u, v)
+    gx, gy, base, curvature = (
+        a[at].astype(float) for a in (model.gx, model.gy, model.base, model.curvature)
+    )
+    columns = _raw_columns(gx, gy, base, curvature, u, v)
     return columns - model.means[t].T
 
 
@@ -151,7 +165,7 @@ def frame_normals(model: Model, used: np.ndarray | None, signal: tuple):
     normals, noise = signal
     if used is None:
         return normals, noise
-    t, i, j = np.nonzero(~used)  # in order of the tiles
+    t, i, j = nonzero(~used)  # in order of the tiles
     columns = _columns_at(model, t, i, j).T
     tiles, first = np.unique(t, return_index=True)
     normals = normals.copy()

@@ -12,6 +12,8 @@ import numpy as np
 from numpy.polynomial.hermite_e import hermeval
 from scipy.ndimage import correlate1d
 
+from donutguide.measure.arrays import nonzero
+
 __all__ = [
     "TILE",
     "find_tiles",
@@ -117,15 +119,16 @@ def moved_each(patches: np.ndarray, shift_x: np.ndarray, shift_y: np.ndarray, si
     one matrix for all patches when they all move alike (a field that did not turn),
     one per patch otherwise. The products are made as a stack of small ones in one
     call: a large product is shared out among threads, which wait on each other
-    where the processor is busy with other programs.
+    where the processor is busy with other programs. The patches moved keep their
+    dtype (float32 patches: float32 products).
     """
     n, size = patches.shape[:2]
     inner = size - 2 * margin(sigma)
     shift_x, shift_y = np.asarray(shift_x, dtype=float), np.asarray(shift_y, dtype=float)
     if n and np.all(shift_x == shift_x[0]) and np.all(shift_y == shift_y[0]):
         shift_x, shift_y = shift_x[:1], shift_y[:1]
-    along_x = _banded(_kernels(shift_x, sigma), size, inner)
-    along_y = _banded(_kernels(shift_y, sigma), size, inner)
+    along_x = _banded(_kernels(shift_x, sigma), size, inner).astype(patches.dtype, copy=False)
+    along_y = _banded(_kernels(shift_y, sigma), size, inner).astype(patches.dtype, copy=False)
     return along_y @ (patches @ np.swapaxes(along_x, 1, 2))
 
 
@@ -170,7 +173,7 @@ def find_tiles(clean: np.ndarray, noise: float, tile: int) -> tuple[np.ndarray, 
     energy = (squares - count * bin_variance) / (np.sqrt(2.0 * count) * bin_variance)
     # a noise-free frame has no noise to stand above: its faintest tiles hold nothing
     floor = _DYNAMIC_RANGE * squares.max()
-    return np.nonzero((energy > _FOUND_SIGMAS) & (squares > floor))
+    return nonzero((energy > _FOUND_SIGMAS) & (squares > floor))
 
 
 def rms_width(patches: np.ndarray, noise: float) -> float:

@@ -106,18 +106,22 @@ def _float32_is_exact(dtype: np.dtype, length: int) -> bool:
     return max(abs(int(info.min)), int(info.max)) * length <= _FLOAT32_EXACT
 
 
-def _sums_float32(chunk, buffer, n_blocks: int, block_width: int):
-    """Column sums and block row sums of ``chunk`` from a float32 copy of it.
+def _sums_float(chunk, buffer, n_blocks: int, block_width: int):
+    """Column sums and block row sums of ``chunk`` from a float32 copy of it (float
+    pixels as they are: ``buffer`` None).
 
     numpy's integer reductions cast in small buffers; on a float32 copy the
     column sums and (with ``np.einsum``) the block sums cost less than half as
-    much, and with `_float32_is_exact` they are the same exact integers. (BLAS
-    products would be faster still, but OpenBLAS runs products of this size on
+    much, and with `_float32_is_exact` they are the same exact integers. On float
+    pixels ``np.einsum`` sums the blocks in a third of the time ``sum(axis=2)`` takes.
+    (BLAS products would be faster still, but OpenBLAS runs products of this size on
     every core, and its spinning threads then slow the rest of the measurement.)
     """
     rows = chunk.shape[0]
-    values = buffer[:rows]
-    np.copyto(values, chunk)
+    values = chunk
+    if buffer is not None:
+        values = buffer[:rows]
+        np.copyto(values, chunk)
     columns = np.add.reduce(values, axis=0)
     cut = values[:, : n_blocks * block_width].reshape(rows, n_blocks, block_width)
     return columns, np.einsum("rbc->rb", cut)
@@ -226,6 +230,7 @@ def _strip_sums(image, strip_height: int, block_width: int, n_blocks: int, acc):
     fast = _float32_is_exact(image.dtype, max(strip_height, block_width))
     if fast and image.size <= _AT_ONCE_PIXELS:
         return _sums_at_once(image, strip_height, block_width, n_blocks)
+    floats = image.dtype == acc  # float32 or float64: summed as they are
     strips = np.empty((n_strips, width), dtype=np.float32 if fast else acc)
     buffer = np.empty((strip_height, width), dtype=np.float32) if fast else None
     blocks = []
@@ -235,8 +240,8 @@ def _strip_sums(image, strip_height: int, block_width: int, n_blocks: int, acc):
     rest_rows = np.zeros(width)
     for k, (start, stop) in enumerate(itertools.pairwise(edges)):
         chunk = image[start:stop]
-        if fast:
-            columns, block_sums = _sums_float32(chunk, buffer, n_blocks, block_width)
+        if fast or floats:
+            columns, block_sums = _sums_float(chunk, buffer, n_blocks, block_width)
         else:
             columns, block_sums = _sums_exact(chunk, acc, n_blocks, block_width)
         if k < n_strips:

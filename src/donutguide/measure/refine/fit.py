@@ -16,7 +16,7 @@ import numpy as np
 
 from donutguide.measure.clean.projections import Projections
 from donutguide.measure.clean.starlight import Patches, bad_patches, saturation, starlight_patches
-from donutguide.measure.refine.model import Model, blur_normals, frame_normals, informative
+from donutguide.measure.refine.model import Model, blur_normals, frame_normals
 from donutguide.measure.refine.tiles import margin, moved_each
 
 if TYPE_CHECKING:
@@ -80,7 +80,7 @@ class TileFit:
         self.reference = reference
         self.frame = frame
         self.level = saturation(frame)
-        self.dropped = ~informative(reference.information, self._inside(theta))
+        self.dropped = ~reference.chosen(self._inside(theta))
         self._cut: _Cut | None = None
         # by the motion they were made at: the cut, the residual, the tiles' 8 scores
         self._residuals: dict[bytes, tuple[_Cut, np.ndarray, np.ndarray]] = {}

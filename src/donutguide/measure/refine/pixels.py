@@ -38,6 +38,7 @@ from donutguide.measure.refine.fit import FitState, TileFit
 from donutguide.measure.refine.model import (
     Model,
     information,
+    informative,
     noise_normals,
     signal_normals,
     with_normals,
@@ -146,6 +147,7 @@ class PixelReference:
         self.patches = Patches(np.empty(0, int), np.empty(0, int), max(tile, 0))
         self._model: Model | None = None
         self._subset: tuple | None = None  # the last `subset` made: key, model, normals
+        self._chosen: tuple | None = None  # the last `chosen`: key, tiles
         if tile < _MIN_BIN or not noise > 0:
             return
         clean = starlight(reference)
@@ -214,6 +216,14 @@ class PixelReference:
         if state is None:
             return None
         return replace(_match(state, self._model, fit.jacobian(state)), plain=plain)
+
+    def chosen(self, candidates: np.ndarray) -> np.ndarray:
+        """The `informative` tiles among ``candidates`` (booleans over all tiles); the last
+        answer is kept (most frames of a night have the same tiles within the frame)."""
+        key = candidates.tobytes()
+        if self._chosen is None or self._chosen[0] != key:
+            self._chosen = (key, informative(self.information, candidates))
+        return self._chosen[1]
 
     def subset(self, tiles: np.ndarray) -> tuple[Model, tuple]:
         """The model of ``tiles`` and its `signal_normals`; the last made is kept (most

@@ -8,6 +8,7 @@ few megabytes of gzip can declare gigabytes of zeros.
 
 from __future__ import annotations
 
+import re
 import zlib
 from typing import Any
 
@@ -21,9 +22,26 @@ MAX_IMAGE_BYTES = 1 << 30
 _CHUNK = 1 << 16
 
 
+_NUMBER = r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[ED][+-]?\d+)?"
+_VALUE = rf"(?:'(?:[\x20-\x26\x28-\x7e]|'')*'|[TF]|{_NUMBER}|\( *{_NUMBER} *, *{_NUMBER} *\))"
+# a card astropy reads without doubt: a standard keyword, a value of the standard's forms
+# (or none) and a comment; or a commentary card of printable text
+_PLAIN_CARD = re.compile(
+    rf"(?:(?=[A-Z0-9_ -]{{8}}= )[A-Z0-9_-]+ *=  *(?:{_VALUE} *)?(?:/[\x20-\x7e]*)?"
+    r"|(?:COMMENT |HISTORY |        )[\x20-\x7e]*)"
+)
+
+
 def check_cards(header: Any, path: str) -> None:
-    """Raise `InputError` naming ``path`` and the card when a header card cannot be parsed."""
+    """Raise `InputError` naming ``path`` and the card when a header card cannot be parsed.
+
+    A card of the standard's plain forms is read by a pattern (astropy's parse of a
+    value costs ~20 us, a few ms for a camera's header); any other is parsed.
+    """
     for card in header.cards:
+        image = getattr(card, "_image", None)
+        if image and len(image) == 80 and _PLAIN_CARD.fullmatch(image):
+            continue
         try:
             card.value  # noqa: B018 - astropy parses a card's value when it is first read
         except Exception as error:  # VerifyError, ValueError: astropy has several

@@ -112,7 +112,8 @@ def _fill_nan(image: np.ndarray, sky: float) -> tuple[np.ndarray, np.ndarray]:
         When less than a tenth of the pixels are finite.
     """
     none = np.empty(0, dtype=np.int64)
-    if image.dtype.kind != "f":
+    # NaN and inf carry into the column sums: half what a look at each pixel costs
+    if image.dtype.kind != "f" or np.isfinite(np.add.reduce(image, axis=0)).all():
         return image, none
     bad = ~np.isfinite(image)
     if not bad.any():

@@ -24,7 +24,7 @@ from astropy.io import fits
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from common import Scenario, cramer_rao, donuts_peer, skimage_peer, timed, write_fits
+from common import Scenario, cramer_rao, donuts_peer, paired, skimage_peer, timed, write_fits
 from donutguide import Reference
 from donutguide.sim import Detector, Donut, Gaussian, Moffat, Stars, random_stars, render
 from peers import astroalign_peer, sep_peer
@@ -269,31 +269,43 @@ def full_frame_speed(folder: Path, rng) -> list[str]:
     floor = timed(lambda: frame.copy(), repeat=30)[0]
     column_sum = timed(lambda: frame.sum(axis=0, dtype=np.float64), repeat=30)[0]
     rows = [
+        "  (ms: the best of 15 runs; ratios: the median of 15 runs made in turns with the other)",
         f"  one copy of the frame (floor)      {floor * 1e3:8.2f} ms",
         f"  one sum(axis=0) in float64         {column_sum * 1e3:8.2f} ms",
     ]
-    donuts, theirs = donuts_peer(), {}
+    donuts, peers = donuts_peer(), {}
     for kind, (reference_path, frame_path) in files.items():
         astropy = timed(lambda path=frame_path: fits.getdata(path), repeat=15)[0]
         rows.append(f"  astropy reading the {kind:7s} file  {astropy * 1e3:8.2f} ms")
         if donuts is not None:
-            peer = donuts(reference_path)
-            theirs[kind] = timed(lambda p=peer, f=frame_path: p.measure(f), repeat=3)[0]
-            rows.append(f"  donuts 0.4.0, {kind:7s} file        {theirs[kind] * 1e3:8.2f} ms")
+            peers[kind] = donuts(reference_path)
+            theirs = timed(lambda p=peers[kind], f=frame_path: p.measure(f), repeat=3)[0]
+            rows.append(f"  donuts 0.4.0, {kind:7s} file        {theirs * 1e3:8.2f} ms")
     for name, refine in ENGINES.items():
         ours = Reference(reference, refine=refine)
-        memory = timed(lambda ours=ours: ours.measure(frame), repeat=15)[0]
+        memory, _, ratio = paired(
+            lambda ours=ours: ours.measure(frame),
+            lambda: frame.sum(axis=0, dtype=np.float64),
+        )
         rows.append(
             f"  {name + ', in memory':33s}  {memory * 1e3:8.2f} ms  "
-            f"{memory / column_sum:5.1f} x sum(axis=0) (target <= 6)"
+            f"{ratio:5.1f} x sum(axis=0) (target <= 6)"
         )
         for kind, (reference_path, frame_path) in files.items():
             ours = Reference(reference_path, refine=refine)
-            from_file = timed(lambda o=ours, f=frame_path: o.measure(f), repeat=15)[0]
-            faster = f"{theirs[kind] / from_file:5.1f} x faster than donuts" if theirs else ""
+            if kind not in peers:
+                from_file = timed(lambda o=ours, f=frame_path: o.measure(f), repeat=15)[0]
+                rows.append(f"  {f'{name}, {kind} file':33s}  {from_file * 1e3:8.2f} ms")
+                continue
+            # donuts takes ~20 of our runs: 5 of its runs, each beside 3 of ours
+            from_file, theirs, ratio = paired(
+                lambda o=ours, f=frame_path: [o.measure(f) for _ in range(3)],
+                lambda p=peers[kind], f=frame_path: p.measure(f),
+                repeat=5,
+            )
             rows.append(
-                f"  {f'{name}, {kind} file':33s}  {from_file * 1e3:8.2f} ms  {faster}"
-                + (" (target >= 20)" if faster else "")
+                f"  {f'{name}, {kind} file':33s}  {from_file / 3 * 1e3:8.2f} ms  "
+                f"{3 / ratio:5.1f} x faster than donuts (target >= 20)"
             )
     return rows + _pixels_by_size(reference, frame, (2.3, -1.7))
 
@@ -309,18 +321,21 @@ def _pixels_by_size(reference, frame, shift, sizes=(2048, 1024, 512, 256)) -> li
         crop, moved = reference[:size, :size], frame[:size, :size]
         ours = Reference(crop, refine="pixels")
         measured = ours.measure(moved)
-        times[size] = timed(lambda ours=ours, moved=moved: ours.measure(moved), repeat=9)[0]
-        column_sum = timed(lambda moved=moved: moved.sum(axis=0, dtype=np.float64), repeat=50)[0]
+        times[size], column_sum, ratio = paired(
+            lambda ours=ours, moved=moved: ours.measure(moved),
+            lambda moved=moved: moved.sum(axis=0, dtype=np.float64),
+        )
         error = max(abs(measured.x - shift[0]), abs(measured.y - shift[1]))
         trusted = "" if measured.ok else f"  not trusted: {measured.reason}"
         rows.append(
             f"  {f'{size}x{size}':>9} {times[size] * 1e3:8.2f} {column_sum * 1e3:9.3f} ms "
-            f"{times[size] / column_sum:7.1f} {error:12.4f}{trusted}"
+            f"{ratio:7.1f} {error:12.4f}{trusted}"
         )
     small, large = min(sizes), max(sizes)
-    rows.append(
-        f"  {small}x{small} over {large}x{large}: {times[small] / times[large]:.3f} (target <= 0.2)"
-    )
+    crops = [reference[:small, :small], frame[:small, :small], reference, frame]
+    small_ref, large_ref = Reference(crops[0]), Reference(crops[2])
+    _, _, ratio = paired(lambda: small_ref.measure(crops[1]), lambda: large_ref.measure(crops[3]))
+    rows.append(f"  {small}x{small} over {large}x{large}: {ratio:.3f} (target <= 0.2)")
     return rows
 
 

@@ -61,6 +61,20 @@ def timed(function, repeat: int = 7) -> tuple[float, object]:
     return best, result
 
 
+def paired(function, unit, repeat: int = 15) -> tuple[float, float, float]:
+    """``function`` timed against ``unit`` in turns: the best wall time of each (seconds)
+    and the median ratio of the turns. On a machine whose speed drifts (other programs,
+    other guests) each ratio is of two runs made under the same load."""
+    ours, theirs, ratios = [], [], []
+    for _ in range(repeat):
+        for times, run in ((theirs, unit), (ours, function)):
+            start = time.perf_counter()
+            run()
+            times.append(time.perf_counter() - start)
+        ratios.append(ours[-1] / theirs[-1])
+    return min(ours), min(theirs), float(np.median(ratios))
+
+
 def write_fits(path: Path, image: np.ndarray, exposure: float = 30.0) -> Path:
     """Write ``image`` as a FITS file with an EXPTIME keyword (what peers expect)."""
     header = fits.Header()

@@ -95,3 +95,24 @@ def test_a_donut_that_changed_shape_is_trusted_as_its_light_moved():
     ):
         assert sigma <= 0.5, shift
         assert abs(value - expected) <= 3 * sigma + 0.02, (shift, truth)
+
+
+@pytest.mark.parametrize("spot", [0.0, 0.1 * FLUX])
+def test_one_star_s_projections_keep_an_uncertainty_that_holds(spot):
+    """The projections alone on a lone donut, checked against the pixels' mean motion:
+    with its shape unchanged, as precise as they say (the check widens nothing);
+    brightened on one side by a tenth of its light, within 3 sigmas of its light's
+    motion. (The AuxTel pair in `test_real_frames` is where the check widens.)"""
+    rng = np.random.default_rng(11)
+    detector = Detector(SHAPE, read_noise=10.0, seed=3)
+    reference = _frame(detector, 170.2, 150.6, rng)
+    frame = _frame(detector, 174.9, 146.3, rng, spot)
+    truth = (4.7 + 22.0 * spot / (FLUX + spot), -4.3)
+    shift = measure_shift(reference, frame, refine="projections")
+    assert shift.ok, shift.reason
+    for value, sigma, expected in zip(
+        (shift.x, shift.y), (shift.sigma_x, shift.sigma_y), truth, strict=True
+    ):
+        assert abs(value - expected) <= 3 * sigma + 0.02, (shift, truth)
+        if not spot:
+            assert sigma < 0.05, shift

@@ -175,9 +175,13 @@ def test_auxtel_changed_donut_moves_as_its_light(real, pair):
         assert sigma <= 0.5, shift
         assert abs(value - truth) <= min(0.75, 3 * sigma), (shift, moved)
         assert abs(value - other) <= 2 * sigma, (shift, projected)
-    alone = measure_shift(before, after, refine="projections")  # trusted, near the light
+    # the projections alone: trusted near the light, with an uncertainty that holds the
+    # shape change (their own said 0.001 px along y where they lay 0.14 px off the light)
+    alone = measure_shift(before, after, refine="projections")
     assert alone.ok, alone.reason
-    assert np.all(np.abs(np.subtract((alone.x, alone.y), moved)) <= 0.75), (alone, moved)
+    errors = np.abs(np.subtract((alone.x, alone.y), moved))
+    assert np.all(errors <= 0.75), (alone, moved)
+    assert np.all(errors <= 3 * np.array([alone.sigma_x, alone.sigma_y])), (alone, moved)
 
 
 @pytest.mark.realdata

@@ -291,16 +291,21 @@ class ProjectionReference:
         """With ``refine="projections"``, the pixels where the projections cannot say
         enough (`choices.pixels_asked`): ``(pixel, code, words, evidence)``, pixel None
         where they are not used (`choices.pixels_taken`). Where the pixels' fit does not
-        settle (the stars changed shape), the answer is judged with the uncertainty it
-        widened."""
+        settle (the stars changed shape), or one star's projections lie off its mean
+        motion on the pixels (`choices.shape_checked`), the answer is judged with the
+        uncertainty that widened."""
         code, words = verdict
         asked = choices.pixels_asked(code, evidence)
         unchanged = (None, code, words, evidence)
         if not any(asked):
             return unchanged
         pixel, widened = self._on_pixels(reduced, frame, evidence)
-        if pixel is None and asked[1] and widened.unsettled:  # the stars changed shape
+        if pixel is None and (asked[1] or asked[2]) and widened.unsettled:  # changed shape
             return (None, *self._judged(reduced, frame, widened, None))
+        if pixel is not None and asked[2]:  # one star: its shape checked, its answer kept
+            checked = choices.shape_checked(pixel, evidence)
+            if checked.sigmas() != evidence.sigmas():
+                return (None, *self._judged(reduced, frame, checked, None))
         if pixel is None or not choices.pixels_taken(asked, pixel, None):
             return unchanged
         if asked[1] and choices.pattern_may_pull(

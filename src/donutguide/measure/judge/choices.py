@@ -73,6 +73,7 @@ __all__ = [
     "pixels_kept",
     "pixels_over_stars",
     "pixels_taken",
+    "shape_checked",
     "stars_first",
     "stars_kept",
     "stars_on_pixels",
@@ -97,6 +98,8 @@ MISFIT_ACTED = 0.02
 # and resting on this many strips in effect: one star over two or three strips (a donut
 # that changed shape) is weighed otherwise by them, no better (a crowded field: 14)
 MISFIT_STRIPS = 8.0
+LONE_STRIPS = 3.0  # strips' light on fewer strips than this (in effect) is one star's
+LONE_SIGMAS = 3.0  # its projections' answer this far from the pixels' mean motion: widened
 SPARSE = 32  # a reference with fewer bright star-like peaks than this is a sparse field
 DIM = 100.0  # and faint when its brightest peak's box holds less than this many sigmas
 _FEWEST_PEAKS = 5  # a match by stars needs this many stars at least
@@ -172,6 +175,7 @@ def strips_kept(evidence: Evidence, answers) -> Evidence:
     keep their answer: the 2-D match that follows does better than the strips there.
     """
     matches, misfits = [evidence.x, evidence.y], [0.0, 0.0]
+    lone = any(answer is not None and answer.strips < LONE_STRIPS for answer in answers)
     for axis, (match, answer) in enumerate(zip(matches, answers, strict=True)):
         if answer is None:
             continue
@@ -182,7 +186,7 @@ def strips_kept(evidence: Evidence, answers) -> Evidence:
             matches[axis] = replace(match, shift=answer.shift, sigma=answer.sigma)
         else:
             misfits[axis] = misfit
-    return replace(evidence, x=matches[0], y=matches[1], misfit=(misfits[0], misfits[1]))
+    return replace(evidence, x=matches[0], y=matches[1], misfit=(misfits[0], misfits[1]), lone=lone)
 
 
 def pixels_kept(match: PixelMatch, evidence: Evidence) -> tuple[PixelMatch | None, Evidence]:
@@ -243,28 +247,52 @@ def pattern_may_pull(
     return detector_spike(clean(), starlight(frame)) > 0
 
 
-def pixels_asked(code: Reason, evidence: Evidence) -> tuple[bool, bool]:
-    """With ``refine="projections"``, whether the pixels are asked: ``(turn, imprecise)``.
+def pixels_asked(code: Reason, evidence: Evidence) -> tuple[bool, bool, bool]:
+    """With ``refine="projections"``, whether the pixels are asked: ``(turn, imprecise,
+    lone)``.
 
     A refusal that a turn may explain, which the projections cannot see, is judged
     against the turn the pixels measure (``turn``). An answer too imprecise to stand
     alone (faint stars, broad donuts: `FAINT`), trusted or refused for it, takes the
     pixels' answer when that is trusted, as the default does (``imprecise``); else
-    the 2-D match that follows may do better.
+    the 2-D match that follows may do better. A trusted answer that rests on one star
+    (`Evidence.lone`) is only checked (``lone``): a fit on the pixels that does not
+    settle says the star changed shape, which the projections' uncertainty does not
+    hold (a donut brighter on one side moves their peak by a tenth of a pixel).
     """
     turn = code in _A_TURN_MAY_EXPLAIN
     imprecise = code in (Reason.TRUSTED, Reason.UNCERTAIN) and not max(evidence.sigmas()) <= FAINT
-    return turn, imprecise
+    lone = code is Reason.TRUSTED and evidence.lone and not imprecise
+    return turn, imprecise, lone
 
 
-def pixels_taken(asked: tuple[bool, bool], pixel: PixelMatch, code: Reason | None) -> bool:
-    """Whether the pixels' answer asked for (`pixels_asked`) replaces the projections'.
+def shape_checked(match: PixelMatch, evidence: Evidence) -> Evidence:
+    """``evidence`` of one star (`Evidence.lone`) with each axis's uncertainty widened to
+    the pixels' mean motion (``match.plain``, what the projections see of the star)
+    where that lies more than `LONE_SIGMAS` of it away.
+
+    The projections of one star know its place to a thousandth of a pixel if its
+    shape holds; a donut brighter on one side moves their peak by a tenth, and only
+    the pixels, which see the star in 2-D, show it.
+    """
+    axes = []
+    for along, plain in zip((evidence.x, evidence.y), match.plain, strict=True):
+        apart = abs(plain - along.shift)
+        if apart > LONE_SIGMAS * along.sigma:  # False for NaN
+            along = replace(along, sigma=float(apart))
+        axes.append(along)
+    return replace(evidence, x=axes[0], y=axes[1])
+
+
+def pixels_taken(asked: tuple[bool, bool, bool], pixel: PixelMatch, code: Reason | None) -> bool:
+    """Whether the pixels' answer asked for (`pixels_asked`) replaces the projections'
+    (never where it was asked only as a check).
 
     ``code`` is the verdict on the pixels' answer (None: not judged yet, when the
     answer is first looked at).
     """
-    turn, imprecise = asked
-    if turn and not pixel.turned:
+    turn, imprecise, _ = asked
+    if (turn and not pixel.turned) or not (turn or imprecise):
         return False
     return code is None or not imprecise or code is Reason.TRUSTED
 

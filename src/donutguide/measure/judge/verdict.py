@@ -59,6 +59,9 @@ class Evidence:
         How far each axis's shift lies from the strips' answer beyond that answer's
         own uncertainty (see `donutguide.measure.refine.strips`): part of its uncertainty.
         Judged last, so that a frame of another field is refused as such.
+    lone : bool
+        The strips' light lies, along an axis, in so few strips that it is in effect
+        one star's: their scatter cannot show that star's shape changed.
     matched : int
         Stars matched one to one between the frames at the motion (`starfield`; 0: no
         such match made): they line up in 2-D, whatever the strips say.
@@ -79,6 +82,7 @@ class Evidence:
     reference_stars: Stars = field(default_factory=Stars)
     frame_stars: Stars = field(default_factory=Stars)
     misfit: tuple[float, float] = (0.0, 0.0)
+    lone: bool = False
     matched: int = 0
     looked: bool = False
     area: float = math.inf

@@ -269,7 +269,10 @@ def full_frame_speed(folder: Path, rng) -> list[str]:
     floor = timed(lambda: frame.copy(), repeat=30)[0]
     column_sum = timed(lambda: frame.sum(axis=0, dtype=np.float64), repeat=30)[0]
     rows = [
-        "  (ms: the best of 15 runs; ratios: the median of 15 runs made in turns with the other)",
+        "  (ms and x: the best of 15 runs against the best of 30 sums alone; in turns: the",
+        "  median ratio of 15 runs made in turns with a sum, each after a run of its own, or",
+        "  with the caches emptied (64 MB read) before each: a sum made among other work",
+        "  costs more than one of many made alone)",
         f"  one copy of the frame (floor)      {floor * 1e3:8.2f} ms",
         f"  one sum(axis=0) in float64         {column_sum * 1e3:8.2f} ms",
     ]
@@ -283,13 +286,13 @@ def full_frame_speed(folder: Path, rng) -> list[str]:
             rows.append(f"  donuts 0.4.0, {kind:7s} file        {theirs * 1e3:8.2f} ms")
     for name, refine in ENGINES.items():
         ours = Reference(reference, refine=refine)
-        memory, _, ratio = paired(
-            lambda ours=ours: ours.measure(frame),
-            lambda: frame.sum(axis=0, dtype=np.float64),
-        )
+        both = (lambda ours=ours: ours.measure(frame), lambda: frame.sum(axis=0, dtype=np.float64))
+        memory, _, warm = paired(*both)
+        cold, _, emptied = paired(*both, cold=True)
         rows.append(
             f"  {name + ', in memory':33s}  {memory * 1e3:8.2f} ms  "
-            f"{ratio:5.1f} x sum(axis=0) (target <= 6)"
+            f"{memory / column_sum:5.1f} x sum(axis=0) (target <= 6); in turns {warm:.1f} x, "
+            f"caches emptied {emptied:.1f} x ({cold * 1e3:.2f} ms)"
         )
         for kind, (reference_path, frame_path) in files.items():
             ours = Reference(reference_path, refine=refine)
@@ -305,7 +308,8 @@ def full_frame_speed(folder: Path, rng) -> list[str]:
             )
             rows.append(
                 f"  {f'{name}, {kind} file':33s}  {from_file / 3 * 1e3:8.2f} ms  "
-                f"{3 / ratio:5.1f} x faster than donuts (target >= 20)"
+                f"{3 * theirs / from_file:5.1f} x faster than donuts (target >= 20); "
+                f"in turns {3 / ratio:.1f} x"
             )
     return rows + _pixels_by_size(reference, frame, (2.3, -1.7))
 
@@ -314,6 +318,7 @@ def _pixels_by_size(reference, frame, shift, sizes=(2048, 1024, 512, 256)) -> li
     """The pixel refinement on crops of one field, against one sum(axis=0) of each crop."""
     rows = [
         "\nPixel refinement (refine='pixels'), uint16 in memory, crops of the same field",
+        "  (ms: the best of 15 runs; ratio: the median of 15 made in turns with a sum)",
         f"  {'frame':>9} {'ms':>8} {'sum(axis=0)':>12} {'ratio':>7} {'error (px)':>12}",
     ]
     times = {}

@@ -61,13 +61,27 @@ def timed(function, repeat: int = 7) -> tuple[float, object]:
     return best, result
 
 
-def paired(function, unit, repeat: int = 15) -> tuple[float, float, float]:
+_EVICT = 64 << 20  # bytes: twice the largest last-level cache of the machines measured on
+
+
+def paired(function, unit, repeat: int = 15, cold: bool = False) -> tuple[float, float, float]:
     """``function`` timed against ``unit`` in turns: the best wall time of each (seconds)
     and the median ratio of the turns. On a machine whose speed drifts (other programs,
-    other guests) each ratio is of two runs made under the same load."""
+    other guests) each ratio is of two runs made under the same load.
+
+    Each run timed finds the caches as the one before left them for itself (``cold``
+    False: run once more just before), or emptied of both (``cold``: as a new frame
+    from a camera or a file finds them, a large buffer read just before), never filled
+    by the other.
+    """
+    evict = np.ones(_EVICT // 8) if cold else None
     ours, theirs, ratios = [], [], []
     for _ in range(repeat):
         for times, run in ((theirs, unit), (ours, function)):
+            if cold:
+                evict.sum()
+            else:
+                run()
             start = time.perf_counter()
             run()
             times.append(time.perf_counter() - start)

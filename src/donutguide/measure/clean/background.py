@@ -15,13 +15,21 @@ pulled by it, takes out only the shared part.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from itertools import pairwise
 
 import numpy as np
 
 from donutguide.measure.statistics import median, robust_spread, row_medians
 
-__all__ = ["MIN_STRIPS", "axis_background", "axis_levels", "smooth_profile"]
+__all__ = [
+    "MIN_STRIPS",
+    "Found",
+    "axis_background",
+    "axis_levels",
+    "shared_background",
+    "smooth_profile",
+]
 
 MIN_STRIPS = 5
 _QUANTILE = 0.25
@@ -66,13 +74,35 @@ def smooth_profile(level: np.ndarray, block: int) -> np.ndarray:
     return np.interp(np.arange(n), centres, medians)
 
 
+@dataclass(frozen=True)
+class Found:
+    """What `axis_levels` found on its way to one axis's background: the part that both
+    halves of the strips see (`shared_background`) is made from it."""
+
+    strips: np.ndarray  # the strips as given
+    strip_length: int
+    level: np.ndarray  # their lower quartile, per pixel
+    smooth: np.ndarray  # its smooth part
+    spread: float  # the quartile's noise
+    typical: float  # the robust spread of what is left over the smooth part
+    significant: np.ndarray  # where that stands out of the noise
+
+
 def axis_levels(
     strips: np.ndarray, strip_length: int, noise: float, fixed_pattern: bool
-) -> tuple[np.ndarray, bool]:
-    """`axis_background` (all of the pattern), and whether the part that both halves of
-    the strips see may differ from it (a sharp feature or banding was taken out): when
-    not, the shared background is the same and need not be made."""
-    return _background(strips, strip_length, noise, fixed_pattern, False)
+) -> tuple[np.ndarray, Found | None]:
+    """`axis_background` (all of the pattern), and, where the part that both halves of
+    the strips see may differ from it (a sharp feature or banding was taken out), what
+    it was found from (`shared_background` makes that part); None where it is the same."""
+    found = _found(strips, strip_length, noise, fixed_pattern)
+    if found is None or not fixed_pattern:
+        return (np.zeros(strips.shape[1]) if found is None else found.smooth), None
+    patterned = found.typical > _PATTERNED * found.spread
+    if patterned:  # banding everywhere: take all of it
+        return found.level, found
+    residual = found.level - found.smooth
+    background = found.smooth + np.where(found.significant, residual, 0.0)
+    return background, (found if found.significant.any() else None)
 
 
 def axis_background(
@@ -96,36 +126,43 @@ def axis_background(
         Whether to keep only the pattern that the odd and the even strips both
         see (see `_shared`): what is certainly the detector's, not the stars'.
     """
-    return _background(strips, strip_length, noise, fixed_pattern, shared)[0]
+    background, found = axis_levels(strips, strip_length, noise, fixed_pattern)
+    return background if not shared or found is None else shared_background(found)
 
 
-def _background(
-    strips: np.ndarray, strip_length: int, noise: float, fixed_pattern: bool, shared: bool
-) -> tuple[np.ndarray, bool]:
-    """`axis_background`, and whether a sharp feature or banding was taken out."""
-    n = strips.shape[1]
+def shared_background(found: Found) -> np.ndarray:
+    """`axis_background` with ``shared``, from what `axis_levels` found (``found``)."""
+    length = found.strip_length
+    halves = _halves(found.strips, found.smooth * length) / length
+    residual = found.level - found.smooth
+    spread, typical = found.spread, found.typical
+    if typical > _PATTERNED * spread and _shared(*halves, typical, spread):
+        return found.level  # banding everywhere, both halves see it: take all of it
+    # features seen alike by both halves (within 2 sigmas of the sky's noise, each
+    # half's quartile twice as noisy, and a tenth of the feature for its own):
+    # a column's defect, not its stars
+    significant = found.significant & (
+        np.abs(halves[0] - halves[1]) < 4.0 * spread + np.abs(residual) / 10
+    )
+    return found.smooth + np.where(significant, residual, 0.0)
+
+
+def _found(
+    strips: np.ndarray, strip_length: int, noise: float, fixed_pattern: bool
+) -> Found | None:
+    """The quartile of ``strips`` and what is found from it (None: too few strips)."""
     if strips.shape[0] < MIN_STRIPS:
-        return np.zeros(n), False
+        return None
+    n = strips.shape[1]
     level = _low_quantile(strips) / strip_length
     smooth = smooth_profile(level, max(8, n // 32))
-    if fixed_pattern:
-        residual = level - smooth
-        spread = _QUARTILE_SPREAD * noise / np.sqrt(strip_length * strips.shape[0])
-        typical = robust_spread(residual)
-        significant = np.abs(residual) > _FEATURE_SIGMAS * spread
-        if shared:
-            halves = _halves(strips, smooth * strip_length) / strip_length
-            patterned = typical > _PATTERNED * spread and _shared(*halves, typical, spread)
-            # features seen alike by both halves (within 2 sigmas of the sky's noise, each
-            # half's quartile twice as noisy, and a tenth of the feature for its own):
-            # a column's defect, not its stars
-            significant &= np.abs(halves[0] - halves[1]) < 4.0 * spread + np.abs(residual) / 10
-        else:
-            patterned = typical > _PATTERNED * spread
-        if patterned:  # banding everywhere: take all of it
-            return level, True
-        return smooth + np.where(significant, residual, 0.0), bool(significant.any())
-    return smooth, False
+    if not fixed_pattern:
+        return Found(strips, strip_length, level, smooth, 0.0, 0.0, np.zeros(n, dtype=bool))
+    residual = level - smooth
+    spread = _QUARTILE_SPREAD * noise / np.sqrt(strip_length * strips.shape[0])
+    typical = robust_spread(residual)
+    significant = np.abs(residual) > _FEATURE_SIGMAS * spread
+    return Found(strips, strip_length, level, smooth, spread, typical, significant)
 
 
 def _halves(strips: np.ndarray, smooth: np.ndarray) -> np.ndarray:

@@ -13,7 +13,7 @@ from functools import cached_property, partial
 import numpy as np
 
 from donutguide.errors import InputError
-from donutguide.measure.clean.background import axis_background, axis_levels
+from donutguide.measure.clean.background import Found, axis_levels, shared_background
 from donutguide.measure.clean.defects import Defects, find_defects, screen_candidates
 from donutguide.measure.clean.sky import Sky, fit_sky
 from donutguide.measure.clean.sums import PixelSums, pixel_sums
@@ -54,9 +54,10 @@ class Projections:
         pixel along x and along y.
     fixed_pattern : bool
         Whether sharp patterns were taken out of ``level_x`` and ``level_y``.
-    sharp : (bool, bool)
-        Whether a sharp feature or banding was taken out of ``level_x`` and of
-        ``level_y`` (only then may `shared_levels` differ from them).
+    found : (Found or None, Found or None)
+        Where a sharp feature or banding was taken out of ``level_x`` and of
+        ``level_y``, what it was found from (only then may `shared_levels` differ
+        from them; see `donutguide.measure.clean.background.axis_levels`).
     corrections : (rows, cols, excess)
         What was taken out of the sums at single pixels (defects, masked pixels).
     invalid : ndarray of int
@@ -83,22 +84,16 @@ class Projections:
     invalid: np.ndarray
     brightest: tuple[float, int] | None = None
     fixed_pattern: bool = True
-    sharp: tuple[bool, bool] = (True, True)
+    found: tuple[Found | None, Found | None] = (None, None)
 
     @cached_property
     def shared_levels(self) -> tuple[np.ndarray, np.ndarray]:
         """``level_x`` and ``level_y`` less what the strips do not all see (the stars' light
         in a crowded field's quartiles): the detector's pattern, for the pixels' fit."""
-        noise, pattern = self.sky.noise, self.fixed_pattern
-        levels = []
-        for level, strips, length, sharp in (
-            (self.level_x, self.strips_x, self.strip_height, self.sharp[0]),
-            (self.level_y, self.strips_y, self.block_width, self.sharp[1]),
-        ):
-            if sharp:  # else the strips' halves can only agree with the whole
-                level = axis_background(strips + level * length, length, noise, pattern, True)
-            levels.append(level)
-        return levels[0], levels[1]
+        return tuple(
+            level if found is None else shared_background(found)  # None: nothing sharp
+            for level, found in zip((self.level_x, self.level_y), self.found, strict=True)
+        )
 
 
 def _fill_nan(image: np.ndarray, sky: float) -> tuple[np.ndarray, np.ndarray]:
@@ -214,8 +209,8 @@ def project(
     _remove(sums, *corrections)
     strips_x = sums.strips - sky.strip_sums(0, sums.strip_height, sums.strips.shape[0])
     strips_y = sums.blocks.T - sky.strip_sums(1, sums.block_width, sums.blocks.shape[1])
-    level_x, sharp_x = axis_levels(strips_x, sums.strip_height, sky.noise, options.fixed_pattern)
-    level_y, sharp_y = axis_levels(strips_y, sums.block_width, sky.noise, options.fixed_pattern)
+    level_x, found_x = axis_levels(strips_x, sums.strip_height, sky.noise, options.fixed_pattern)
+    level_y, found_y = axis_levels(strips_y, sums.block_width, sky.noise, options.fixed_pattern)
     return Projections(
         x=sums.columns - sky.sums(0) - level_x * height,
         y=sums.rows - sky.sums(1) - level_y * width,
@@ -234,5 +229,5 @@ def project(
         invalid=invalid,
         brightest=sums.brightest,
         fixed_pattern=options.fixed_pattern,
-        sharp=(sharp_x, sharp_y),
+        found=(found_x, found_y),
     )

@@ -98,7 +98,7 @@ MISFIT_ACTED = 0.02
 # and resting on this many strips in effect: one star over two or three strips (a donut
 # that changed shape) is weighed otherwise by them, no better (a crowded field: 14)
 MISFIT_STRIPS = 8.0
-LONE_STRIPS = 3.0  # strips' light on fewer strips than this (in effect) is one star's
+LONE_STRIPS = 2.0  # strips' light on fewer strips than this (in effect) is one star's
 LONE_SIGMAS = 3.0  # its projections' answer this far from the pixels' mean motion: widened
 SPARSE = 32  # a reference with fewer bright star-like peaks than this is a sparse field
 DIM = 100.0  # and faint when its brightest peak's box holds less than this many sigmas

@@ -30,9 +30,10 @@ _STEPS = 30
 # left is below 3e-4 px where the noise alone is 0.02 px, and far below elsewhere.
 _CONVERGED = 0.01
 _REGATHER = 0.75  # px: a tile moved this far from its whole-pixel cut is cut again
-# the frame's tiles are moved in float32: twice as fast as in float64, and the rounding
-# (6e-8 of a star's peak) is a thousand times below the photon noise of the faintest
-# tile kept; the model, the scores and the steps are float64
+# the frame's tiles are moved in float32 (as the model's tiles are kept: `model`): twice
+# as fast as in float64, and the rounding (6e-8 of a star's peak) is a thousand times
+# below the photon noise of the faintest tile kept; the normal matrices, the tiles'
+# scores summed and the steps are float64
 _FRAME_DTYPE = np.float32
 # the parameters whose columns are made of the reference scaled by the amplitude: the
 # motion, in pixels (per `length`), and the blur

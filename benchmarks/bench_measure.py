@@ -321,25 +321,27 @@ def _pixels_by_size(reference, frame, shift, sizes=(2048, 1024, 512, 256)) -> li
         "  (ms: the best of 15 runs; ratio: the median of 15 made in turns with a sum)",
         f"  {'frame':>9} {'ms':>8} {'sum(axis=0)':>12} {'ratio':>7} {'error (px)':>12}",
     ]
-    times = {}
+    made = {}
     for size in sizes:
         crop, moved = reference[:size, :size], frame[:size, :size]
         ours = Reference(crop, refine="pixels")
+        made[size] = (ours, moved)
         measured = ours.measure(moved)
-        times[size], column_sum, ratio = paired(
+        best, column_sum, ratio = paired(
             lambda ours=ours, moved=moved: ours.measure(moved),
             lambda moved=moved: moved.sum(axis=0, dtype=np.float64),
         )
         error = max(abs(measured.x - shift[0]), abs(measured.y - shift[1]))
         trusted = "" if measured.ok else f"  not trusted: {measured.reason}"
         rows.append(
-            f"  {f'{size}x{size}':>9} {times[size] * 1e3:8.2f} {column_sum * 1e3:9.3f} ms "
+            f"  {f'{size}x{size}':>9} {best * 1e3:8.2f} {column_sum * 1e3:9.3f} ms "
             f"{ratio:7.1f} {error:12.4f}{trusted}"
         )
     small, large = min(sizes), max(sizes)
-    crops = [reference[:small, :small], frame[:small, :small], reference, frame]
-    small_ref, large_ref = Reference(crops[0]), Reference(crops[2])
-    _, _, ratio = paired(lambda: small_ref.measure(crops[1]), lambda: large_ref.measure(crops[3]))
+    (small_ref, small_frame), (large_ref, large_frame) = made[small], made[large]
+    _, _, ratio = paired(
+        lambda: small_ref.measure(small_frame), lambda: large_ref.measure(large_frame)
+    )
     rows.append(f"  {small}x{small} over {large}x{large}: {ratio:.3f} (target <= 0.2)")
     return rows
 

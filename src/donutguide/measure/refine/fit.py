@@ -16,7 +16,7 @@ import numpy as np
 
 from donutguide.measure.clean.projections import Projections
 from donutguide.measure.clean.starlight import Patches, bad_patches, saturation, starlight_patches
-from donutguide.measure.refine.model import Model, blur_normals, frame_normals
+from donutguide.measure.refine.model import TILE_DTYPE, Model, blur_normals, frame_normals
 from donutguide.measure.refine.tiles import margin, moved_each
 
 if TYPE_CHECKING:
@@ -30,11 +30,6 @@ _STEPS = 30
 # left is below 3e-4 px where the noise alone is 0.02 px, and far below elsewhere.
 _CONVERGED = 0.01
 _REGATHER = 0.75  # px: a tile moved this far from its whole-pixel cut is cut again
-# the frame's tiles are moved in float32 (as the model's tiles are kept: `model`): twice
-# as fast as in float64, and the rounding (6e-8 of a star's peak) is a thousand times
-# below the photon noise of the faintest tile kept; the normal matrices, the tiles'
-# scores summed and the steps are float64
-_FRAME_DTYPE = np.float32
 # the parameters whose columns are made of the reference scaled by the amplitude: the
 # motion, in pixels (per `length`), and the blur
 _SCALED = [0, 1, 3, 4, 5, 6, 7]
@@ -163,7 +158,7 @@ class TileFit:
         keep = ~self.dropped & self._inside(theta)
         tiles = np.flatnonzero(keep)
         seen = starlight_patches(
-            self.frame, p.subset(tiles), dy[tiles], dx[tiles], dtype=_FRAME_DTYPE
+            self.frame, p.subset(tiles), dy[tiles], dx[tiles], dtype=TILE_DTYPE
         )
         bright = seen.max(axis=(1, 2), initial=-np.inf) >= self.level
         if bright.any():  # saturated, or nearly so: not linear

@@ -18,6 +18,7 @@ from donutguide.measure.arrays import nonzero
 from donutguide.measure.refine.tiles import noise_gains
 
 __all__ = [
+    "TILE_DTYPE",
     "Model",
     "blur_normals",
     "frame_normals",
@@ -31,9 +32,11 @@ __all__ = [
 
 _INFORMATION = 0.99  # share of the information on each motion that the tiles kept hold
 _FEW_KEPT = 96  # tiles kept at least (all when there are fewer)
-# the tiles' values are kept in float32, as the frame's tiles are moved (`fit`): each
-# step's products then cost a quarter of float64's; the normal matrices are float64
-_TILE_DTYPE = np.float32
+# the tiles' values, the reference's here and the frame's in `fit`, are float32: a fit
+# step's products cost a quarter of float64's, and the rounding (6e-8 of a star's peak)
+# is a thousand times below the photon noise of the faintest tile kept; the normal
+# matrices, the tiles' scores summed and the steps are float64
+TILE_DTYPE = np.float32
 _TILE_VALUES = ("base", "gx", "gy", "curvature", "curvature_x", "curvature_y")
 
 
@@ -107,7 +110,7 @@ def with_normals(model: Model, noise: np.ndarray) -> Model:
     """``model`` with each tile's normal matrix, its columns' means and ``noise`` set, its
     tiles' values in float32 (the normal matrices are made from them as they are then)."""
     values = {
-        name: None if a is None else a.astype(_TILE_DTYPE)
+        name: None if a is None else a.astype(TILE_DTYPE)
         for name, a in ((name, getattr(model, name)) for name in _TILE_VALUES)
     }
     model = replace(model, **values)
